@@ -1,0 +1,39 @@
+"""Build script for the unicycle_tracking ament_python package."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'unicycle_tracking'
+
+# Each ROS executable is installed to lib/<package> (see setup.cfg), where `ros2 run` looks.
+NODES = {
+    'reference_generator': 'unicycle_tracking.nodes.reference_generator:main',
+    'kinematic_plant': 'unicycle_tracking.nodes.kinematic_plant:main',
+    'tracking_controller': 'unicycle_tracking.nodes.tracking_controller:main',
+    'recorder': 'unicycle_tracking.nodes.recorder:main',
+}
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml') + glob('config/*.csv')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='unicycle_tracking maintainers',
+    maintainer_email='maintainers@unicycle-tracking.invalid',
+    description='Exponential trajectory tracking (Petrov & Kralov 2025) for ROS 2 Jazzy.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'unicycle-tracking = unicycle_tracking.cli:main',
+            *(f'{name} = {target}' for name, target in NODES.items()),
+        ],
+    },
+)
