@@ -1,0 +1,68 @@
+# unicycle_tracking: two commands for a newcomer.
+#   make run    set everything up, then run the main job (a paper scenario through the nodes)
+#   make test   set everything up, then run the whole test suite (lint and mypy included)
+# Set-up is incremental: stamps in .venv/ and install/ skip what is already there.
+
+PYTHON ?= python3
+VENV ?= .venv
+SCENARIO ?= curvilinear
+PYTEST_ARGS ?=
+BIN := $(VENV)/bin
+ROOT := $(CURDIR)
+
+# Every recipe line that runs our code gets the venv, the colcon overlay, the wheels' ament
+# index, and DDS kept on this host.
+ENV = . $(BIN)/activate && . install/setup.sh && \
+	export AMENT_PREFIX_PATH="$$AMENT_PREFIX_PATH:$(ROOT)/$(VENV)/share" && \
+	export ROS_AUTOMATIC_DISCOVERY_RANGE="$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" &&
+
+.PHONY: run test setup bench bench-quick clean
+
+run: setup
+	$(ENV) unicycle-tracking simulate $(SCENARIO) --out bags/$(SCENARIO)-pure.csv
+
+test: setup $(VENV)/.stamp-test
+	$(ENV) python -m pytest $(PYTEST_ARGS) test
+
+setup: install/.stamp-build
+
+$(VENV)/.stamp-venv:
+	@if $(PYTHON) -c 'import rclpy' 2>/dev/null; then \
+		echo "setup: system rclpy found; the venv sees the system site-packages"; \
+		$(PYTHON) -m venv --system-site-packages $(VENV); \
+	else \
+		$(PYTHON) -m venv $(VENV); \
+	fi
+	@touch $@
+
+$(VENV)/.stamp-ros: requirements-ros.txt $(VENV)/.stamp-venv
+	@if $(BIN)/python -c 'import rclpy' 2>/dev/null; then \
+		echo "setup: rclpy is importable ($$($(BIN)/python -c 'import rclpy, os; print(os.path.dirname(rclpy.__file__))')); not installing the ROS wheels"; \
+	else \
+		echo "setup: installing ROS 2 Jazzy wheels (requirements-ros.txt)"; \
+		$(BIN)/python -m pip install -q --disable-pip-version-check -r requirements-ros.txt; \
+	fi
+	@touch $@
+
+$(VENV)/.stamp-deps: requirements.txt $(VENV)/.stamp-ros
+	@echo "setup: installing Python dependencies (requirements.txt)"
+	$(BIN)/python -m pip install -q --disable-pip-version-check -r requirements.txt
+	@touch $@
+
+$(VENV)/.stamp-test: requirements-test.txt $(VENV)/.stamp-deps
+	@echo "setup: installing test tools (requirements-test.txt)"
+	$(BIN)/python -m pip install -q --disable-pip-version-check -r requirements-test.txt
+	@touch $@
+
+# colcon builds the package into install/ as on a ROS machine (executables in
+# lib/unicycle_tracking, where `ros2 run` looks); --symlink-install keeps it on the sources.
+# The editable pip install puts the `unicycle-tracking` console script in the venv.
+install/.stamp-build: setup.py setup.cfg package.xml resource/unicycle_tracking \
+		$(wildcard config/*.yaml config/*.csv) $(VENV)/.stamp-deps
+	@echo "setup: colcon build --symlink-install"
+	. $(BIN)/activate && colcon --log-base log build --symlink-install --event-handlers console_cohesion- summary+
+	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@touch $@
+
+clean:
+	rm -rf build install log .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,1 @@
+"""Exponential trajectory tracking for differential-drive robots (Petrov & Kralov 2025)."""

@@ -1,0 +1,28 @@
+"""The ROS-free core: kinematics, the error transform, the cascade law, bounds, profiles, sims.
+
+Nothing here imports rclpy or ROS messages; the nodes are thin wrappers over these functions.
+"""
+
+from __future__ import annotations
+
+from .bounds import BoundReport, StartCheck, check_start, compute_bounds, d_positive, within_s
+from .errors import ConfigError, CoreError, ProfileError, ScenarioError
+from .kinematics import integrate_arc, wrap_angle
+from .law import Gains, LawOutput, cascade_law, error_norm, pose_from_error, tracking_error
+from .metrics import TrackingMetrics, decay_rate, settling_time, tracking_metrics
+from .profiles import (
+    ConstantTwist, Envelope, FigureEight, Profile, ReferenceSample, TermsProfile, TimeSeries,
+    TrajectoryFile)
+from .scenario import Scenario, load_scenario, scenario_from_params
+from .simulator import CSV_COLUMNS, SimResult, StartPose, simulate_continuous, simulate_sampled
+
+__all__ = [
+    'BoundReport', 'CSV_COLUMNS', 'ConfigError', 'ConstantTwist', 'CoreError', 'Envelope',
+    'FigureEight', 'Gains', 'LawOutput', 'Profile', 'ProfileError', 'ReferenceSample',
+    'Scenario', 'ScenarioError', 'SimResult', 'StartCheck', 'StartPose', 'TermsProfile',
+    'TimeSeries', 'TrackingMetrics', 'TrajectoryFile', 'cascade_law', 'check_start',
+    'compute_bounds', 'd_positive', 'decay_rate', 'error_norm', 'integrate_arc',
+    'load_scenario', 'pose_from_error', 'scenario_from_params', 'settling_time',
+    'simulate_continuous', 'simulate_sampled', 'tracking_error', 'tracking_metrics',
+    'within_s', 'wrap_angle',
+]

@@ -1,0 +1,438 @@
+"""Scenarios: the parameter schema, and loading ROS 2 parameter files into validated objects.
+
+A scenario file is a ROS 2 parameter file (`node: {ros__parameters: {...}}`, with `/**`
+for every node), so the same file is handed to each node with `--params-file`. Nested keys
+flatten to dotted parameter names (`profile: {type: terms}` is `profile.type`). Every key is
+declared once, in PARAMETERS, with its type, default, range and description: the nodes build
+their ROS parameter descriptors from this table, and the loader validates files against it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import partial
+import math
+import os
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+from .bounds import BoundReport, compute_bounds
+from .errors import CoreError, ScenarioError
+from .law import Gains
+from .profiles import (
+    ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
+    TimeSeries, TrajectoryFile)
+from .simulator import StartPose
+
+__all__ = [
+    'NODE_NAMES',
+    'PARAMETERS',
+    'ParamSpec',
+    'SHIPPED_SCENARIOS',
+    'Scenario',
+    'load_parameter_file',
+    'load_scenario',
+    'resolve_scenario_path',
+    'scenario_from_params',
+]
+
+NODE_NAMES = (
+    'reference_generator', 'kinematic_plant', 'tracking_controller', 'recorder',
+    'diff_drive_base')
+SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative')
+PROFILE_TYPES = ('constant_twist', 'terms', 'figure_eight', 'file')
+INF = math.inf
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name, type ('double', 'integer', 'bool', 'string', 'double_array')."""
+
+    name: str
+    type: str
+    default: Any
+    description: str
+    low: float = -INF
+    high: float = INF
+    read_only: bool = False
+    choices: tuple[str, ...] = ()
+
+
+def _terms(prefix: str, what: str) -> list[ParamSpec]:
+    return [
+        ParamSpec(f'{prefix}.constant', 'double', 0.0, f'{what}: constant term'),
+        ParamSpec(f'{prefix}.sin_amplitude', 'double_array', None,
+                  f'{what}: sinusoid amplitudes A_i of A_i sin(f_i t + phi_i)'),
+        ParamSpec(f'{prefix}.sin_frequency', 'double_array', None,
+                  f'{what}: sinusoid angular frequencies f_i (rad/s)'),
+        ParamSpec(f'{prefix}.sin_phase', 'double_array', None,
+                  f'{what}: sinusoid phases phi_i (rad); zeros when omitted'),
+        ParamSpec(f'{prefix}.rational_a', 'double_array', None,
+                  f'{what}: a_i of rational terms a_i + b_i / (t + c_i); zeros when omitted'),
+        ParamSpec(f'{prefix}.rational_b', 'double_array', None, f'{what}: b_i of rational terms'),
+        ParamSpec(f'{prefix}.rational_c', 'double_array', None,
+                  f'{what}: c_i > 0 of rational terms'),
+    ]
+
+
+_SPECS = [
+    ParamSpec('scenario', 'string', 'custom', 'name of the scenario', read_only=True),
+    ParamSpec('dt', 'double', 0.01, 'control period and lockstep step (s)', 1e-5, 1.0,
+              read_only=True),
+    ParamSpec('duration', 'double', 20.0, 'length of the run (s)', 1e-3, 1e6, read_only=True),
+    ParamSpec('profile.type', 'string', 'constant_twist', 'reference profile type',
+              read_only=True, choices=PROFILE_TYPES),
+    ParamSpec('profile.x0', 'double', 0.0, 'reference x at t = 0 (m), odom frame', read_only=True),
+    ParamSpec('profile.y0', 'double', 0.0, 'reference y at t = 0 (m), odom frame', read_only=True),
+    ParamSpec('profile.theta0', 'double', 0.0, 'reference heading at t = 0 (rad)',
+              read_only=True),
+    ParamSpec('profile.v', 'double', 1.0, 'constant_twist: v_r (m/s), > 0', read_only=True),
+    ParamSpec('profile.omega', 'double', 0.0, 'constant_twist: omega_r (rad/s)', read_only=True),
+    *_terms('profile.v_r', 'terms: v_r(t) (m/s)'),
+    *_terms('profile.omega_r', 'terms: omega_r(t) (rad/s)'),
+    ParamSpec('profile.a', 'double', 2.0, 'figure_eight: x half-width a (m)', read_only=True),
+    ParamSpec('profile.b', 'double', 1.0, 'figure_eight: y half-height b (m)', read_only=True),
+    ParamSpec('profile.period', 'double', 30.0, 'figure_eight: period (s)', read_only=True),
+    ParamSpec('profile.cx', 'double', 0.0, 'figure_eight: centre x (m)', read_only=True),
+    ParamSpec('profile.cy', 'double', 0.0, 'figure_eight: centre y (m)', read_only=True),
+    ParamSpec('profile.path', 'string', '',
+              'file: CSV with t,x,y,theta[,v,omega]; relative to the scenario file',
+              read_only=True),
+    ParamSpec('start.x', 'double', 0.0, 'robot x at t = 0 (m), odom frame', read_only=True),
+    ParamSpec('start.y', 'double', 0.0, 'robot y at t = 0 (m), odom frame', read_only=True),
+    ParamSpec('start.theta', 'double', 0.0, 'robot heading at t = 0 (rad)', read_only=True),
+    ParamSpec('gains.k_e', 'double', 0.5, 'position-error gain k_e (1/s), > 0', 0.0, INF),
+    ParamSpec('gains.k_mu', 'double', 3.3, 'orientation gain k_mu (1/s), > 0', 0.0, INF),
+    ParamSpec('envelope.from_profile', 'bool', True,
+              'take (v_r_min, v_r_max, omega_r_max) from the profile over the duration'),
+    ParamSpec('envelope.v_r_min', 'double', 1.0, 'envelope override: v_r_min (m/s)', 0.0, INF),
+    ParamSpec('envelope.v_r_max', 'double', 1.0, 'envelope override: v_r_max (m/s)', 0.0, INF),
+    ParamSpec('envelope.omega_r_max', 'double', 0.0, 'envelope override: max |omega_r| (rad/s)',
+              0.0, INF),
+]
+
+# Parameters the nodes add (declared here so that files are validated against one table).
+NODE_PARAMETERS: dict[str, ParamSpec] = {}
+PARAMETERS: dict[str, ParamSpec] = {spec.name: spec for spec in _SPECS}
+_ROS_KEYS = ('use_sim_time', 'start_type_description_service')
+_ROS_PREFIXES = ('qos_overrides.',)
+
+
+def register_parameters(specs: Iterable[ParamSpec]) -> None:
+    """Add node parameters to the schema (called by the ROS layer at import)."""
+    for spec in specs:
+        existing = PARAMETERS.get(spec.name)
+        if existing is not None and existing != spec:
+            raise ValueError(f'parameter {spec.name} is declared twice, differently')
+        PARAMETERS[spec.name] = spec
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: the reference, the start, the gains, the timing and envelope."""
+
+    name: str
+    dt: float
+    duration: float
+    profile: Profile
+    start: StartPose
+    gains: Gains
+    envelope: Envelope
+    source: str = '<parameters>'
+    params: Mapping[str, Any] = field(default_factory=dict, repr=False)
+
+    def bounds(self, *, q1_factor: float = 2.0) -> BoundReport:
+        """Return the Sec. 3.2.4 bounds for this scenario's gains and envelope."""
+        return compute_bounds(self.gains, self.envelope, q1_factor=q1_factor)
+
+
+# ---------------------------------------------------------------------------------------
+# Type checking of single values, shared by files and ROS parameters.
+
+def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
+    """Return value if it has the spec's type and range, else raise ScenarioError."""
+    def fail(problem: str) -> ScenarioError:
+        return ScenarioError(f'{where}: {spec.name}: {problem}')
+
+    if spec.type == 'double':
+        if isinstance(value, bool) or not isinstance(value, float):
+            hint = f' (write {value}.0: ROS 2 parameters are typed)' \
+                if isinstance(value, int) and not isinstance(value, bool) else ''
+            raise fail(f'expected a float, got {type(value).__name__} {value!r}{hint}')
+        if not math.isfinite(value):
+            raise fail(f'must be finite, got {value!r}')
+        if not spec.low <= value <= spec.high:
+            raise fail(f'{value!r} is outside [{spec.low:g}, {spec.high:g}]')
+    elif spec.type == 'integer':
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise fail(f'expected an integer, got {type(value).__name__} {value!r}')
+        if not spec.low <= value <= spec.high:
+            raise fail(f'{value!r} is outside [{spec.low:g}, {spec.high:g}]')
+    elif spec.type == 'bool':
+        if not isinstance(value, bool):
+            raise fail(f'expected true or false, got {type(value).__name__} {value!r}')
+    elif spec.type == 'string':
+        if not isinstance(value, str):
+            raise fail(f'expected a string, got {type(value).__name__} {value!r}')
+        if spec.choices and value not in spec.choices:
+            raise fail(f'{value!r} is not one of {", ".join(spec.choices)}')
+    elif spec.type == 'double_array':
+        if not isinstance(value, (list, tuple)) or not value:
+            raise fail(f'expected a non-empty list of floats, got {value!r}')
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, float) or not math.isfinite(item):
+                raise fail(f'every item must be a finite float (write 1.0, not 1), got {item!r}')
+        value = list(value)
+    elif spec.type == 'string_array':
+        if not isinstance(value, (list, tuple)) or not all(isinstance(i, str) for i in value):
+            raise fail(f'expected a list of strings, got {value!r}')
+        value = list(value)
+    else:  # pragma: no cover - a bad schema entry is a programming error
+        raise AssertionError(spec.type)
+    return value
+
+
+# ---------------------------------------------------------------------------------------
+# Parameter files.
+
+def _flatten(tree: Mapping[str, Any], prefix: str, where: str) -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        if not isinstance(key, str):
+            raise ScenarioError(f'{where}: key {key!r} under {prefix or "ros__parameters"} '
+                                'is not a string')
+        name = f'{prefix}.{key}' if prefix else key
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, name, where))
+        else:
+            flat[name] = value
+    return flat
+
+
+def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Read a ROS 2 parameter file into {section: {dotted name: value}}; check every key."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding='utf-8')
+    except OSError as exc:
+        raise ScenarioError(f'{path}: cannot read the scenario file: {exc.strerror}') from exc
+    try:
+        tree = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        at = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = getattr(exc, 'problem', None) or str(exc)
+        raise ScenarioError(f'{path}: not valid YAML{at}: {problem}') from None
+    if not isinstance(tree, Mapping) or not tree:
+        raise ScenarioError(
+            f'{path}: a scenario is a ROS 2 parameter file: a mapping of node names '
+            '(or /**) to {ros__parameters: {...}}')
+    sections: dict[str, dict[str, Any]] = {}
+    for section, body in tree.items():
+        if section != '/**' and str(section).lstrip('/') not in NODE_NAMES:
+            raise ScenarioError(
+                f'{path}: unknown section {section!r}; use /** or one of {", ".join(NODE_NAMES)}')
+        if not isinstance(body, Mapping) or set(body) != {'ros__parameters'}:
+            raise ScenarioError(f'{path}: section {section!r} must hold exactly ros__parameters')
+        params = body['ros__parameters']
+        if not isinstance(params, Mapping):
+            raise ScenarioError(f'{path}: {section}.ros__parameters must be a mapping')
+        where = f'{path}: {section}'
+        flat = _flatten(params, '', where)
+        for name, value in flat.items():
+            if name in _ROS_KEYS or name.startswith(_ROS_PREFIXES):
+                continue
+            spec = PARAMETERS.get(name)
+            if spec is None:
+                raise ScenarioError(f'{where}: unknown key {name!r}' + _suggest(name))
+            flat[name] = check_value(spec, value, where)
+        sections[str(section).lstrip('/') if section != '/**' else '/**'] = flat
+    return sections
+
+
+def _suggest(name: str) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, PARAMETERS, n=1)
+    return f' (did you mean {close[0]!r}?)' if close else ''
+
+
+def merge_sections(sections: Mapping[str, Mapping[str, Any]], where: str) -> dict[str, Any]:
+    """Merge /** and every node section into one flat dict; conflicting values are an error."""
+    merged: dict[str, Any] = dict(sections.get('/**', {}))
+    owner = {name: '/**' for name in merged}
+    for section, params in sections.items():
+        if section == '/**':
+            continue
+        for name, value in params.items():
+            if name in merged and owner[name] != '/**' and merged[name] != value:
+                raise ScenarioError(
+                    f'{where}: {name} is {merged[name]!r} in {owner[name]} but {value!r} in '
+                    f'{section}; a scenario needs one value')
+            merged[name] = value
+            owner[name] = section
+    return merged
+
+
+def resolve_scenario_path(name_or_path: str | Path) -> Path:
+    """Return the file of a shipped scenario name, or the given path if it exists."""
+    path = Path(name_or_path)
+    if path.suffix in ('.yaml', '.yml') or path.exists() or os.sep in str(name_or_path):
+        if not path.exists():
+            raise ScenarioError(f'{path}: no such scenario file')
+        return path
+    for folder in config_dirs():
+        candidate = folder / f'{name_or_path}.yaml'
+        if candidate.exists():
+            return candidate
+    raise ScenarioError(
+        f'unknown scenario {str(name_or_path)!r}: give a YAML path or one of '
+        f'{", ".join(SHIPPED_SCENARIOS)}')
+
+
+def config_dirs() -> list[Path]:
+    """Where shipped scenarios live: the source tree, then share/ of each ament prefix."""
+    folders = [Path(__file__).resolve().parents[2] / 'config']
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if prefix:
+            folders.append(Path(prefix) / 'share' / 'unicycle_tracking' / 'config')
+    return [folder for folder in folders if folder.is_dir()]
+
+
+def load_scenario(name_or_path: str | Path, **overrides: Any) -> Scenario:
+    """Load a scenario by shipped name or path; overrides replace flat parameters by name.
+
+    Overrides use the dotted names with '.' written as '__' (e.g. gains__k_e=0.4) or are
+    given through a dict: load_scenario(path, **{'gains.k_e': 0.4}).
+    """
+    path = resolve_scenario_path(name_or_path)
+    merged = merge_sections(load_parameter_file(path), str(path))
+    for key, value in overrides.items():
+        name = key.replace('__', '.')
+        spec = PARAMETERS.get(name)
+        if spec is None:
+            raise ScenarioError(f'override: unknown parameter {name!r}' + _suggest(name))
+        merged[name] = check_value(spec, value, 'override')
+    return scenario_from_params(merged, source=str(path), base_dir=path.parent)
+
+
+# ---------------------------------------------------------------------------------------
+# From flat parameters to objects (used for files and for ROS parameters alike).
+
+def _get(params: Mapping[str, Any], name: str) -> Any:
+    value = params.get(name)
+    return PARAMETERS[name].default if value is None else value
+
+
+def _series(params: Mapping[str, Any], prefix: str, where: str) -> TimeSeries:
+    def arr(key: str) -> list[float] | None:
+        value = params.get(f'{prefix}.{key}')
+        return None if value is None else list(value)
+
+    amp, freq, phase = arr('sin_amplitude'), arr('sin_frequency'), arr('sin_phase')
+    if (amp is None) != (freq is None):
+        raise ScenarioError(f'{where}: {prefix}.sin_amplitude and sin_frequency go together')
+    sinusoids: tuple[Sinusoid, ...] = ()
+    if amp is not None and freq is not None:
+        phase = phase if phase is not None else [0.0] * len(amp)
+        if not len(amp) == len(freq) == len(phase):
+            raise ScenarioError(
+                f'{where}: {prefix}.sin_amplitude, sin_frequency and sin_phase need equal '
+                f'lengths, got {len(amp)}, {len(freq)}, {len(phase)}')
+        sinusoids = tuple(Sinusoid(a, f, p) for a, f, p in zip(amp, freq, phase))
+    elif phase is not None:
+        raise ScenarioError(f'{where}: {prefix}.sin_phase given without sin_amplitude')
+    ra, rb, rc = arr('rational_a'), arr('rational_b'), arr('rational_c')
+    rationals: tuple[Rational, ...] = ()
+    if (rb is None) != (rc is None):
+        raise ScenarioError(f'{where}: {prefix}.rational_b and rational_c go together')
+    if rb is not None and rc is not None:
+        ra = ra if ra is not None else [0.0] * len(rb)
+        if not len(ra) == len(rb) == len(rc):
+            raise ScenarioError(
+                f'{where}: {prefix}.rational_a, rational_b and rational_c need equal lengths, '
+                f'got {len(ra)}, {len(rb)}, {len(rc)}')
+        rationals = tuple(Rational(a, b, c) for a, b, c in zip(ra, rb, rc))
+    elif ra is not None:
+        raise ScenarioError(f'{where}: {prefix}.rational_a given without rational_b, rational_c')
+    return TimeSeries(float(_get(params, f'{prefix}.constant')), sinusoids, rationals)
+
+
+_TYPE_KEYS = {
+    'constant_twist': ('profile.v', 'profile.omega', 'profile.x0', 'profile.y0',
+                       'profile.theta0'),
+    'terms': ('profile.x0', 'profile.y0', 'profile.theta0'),
+    'figure_eight': ('profile.a', 'profile.b', 'profile.period', 'profile.cx', 'profile.cy'),
+    'file': ('profile.path',),
+}
+
+
+def profile_from_params(
+    params: Mapping[str, Any], *, where: str = '<parameters>', base_dir: Path | None = None
+) -> Profile:
+    """Build the reference profile from flat parameters."""
+    kind = _get(params, 'profile.type')
+    allowed = set(_TYPE_KEYS[kind])
+    if kind == 'terms':
+        allowed |= {n for n in PARAMETERS if n.startswith(('profile.v_r.', 'profile.omega_r.'))}
+    stray = sorted(n for n in params if n.startswith('profile.') and n != 'profile.type'
+                   and n not in allowed)
+    if stray:
+        raise ScenarioError(f'{where}: {stray[0]} does not apply to profile.type {kind}')
+    g = partial(_get, params)
+    try:
+        if kind == 'constant_twist':
+            return ConstantTwist(g('profile.v'), g('profile.omega'), g('profile.x0'),
+                                 g('profile.y0'), g('profile.theta0'))
+        if kind == 'terms':
+            return TermsProfile(
+                _series(params, 'profile.v_r', where), _series(params, 'profile.omega_r', where),
+                g('profile.x0'), g('profile.y0'), g('profile.theta0'))
+        if kind == 'figure_eight':
+            return FigureEight(g('profile.a'), g('profile.b'), g('profile.period'),
+                               g('profile.cx'), g('profile.cy'))
+        path = Path(g('profile.path'))
+        if not str(path):
+            raise ScenarioError(f'{where}: profile.path is required for profile.type file')
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        return TrajectoryFile.from_csv(str(path))
+    except ScenarioError:
+        raise
+    except CoreError as exc:
+        raise ScenarioError(f'{where}: profile: {exc}') from None
+
+
+def scenario_from_params(
+    params: Mapping[str, Any], *, source: str = '<parameters>', base_dir: Path | None = None
+) -> Scenario:
+    """Build and validate a Scenario from flat parameters (file or ROS)."""
+    g = partial(_get, params)
+    profile = profile_from_params(params, where=source, base_dir=base_dir)
+    duration = g('duration')
+    dt = g('dt')
+    if dt > duration:
+        raise ScenarioError(f'{source}: dt ({dt}) is longer than duration ({duration})')
+    try:
+        gains = Gains(g('gains.k_e'), g('gains.k_mu'))
+        if g('envelope.from_profile'):
+            horizon = duration
+            if isinstance(profile, TrajectoryFile):
+                if duration > profile.t_end + 1e-9:
+                    raise ScenarioError(
+                        f'{source}: duration ({duration} s) is longer than the trajectory file '
+                        f'({profile.t_end:g} s)')
+            envelope = profile.envelope(horizon)
+        else:
+            envelope = Envelope(g('envelope.v_r_min'), g('envelope.v_r_max'),
+                                g('envelope.omega_r_max'))
+    except ScenarioError:
+        raise
+    except CoreError as exc:
+        raise ScenarioError(f'{source}: {exc}') from None
+    start = StartPose(g('start.x'), g('start.y'), g('start.theta'))
+    return Scenario(
+        name=g('scenario'), dt=dt, duration=duration, profile=profile, start=start,
+        gains=gains, envelope=envelope, source=source, params=dict(params))

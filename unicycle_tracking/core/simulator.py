@@ -1,0 +1,163 @@
+"""The pure closed-loop simulator: sampled-data (zero-order hold) and continuous time.
+
+Sampled: at t_k = k dt the law sees the exact reference sample and the robot pose, and its
+(v, omega) is held over [t_k, t_k+1) while the robot moves on the exact arc. This is what
+the lockstep node stack computes, step for step. Continuous: the same law inside the ODE,
+integrated by DOP853 at tight tolerances, for checking identities such as mu' = -k_mu mu.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .kinematics import integrate_arc
+from .law import Gains, LawOutput, cascade_law, tracking_error
+from .profiles import Profile, ReferenceSample
+
+__all__ = [
+    'CSV_COLUMNS', 'SimResult', 'StartPose', 'control', 'simulate_continuous', 'simulate_sampled',
+    'step_count']
+
+CSV_COLUMNS = (
+    't', 'x', 'y', 'theta', 'x_r', 'y_r', 'theta_r', 'v', 'omega', 'v_r', 'omega_r',
+    'e_x', 'e_y', 'e_theta', 'mu', 'alpha', 'D')
+
+
+@dataclass(frozen=True)
+class StartPose:
+    """The robot's pose at t = 0 in the odom frame (m, m, rad)."""
+
+    x: float
+    y: float
+    theta: float
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Time series of a closed-loop run, one row per sample t_k (arrays of equal length)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    x_r: np.ndarray
+    y_r: np.ndarray
+    theta_r: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    v_r: np.ndarray
+    omega_r: np.ndarray
+    e_x: np.ndarray
+    e_y: np.ndarray
+    e_theta: np.ndarray
+    mu: np.ndarray
+    alpha: np.ndarray
+    D: np.ndarray
+    N: np.ndarray
+    alpha_dot: np.ndarray
+
+    @property
+    def e_norm(self) -> np.ndarray:
+        """Return ||e|| = sqrt(e_x^2 + e_y^2)."""
+        norm: np.ndarray = np.hypot(self.e_x, self.e_y)
+        return norm
+
+    def write_csv(self, path: str | Path) -> Path:
+        """Write CSV_COLUMNS, with theta and theta_r unwrapped; return the path."""
+        path = Path(path)
+        columns = {name: getattr(self, name) for name in CSV_COLUMNS}
+        columns['theta'] = np.unwrap(self.theta)
+        columns['theta_r'] = np.unwrap(self.theta_r)
+        with path.open('w', newline='', encoding='utf-8') as stream:
+            writer = csv.writer(stream)
+            writer.writerow(CSV_COLUMNS)
+            for row in zip(*(columns[name] for name in CSV_COLUMNS)):
+                writer.writerow([repr(float(value)) for value in row])
+        return path
+
+    @classmethod
+    def from_rows(
+        cls, rows: list[tuple[float, float, float, float, ReferenceSample, LawOutput]]
+    ) -> SimResult:
+        """Build a result from (t, x, y, theta, reference, law output) rows."""
+        def col(values: list[float]) -> np.ndarray:
+            return np.asarray(values, dtype=float)
+
+        return cls(
+            t=col([r[0] for r in rows]), x=col([r[1] for r in rows]),
+            y=col([r[2] for r in rows]), theta=col([r[3] for r in rows]),
+            x_r=col([r[4].x for r in rows]), y_r=col([r[4].y for r in rows]),
+            theta_r=col([r[4].theta for r in rows]), v=col([r[5].v for r in rows]),
+            omega=col([r[5].omega for r in rows]), v_r=col([r[4].v for r in rows]),
+            omega_r=col([r[4].omega for r in rows]), e_x=col([r[5].e_x for r in rows]),
+            e_y=col([r[5].e_y for r in rows]), e_theta=col([r[5].e_theta for r in rows]),
+            mu=col([r[5].mu for r in rows]), alpha=col([r[5].alpha for r in rows]),
+            D=col([r[5].D for r in rows]), N=col([r[5].N for r in rows]),
+            alpha_dot=col([r[5].alpha_dot for r in rows]))
+
+
+def step_count(duration: float, dt: float) -> int:
+    """Return the number of zero-order-hold steps of length dt in duration (rounded)."""
+    return int(round(duration / dt))
+
+
+def control(profile: Profile, gains: Gains, t: float, x: float, y: float, theta: float
+            ) -> tuple[ReferenceSample, LawOutput]:
+    """Evaluate the reference at t and the law at the robot pose (x, y, theta)."""
+    ref = profile.sample(t)
+    e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
+    out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
+                      gains.k_e, gains.k_mu)
+    return ref, out
+
+
+def simulate_sampled(
+    profile: Profile, gains: Gains, start: StartPose, *, dt: float, duration: float
+) -> SimResult:
+    """Run the sampled-data loop: samples at t_k = k dt for k = 0..round(duration / dt)."""
+    x, y, theta = start.x, start.y, start.theta
+    rows = []
+    n = step_count(duration, dt)
+    for k in range(n + 1):
+        t = k * dt
+        ref, out = control(profile, gains, t, x, y, theta)
+        rows.append((t, x, y, theta, ref, out))
+        x, y, theta = integrate_arc(x, y, theta, out.v, out.omega, dt)
+    return SimResult.from_rows(rows)
+
+
+def simulate_continuous(
+    profile: Profile,
+    gains: Gains,
+    start: StartPose,
+    *,
+    duration: float,
+    sample_dt: float = 0.01,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+) -> SimResult:
+    """Integrate the continuous closed loop with DOP853 and sample it every sample_dt."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(t: float, state: np.ndarray) -> list[float]:
+        _, out = control(profile, gains, t, state[0], state[1], state[2])
+        return [out.v * math.cos(state[2]), out.v * math.sin(state[2]), out.omega]
+
+    n = step_count(duration, sample_dt)
+    t_eval = np.arange(n + 1) * sample_dt
+    solution = solve_ivp(
+        rhs, (0.0, float(t_eval[-1])), [start.x, start.y, start.theta], method='DOP853',
+        t_eval=t_eval, rtol=rtol, atol=atol)
+    if not solution.success:
+        raise RuntimeError(f'the continuous-time integration failed: {solution.message}')
+    rows = []
+    for k, t in enumerate(t_eval):
+        x, y, theta = (float(v) for v in solution.y[:, k])
+        ref, out = control(profile, gains, float(t), x, y, theta)
+        rows.append((float(t), x, y, theta, ref, out))
+    return SimResult.from_rows(rows)
