@@ -60,7 +60,7 @@ $(VENV)/.stamp-test: requirements-test.txt $(VENV)/.stamp-deps
 install/.stamp-build: setup.py setup.cfg package.xml resource/unicycle_tracking \
 		$(wildcard config/*.yaml config/*.csv) $(VENV)/.stamp-deps
 	@echo "setup: colcon build --symlink-install"
-	. $(BIN)/activate && colcon --log-base log build --symlink-install --event-handlers console_cohesion- summary+
+	. $(BIN)/activate && colcon --log-base log build --symlink-install
 	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@touch $@
 

@@ -57,17 +57,24 @@ def test_mu_bound_is_the_fixed_point_of_55(case: tuple[Gains, Envelope], factor:
 def test_alpha_max_is_the_maximum_over_the_region(case: tuple[Gains, Envelope]) -> None:
     gains, env = case
     r = compute_bounds(gains, env, q1_factor=1.0)
-    # A grid over the disc's boundary and interior and the whole envelope box, endpoints
-    # included: an independent brute-force maximum.
-    radius, phi, v_r, w_r = np.meshgrid(
-        np.linspace(0.0, r.e0_bound, 21), np.linspace(-np.pi, np.pi, 721),
-        np.linspace(env.v_r_min, env.v_r_max, 5),
-        np.linspace(-env.omega_r_max, env.omega_r_max, 5), indexing='ij')
-    e_x, e_y = radius * np.cos(phi), radius * np.sin(phi)
+    # A brute-force grid over the box |e_x|, |e_y| <= e0 / sqrt(2) and the envelope,
+    # endpoints included: an independent maximum.
+    half = r.e0_bound / np.sqrt(2.0)
+    e_x, e_y, v_r, w_r = np.meshgrid(
+        np.linspace(-half, half, 81), np.linspace(-half, half, 81),
+        np.linspace(env.v_r_min, env.v_r_max, 7),
+        np.linspace(-env.omega_r_max, env.omega_r_max, 7), indexing='ij')
     alpha = np.arctan2(w_r * e_x - gains.k_e * e_y, v_r - gains.k_e * e_x - w_r * e_y)
     sampled = np.abs(alpha).max()
     assert sampled <= r.alpha_max + 1e-12
-    assert sampled == pytest.approx(r.alpha_max, abs=1e-3)
+    assert sampled == pytest.approx(r.alpha_max, abs=1e-12)
+
+
+def test_factor_two_reading_is_near_the_printed_orientation_bounds() -> None:
+    # The paper prints |e_theta(t0)| < 0.34 (4.1) and < 0.71 (Test 1) from the same box.
+    assert compute_bounds(*CURVILINEAR, q1_factor=1.0).e_theta0_bound == \
+        pytest.approx(0.34, abs=0.02)
+    assert compute_bounds(*TEST1, q1_factor=1.0).e_theta0_bound == pytest.approx(0.71, abs=0.04)
 
 
 def test_check_start_of_section_4_1() -> None:
@@ -78,7 +85,7 @@ def test_check_start_of_section_4_1() -> None:
     assert not check_start(formula, 1.2, 1.2, 0.3, 0.420).mu0_ok
     assert check_start(factor2, 1.2, 1.2, 0.3, 0.420).mu0_ok
     assert check_start(factor2, 1.2, 1.2, 0.3, 0.420).e0_norm == pytest.approx(e0)
-    assert check_start(factor2, 1.2, 1.2, 0.3, 0.420).e0_ok
+    assert check_start(factor2, 1.2, 1.2, 0.3, 0.420).ok
 
 
 def test_run_time_predicates() -> None:

@@ -91,7 +91,8 @@ def bounds_table(data: dict[str, Any]) -> str:
         '  formula: q1 = 2 v_r_max as the proof derives it; factor-2: q1 = v_r_max, the only',
         "  reading that reproduces the paper's printed mu bounds of Sec. 4.1 and Test 1.",
         "  Test 2's printed pair (6.56 m, 0.98 rad) follows from no single delta.",
-        '  alpha_max = max |atan2(N, D)| over ||e|| <= e0 bound and the envelope (closed form).',
+        '  alpha_max = max |atan2(N, D)| over the box |e_x|, |e_y| < e0 bound / sqrt(2),',
+        '  as in Sec. 4.',
     ]
     if not data['design_condition_k_mu_gt_k_e_over_2']:
         lines.append('  WARNING: k_mu <= k_e / 2 violates the design condition of the paper.')

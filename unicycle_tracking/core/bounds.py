@@ -75,11 +75,12 @@ def compute_bounds(gains: Gains, envelope: Envelope, *, q1_factor: float = 2.0) 
     q1_factor is the factor in q1 = q1_factor * v_r_max: 2 as the proof derives it, 1 for
     the reading that reproduces the paper's printed mu bounds.
 
-    alpha_max is max |atan2(N, D)| over ||e|| <= e0_bound, v_r in [v_r_min, v_r_max] and
-    |omega_r| <= omega_r_max. (D, N) = (v_r, 0) + M e where M is sqrt(k_e^2 + omega_r^2)
-    times a rotation, so the disc maps onto a disc of radius e0_bound sqrt(k_e^2 + omega_r^2)
-    around (v_r, 0); its largest angle is asin(e0_bound / s), reached at v_r = v_r_min and
-    |omega_r| = omega_r_max. (If that disc reaches D <= 0, alpha_max = pi.)
+    alpha_max is max |atan2(N, D)| over the admissible box that the paper uses in Sec. 4,
+    |e_x|, |e_y| <= e0_bound / sqrt(2) (the square inscribed in the disc (54)), with
+    v_r in [v_r_min, v_r_max] and |omega_r| <= omega_r_max. (D, N) is affine in e, in v_r and
+    in omega_r separately, and the polar angle is monotonic along a line that misses the
+    origin, so the maximum is reached at one of the 4 x 2 x 2 corners; if D <= 0 at a
+    corner, the box reaches the jump of arctan(N/D) and alpha_max = pi.
     """
     if not (math.isfinite(q1_factor) and q1_factor > 0.0):
         raise ConfigError(f'q1_factor must be finite and > 0, got {q1_factor}')
@@ -93,11 +94,24 @@ def compute_bounds(gains: Gains, envelope: Envelope, *, q1_factor: float = 2.0) 
     mu0_bound = _fixed_point(scale, rate)
     delta = math.exp(rate * mu0_bound)
     e0_bound = s / delta
-    ratio = e0_bound / s
-    alpha_max = math.asin(ratio) if ratio < 1.0 else math.pi
+    alpha_max = _alpha_max(k_e, envelope, e0_bound / math.sqrt(2.0))
     return BoundReport(
         s=s, mu0_bound=mu0_bound, e0_bound=e0_bound, delta=delta, alpha_max=alpha_max,
         e_theta0_bound=2.0 * mu0_bound - alpha_max, q1=q1, q2=q2, q1_factor=q1_factor)
+
+
+def _alpha_max(k_e: float, envelope: Envelope, half_width: float) -> float:
+    """Return max |atan2(N, D)| over the corners of the box and the envelope."""
+    largest = 0.0
+    for e_x in (-half_width, half_width):
+        for e_y in (-half_width, half_width):
+            for v_r in (envelope.v_r_min, envelope.v_r_max):
+                for omega_r in (-envelope.omega_r_max, envelope.omega_r_max):
+                    d = v_r - k_e * e_x - omega_r * e_y
+                    if d <= 0.0:
+                        return math.pi
+                    largest = max(largest, abs(math.atan2(omega_r * e_x - k_e * e_y, d)))
+    return largest
 
 
 def _fixed_point(scale: float, rate: float) -> float:
