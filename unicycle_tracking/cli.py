@@ -32,6 +32,11 @@ def _scenario(args: argparse.Namespace) -> Scenario:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run the pure simulator, write the CSV and print a summary."""
     scenario = _scenario(args)
+    out = Path(args.out)
+    if not out.parent.is_dir():
+        raise UserError(f'{out}: the folder {out.parent} does not exist')
+    if out.is_dir():
+        raise UserError(f'{out}: is a folder; give the CSV file to write')
     if args.continuous:
         result = simulate_continuous(scenario.profile, scenario.gains, scenario.start,
                                      duration=scenario.duration, sample_dt=scenario.dt)
@@ -40,10 +45,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                                   dt=scenario.dt, duration=scenario.duration)
     from .reporting import metrics_lines
 
-    out = Path(args.out)
-    if out.parent and not out.parent.exists():
-        raise UserError(f'{out}: the folder {out.parent} does not exist')
-    result.write_csv(out)
+    try:
+        result.write_csv(out)
+    except OSError as exc:
+        raise UserError(f'{out}: cannot write the CSV: {exc.strerror}') from exc
     metrics = tracking_metrics(result.t, result.e_x, result.e_y, result.e_theta, result.mu,
                                result.D, result.v, result.omega, s=scenario.bounds().s)
     mode = 'continuous (DOP853)' if args.continuous else f'sampled, dt = {scenario.dt:g} s'

@@ -412,6 +412,14 @@ class TrajectoryFile(Profile):
                 raise ProfileError(
                     f'{self.source}: v at t = {data["t"][i]:g} is {data["v"][i]:g} m/s but the '
                     f'path moves at {speed[i]:.4g} m/s')
+        if 'omega' in data:
+            _, turn = self.twist(tt)
+            err = np.abs(data['omega'] - turn)
+            i = int(np.argmax(err))
+            if err[i] > 0.05 * max(1.0, abs(float(turn[i]))):
+                raise ProfileError(
+                    f'{self.source}: omega at t = {data["t"][i]:g} is {data["omega"][i]:g} '
+                    f'rad/s but the path turns at {turn[i]:.4g} rad/s')
 
     @classmethod
     def from_csv(cls, path: str) -> TrajectoryFile:
@@ -420,12 +428,17 @@ class TrajectoryFile(Profile):
 
         try:
             with open(path, newline='', encoding='utf-8') as stream:
-                rows = list(csv.reader(line for line in stream if not line.startswith('#')))
+                # Keep each row's line number in the file (comment lines are skipped).
+                rows = [(number, next(csv.reader([line]), []))
+                        for number, line in enumerate(stream, start=1)
+                        if line.strip() and not line.startswith('#')]
         except OSError as exc:
             raise ProfileError(f'{path}: cannot read the trajectory file: {exc.strerror}') from exc
+        except UnicodeDecodeError as exc:
+            raise ProfileError(f'{path}: not a UTF-8 text file ({exc.reason})') from None
         if not rows:
             raise ProfileError(f'{path}: the trajectory file is empty')
-        header = [name.strip() for name in rows[0]]
+        header = [name.strip() for name in rows[0][1]]
         missing = [name for name in ('t', 'x', 'y', 'theta') if name not in header]
         if missing:
             raise ProfileError(
@@ -435,7 +448,7 @@ class TrajectoryFile(Profile):
         if unknown:
             raise ProfileError(f'{path}: unknown column(s) {", ".join(unknown)}')
         columns: dict[str, list[float]] = {name: [] for name in header}
-        for number, row in enumerate(rows[1:], start=2):
+        for number, row in rows[1:]:
             if len(row) != len(header):
                 raise ProfileError(
                     f'{path}:{number}: expected {len(header)} fields, got {len(row)}')

@@ -260,14 +260,18 @@ def _suggest(name: str) -> str:
 
 
 def merge_sections(sections: Mapping[str, Mapping[str, Any]], where: str) -> dict[str, Any]:
-    """Merge /** and every node section into one flat dict; conflicting values are an error."""
+    """Merge /** and every node section into one flat dict.
+
+    Two sections that give one key different values are an error, even /** and a node: the
+    nodes would then run with different values (say, dt) and no simulation could match.
+    """
     merged: dict[str, Any] = dict(sections.get('/**', {}))
     owner = {name: '/**' for name in merged}
     for section, params in sections.items():
         if section == '/**':
             continue
         for name, value in params.items():
-            if name in merged and owner[name] != '/**' and merged[name] != value:
+            if name in merged and merged[name] != value:
                 raise ScenarioError(
                     f'{where}: {name} is {merged[name]!r} in {owner[name]} but {value!r} in '
                     f'{section}; a scenario needs one value')
@@ -393,9 +397,10 @@ def profile_from_params(
         if kind == 'figure_eight':
             return FigureEight(g('profile.a'), g('profile.b'), g('profile.period'),
                                g('profile.cx'), g('profile.cy'))
-        path = Path(g('profile.path'))
-        if not str(path):
+        text = g('profile.path')
+        if not text.strip():  # checked before Path(), which turns '' into '.'
             raise ScenarioError(f'{where}: profile.path is required for profile.type file')
+        path = Path(text)
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
         return TrajectoryFile.from_csv(str(path))
