@@ -14,7 +14,7 @@ from functools import partial
 import math
 import os
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Mapping
 
 import yaml
 
@@ -111,22 +111,54 @@ _SPECS = [
     ParamSpec('envelope.v_r_max', 'double', 1.0, 'envelope override: v_r_max (m/s)', 0.0, INF),
     ParamSpec('envelope.omega_r_max', 'double', 0.0, 'envelope override: max |omega_r| (rad/s)',
               0.0, INF),
+    # How the nodes run. (Declared here too, so that files are checked against one table.)
+    ParamSpec('mode', 'string', 'lockstep',
+              'lockstep: the plant owns sim time and waits for each command; realtime: timers',
+              read_only=True, choices=('lockstep', 'realtime')),
+    ParamSpec('cmd_vel_type', 'string', 'twist_stamped',
+              'cmd_vel message: geometry_msgs/TwistStamped or geometry_msgs/Twist',
+              read_only=True, choices=('twist_stamped', 'twist')),
+    ParamSpec('odom_frame_id', 'string', 'odom', 'fixed frame of odom and reference (REP-105)',
+              read_only=True),
+    ParamSpec('base_frame_id', 'string', 'base_link', 'robot body frame (REP-105)',
+              read_only=True),
+    ParamSpec('reference_rate', 'double', 100.0, 'realtime: reference publishing rate (Hz)',
+              0.1, 10000.0, read_only=True),
+    ParamSpec('plant_rate', 'double', 100.0, 'realtime: plant integration and odom rate (Hz)',
+              0.1, 10000.0, read_only=True),
+    ParamSpec('cmd_timeout', 'double', 0.5,
+              'realtime: the plant holds a command this long (s), then stops', 1e-3, 1e3,
+              read_only=True),
+    ParamSpec('lockstep_retry', 'double', 1.0,
+              'lockstep: the plant re-sends a step if no command came within this time (s)',
+              1e-3, 1e3, read_only=True),
+    ParamSpec('wait_for_peers', 'bool', True,
+              'lockstep: the plant starts only when its peers are matched', read_only=True),
+    ParamSpec('control_trigger', 'string', 'odom',
+              'realtime: compute on each odometry message, or on a timer at control_rate',
+              read_only=True, choices=('odom', 'timer')),
+    ParamSpec('control_rate', 'double', 50.0, 'realtime, timer trigger: control rate (Hz)',
+              0.1, 10000.0, read_only=True),
+    ParamSpec('odom_timeout', 'double', 0.5,
+              'realtime: odometry older than this (s) stops the robot', 1e-3, 1e3),
+    ParamSpec('autostart', 'bool', False,
+              'activate the (lifecycle) controller at start-up instead of waiting',
+              read_only=True),
+    ParamSpec('publish_state', 'bool', True, 'publish tracking/error and tracking/state'),
+    ParamSpec('monitor.q1_factor', 'double', 1.0,
+              'q1 = q1_factor v_r_max in (55): 1 reproduces the printed bounds, 2 the proof',
+              0.1, 10.0, read_only=True),
+    ParamSpec('limits.v_max', 'double', INF, 'limit on |v| after the law (m/s; inf = none)',
+              0.0, INF),
+    ParamSpec('limits.omega_max', 'double', INF, 'limit on |omega| (rad/s; inf = none)', 0.0, INF),
+    ParamSpec('limits.accel_max', 'double', INF, 'limit on |dv/dt| (m/s^2; inf = none)', 0.0, INF),
+    ParamSpec('limits.alpha_max', 'double', INF, 'limit on |domega/dt| (rad/s^2; inf = none)',
+              0.0, INF),
 ]
 
-# Parameters the nodes add (declared here so that files are validated against one table).
-NODE_PARAMETERS: dict[str, ParamSpec] = {}
 PARAMETERS: dict[str, ParamSpec] = {spec.name: spec for spec in _SPECS}
 _ROS_KEYS = ('use_sim_time', 'start_type_description_service')
 _ROS_PREFIXES = ('qos_overrides.',)
-
-
-def register_parameters(specs: Iterable[ParamSpec]) -> None:
-    """Add node parameters to the schema (called by the ROS layer at import)."""
-    for spec in specs:
-        existing = PARAMETERS.get(spec.name)
-        if existing is not None and existing != spec:
-            raise ValueError(f'parameter {spec.name} is declared twice, differently')
-        PARAMETERS[spec.name] = spec
 
 
 @dataclass(frozen=True)
@@ -161,7 +193,7 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
             hint = f' (write {value}.0: ROS 2 parameters are typed)' \
                 if isinstance(value, int) and not isinstance(value, bool) else ''
             raise fail(f'expected a float, got {type(value).__name__} {value!r}{hint}')
-        if not math.isfinite(value):
+        if math.isnan(value) or (math.isinf(value) and spec.high != INF):
             raise fail(f'must be finite, got {value!r}')
         if not spec.low <= value <= spec.high:
             raise fail(f'{value!r} is outside [{spec.low:g}, {spec.high:g}]')

@@ -21,7 +21,7 @@ from .profiles import Profile, ReferenceSample
 
 __all__ = [
     'CSV_COLUMNS', 'SimResult', 'StartPose', 'control', 'simulate_continuous', 'simulate_sampled',
-    'step_count']
+    'step_count', 'step_time_ns']
 
 CSV_COLUMNS = (
     't', 'x', 'y', 'theta', 'x_r', 'y_r', 'theta_r', 'v', 'omega', 'v_r', 'omega_r',
@@ -101,6 +101,15 @@ class SimResult:
             alpha_dot=col([r[5].alpha_dot for r in rows]))
 
 
+def step_time_ns(k: int, dt: float) -> int:
+    """Return t_k = k dt in integer nanoseconds, the resolution of a ROS stamp.
+
+    Both the simulator and the lockstep plant step on this grid, so that a recorded run
+    and the pure simulation see the very same sample times.
+    """
+    return round(k * dt * 1e9)
+
+
 def step_count(duration: float, dt: float) -> int:
     """Return the number of zero-order-hold steps of length dt in duration (rounded)."""
     return int(round(duration / dt))
@@ -124,7 +133,7 @@ def simulate_sampled(
     rows = []
     n = step_count(duration, dt)
     for k in range(n + 1):
-        t = k * dt
+        t = step_time_ns(k, dt) * 1e-9
         ref, out = control(profile, gains, t, x, y, theta)
         rows.append((t, x, y, theta, ref, out))
         x, y, theta = integrate_arc(x, y, theta, out.v, out.omega, dt)

@@ -1,0 +1,243 @@
+"""The tracking controller without ROS: input checks, reference alignment, law, limits, monitor.
+
+The tracking_controller node converts messages to these calls and the results back to
+messages; everything it decides is decided here, so it is tested without rclpy.
+
+Inputs are checked in this order, and a rejected message is counted by reason and dropped:
+`non_finite` (NaN or Inf anywhere), `quaternion` (norm off 1 by more than 1e-3),
+`duplicate` (stamp equal to the last accepted one), `out_of_order` (older stamp).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+import math
+from typing import NamedTuple
+
+from .alignment import ReferenceBuffer
+from .errors import ConfigError
+from .law import Gains, LawOutput, cascade_law, tracking_error
+from .monitor import BoundMonitor, MonitorStatus
+from .profiles import Envelope, ReferenceSample
+
+__all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'quaternion_yaw']
+
+QUATERNION_TOLERANCE = 1e-3
+
+
+def quaternion_yaw(qx: float, qy: float, qz: float, qw: float) -> float | None:
+    """Return the yaw of a unit quaternion, or None if its norm is off 1 (not normalised)."""
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if not abs(norm - 1.0) <= QUATERNION_TOLERANCE:
+        return None
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+@dataclass(frozen=True)
+class CommandLimits:
+    """Limits applied after the law: |v|, |omega|, |dv/dt|, |domega/dt| (inf = none)."""
+
+    v_max: float = math.inf
+    omega_max: float = math.inf
+    accel_max: float = math.inf
+    alpha_max: float = math.inf
+
+    def __post_init__(self) -> None:
+        for name in ('v_max', 'omega_max', 'accel_max', 'alpha_max'):
+            value = getattr(self, name)
+            if math.isnan(value) or value <= 0.0:
+                raise ConfigError(f'limits.{name} must be > 0 (inf for none), got {value}')
+
+    @property
+    def active(self) -> bool:
+        """Whether any limit is finite."""
+        return any(math.isfinite(value) for value in
+                   (self.v_max, self.omega_max, self.accel_max, self.alpha_max))
+
+    def apply(self, v: float, omega: float, previous: tuple[float, float] | None, dt: float
+              ) -> tuple[float, float, str]:
+        """Return (v, omega, which limits bit) for a command dt seconds after `previous`."""
+        hit = []
+        if abs(v) > self.v_max:
+            v, _ = math.copysign(self.v_max, v), hit.append('v_max')
+        if abs(omega) > self.omega_max:
+            omega, _ = math.copysign(self.omega_max, omega), hit.append('omega_max')
+        if previous is not None and dt > 0.0:
+            dv_max, dw_max = self.accel_max * dt, self.alpha_max * dt
+            if abs(v - previous[0]) > dv_max:
+                v, _ = previous[0] + math.copysign(dv_max, v - previous[0]), hit.append('accel')
+            if abs(omega - previous[1]) > dw_max:
+                omega = previous[1] + math.copysign(dw_max, omega - previous[1])
+                hit.append('angular_accel')
+        return v, omega, ','.join(hit)
+
+
+class ControlStep(NamedTuple):
+    """One control decision: the command to send and what it came from."""
+
+    stamp_ns: int
+    v: float
+    omega: float
+    law: LawOutput
+    saturated: str
+
+
+class TrackingCore:
+    """State of the controller: last odometry, recent references, the monitor and counters."""
+
+    def __init__(
+        self,
+        gains: Gains,
+        envelope: Envelope,
+        *,
+        q1_factor: float = 1.0,
+        limits: CommandLimits | None = None,
+        exact_alignment: bool = False,
+        max_extrapolation: float = 0.1,
+    ) -> None:
+        self.gains = gains
+        self.limits = limits or CommandLimits()
+        self.monitor = BoundMonitor(gains, envelope, q1_factor=q1_factor)
+        self.references = ReferenceBuffer(max_extrapolation=max_extrapolation)
+        self.exact_alignment = exact_alignment
+        self.dropped: Counter[str] = Counter()
+        self.odom: tuple[int, float, float, float] | None = None
+        self.last_step: ControlStep | None = None
+        self.saturated_time = 0.0
+        self._pending_pose: dict[int, tuple[float, float, float, float, float]] = {}
+        self._pending_accel: dict[int, tuple[float, float]] = {}
+        self._last_ref_stamp: int | None = None
+
+    # -- configuration -------------------------------------------------------------------
+
+    def set_gains(self, gains: Gains) -> None:
+        """Switch to new gains; the bounds are recomputed."""
+        self.gains = gains
+        self.monitor.set_gains(gains)
+
+    # -- inputs ----------------------------------------------------------------------------
+
+    def _check_order(self, stamp_ns: int, last: int | None) -> str:
+        if last is None or stamp_ns > last:
+            return ''
+        return 'duplicate' if stamp_ns == last else 'out_of_order'
+
+    def _reject(self, kind: str, reason: str) -> str:
+        self.dropped[f'{kind}:{reason}'] += 1
+        return reason
+
+    def accept_odometry(self, stamp_ns: int, x: float, y: float,
+                        quaternion: tuple[float, float, float, float]) -> str:
+        """Take a robot pose; return '' if accepted, else the reason it was dropped."""
+        if not all(math.isfinite(value) for value in (x, y, *quaternion)):
+            return self._reject('odom', 'non_finite')
+        theta = quaternion_yaw(*quaternion)
+        if theta is None:
+            return self._reject('odom', 'quaternion')
+        reason = self._check_order(stamp_ns, self.odom[0] if self.odom else None)
+        if reason:
+            return self._reject('odom', reason)
+        self.odom = (stamp_ns, x, y, theta)
+        return ''
+
+    def accept_reference_pose(self, stamp_ns: int, x: float, y: float,
+                              quaternion: tuple[float, float, float, float],
+                              v: float, omega: float) -> str:
+        """Take a reference pose and twist; it joins the buffer with its accelerations."""
+        if not all(math.isfinite(value) for value in (x, y, v, omega, *quaternion)):
+            return self._reject('reference', 'non_finite')
+        theta = quaternion_yaw(*quaternion)
+        if theta is None:
+            return self._reject('reference', 'quaternion')
+        reason = self._check_order(stamp_ns, self._last_ref_stamp)
+        if reason:
+            return self._reject('reference', reason)
+        self._pending_pose[stamp_ns] = (x, y, theta, v, omega)
+        self._assemble(stamp_ns)
+        return ''
+
+    def accept_reference_accel(self, stamp_ns: int, dv: float, domega: float) -> str:
+        """Take the reference's (v_r', omega_r') for a stamp."""
+        if not (math.isfinite(dv) and math.isfinite(domega)):
+            return self._reject('reference_accel', 'non_finite')
+        reason = self._check_order(stamp_ns, self._last_ref_stamp)
+        if reason:
+            return self._reject('reference_accel', reason)
+        self._pending_accel[stamp_ns] = (dv, domega)
+        self._assemble(stamp_ns)
+        return ''
+
+    def _assemble(self, stamp_ns: int) -> None:
+        if stamp_ns not in self._pending_pose or stamp_ns not in self._pending_accel:
+            if len(self._pending_pose) + len(self._pending_accel) > 64:
+                self._prune(stamp_ns)
+            return
+        x, y, theta, v, omega = self._pending_pose.pop(stamp_ns)
+        dv, domega = self._pending_accel.pop(stamp_ns)
+        self.references.add(stamp_ns, ReferenceSample(stamp_ns * 1e-9, x, y, theta, v, omega,
+                                                      dv, domega))
+        self._last_ref_stamp = stamp_ns
+        self._prune(stamp_ns)
+
+    def _prune(self, newest: int) -> None:
+        """Forget half-received samples older than the newest complete one."""
+        for pending in (self._pending_pose, self._pending_accel):
+            for stamp in [s for s in pending if s < newest]:
+                del pending[stamp]
+
+    # -- control -----------------------------------------------------------------------------
+
+    def compute(self, stamp_ns: int | None = None) -> ControlStep | None:
+        """Evaluate the law for the latest odometry and the reference at its stamp.
+
+        Returns None when there is no odometry yet, no reference at that stamp, or the step
+        for this odometry stamp was already computed. `stamp_ns` stamps the command (the
+        odometry's stamp when None, as lockstep needs).
+        """
+        if self.odom is None:
+            return None
+        odom_stamp, x, y, theta = self.odom
+        if self.last_step is not None and self.last_step.law is not None \
+                and self._last_odom_used == odom_stamp:
+            return None
+        ref = self.references.at(odom_stamp, exact=self.exact_alignment)
+        if ref is None:
+            return None
+        e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
+        out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
+                          self.gains.k_e, self.gains.k_mu)
+        self.monitor.update(ref.t, out)
+        command_stamp = odom_stamp if stamp_ns is None else stamp_ns
+        v, omega, saturated = out.v, out.omega, ''
+        if not (math.isfinite(v) and math.isfinite(omega)):
+            self.dropped['output:non_finite'] += 1
+            v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
+        elif self.limits.active:
+            previous = None
+            dt = 0.0
+            if self.last_step is not None:
+                previous = (self.last_step.v, self.last_step.omega)
+                dt = (command_stamp - self.last_step.stamp_ns) * 1e-9
+            v, omega, saturated = self.limits.apply(v, omega, previous, dt)
+            if saturated and self.last_step is not None:
+                self.saturated_time += max(0.0, dt)
+        step = ControlStep(command_stamp, v, omega, out, saturated)
+        self.last_step = step
+        self._last_odom_used = odom_stamp
+        return step
+
+    _last_odom_used: int | None = None
+
+    @property
+    def dropped_total(self) -> int:
+        """Return how many input messages were dropped, all reasons together."""
+        return sum(self.dropped.values())
+
+    def status(self, *, stale: str = '') -> MonitorStatus:
+        """Return the monitor's status with this controller's counters."""
+        saturated = self.last_step.saturated if self.last_step else ''
+        status = self.monitor.status(stale=stale, dropped=self.dropped_total, saturated=saturated)
+        status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
+        status.values['saturated_time'] = f'{self.saturated_time:.3f}'
+        return status

@@ -1,0 +1,121 @@
+"""The bound monitor: the start conditions (54), (55), e_theta(t0), and D > 0, ||e|| < s.
+
+Levels follow diagnostic_msgs/DiagnosticStatus: OK = 0, WARN = 1, ERROR = 2.
+- ERROR while D <= 0 (the law is past the jump of arctan(N/D); atan2 keeps it finite) and
+  while inputs are stale (the controller then commands zero);
+- WARN while ||e|| >= s, when the start lay outside the guaranteed region, while a command
+  limit is active, and when input messages were dropped;
+- OK otherwise.
+The first violation of each run-time condition is kept with its time and value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+from .bounds import BoundReport, StartCheck, check_start, compute_bounds, d_positive, within_s
+from .law import Gains, LawOutput
+from .profiles import Envelope
+
+__all__ = ['ERROR', 'OK', 'WARN', 'BoundMonitor', 'MonitorStatus']
+
+OK, WARN, ERROR = 0, 1, 2
+LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR'}
+
+
+@dataclass(frozen=True)
+class MonitorStatus:
+    """What the monitor reports: a level, one message, and key/value details."""
+
+    level: int
+    message: str
+    values: dict[str, str] = field(default_factory=dict)
+
+
+class BoundMonitor:
+    """Tracks the paper's conditions along a run; cheap enough to call every step."""
+
+    def __init__(self, gains: Gains, envelope: Envelope, *, q1_factor: float = 1.0) -> None:
+        self._envelope = envelope
+        self._q1_factor = q1_factor
+        self.bounds: BoundReport = compute_bounds(gains, envelope, q1_factor=q1_factor)
+        self.start: StartCheck | None = None
+        self.first_d_violation: tuple[float, float] | None = None
+        self.first_s_violation: tuple[float, float] | None = None
+        self.d_ok = True
+        self.s_ok = True
+        self.samples = 0
+        self.last_t = math.nan
+        self.last_e = math.nan
+        self.last_d = math.nan
+
+    def set_gains(self, gains: Gains) -> None:
+        """Recompute the bounds for new gains (the start check is kept as evaluated)."""
+        self.bounds = compute_bounds(gains, self._envelope, q1_factor=self._q1_factor)
+
+    def update(self, t: float, out: LawOutput) -> None:
+        """Record one law evaluation at time t (s)."""
+        e = math.hypot(out.e_x, out.e_y)
+        if self.start is None:
+            self.start = check_start(self.bounds, out.e_x, out.e_y, out.e_theta, out.mu)
+        self.samples += 1
+        self.last_t, self.last_e, self.last_d = t, e, out.D
+        self.d_ok = d_positive(out.D)
+        self.s_ok = within_s(e, self.bounds.s)
+        if not self.d_ok and self.first_d_violation is None:
+            self.first_d_violation = (t, out.D)
+        if not self.s_ok and self.first_s_violation is None:
+            self.first_s_violation = (t, e)
+
+    def status(self, *, stale: str = '', dropped: int = 0, saturated: str = '') -> MonitorStatus:
+        """Combine the conditions into one status; the worst condition names the message."""
+        b = self.bounds
+        values = {
+            's': f'{b.s:.4f}', 'e0_bound': f'{b.e0_bound:.4f}', 'mu0_bound': f'{b.mu0_bound:.4f}',
+            'e_theta0_bound': f'{b.e_theta0_bound:.4f}', 'q1_factor': f'{self._q1_factor:g}',
+            'samples': str(self.samples), 'dropped': str(dropped),
+        }
+        problems: list[tuple[int, str]] = []
+        if stale:
+            problems.append((ERROR, stale))
+        if self.samples and not self.d_ok:
+            problems.append((ERROR, f'D = {self.last_d:.3f} <= 0 at t = {self.last_t:.2f} s'))
+        if self.samples and not self.s_ok:
+            problems.append((WARN, f'||e|| = {self.last_e:.3f} >= s = {b.s:.3f} at '
+                                   f't = {self.last_t:.2f} s'))
+        if self.start is not None:
+            st = self.start
+            values.update(e0=f'{st.e0_norm:.4f}', mu0=f'{st.mu0:.4f}',
+                          e_theta0=f'{st.e_theta0:.4f}')
+            failed = []
+            if not st.e0_ok:
+                failed.append(f'||e(t0)|| = {st.e0_norm:.3f} >= {b.e0_bound:.3f} (54)')
+            if not st.mu0_ok:
+                failed.append(f'|mu(t0)| = {abs(st.mu0):.3f} >= {b.mu0_bound:.3f} (55)')
+            if not st.e_theta0_ok:
+                failed.append(f'|e_theta(t0)| = {abs(st.e_theta0):.3f} >= '
+                              f'{b.e_theta0_bound:.3f}')
+            if failed:
+                problems.append(
+                    (WARN, 'start outside the guaranteed region: ' + ', '.join(failed)))
+        if saturated:
+            problems.append((WARN, f'command limited ({saturated}): no exponential guarantee'))
+        if dropped:
+            problems.append((WARN, f'{dropped} input message(s) dropped'))
+        if self.first_d_violation is not None:
+            t, d = self.first_d_violation
+            values['first_D_violation'] = f'D = {d:.4f} at t = {t:.2f} s'
+        if self.first_s_violation is not None:
+            t, e = self.first_s_violation
+            values['first_s_violation'] = f'||e|| = {e:.4f} at t = {t:.2f} s'
+        if not problems:
+            if not self.samples:
+                return MonitorStatus(OK, 'waiting for the first sample', values)
+            return MonitorStatus(OK, f'D > 0 and ||e|| < s = {b.s:.3f} hold', values)
+        level = max(level for level, _ in problems)
+        message = '; '.join(text for lvl, text in problems if lvl == level)
+        others = [text for lvl, text in problems if lvl != level]
+        if others:
+            values['also'] = '; '.join(others)
+        return MonitorStatus(level, message, values)

@@ -1,0 +1,153 @@
+"""kinematic_plant: the ideal unicycle (15), integrated exactly under a zero-order hold.
+
+Subscribes `cmd_vel` (geometry_msgs/TwistStamped, or Twist with cmd_vel_type: twist) and
+publishes `odom` (nav_msgs/Odometry, frame_id odom, child_frame_id base_link, twist in the
+child frame: REP-105).
+Lockstep mode (default): the plant owns time. At step k it publishes `/clock` and `odom` at
+t_k = k dt, waits for the command stamped t_k (any Twist, for plain Twist), holds it over
+[t_k, t_k+1) on the exact arc, and only then advances. It starts once its peers are matched
+and re-sends a step after `lockstep_retry` seconds without an answer.
+Realtime mode: integrates at `plant_rate` on the node clock with the last command, which it
+holds for `cmd_timeout` seconds before it stops the robot.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Sequence
+
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+from ..core.kinematics import integrate_arc
+from ..core.simulator import step_count, step_time_ns
+from ..ros.conversions import clock_msg, odometry_msg, time_to_ns
+from ..ros.parameters import declare_parameters, parameter_values
+from ..ros.qos import CONTROL_QOS
+from ..ros.runner import Ticker, run_node
+
+__all__ = ['KinematicPlant', 'main']
+
+
+class KinematicPlant(Node):
+    """Integrates the unicycle from cmd_vel and publishes odometry (and /clock in lockstep)."""
+
+    PARAMETERS = ('dt', 'duration', 'start.x', 'start.y', 'start.theta', 'mode', 'plant_rate',
+                  'cmd_timeout', 'cmd_vel_type', 'odom_frame_id', 'base_frame_id',
+                  'lockstep_retry', 'wait_for_peers')
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('kinematic_plant', **kwargs)
+        declare_parameters(self, self.PARAMETERS)
+        p = parameter_values(self, self.PARAMETERS)
+        self.dt = float(p.get('dt', 0.01))
+        self.steps = step_count(float(p.get('duration', 20.0)), self.dt)
+        self.x, self.y, self.theta = (float(p.get(f'start.{k}', 0.0)) for k in 'x y theta'.split())
+        self.mode = p.get('mode', 'lockstep')
+        self.stamped = p.get('cmd_vel_type', 'twist_stamped') == 'twist_stamped'
+        self.frame_id = p.get('odom_frame_id', 'odom')
+        self.child_frame_id = p.get('base_frame_id', 'base_link')
+        self.cmd_timeout = float(p.get('cmd_timeout', 0.5))
+        self.retry = float(p.get('lockstep_retry', 1.0))
+        self.wait_for_peers = bool(p.get('wait_for_peers', True))
+        self.odom_pub = self.create_publisher(Odometry, 'odom', CONTROL_QOS)
+        msg_type = TwistStamped if self.stamped else Twist
+        self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, CONTROL_QOS)
+        self.command = (0.0, 0.0)
+        self.command_received = -math.inf  # steady time of the last accepted command
+        self.rejected = 0
+        self.k = 0
+        self.started = False
+        self.finished = False
+        self.sent_at = 0.0
+        self.tickers: list[Ticker] = []
+        if self.mode == 'lockstep':
+            if not self.get_parameter('use_sim_time').value:
+                self.set_parameters([Parameter('use_sim_time', value=True)])
+            self.clock_pub = self.create_publisher(Clock, '/clock', CONTROL_QOS)
+            self.tickers.append(Ticker(0.05, self._lockstep_watch))
+        else:
+            self.last_ns: int | None = None
+            self.tickers.append(Ticker(1.0 / float(p.get('plant_rate', 100.0)), self._on_tick))
+
+    # -- lockstep --------------------------------------------------------------------------
+
+    def peers_ready(self) -> bool:
+        """Whether the controller and the reference generator are matched."""
+        return (self.odom_pub.get_subscription_count() >= 1
+                and self.clock_pub.get_subscription_count() >= 1
+                and self.count_publishers(self.resolve_topic_name('cmd_vel')) >= 1)
+
+    def _publish_step(self) -> None:
+        stamp_ns = step_time_ns(self.k, self.dt)
+        self.clock_pub.publish(clock_msg(stamp_ns))
+        self.odom_pub.publish(odometry_msg(
+            stamp_ns, self.x, self.y, self.theta, self.command[0], self.command[1],
+            self.frame_id, self.child_frame_id))
+        self.sent_at = time.monotonic()
+
+    def _lockstep_watch(self) -> None:
+        if self.finished:
+            return
+        if not self.started:
+            if self.wait_for_peers and not self.peers_ready():
+                return
+            self.started = True
+            self.get_logger().info(f'lockstep: starting, {self.steps} steps of {self.dt:g} s')
+            self._publish_step()
+        elif time.monotonic() - self.sent_at > self.retry:
+            self._publish_step()  # the answer was lost or the controller is not active yet
+
+    def _apply(self, v: float, omega: float) -> bool:
+        if not (math.isfinite(v) and math.isfinite(omega)):
+            self.rejected += 1
+            self.get_logger().warning('rejected a non-finite command', throttle_duration_sec=1.0)
+            return False
+        self.command = (v, omega)
+        self.command_received = time.monotonic()
+        return True
+
+    def _on_cmd(self, msg: Twist | TwistStamped) -> None:
+        twist = msg.twist if self.stamped else msg
+        if self.mode != 'lockstep':
+            self._apply(twist.linear.x, twist.angular.z)
+            return
+        if not self.started or self.finished:
+            return
+        if self.stamped and time_to_ns(msg.header.stamp) != step_time_ns(self.k, self.dt):
+            self.rejected += 1  # an answer to an earlier (re-sent) step
+            return
+        if not self._apply(twist.linear.x, twist.angular.z):
+            return
+        if self.k >= self.steps:
+            self.finished = True
+            self.get_logger().info(f'lockstep: finished at step {self.k}')
+            return
+        self.x, self.y, self.theta = integrate_arc(
+            self.x, self.y, self.theta, self.command[0], self.command[1], self.dt)
+        self.k += 1
+        self._publish_step()
+
+    # -- realtime --------------------------------------------------------------------------
+
+    def _on_tick(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if time.monotonic() - self.command_received > self.cmd_timeout:
+            self.command = (0.0, 0.0)
+        if self.last_ns is not None:
+            dt = (now_ns - self.last_ns) * 1e-9
+            if dt > 0.0:
+                self.x, self.y, self.theta = integrate_arc(
+                    self.x, self.y, self.theta, self.command[0], self.command[1], dt)
+        self.last_ns = now_ns
+        self.odom_pub.publish(odometry_msg(now_ns, self.x, self.y, self.theta, self.command[0],
+                                           self.command[1], self.frame_id, self.child_frame_id))
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the kinematic_plant node."""
+    return run_node(KinematicPlant, args)

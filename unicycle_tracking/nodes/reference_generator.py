@@ -1,0 +1,81 @@
+"""reference_generator: publishes the virtual robot (16) of a scenario's profile.
+
+Publishes
+- `reference` (nav_msgs/Odometry): pose in `odom_frame_id`, twist (v_r, omega_r) in the
+  reference's own frame (child_frame_id `reference`);
+- `reference/accel` (geometry_msgs/AccelStamped): accel.linear.x = v_r', accel.angular.z =
+  omega_r', with the same stamp, for the controller's analytic alpha'.
+Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time).
+Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time starts
+at the first sample.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+from ..core.scenario import profile_from_params
+from ..ros.conversions import accel_msg, reference_msg, time_to_ns
+from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
+from ..ros.qos import CONTROL_QOS
+from ..ros.runner import Ticker, run_node
+
+__all__ = ['ReferenceGenerator', 'main']
+
+
+class ReferenceGenerator(Node):
+    """Samples the profile and publishes each sample with its accelerations."""
+
+    PARAMETERS = (*profile_parameter_names(), 'mode', 'reference_rate', 'odom_frame_id')
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('reference_generator', **kwargs)
+        declare_parameters(self, self.PARAMETERS)
+        params = parameter_values(self, self.PARAMETERS)
+        self.profile = profile_from_params(params, where=f'node {self.get_name()}')
+        self.mode = params.get('mode', 'lockstep')
+        self.duration = float(params.get('duration', 20.0))
+        self.frame_id = params.get('odom_frame_id', 'odom')
+        self.reference_pub = self.create_publisher(Odometry, 'reference', CONTROL_QOS)
+        self.accel_pub = self.create_publisher(AccelStamped, 'reference/accel', CONTROL_QOS)
+        self.tickers: list[Ticker] = []
+        self.start_ns: int | None = None
+        self.published = 0
+        if self.mode == 'lockstep':
+            if not self.get_parameter('use_sim_time').value:
+                self.set_parameters([Parameter('use_sim_time', value=True)])
+            self.create_subscription(Clock, '/clock', self._on_clock, CONTROL_QOS)
+        else:
+            rate = float(params.get('reference_rate', 100.0))
+            self.tickers.append(Ticker(1.0 / rate, self._on_tick))
+
+    def _publish(self, stamp_ns: int, t: float) -> None:
+        sample = self.profile.sample(t)
+        self.reference_pub.publish(reference_msg(stamp_ns, sample, self.frame_id))
+        self.accel_pub.publish(accel_msg(stamp_ns, sample))
+        self.published += 1
+
+    def _on_clock(self, msg: Clock) -> None:
+        stamp_ns = time_to_ns(msg.clock)
+        t = stamp_ns * 1e-9
+        if t <= self.duration + 1e-9:
+            self._publish(stamp_ns, t)
+
+    def _on_tick(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if self.start_ns is None:
+            self.start_ns = now_ns
+        t = (now_ns - self.start_ns) * 1e-9
+        if t <= self.duration:
+            self._publish(now_ns, t)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the reference_generator node."""
+    return run_node(ReferenceGenerator, args)

@@ -1,0 +1,275 @@
+"""tracking_controller: the cascade law (19)-(23) with its bound monitor, as a lifecycle node.
+
+Subscribes `odom` (nav_msgs/Odometry), `reference` (nav_msgs/Odometry) and `reference/accel`
+(geometry_msgs/AccelStamped); publishes `cmd_vel` (TwistStamped, or Twist with cmd_vel_type:
+twist), `tracking/error` (geometry_msgs/Vector3Stamped: e_x, e_y, e_theta), `tracking/state`
+(std_msgs/Float64MultiArray, fields in conversions.STATE_FIELDS) and `/diagnostics`.
+
+It is a managed (lifecycle) node: it commands nothing until activated (`autostart: true`
+activates it at start-up; `unicycle-tracking run` activates it once the graph is ready), and
+it publishes a zero command on deactivation and at exit.
+Lockstep mode: it answers each odometry stamp with the command for exactly that stamp, as
+soon as the reference sample of that stamp is there. Realtime mode: on each odometry (or at
+`control_rate`), with the reference aligned to the odometry's stamp (core.alignment); it
+stops the robot when odometry is older than `odom_timeout`.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray
+
+from ..core.controller import CommandLimits, ControlStep, TrackingCore
+from ..core.errors import CoreError
+from ..core.law import Gains
+from ..core.monitor import ERROR, MonitorStatus
+from ..core.scenario import scenario_from_params
+from ..ros.conversions import (
+    error_msg, ns_to_time, quaternion_tuple, state_msg, time_to_ns, twist_command)
+from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
+from ..ros.qos import CONTROL_QOS, STATE_QOS
+from ..ros.runner import Ticker, run_node
+
+__all__ = ['TrackingController', 'main']
+
+_OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
+        'envelope.v_r_max', 'envelope.omega_r_max', 'monitor.q1_factor', 'mode',
+        'cmd_vel_type', 'base_frame_id', 'control_trigger', 'control_rate', 'odom_timeout',
+        'autostart', 'publish_state', 'limits.v_max', 'limits.omega_max', 'limits.accel_max',
+        'limits.alpha_max')
+
+
+class TrackingController(LifecycleNode):
+    """Thin ROS wrapper over core.controller.TrackingCore."""
+
+    PARAMETERS = (*profile_parameter_names(), *_OWN)
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('tracking_controller', **kwargs)
+        declare_parameters(self, self.PARAMETERS)
+        params = parameter_values(self, self.PARAMETERS)
+        scenario = scenario_from_params(params, source=f'node {self.get_name()}')
+        self.mode = params.get('mode', 'lockstep')
+        self.stamped = params.get('cmd_vel_type', 'twist_stamped') == 'twist_stamped'
+        self.base_frame = params.get('base_frame_id', 'base_link')
+        self.odom_timeout = float(params.get('odom_timeout', 0.5))
+        self.publish_state = bool(params.get('publish_state', True))
+        self.core = TrackingCore(
+            scenario.gains, scenario.envelope,
+            q1_factor=float(params.get('monitor.q1_factor', 1.0)),
+            limits=CommandLimits(*(float(params.get(f'limits.{n}', float('inf')))
+                                   for n in ('v_max', 'omega_max', 'accel_max', 'alpha_max'))),
+            exact_alignment=self.mode == 'lockstep')
+        if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
+            self.set_parameters([Parameter('use_sim_time', value=True)])
+        self.active = False
+        self.odom_received = -float('inf')  # steady time of the last accepted odometry
+        self.stale = ''
+        self.last_level = -1
+        self.commands = 0
+        self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel',
+                                             CONTROL_QOS)
+        self.error_pub = self.create_publisher(Vector3Stamped, 'tracking/error', STATE_QOS)
+        self.state_pub = self.create_publisher(Float64MultiArray, 'tracking/state', STATE_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Odometry, 'odom', self._on_odom, CONTROL_QOS)
+        self.create_subscription(Odometry, 'reference', self._on_reference, CONTROL_QOS)
+        self.create_subscription(AccelStamped, 'reference/accel', self._on_accel, CONTROL_QOS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.tickers = [Ticker(1.0, self._publish_diagnostics)]
+        if self.mode != 'lockstep':
+            self.tickers.append(Ticker(0.05, self._watchdog))
+            if params.get('control_trigger', 'odom') == 'timer':
+                self.tickers.append(Ticker(1.0 / float(params.get('control_rate', 50.0)),
+                                           self._control))
+        self.trigger_on_odom = self.mode == 'lockstep' or \
+            params.get('control_trigger', 'odom') == 'odom'
+        if params.get('autostart', False):
+            self.trigger_configure()
+            self.trigger_activate()
+
+    # -- lifecycle -------------------------------------------------------------------------
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = True
+        self.get_logger().info('activated: commanding motion')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = False
+        self.send_zero()
+        self.get_logger().info('deactivated: zero command sent')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = False
+        self.send_zero()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_exit(self) -> None:
+        """Stop the robot: the runner calls this before the node is destroyed."""
+        self.active = False
+        self.send_zero()
+        self.cmd_pub.wait_for_all_acked(timeout=_seconds(0.5))
+        self.get_logger().info(f'exit: zero command sent after {self.commands} commands')
+
+    # -- inputs ----------------------------------------------------------------------------
+
+    def _on_odom(self, msg: Odometry) -> None:
+        stamp_ns = time_to_ns(msg.header.stamp)
+        p = msg.pose.pose.position
+        if self.mode != 'lockstep':
+            age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
+            if age > self.odom_timeout:
+                self.core.dropped['odom:stale'] += 1
+                return
+        reason = self.core.accept_odometry(stamp_ns, p.x, p.y,
+                                           quaternion_tuple(msg.pose.pose.orientation))
+        if reason == 'duplicate' and self.mode == 'lockstep':
+            self._resend(stamp_ns)  # the plant re-sent a step whose answer was lost
+            return
+        if reason:
+            self._report_if_changed()
+            return
+        self.odom_received = time.monotonic()
+        if self.stale:
+            self.get_logger().info('odometry is back: resuming')
+            self.stale = ''
+        if self.trigger_on_odom:
+            self._control()
+
+    def _on_reference(self, msg: Odometry) -> None:
+        p = msg.pose.pose.position
+        self.core.accept_reference_pose(
+            time_to_ns(msg.header.stamp), p.x, p.y, quaternion_tuple(msg.pose.pose.orientation),
+            msg.twist.twist.linear.x, msg.twist.twist.angular.z)
+        if self.mode == 'lockstep':
+            self._control()
+
+    def _on_accel(self, msg: AccelStamped) -> None:
+        self.core.accept_reference_accel(time_to_ns(msg.header.stamp), msg.accel.linear.x,
+                                         msg.accel.angular.z)
+        if self.mode == 'lockstep':
+            self._control()
+
+    # -- control ---------------------------------------------------------------------------
+
+    def _control(self) -> None:
+        if not self.active or self.stale:
+            return
+        stamp = None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
+        step = self.core.compute(stamp)
+        if step is not None:
+            self._send(step)
+
+    def _send(self, step: ControlStep) -> None:
+        self.cmd_pub.publish(twist_command(step.v, step.omega,
+                                           step.stamp_ns if self.stamped else None,
+                                           self.base_frame))
+        self.commands += 1
+        if self.publish_state:
+            odom_stamp = self.core.odom[0] if self.core.odom else step.stamp_ns
+            self.error_pub.publish(error_msg(odom_stamp, step))
+            bounds = self.core.monitor.bounds
+            self.state_pub.publish(state_msg(odom_stamp * 1e-9, step, bounds.s,
+                                             bounds.mu0_bound, max(self.last_level, 0),
+                                             self.core.dropped_total))
+        self._report_if_changed()
+
+    def _resend(self, stamp_ns: int) -> None:
+        last = self.core.last_step
+        if self.active and last is not None and last.stamp_ns == stamp_ns:
+            self.cmd_pub.publish(twist_command(last.v, last.omega,
+                                               stamp_ns if self.stamped else None,
+                                               self.base_frame))
+
+    def send_zero(self) -> None:
+        """Publish a zero command, stamped now."""
+        self.cmd_pub.publish(twist_command(0.0, 0.0, self.get_clock().now().nanoseconds
+                                           if self.stamped else None, self.base_frame))
+
+    def _watchdog(self) -> None:
+        if not self.active:
+            return
+        age = time.monotonic() - self.odom_received
+        if age > self.odom_timeout:
+            if not self.stale:
+                self.get_logger().error(f'no fresh odometry for {self.odom_timeout:g} s: '
+                                        'stopping the robot')
+            self.stale = f'odometry stale: none fresh for {min(age, 1e9):.2f} s > ' \
+                         f'odom_timeout = {self.odom_timeout:g} s; commanding zero'
+            self.send_zero()
+            self._report_if_changed()
+
+    # -- parameters ------------------------------------------------------------------------
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        gains = {'gains.k_e': self.core.gains.k_e, 'gains.k_mu': self.core.gains.k_mu}
+        for param in params:
+            if param.name in gains:
+                if param.type_ != Parameter.Type.DOUBLE:
+                    return SetParametersResult(
+                        successful=False, reason=f'{param.name} must be a double')
+                gains[param.name] = param.value
+            elif param.name == 'odom_timeout':
+                if not (isinstance(param.value, float) and param.value > 0):
+                    return SetParametersResult(successful=False,
+                                               reason='odom_timeout must be a double > 0')
+        try:
+            new = Gains(gains['gains.k_e'], gains['gains.k_mu'])
+        except CoreError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        if new != self.core.gains:
+            self.core.set_gains(new)
+            self.get_logger().info(f'gains changed to k_e = {new.k_e:g}, k_mu = {new.k_mu:g}; '
+                                   f'bounds recomputed (s = {self.core.monitor.bounds.s:.3f})')
+        for param in params:
+            if param.name == 'odom_timeout':
+                self.odom_timeout = float(param.value)
+        return SetParametersResult(successful=True)
+
+    # -- diagnostics -----------------------------------------------------------------------
+
+    def status(self) -> MonitorStatus:
+        """Return the monitor's current status."""
+        return self.core.status(stale=self.stale)
+
+    def _report_if_changed(self) -> None:
+        status = self.status()
+        if status.level != self.last_level:
+            self._publish_diagnostics(status)
+
+    def _publish_diagnostics(self, status: MonitorStatus | None = None) -> None:
+        status = status or self.status()
+        self.last_level = status.level
+        msg = DiagnosticArray()
+        msg.header.stamp = ns_to_time(self.get_clock().now().nanoseconds)
+        values = [KeyValue(key=k, value=v) for k, v in status.values.items()]
+        values.append(KeyValue(key='active', value=str(self.active)))
+        msg.status = [DiagnosticStatus(level=bytes([status.level]),
+                                       name=f'{self.get_name()}: bound monitor',
+                                       message=status.message, hardware_id='unicycle_tracking',
+                                       values=values)]
+        self.diag_pub.publish(msg)
+        if status.level == ERROR:
+            self.get_logger().error(status.message, throttle_duration_sec=1.0)
+
+
+def _seconds(value: float) -> Any:
+    from rclpy.duration import Duration
+
+    return Duration(seconds=value)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the tracking_controller node."""
+    return run_node(TrackingController, args)
+

@@ -1,0 +1,1 @@
+"""The thin ROS 2 layer: message conversions, parameters and the node runner."""

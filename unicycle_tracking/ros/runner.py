@@ -1,0 +1,120 @@
+"""Running nodes: the EventsExecutor loop, periodic tickers, and orderly shutdown on signals.
+
+Two facts of this rclpy (7.1, from the Jazzy wheels) shape this module:
+- `rclpy.experimental.EventsExecutor` is 3-5x faster than SingleThreadedExecutor, but its
+  timers never fire here (and spin at 100 % CPU). Periodic work therefore runs from Tickers:
+  the loop below calls `spin_once(timeout)` with the timeout set to the next tick, on the
+  spinning thread, so every rclpy call stays on one thread.
+- rclpy's own signal handlers shut the context down before node code runs, so a node could
+  not publish its last message (the controller's zero command). SIGINT and SIGTERM only set
+  a flag here; the loop sees it within 0.1 s and returns, and the node's `on_exit()` runs
+  while the context is still valid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import signal
+import sys
+import time
+from types import FrameType
+from typing import Callable, Iterable, Sequence
+
+import rclpy
+from rclpy.executors import Executor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from ..core.errors import CoreError
+
+__all__ = ['Ticker', 'run_node', 'spin_until']
+
+IDLE_WAKE = 0.1
+
+
+@dataclass
+class Ticker:
+    """A periodic callback on the steady clock, run by spin_until between events."""
+
+    period: float
+    callback: Callable[[], None]
+    next_due: float = field(default=0.0)
+
+    def __post_init__(self) -> None:
+        if not self.period > 0.0:
+            raise ValueError(f'a ticker period must be > 0, got {self.period}')
+        self.next_due = time.monotonic() + self.period
+
+    def run_if_due(self, now: float) -> None:
+        """Run the callback if it is due; keep the phase, skip ticks missed by > a period."""
+        if now < self.next_due:
+            return
+        self.callback()
+        self.next_due += self.period
+        if self.next_due < now:
+            self.next_due = now + self.period
+
+
+class _Stop:
+    requested = ''
+
+
+def spin_until(
+    executor: Executor,
+    nodes: Iterable[Node],
+    done: Callable[[], bool],
+    *,
+    timeout: float | None = None,
+) -> bool:
+    """Spin until done() is true or timeout (s) passes; run the nodes' tickers on the way.
+
+    Returns done(). Every node may carry a `tickers` list of Ticker. This is the loop of
+    run_node and of the launch-free tests.
+    """
+    tickers: list[Ticker] = [t for node in nodes for t in getattr(node, 'tickers', ())]
+    deadline = None if timeout is None else time.monotonic() + timeout
+    while not done() and not _Stop.requested:
+        now = time.monotonic()
+        if deadline is not None and now >= deadline:
+            break
+        wait = IDLE_WAKE
+        for ticker in tickers:
+            ticker.run_if_due(now)
+            wait = min(wait, ticker.next_due - now)
+        if deadline is not None:
+            wait = min(wait, deadline - now)
+        executor.spin_once(timeout_sec=max(0.0, wait))
+    return done()
+
+
+def _request_stop(signum: int, frame: FrameType | None) -> None:
+    _Stop.requested = signal.Signals(signum).name
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Create the node, spin it until SIGINT/SIGTERM, shut down in order; return the status."""
+    rclpy.init(args=list(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
+    node: Node | None = None
+    status = 0
+    try:
+        node = factory()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        spin_until(executor, [node], lambda: not rclpy.ok())
+    except KeyboardInterrupt:
+        pass
+    except CoreError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        status = 1
+    finally:
+        if node is not None:
+            on_exit = getattr(node, 'on_exit', None)
+            if callable(on_exit) and rclpy.ok():
+                on_exit()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
