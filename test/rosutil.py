@@ -31,7 +31,7 @@ def scenario_args(name: str, *overrides: str) -> list[str]:
 
 @contextlib.contextmanager
 def ros_context() -> Iterator[Context]:
-    """A private Context, as rclpy's own tests use, on this process's test domain."""
+    """Yield a private Context on this process's test domain, as rclpy's own tests do."""
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
     try:
