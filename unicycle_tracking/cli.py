@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 import sys
 from typing import Callable, Sequence
@@ -68,6 +69,71 @@ def cmd_bounds(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run a scenario through the three nodes as processes, recorded to a bag."""
+    from .core.scenario import resolve_scenario_path
+    from .launching import LauncherError
+    from .orchestrator import RunError, RunOptions, domain_lease, execute, plan_run
+    from .orchestrator import write_run_info
+
+    overrides: dict[str, object] = {}
+    for name, key in (('duration', 'duration'), ('dt', 'dt'), ('k_e', 'gains.k_e'),
+                      ('k_mu', 'gains.k_mu')):
+        value = getattr(args, name)
+        if value is not None:
+            overrides[key] = float(value)
+    if args.start is not None:
+        overrides.update({'start.x': args.start[0], 'start.y': args.start[1],
+                          'start.theta': args.start[2]})
+    path = resolve_scenario_path(args.scenario)
+    scenario = load_scenario(path, **overrides)
+    options = RunOptions(
+        scenario_path=path, scenario_name=scenario.name, overrides=overrides,
+        realtime=args.realtime, record=not args.no_record, bag_dir=Path(args.bag_dir),
+        network=args.network, plant=args.plant, odom_topic=args.odom_topic,
+        cmd_vel_topic=args.cmd_vel_topic, cmd_vel_type=args.cmd_vel_type)
+    try:
+        with domain_lease(os.environ.get('ROS_DOMAIN_ID')) as domain:
+            plan = plan_run(options, scenario, domain_id=domain)
+            from .orchestrator import print_plan
+
+            print(f'{scenario.name}: {scenario.duration:g} s at dt = {scenario.dt:g} s, '
+                  f"{'realtime' if plan.realtime else 'lockstep sim time'}, "
+                  f'k_e = {scenario.gains.k_e:g}, k_mu = {scenario.gains.k_mu:g}')
+            print_plan(plan, sys.stdout)
+            write_run_info(plan, options, scenario)
+            status = execute(plan)
+    except (LauncherError, RunError) as exc:
+        raise UserError(str(exc)) from None
+    if status == 0 and plan.bag_path is not None:
+        _print_bag_summary(plan.bag_path, scenario)
+    return status
+
+
+def _print_bag_summary(bag: Path, scenario: Scenario) -> None:
+    from .analysis import load_run
+    from .reporting import metrics_lines
+
+    run = load_run(bag, scenario.gains)
+    r = run.result
+    metrics = tracking_metrics(r.t, r.e_x, r.e_y, r.e_theta, r.mu, r.D, r.v, r.omega,
+                               s=scenario.bounds(q1_factor=1.0).s)
+    print(f'summary of {bag.name} (recomputed from the bag):')
+    print('\n'.join(metrics_lines(metrics)))
+
+
+def cmd_bag_repair(args: argparse.Namespace) -> int:
+    """Recover a bag whose recorder was killed."""
+    from .bag import BagError, repair_bag
+
+    try:
+        report = repair_bag(args.bag)
+    except BagError as exc:
+        raise UserError(str(exc)) from None
+    print(report.summary())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of every subcommand."""
     parser = argparse.ArgumentParser(
@@ -89,6 +155,35 @@ def build_parser() -> argparse.ArgumentParser:
     bounds.add_argument('scenario', metavar='SCENARIO', help=scenario_help)
     bounds.add_argument('--json', action='store_true', help='machine-readable output')
     bounds.set_defaults(func=cmd_bounds)
+
+    run = sub.add_parser('run', help='run a scenario through the node stack, recorded')
+    run.add_argument('scenario', metavar='SCENARIO', help=scenario_help)
+    run.add_argument('--duration', type=float, help='length (s)')
+    run.add_argument('--dt', type=float, help='step (s)')
+    run.add_argument('--k-e', dest='k_e', type=float, help='override k_e')
+    run.add_argument('--k-mu', dest='k_mu', type=float, help='override k_mu')
+    run.add_argument('--start', type=float, nargs=3, metavar=('X', 'Y', 'THETA'),
+                     help='override the robot start pose')
+    run.add_argument('--realtime', action='store_true',
+                     help='free-running at wall-clock rates instead of lockstep sim time')
+    run.add_argument('--bag-dir', default='bags', help='folder for the bag (default bags/)')
+    run.add_argument('--no-record', action='store_true', help='do not record a bag')
+    run.add_argument('--network', action='store_true',
+                     help='allow DDS beyond localhost (default: ROS_AUTOMATIC_DISCOVERY_RANGE='
+                          'LOCALHOST)')
+    run.add_argument('--plant', choices=('kinematic', 'none'), default='kinematic',
+                     help='none: drive a real base (implies --realtime)')
+    run.add_argument('--odom-topic', default='odom', help='odometry topic (default odom)')
+    run.add_argument('--cmd-vel-topic', default='cmd_vel', help='command topic')
+    run.add_argument('--cmd-vel-type', choices=('twist', 'twist_stamped'),
+                     help='command message type (default: the scenario, else twist_stamped)')
+    run.set_defaults(func=cmd_run)
+
+    bag = sub.add_parser('bag', help='bag tools')
+    bag_sub = bag.add_subparsers(dest='bag_command', metavar='TOOL', required=True)
+    repair = bag_sub.add_parser('repair', help='recover a bag whose recorder was killed')
+    repair.add_argument('bag', metavar='BAG', help='the bag folder (or its .mcap file)')
+    repair.set_defaults(func=cmd_bag_repair)
     return parser
 
 

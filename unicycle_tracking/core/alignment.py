@@ -41,7 +41,7 @@ class ReferenceBuffer:
         self._stamps: list[int] = []
         self._samples: list[ReferenceSample] = []
         self._capacity = capacity
-        self._max_extrapolation_ns = int(max_extrapolation * 1e9)
+        self._max_extrapolation_ns = round(max_extrapolation * 1e9)
 
     def __len__(self) -> int:
         return len(self._stamps)

@@ -31,7 +31,9 @@ def quaternion_yaw(qx: float, qy: float, qz: float, qw: float) -> float | None:
     norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
     if not abs(norm - 1.0) <= QUATERNION_TOLERANCE:
         return None
-    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    # w^2 + x^2 - y^2 - z^2 equals 1 - 2 (y^2 + z^2) for a unit quaternion, and keeps the
+    # yaw exact for the slightly non-unit ones that the tolerance accepts (atan2 is scale-free).
+    return math.atan2(2.0 * (qw * qz + qx * qy), qw * qw + qx * qx - qy * qy - qz * qz)
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,7 @@ class BoundMonitor:
         self._q1_factor = q1_factor
         self.bounds: BoundReport = compute_bounds(gains, envelope, q1_factor=q1_factor)
         self.start: StartCheck | None = None
+        self._start_bounds: BoundReport = self.bounds  # the bounds the start was checked against
         self.first_d_violation: tuple[float, float] | None = None
         self.first_s_violation: tuple[float, float] | None = None
         self.d_ok = True
@@ -59,6 +60,7 @@ class BoundMonitor:
         e = math.hypot(out.e_x, out.e_y)
         if self.start is None:
             self.start = check_start(self.bounds, out.e_x, out.e_y, out.e_theta, out.mu)
+            self._start_bounds = self.bounds
         self.samples += 1
         self.last_t, self.last_e, self.last_d = t, e, out.D
         self.d_ok = d_positive(out.D)
@@ -85,17 +87,17 @@ class BoundMonitor:
             problems.append((WARN, f'||e|| = {self.last_e:.3f} >= s = {b.s:.3f} at '
                                    f't = {self.last_t:.2f} s'))
         if self.start is not None:
-            st = self.start
+            st, sb = self.start, self._start_bounds
             values.update(e0=f'{st.e0_norm:.4f}', mu0=f'{st.mu0:.4f}',
                           e_theta0=f'{st.e_theta0:.4f}')
             failed = []
             if not st.e0_ok:
-                failed.append(f'||e(t0)|| = {st.e0_norm:.3f} >= {b.e0_bound:.3f} (54)')
+                failed.append(f'||e(t0)|| = {st.e0_norm:.3f} >= {sb.e0_bound:.3f} (54)')
             if not st.mu0_ok:
-                failed.append(f'|mu(t0)| = {abs(st.mu0):.3f} >= {b.mu0_bound:.3f} (55)')
+                failed.append(f'|mu(t0)| = {abs(st.mu0):.3f} >= {sb.mu0_bound:.3f} (55)')
             if not st.e_theta0_ok:
                 failed.append(f'|e_theta(t0)| = {abs(st.e_theta0):.3f} >= '
-                              f'{b.e_theta0_bound:.3f}')
+                              f'{sb.e_theta0_bound:.3f}')
             if failed:
                 problems.append(
                     (WARN, 'start outside the guaranteed region: ' + ', '.join(failed)))

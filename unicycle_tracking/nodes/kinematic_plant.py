@@ -38,7 +38,7 @@ class KinematicPlant(Node):
 
     PARAMETERS = ('dt', 'duration', 'start.x', 'start.y', 'start.theta', 'mode', 'plant_rate',
                   'cmd_timeout', 'cmd_vel_type', 'odom_frame_id', 'base_frame_id',
-                  'lockstep_retry', 'wait_for_peers')
+                  'lockstep_retry', 'wait_for_peers', 'recorder_node')
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('kinematic_plant', **kwargs)
@@ -54,6 +54,7 @@ class KinematicPlant(Node):
         self.cmd_timeout = float(p.get('cmd_timeout', 0.5))
         self.retry = float(p.get('lockstep_retry', 1.0))
         self.wait_for_peers = bool(p.get('wait_for_peers', True))
+        self.recorder_node = str(p.get('recorder_node', ''))
         self.odom_pub = self.create_publisher(Odometry, 'odom', CONTROL_QOS)
         msg_type = TwistStamped if self.stamped else Twist
         self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, CONTROL_QOS)
@@ -77,10 +78,19 @@ class KinematicPlant(Node):
     # -- lockstep --------------------------------------------------------------------------
 
     def peers_ready(self) -> bool:
-        """Whether the controller and the reference generator are matched."""
-        return (self.odom_pub.get_subscription_count() >= 1
+        """Whether the controller, the reference generator (and the recorder) are matched."""
+        if not (self.odom_pub.get_subscription_count() >= 1
                 and self.clock_pub.get_subscription_count() >= 1
-                and self.count_publishers(self.resolve_topic_name('cmd_vel')) >= 1)
+                and self.count_publishers(self.resolve_topic_name('cmd_vel')) >= 1):
+            return False
+        if self.recorder_node:
+            for topic in (self.odom_pub.topic_name, '/clock'):
+                names = {info.node_name for info in self.get_subscriptions_info_by_topic(topic)}
+                if self.recorder_node not in names:
+                    return False
+            # Matched in the graph is not yet matched by this publisher: count them too.
+            return self.odom_pub.get_subscription_count() >= 2
+        return True
 
     def _publish_step(self) -> None:
         stamp_ns = step_time_ns(self.k, self.dt)

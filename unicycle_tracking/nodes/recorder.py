@@ -1,0 +1,326 @@
+"""The recorder node: raw subscriptions to the stack's topics, written to a rosbag2 MCAP bag."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+import importlib
+import sys
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+import rclpy
+import rclpy.logging
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
+from rclpy.topic_endpoint_info import TopicEndpointInfo
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+
+from ..bag import (
+    DEFAULT_FLUSH_INTERVAL,
+    BagError,
+    BagWriter,
+    InvalidQosError,
+    UnknownMessageTypeError,
+    qos_profile,
+)
+from ..bag.schemas import schema_for
+
+__all__ = ['ALL_TOPICS', 'DEFAULT_TOPICS', 'Recorder', 'RecorderError', 'main']
+
+# The stack's topics, recorded by default (relative names resolve in the node's namespace).
+DEFAULT_TOPICS: tuple[str, ...] = (
+    'reference', 'reference/accel', 'odom', 'cmd_vel', '/clock', '/diagnostics',
+    'tracking/state', 'tracking/error',
+)
+# ``topics: ['all']`` records every (non-hidden) topic, re-checking the graph periodically.
+ALL_TOPICS = 'all'
+# Subscription queue depth: deep enough that bursts after a stall drop nothing.
+QOS_DEPTH = 1000
+# Seconds between graph checks while listed topics still lack a publisher.
+DISCOVERY_PERIOD = 0.1
+# Seconds between graph checks when recording every topic.
+ALL_DISCOVERY_PERIOD = 0.5
+
+
+class RecorderError(ValueError):
+    """A recorder parameter is missing or invalid."""
+
+
+def offered_profile(qos: QoSProfile) -> dict[str, Any]:
+    """Return a publisher's discovered QoS as a rosbag2 (metadata version 9) profile."""
+    return qos_profile(
+        history=qos.history.name.lower(), depth=qos.depth,
+        reliability=qos.reliability.name.lower(), durability=qos.durability.name.lower(),
+        deadline_ns=qos.deadline.nanoseconds, lifespan_ns=qos.lifespan.nanoseconds,
+        liveliness=qos.liveliness.name.lower(),
+        liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
+
+
+def subscription_qos(publishers: Sequence[TopicEndpointInfo]) -> QoSProfile:
+    """Return a QoS compatible with every publisher, as rosbag2 adapts it, depth QOS_DEPTH.
+
+    Reliable unless some publisher is best effort; transient local only if all are (so latched
+    messages are received); volatile otherwise.
+    """
+    profiles = [p.qos_profile for p in publishers]
+    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
+    latched = bool(profiles) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def message_class(msgtype: str) -> Any:
+    """Import the Python class of ``pkg/msg/Type`` (needed for its type support)."""
+    package, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+class Recorder(Node):
+    """Record topics to a ROS 2 Jazzy bag (MCAP storage), without deserialising anything.
+
+    Each topic is subscribed with ``raw=True`` once the graph shows a publisher (and so its
+    type and offered QoS); until then a steady timer re-checks the graph. Messages are
+    stamped with the node clock at receipt (sim time when ``use_sim_time`` is true), which
+    rosbag2 also uses as the log time. :meth:`close` (also run by :meth:`destroy_node`)
+    finishes the bag; until then it is flushed every ``flush_interval`` seconds, so a killed
+    recorder's bag can be repaired with little loss.
+
+    Parameters (read-only): ``topics`` (string array, default :data:`DEFAULT_TOPICS`;
+    ``['all']`` records every topic), ``bag_path`` (string, required: a new or empty
+    directory), ``flush_interval`` (double, seconds).
+    """
+
+    def __init__(self, node_name: str = 'recorder', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self._subscriptions_by_topic: dict[str, Subscription] = {}
+        self._skipped: set[str] = set()
+        self._bag: BagWriter | None = None
+        self._closed = False
+        try:
+            self._start()
+        except BaseException:
+            self._closed = True
+            if self._bag is not None:
+                self._bag.close()
+            super().destroy_node()
+            raise
+
+    def _start(self) -> None:
+        topics = self._declare_and_read()
+        self._record_all = topics == [ALL_TOPICS]
+        self._wanted = set() if self._record_all else {self._resolve(t) for t in topics}
+        self._bag = BagWriter(self._bag_path, flush_interval=self._flush_interval)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._flush_timer = self.create_timer(
+            max(0.02, min(self._flush_interval, 1.0) / 2), self._bag.maybe_flush, clock=steady)
+        self._discovery_timer = self.create_timer(
+            ALL_DISCOVERY_PERIOD if self._record_all else DISCOVERY_PERIOD, self._discover,
+            clock=steady)
+        what = 'every topic' if self._record_all else ', '.join(sorted(self._wanted))
+        self.get_logger().info(f'recording {what} to {self._bag.path}')
+        self._discover()
+
+    # --- parameters ---
+
+    def _declare_and_read(self) -> list[str]:
+        self.declare_parameter('topics', list(DEFAULT_TOPICS), ParameterDescriptor(
+            description="Topics to record; ['all'] records every topic (graph re-checked).",
+            read_only=True))
+        self.declare_parameter('bag_path', '', ParameterDescriptor(
+            description='Bag directory to create (required; must not exist or be empty).',
+            read_only=True))
+        self.declare_parameter('flush_interval', DEFAULT_FLUSH_INTERVAL, ParameterDescriptor(
+            description='Seconds between flushes to disk: the most a killed recorder loses.',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)],
+            read_only=True))
+        topics = self.get_parameter('topics').value
+        if not isinstance(topics, (list, tuple)) or not topics \
+                or not all(isinstance(t, str) and t for t in topics):
+            raise RecorderError(
+                f'parameter topics must be a non-empty list of topic names, got {topics!r}')
+        topics = list(topics)
+        if ALL_TOPICS in topics and topics != [ALL_TOPICS]:
+            raise RecorderError(f"parameter topics: use ['{ALL_TOPICS}'] alone, got {topics!r}")
+        bag_path = self.get_parameter('bag_path').value
+        if not isinstance(bag_path, str) or not bag_path.strip():
+            raise RecorderError('parameter bag_path is required (a new or empty directory)')
+        self._bag_path = bag_path
+        flush = self.get_parameter('flush_interval').value
+        if isinstance(flush, int) and not isinstance(flush, bool):
+            flush = float(flush)
+        if not isinstance(flush, float) or not 0.0 <= flush <= 60.0:
+            raise RecorderError(f'parameter flush_interval must be in [0, 60] s, got {flush!r}')
+        self._flush_interval = flush
+        return topics
+
+    def _resolve(self, topic: str) -> str:
+        try:
+            return self.resolve_topic_name(topic)
+        except Exception as exc:  # rclpy raises several types for invalid names
+            raise RecorderError(f'parameter topics: invalid topic name {topic!r}: {exc}') from None
+
+    # --- state ---
+
+    @property
+    def bag(self) -> BagWriter:
+        """The bag being written."""
+        assert self._bag is not None
+        return self._bag
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages recorded so far, per subscribed topic (still valid after close)."""
+        return self._bag.counts if self._bag is not None else {}
+
+    @property
+    def subscribed_topics(self) -> list[str]:
+        """Topics subscribed so far."""
+        return sorted(self._subscriptions_by_topic)
+
+    @property
+    def pending_topics(self) -> list[str]:
+        """Listed topics not subscribed yet (no publisher seen); empty when recording all."""
+        return sorted(self._wanted - set(self._subscriptions_by_topic))
+
+    # --- discovery ---
+
+    def _discover(self) -> None:
+        if self._closed:
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self._subscriptions_by_topic or name in self._skipped or not types:
+                continue
+            if self._record_all:
+                if topic_or_service_is_hidden(name):
+                    continue
+            elif name not in self._wanted:
+                continue
+            publishers = self.get_publishers_info_by_topic(name)
+            if publishers:
+                self._subscribe(name, types, publishers)
+        if not self._record_all and not self.pending_topics:
+            self._discovery_timer.cancel()
+
+    def _subscribe(self, name: str, types: Sequence[str],
+                   publishers: Sequence[TopicEndpointInfo]) -> None:
+        msgtype = types[0]
+        if len(types) > 1:
+            self.get_logger().warning(
+                f'{name} has several types {list(types)}; recording it as {msgtype}')
+        try:
+            schema_for(msgtype)
+            cls = message_class(msgtype)
+        except (UnknownMessageTypeError, ImportError, AttributeError, ValueError) as exc:
+            self._skipped.add(name)
+            self.get_logger().error(f'not recording {name} ({msgtype}): {exc}')
+            return
+        try:
+            offered: list[dict[str, Any]] = [offered_profile(p.qos_profile) for p in publishers]
+        except InvalidQosError as exc:
+            self.get_logger().warning(f'{name}: offered QoS not recorded: {exc}')
+            offered = []
+        type_hash = str(publishers[0].topic_type_hash)
+        self.bag.add_topic(name, msgtype, offered_qos_profiles=offered,
+                           type_description_hash=type_hash if type_hash.startswith('RIHS01_')
+                           else None)
+        qos = subscription_qos(publishers)
+        self._subscriptions_by_topic[name] = self.create_subscription(
+            cls, name, self._writer_for(name), qos, raw=True)
+        self.get_logger().debug(
+            f'recording {name} ({msgtype}, {qos.reliability.name.lower()})')
+
+    def _writer_for(self, name: str) -> Callable[[bytes], None]:
+        write = self.bag.write
+        clock = self.get_clock()
+
+        def record(data: bytes) -> None:
+            write(name, clock.now().nanoseconds, data)
+
+        return record
+
+    # --- closing ---
+
+    def close(self) -> None:
+        """Stop recording, finish the bag (summary, metadata.yaml), log a summary; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        for subscription in self._subscriptions_by_topic.values():
+            self.destroy_subscription(subscription)
+        for timer in (getattr(self, '_flush_timer', None),
+                      getattr(self, '_discovery_timer', None)):
+            if timer is not None:
+                self.destroy_timer(timer)
+        if self._bag is None:
+            return
+        self._bag.close()
+        counts = self._bag.counts
+        detail = ', '.join(f'{topic} {count}' for topic, count in sorted(counts.items()))
+        missing = self.pending_topics
+        # After SIGINT/SIGTERM the context is gone and the node's logger could not reach
+        # /rosout any more; a logger that is not the node's still prints.
+        logger = self.get_logger() if self.context.ok() else rclpy.logging.get_logger(
+            f'{self.get_logger().name}.bag')
+        logger.info(
+            f'recorded {sum(counts.values())} messages on {len(counts)} topics to '
+            f'{self._bag.path}' + (f' ({detail})' if detail else '')
+            + (f'; never published: {", ".join(missing)}' if missing else ''))
+
+    def destroy_node(self) -> None:
+        """Close the bag, then destroy the node."""
+        self.close()
+        super().destroy_node()
+
+
+def spin_until_shutdown(executor: Executor, *, period: float = 0.25) -> None:
+    """Spin until the executor's context shuts down (SIGINT or SIGTERM).
+
+    ``EventsExecutor.spin()`` in rclpy 7.1.6 neither fires timers nor returns at shutdown,
+    so this spins in slices and checks the context between them.
+    """
+    context = executor.context
+    while context.ok():
+        executor.spin_once(timeout_sec=period)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the recorder until SIGINT or SIGTERM, then finish the bag; return the exit status."""
+    # rclpy's handlers shut the context down on SIGINT and on SIGTERM; the loop then ends and
+    # the bag is closed below.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
+    node: Recorder | None = None
+    status = 0
+    try:
+        node = Recorder()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        spin_until_shutdown(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (RecorderError, BagError) as exc:
+        print(f'recorder: error: {exc}', file=sys.stderr)
+        status = 1
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())
