@@ -207,10 +207,19 @@ def test_free_running_alignment_interpolates_to_the_odometry_stamp() -> None:
     core.accept_odometry(stamp, 1.2, 1.3, yaw_quaternion(0.3))
     step = core.compute()
     assert step is not None
-    # The reference at 15 ms itself (Hermite error ~1e-11 m): the command agrees to ~1e-9.
-    v, omega = expected_command(1.2, 1.3, 0.3, PROFILE41.sample(stamp * 1e-9))
+    # Against the exact reference at 15 ms: the pose and twist are Hermite-interpolated
+    # (~1e-11), so v agrees to 1e-9. dv, domega are linear in between, off by at most
+    # |f''| h^2 / 8 (1.25e-6 and 9.8e-8 here), and reach omega through alpha' =
+    # (N' D - N D') / v^2 with dalpha'/d(v_r') = -N / v^2, dalpha'/d(omega_r') =
+    # (e_x D + e_y N) / v^2.
+    want = PROFILE41.sample(stamp * 1e-9)
+    v, omega = expected_command(1.2, 1.3, 0.3, want)
     assert step.v == pytest.approx(v, abs=1e-9)
-    assert step.omega == pytest.approx(omega, abs=1e-9)
+    out = step.law
+    gain_dv = abs(out.N) / out.v ** 2
+    gain_dw = abs(out.e_x * out.D + out.e_y * out.N) / out.v ** 2
+    bound = gain_dv * 0.1 * 0.01 ** 2 / 8 + gain_dw * 0.5 * 0.25 ** 3 * 0.01 ** 2 / 8
+    assert abs(step.omega - omega) <= 1.01 * bound + 1e-9
 
 
 # -- the law ---------------------------------------------------------------------------------
@@ -399,6 +408,6 @@ def test_closed_loop_reproduces_simulate_sampled() -> None:
     assert np.max(np.abs(np.array(xs) - expected.x)) < 1e-12
     assert np.max(np.abs(np.array(ys) - expected.y)) < 1e-12
     assert np.max(np.abs(np.array(vs) - expected.v)) < 1e-12
-    assert np.max(np.abs(np.array(omegas) - expected.omega)) < 1e-11
+    assert np.max(np.abs(np.array(omegas) - expected.omega)) < 1e-12
     assert core.dropped_total == 0
     assert core.monitor.samples == 501

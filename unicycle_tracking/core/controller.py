@@ -60,15 +60,18 @@ class CommandLimits:
     def apply(self, v: float, omega: float, previous: tuple[float, float] | None, dt: float
               ) -> tuple[float, float, str]:
         """Return (v, omega, which limits bit) for a command dt seconds after `previous`."""
-        hit = []
+        hit: list[str] = []
         if abs(v) > self.v_max:
-            v, _ = math.copysign(self.v_max, v), hit.append('v_max')
+            v = math.copysign(self.v_max, v)
+            hit.append('v_max')
         if abs(omega) > self.omega_max:
-            omega, _ = math.copysign(self.omega_max, omega), hit.append('omega_max')
+            omega = math.copysign(self.omega_max, omega)
+            hit.append('omega_max')
         if previous is not None and dt > 0.0:
             dv_max, dw_max = self.accel_max * dt, self.alpha_max * dt
             if abs(v - previous[0]) > dv_max:
-                v, _ = previous[0] + math.copysign(dv_max, v - previous[0]), hit.append('accel')
+                v = previous[0] + math.copysign(dv_max, v - previous[0])
+                hit.append('accel')
             if abs(omega - previous[1]) > dw_max:
                 omega = previous[1] + math.copysign(dw_max, omega - previous[1])
                 hit.append('angular_accel')

@@ -1,0 +1,207 @@
+"""`unicycle-tracking run` end to end, as a user runs it, and its fault paths."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+import os
+from pathlib import Path
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip('rclpy')
+
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
+from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+TYPES = {
+    '/odom': 'nav_msgs/msg/Odometry',
+    '/reference': 'nav_msgs/msg/Odometry',
+    '/reference/accel': 'geometry_msgs/msg/AccelStamped',
+    '/cmd_vel': 'geometry_msgs/msg/TwistStamped',
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    '/tracking/state': 'std_msgs/msg/Float64MultiArray',
+    '/tracking/error': 'geometry_msgs/msg/Vector3Stamped',
+}
+
+
+def command() -> list[str]:
+    exe = shutil.which('unicycle-tracking')
+    return [exe] if exe else [sys.executable, '-m', 'unicycle_tracking.cli']
+
+
+def read_bag(path: Path) -> dict[str, list[tuple[int, object]]]:
+    out: dict[str, list[tuple[int, object]]] = {}
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t, reader.deserialize(raw, conn.msgtype)))
+        types = {c.topic: c.msgtype for c in reader.connections}
+    out['__types__'] = [(0, types)]
+    return out
+
+
+def children_of(pid: int) -> list[int]:
+    kids = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                kids.append(int(entry.name))
+    return kids
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = (Path('/proc') / str(pid) / 'stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+def wait_for(predicate: object, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():  # type: ignore[operator]
+            return True
+        time.sleep(0.05)
+    return False
+
+
+class Run:
+    def __init__(self, tmp_path: Path, *args: str) -> None:
+        self.bag_dir = tmp_path / 'bags'
+        self.out = (tmp_path / 'run.out').open('w+')
+        self.proc = subprocess.Popen([*command(), 'run', *args, '--bag-dir', str(self.bag_dir)],
+                                     stdout=self.out, stderr=subprocess.STDOUT)
+        self.kids: list[int] = []
+
+    def output(self) -> str:
+        self.out.flush()
+        self.out.seek(0)
+        return self.out.read()
+
+    def bag(self) -> Path:
+        bags = [p for p in self.bag_dir.iterdir() if not p.name.endswith('.logs')]
+        assert len(bags) == 1, bags
+        return bags[0]
+
+    def started(self) -> bool:
+        self.kids = children_of(self.proc.pid) or self.kids
+        logs = list(self.bag_dir.glob('*.logs/kinematic_plant.log')) if self.bag_dir.exists() \
+            else []
+        return bool(logs) and 'lockstep: starting' in logs[0].read_text()
+
+    def child(self, name: str) -> int:
+        for pid in children_of(self.proc.pid):
+            cmdline = (Path('/proc') / str(pid) / 'cmdline').read_bytes()
+            if name in cmdline.decode(errors='replace'):
+                return pid
+        raise AssertionError(f'no child process {name}')
+
+
+@pytest.fixture
+def run_factory(tmp_path: Path) -> Iterator[object]:
+    runs: list[Run] = []
+
+    def make(*args: str) -> Run:
+        runs.append(Run(tmp_path, *args))
+        return runs[-1]
+
+    yield make
+    for run in runs:
+        if run.proc.poll() is None:
+            run.proc.kill()
+            run.proc.wait()
+        # No orphans: every child of the run is gone once it has exited.
+        kids = run.kids
+        assert wait_for(lambda kids=kids: not any(alive(pid) for pid in kids), 10.0), kids
+        run.out.close()
+
+
+def test_run_records_a_bag_that_matches_the_pure_simulator(run_factory: object) -> None:
+    run = run_factory('straight_test1', '--duration', '5')  # type: ignore[operator]
+    assert run.proc.wait(timeout=120) == 0, run.output()
+    text = run.output()
+    assert text.splitlines()[1].startswith('launcher: ')
+    assert 'tracking_controller: ' in text and '--params-file' in text
+    bag = read_bag(run.bag())
+    types = bag.pop('__types__')[0][1]
+    for topic, msgtype in TYPES.items():
+        assert types.get(topic) == msgtype, topic
+    for topic in ('/odom', '/reference', '/reference/accel', '/clock', '/tracking/state',
+                  '/tracking/error'):
+        assert len(bag[topic]) == 501, topic
+    # 501 commands of the run, then the controller's zero command at exit.
+    cmds = [m for _, m in bag['/cmd_vel']]
+    assert len(cmds) == 502
+    assert cmds[-1].twist.linear.x == 0.0 and cmds[-1].twist.angular.z == 0.0
+    sc = load_scenario('straight_test1', duration=5.0)
+    pure = simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
+    odom = sorted(bag['/odom'], key=lambda item: item[1].header.stamp.sec * 10**9
+                  + item[1].header.stamp.nanosec)
+    x = np.array([m.pose.pose.position.x for _, m in odom])
+    y = np.array([m.pose.pose.position.y for _, m in odom])
+    assert np.max(np.hypot(x - pure.x, y - pure.y)) < 1e-9
+    # In sim mode the bag's log times are sim time: the recorder's clock at receipt, which
+    # is the last /clock it saw: within one step of the stamp, either way.
+    lag = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - t for t, m in odom])
+    assert np.abs(lag).max() <= 10_000_000
+    assert 'summary of' in text and '||e|| < 5 cm' in text
+
+
+def test_a_killed_node_stops_the_run_and_is_named(run_factory: object) -> None:
+    run = run_factory('straight_test1', '--duration', '600')  # type: ignore[operator]
+    assert wait_for(run.started, 60.0), run.output()
+    os.kill(run.child('reference_generator'), signal.SIGKILL)
+    assert run.proc.wait(timeout=60) == 1
+    text = run.output()
+    assert 'error: node reference_generator exited early' in text
+
+
+def test_sigint_leaves_a_readable_bag_whose_last_command_is_zero(run_factory: object) -> None:
+    run = run_factory('straight_test1', '--duration', '600')  # type: ignore[operator]
+    assert wait_for(run.started, 60.0), run.output()
+    time_before = time.monotonic()
+    run.proc.send_signal(signal.SIGINT)
+    assert run.proc.wait(timeout=60) == 130, run.output()
+    assert time.monotonic() - time_before < 30
+    bag = read_bag(run.bag())
+    cmds = [m for _, m in bag['/cmd_vel']]
+    assert len(cmds) > 10
+    assert cmds[-1].twist.linear.x == 0.0 and cmds[-1].twist.angular.z == 0.0
+
+
+def test_a_killed_recorder_leaves_a_bag_that_repair_recovers(run_factory: object) -> None:
+    run = run_factory('straight_test1', '--duration', '600')  # type: ignore[operator]
+    assert wait_for(run.started, 60.0), run.output()
+    bag_path = run.bag()
+    mcap = next(bag_path.glob('*.mcap'))
+    assert wait_for(lambda: mcap.stat().st_size > 200_000, 60.0)
+    os.kill(run.child('recorder'), signal.SIGKILL)
+    assert run.proc.wait(timeout=60) == 1
+    assert 'error: node recorder exited early' in run.output()
+    assert not (bag_path / 'metadata.yaml').exists()
+    repaired = subprocess.run([*command(), 'bag', 'repair', str(bag_path)],
+                              capture_output=True, text=True)
+    assert repaired.returncode == 0, repaired.stdout + repaired.stderr
+    bag = read_bag(bag_path)
+    stamps = sorted(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                    for _, m in bag['/odom'])
+    # Every complete chunk came back: a gap-free run of steps from t = 0, at least what the
+    # file held before the kill less the open chunk (the writer flushes every 0.25 s).
+    assert stamps[0] == 0 and len(stamps) > 100
+    assert np.all(np.diff(stamps) == 10_000_000)
