@@ -411,3 +411,33 @@ def test_closed_loop_reproduces_simulate_sampled() -> None:
     assert np.max(np.abs(np.array(omegas) - expected.omega)) < 1e-12
     assert core.dropped_total == 0
     assert core.monitor.samples == 501
+
+
+# ---------------------------------------------------------------------------------------
+# Anchoring the reference to the robot at activation.
+
+def test_anchor_maps_the_next_reference_onto_the_robot_and_moves_rigidly() -> None:
+    core = TrackingCore(Gains(0.5, 3.3), Envelope(1.0, 2.0, 1.0), exact_alignment=True)
+    robot = (2.0, -1.0, 0.7)
+    core.accept_odometry(0, robot[0], robot[1], (0.0, 0.0, math.sin(0.35), math.cos(0.35)))
+    core.request_anchor()
+    # Reference samples: heading 0 at (0, 0), then 1 m further along +x.
+    ident = (0.0, 0.0, 0.0, 1.0)
+    core.accept_reference_pose(10, 0.0, 0.0, ident, 1.0, 0.0)
+    core.accept_reference_accel(10, 0.0, 0.0)
+    core.accept_reference_pose(20, 1.0, 0.0, ident, 1.0, 0.0)
+    core.accept_reference_accel(20, 0.0, 0.0)
+    first, second = core.references.at(10), core.references.at(20)
+    assert first is not None and second is not None
+    assert (first.x, first.y, first.theta) == pytest.approx(robot)
+    # One metre along the robot's heading 0.7 rad, by hand.
+    assert (second.x, second.y) == pytest.approx((2.0 + math.cos(0.7), -1.0 + math.sin(0.7)))
+    assert second.theta == pytest.approx(0.7)
+
+
+def test_anchor_waits_for_odometry() -> None:
+    core = TrackingCore(Gains(0.5, 3.3), Envelope(1.0, 2.0, 1.0), exact_alignment=True)
+    core.request_anchor()
+    assert core.accept_reference_pose(10, 5.0, 5.0, (0.0, 0.0, 0.0, 1.0), 1.0, 0.0) == ''
+    core.accept_reference_accel(10, 0.0, 0.0)
+    assert len(core.references) == 0 and core.dropped_total == 0

@@ -135,7 +135,10 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
         x, y, th, v, w = refs[stamp]
         dv, dw = accels.get(stamp, (0.0, 0.0))
         buffer.add(stamp, ReferenceSample(stamp * 1e-9, x, y, th, v, w, dv, dw))
-    cmds.sort()
+    # By stamp, then by receipt: of two commands with one stamp (the controller's last
+    # command and the zero command it sends on exit) the first one received is the
+    # law's; sorting whole tuples would pick the smaller v, i.e. the stop command.
+    cmds.sort(key=lambda c: (c[0], c[3]))
     cmd_stamps = [c[0] for c in cmds]
     rows: list[tuple[float, float, float, float, ReferenceSample, Any]] = []
     t0 = odom[0][0]
@@ -143,7 +146,8 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     missing_ref = 0
     last_stamp = None
     for stamp, x, y, th, log_ns in odom:
-        if stamp == last_stamp or not math.isfinite(th):
+        if stamp == last_stamp or not (math.isfinite(x) and math.isfinite(y)
+                                       and math.isfinite(th)):
             continue  # a re-sent lockstep step, or a pose the controller also dropped
         last_stamp = stamp
         ref = buffer.at(stamp)

@@ -113,8 +113,35 @@ class TrackingCore:
         self._pending_pose: dict[int, tuple[float, float, float, float, float]] = {}
         self._pending_accel: dict[int, tuple[float, float]] = {}
         self._last_ref_stamp: int | None = None
+        self._anchor_pending = False
+        self.anchor: tuple[float, float, float, float, float] | None = None
 
     # -- configuration -------------------------------------------------------------------
+
+    def request_anchor(self) -> None:
+        """Anchor the reference to the robot from the next reference sample on.
+
+        That sample is mapped onto the robot's latest pose, and every later sample by the
+        same rigid motion of the plane. Until odometry has arrived, reference samples are
+        not buffered.
+        """
+        self._anchor_pending = True
+        self.anchor = None
+        self.references.clear()
+
+    def _anchored(self, x: float, y: float, theta: float) -> tuple[float, float, float] | None:
+        if self._anchor_pending:
+            if self.odom is None:
+                return None
+            _, robot_x, robot_y, robot_theta = self.odom
+            self.anchor = (robot_theta - theta, x, y, robot_x, robot_y)
+            self._anchor_pending = False
+        if self.anchor is None:
+            return x, y, theta
+        turn, x0, y0, robot_x, robot_y = self.anchor
+        c, s = math.cos(turn), math.sin(turn)
+        return (robot_x + c * (x - x0) - s * (y - y0), robot_y + s * (x - x0) + c * (y - y0),
+                theta + turn)
 
     def set_gains(self, gains: Gains) -> None:
         """Switch to new gains; the bounds are recomputed."""
@@ -158,6 +185,10 @@ class TrackingCore:
         reason = self._check_order(stamp_ns, self._last_ref_stamp)
         if reason:
             return self._reject('reference', reason)
+        anchored = self._anchored(x, y, theta)
+        if anchored is None:
+            return ''  # waiting for odometry to anchor to; not an input error
+        x, y, theta = anchored
         self._pending_pose[stamp_ns] = (x, y, theta, v, omega)
         self._assemble(stamp_ns)
         return ''

@@ -147,6 +147,9 @@ _SPECS = [
     ParamSpec('autostart', 'bool', False,
               'activate the (lifecycle) controller at start-up instead of waiting',
               read_only=True),
+    ParamSpec('anchor_to_robot', 'bool', False,
+              'on activation, move the reference so that it starts at the robot pose '
+              '(otherwise absolute coordinates in odom)', read_only=True),
     ParamSpec('publish_state', 'bool', True, 'publish tracking/error and tracking/state'),
     ParamSpec('monitor.q1_factor', 'double', 1.0,
               'q1 = q1_factor v_r_max in (55): 1 reproduces the printed bounds, 2 the proof',

@@ -7,7 +7,7 @@ Publishes
   omega_r', with the same stamp, for the controller's analytic alpha'.
 Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time).
 Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time starts
-at the first sample.
+once `reference` has a subscriber (the controller), and ends after `duration`.
 """
 
 from __future__ import annotations
@@ -70,7 +70,10 @@ class ReferenceGenerator(Node):
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         if self.start_ns is None:
+            if self.reference_pub.get_subscription_count() == 0:
+                return  # the profile starts when someone listens (the controller)
             self.start_ns = now_ns
+            self.get_logger().info('realtime: reference starts now')
         t = (now_ns - self.start_ns) * 1e-9
         if t <= self.duration:
             self._publish(now_ns, t)

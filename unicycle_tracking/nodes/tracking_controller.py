@@ -43,8 +43,8 @@ __all__ = ['TrackingController', 'main']
 _OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
         'envelope.v_r_max', 'envelope.omega_r_max', 'monitor.q1_factor', 'mode',
         'cmd_vel_type', 'base_frame_id', 'control_trigger', 'control_rate', 'odom_timeout',
-        'autostart', 'publish_state', 'limits.v_max', 'limits.omega_max', 'limits.accel_max',
-        'limits.alpha_max')
+        'autostart', 'anchor_to_robot', 'publish_state', 'limits.v_max', 'limits.omega_max',
+        'limits.accel_max', 'limits.alpha_max')
 
 
 class TrackingController(LifecycleNode):
@@ -62,6 +62,7 @@ class TrackingController(LifecycleNode):
         self.base_frame = params.get('base_frame_id', 'base_link')
         self.odom_timeout = float(params.get('odom_timeout', 0.5))
         self.publish_state = bool(params.get('publish_state', True))
+        self.anchor_to_robot = bool(params.get('anchor_to_robot', False))
         self.core = TrackingCore(
             scenario.gains, scenario.envelope,
             q1_factor=float(params.get('monitor.q1_factor', 1.0)),
@@ -100,6 +101,8 @@ class TrackingController(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
+        if self.anchor_to_robot:
+            self.core.request_anchor()
         self.get_logger().info('activated: commanding motion')
         return TransitionCallbackReturn.SUCCESS
 
