@@ -12,6 +12,7 @@ NODES = {
     'kinematic_plant': 'unicycle_tracking.nodes.kinematic_plant:main',
     'tracking_controller': 'unicycle_tracking.nodes.tracking_controller:main',
     'recorder': 'unicycle_tracking.nodes.recorder:main',
+    'diff_drive_base': 'unicycle_tracking.nodes.diff_drive_base:main',
 }
 
 setup(

@@ -67,6 +67,6 @@ class Stack:
         self.executor.shutdown()
 
 
-def collect(node: Node, msg_type: Any, topic: str, sink: list[Any], depth: int = 1000) -> None:
+def collect(node: Node, msg_type: Any, topic: str, sink: list[Any], depth: int = 1000) -> Any:
     """Subscribe node to topic (reliable, keep-last depth), appending every message to sink."""
-    node.create_subscription(msg_type, topic, sink.append, depth)
+    return node.create_subscription(msg_type, topic, sink.append, depth)

@@ -18,6 +18,7 @@ from rosutil import Stack, collect, ros_context, scenario_args
 import rclpy  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from unicycle_tracking.core.law import tracking_error  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
@@ -85,19 +86,30 @@ def test_three_processes_converge_and_stop_cleanly(executables: dict[str, Path],
         refs: list[Odometry] = []
         cmds: list[TwistStamped] = []
         collect(spy, Odometry, 'odom', odom)
-        collect(spy, Odometry, 'reference', refs)
-        collect(spy, TwistStamped, 'cmd_vel', cmds)
+        ref_sub = collect(spy, Odometry, 'reference', refs)
+        cmd_sub = collect(spy, TwistStamped, 'cmd_vel', cmds)
+        clocks: list[Clock] = []
+        collect(spy, Clock, '/clock', clocks)
         try:
+            extra = {'tracking_controller': ['-p', 'autostart:=true'],
+                     # The plant steps only once the spy listens to odom and /clock, too.
+                     'kinematic_plant': ['-p', 'recorder_node:=spy']}
             for name in NODES:
-                extra = ['-p', 'autostart:=true'] if name == 'tracking_controller' else []
-                processes.start(name, executables[name], ['--ros-args', *args, *extra])
+                if name == 'kinematic_plant':
+                    # As `run` does: the plant last, once the spy hears the others.
+                    assert stack.spin_until(lambda: ref_sub.get_publisher_count() > 0 and
+                                            cmd_sub.get_publisher_count() > 0, 30.0)
+                processes.start(name, executables[name],
+                                ['--ros-args', *args, *extra.get(name, [])])
             end_ns = round(duration * 1e9)
 
             def finished() -> bool:
                 return any(time_to_ns(c.header.stamp) == end_ns for c in cmds)
 
             if not stack.spin_until(finished, timeout=60.0):
-                pytest.fail('no command for the last step; logs:\n' + '\n'.join(
+                last = max((time_to_ns(c.header.stamp) for c in cmds), default=None)
+                pytest.fail(f'no command for the last step ({len(cmds)} commands, last {last}, '
+                            f'{len(odom)} odom); logs:\n' + '\n'.join(
                     processes.log(n)[-2000:] for n in NODES))
             types = dict(spy.get_topic_names_and_types())
             assert types['/odom'] == ['nav_msgs/msg/Odometry']
@@ -108,6 +120,7 @@ def test_three_processes_converge_and_stop_cleanly(executables: dict[str, Path],
             assert types['/tracking/state'] == ['std_msgs/msg/Float64MultiArray']
             assert types['/diagnostics'] == ['diagnostic_msgs/msg/DiagnosticArray']
             # Converged: the paper's 4.3 reaches the reference within about 4 s.
+            stack.spin_until(lambda: len(odom) == len(refs) == round(duration / 0.01) + 1, 10.0)
             last = max(odom, key=lambda m: time_to_ns(m.header.stamp))
             ref = next(r for r in refs if r.header.stamp == last.header.stamp)
             q, qr = last.pose.pose.orientation, ref.pose.pose.orientation

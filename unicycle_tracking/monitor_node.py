@@ -66,12 +66,18 @@ class GraphWatcher:
             self.spin(0.05)
 
     def _recorder_ready(self, names: list[str]) -> bool:
+        """Whether the recorder subscribes to every topic our running nodes publish."""
         if 'recorder' not in names:
             return True
-        for topic in ('/reference', '/reference/accel', '/tracking/state'):
-            subs = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
-            if 'recorder' not in subs:
-                return False
+        ours = {'reference_generator', 'tracking_controller'}
+        for topic, _ in self.node.get_topic_names_and_types():
+            if topic in ('/rosout', '/parameter_events') or topic.endswith('transition_event'):
+                continue
+            publishers = {i.node_name for i in self.node.get_publishers_info_by_topic(topic)}
+            if publishers & ours:
+                subs = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
+                if 'recorder' not in subs:
+                    return False
         return True
 
     def activate_controller(self, check: Callable[[], None]) -> None:

@@ -109,6 +109,9 @@ class TrackingCore:
         self.dropped: Counter[str] = Counter()
         self.odom: tuple[int, float, float, float] | None = None
         self.last_step: ControlStep | None = None
+        # The last command sent, (stamp_ns, v, omega): the base of the rate limits.
+        self.sent: tuple[int, float, float] | None = None
+        self._last_odom_used: int | None = None
         self.saturated_time = 0.0
         self._pending_pose: dict[int, tuple[float, float, float, float, float]] = {}
         self._pending_accel: dict[int, tuple[float, float]] = {}
@@ -234,8 +237,7 @@ class TrackingCore:
         if self.odom is None:
             return None
         odom_stamp, x, y, theta = self.odom
-        if self.last_step is not None and self.last_step.law is not None \
-                and self._last_odom_used == odom_stamp:
+        if self._last_odom_used == odom_stamp:
             return None
         ref = self.references.at(odom_stamp, exact=self.exact_alignment)
         if ref is None:
@@ -252,18 +254,24 @@ class TrackingCore:
         elif self.limits.active:
             previous = None
             dt = 0.0
-            if self.last_step is not None:
-                previous = (self.last_step.v, self.last_step.omega)
-                dt = (command_stamp - self.last_step.stamp_ns) * 1e-9
+            if self.sent is not None:
+                previous = (self.sent[1], self.sent[2])
+                dt = (command_stamp - self.sent[0]) * 1e-9
             v, omega, saturated = self.limits.apply(v, omega, previous, dt)
-            if saturated and self.last_step is not None:
+            if saturated and previous is not None:
                 self.saturated_time += max(0.0, dt)
         step = ControlStep(command_stamp, v, omega, out, saturated)
         self.last_step = step
+        self.sent = (command_stamp, v, omega)
         self._last_odom_used = odom_stamp
         return step
 
-    _last_odom_used: int | None = None
+    def note_stop(self, stamp_ns: int) -> None:
+        """Record that a zero command went out (activation, watchdog, deactivation).
+
+        The rate limits then start from rest: the next command is limited relative to zero.
+        """
+        self.sent = (stamp_ns, 0.0, 0.0)
 
     @property
     def dropped_total(self) -> int:

@@ -25,9 +25,9 @@ from rosgraph_msgs.msg import Clock
 
 from ..core.kinematics import integrate_arc
 from ..core.simulator import step_count, step_time_ns
-from ..ros.conversions import clock_msg, odometry_msg, time_to_ns
+from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
 from ..ros.parameters import declare_parameters, parameter_values
-from ..ros.qos import CONTROL_QOS
+from ..ros.qos import control_qos
 from ..ros.runner import Ticker, run_node
 
 __all__ = ['KinematicPlant', 'main']
@@ -55,9 +55,11 @@ class KinematicPlant(Node):
         self.retry = float(p.get('lockstep_retry', 1.0))
         self.wait_for_peers = bool(p.get('wait_for_peers', True))
         self.recorder_node = str(p.get('recorder_node', ''))
-        self.odom_pub = self.create_publisher(Odometry, 'odom', CONTROL_QOS)
+        qos = control_qos(self.mode)
+        self.odom_pub = self.create_publisher(Odometry, 'odom', qos)
+        self.odom_codec = OdometryCodec(self.frame_id, self.child_frame_id)
         msg_type = TwistStamped if self.stamped else Twist
-        self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, CONTROL_QOS)
+        self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, qos, raw=True)
         self.command = (0.0, 0.0)
         self.command_received = -math.inf  # steady time of the last accepted command
         self.rejected = 0
@@ -69,7 +71,7 @@ class KinematicPlant(Node):
         if self.mode == 'lockstep':
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
-            self.clock_pub = self.create_publisher(Clock, '/clock', CONTROL_QOS)
+            self.clock_pub = self.create_publisher(Clock, '/clock', qos)
             self.tickers.append(Ticker(0.05, self._lockstep_watch))
         else:
             self.last_ns: int | None = None
@@ -92,12 +94,16 @@ class KinematicPlant(Node):
             return self.odom_pub.get_subscription_count() >= 2
         return True
 
+    def _publish_odom(self, stamp_ns: int) -> None:
+        half = 0.5 * self.theta
+        self.odom_pub.publish(self.odom_codec.encode(
+            stamp_ns, self.x, self.y, math.sin(half), math.cos(half), self.command[0],
+            self.command[1]))
+
     def _publish_step(self) -> None:
         stamp_ns = step_time_ns(self.k, self.dt)
-        self.clock_pub.publish(clock_msg(stamp_ns))
-        self.odom_pub.publish(odometry_msg(
-            stamp_ns, self.x, self.y, self.theta, self.command[0], self.command[1],
-            self.frame_id, self.child_frame_id))
+        self.clock_pub.publish(encode_clock(stamp_ns))
+        self._publish_odom(stamp_ns)
         self.sent_at = time.monotonic()
 
     def _lockstep_watch(self) -> None:
@@ -121,17 +127,24 @@ class KinematicPlant(Node):
         self.command_received = time.monotonic()
         return True
 
-    def _on_cmd(self, msg: Twist | TwistStamped) -> None:
-        twist = msg.twist if self.stamped else msg
+    def _on_cmd(self, data: bytes) -> None:
+        try:
+            if self.stamped:
+                stamp_ns, v, omega = TwistStampedCodec.decode(data)
+            else:
+                stamp_ns, (v, omega) = -1, decode_twist(data)
+        except CdrError:
+            self.rejected += 1
+            return
         if self.mode != 'lockstep':
-            self._apply(twist.linear.x, twist.angular.z)
+            self._apply(v, omega)
             return
         if not self.started or self.finished:
             return
-        if self.stamped and time_to_ns(msg.header.stamp) != step_time_ns(self.k, self.dt):
+        if self.stamped and stamp_ns != step_time_ns(self.k, self.dt):
             self.rejected += 1  # an answer to an earlier (re-sent) step
             return
-        if not self._apply(twist.linear.x, twist.angular.z):
+        if not self._apply(v, omega):
             return
         if self.k >= self.steps:
             self.finished = True
@@ -154,8 +167,7 @@ class KinematicPlant(Node):
                 self.x, self.y, self.theta = integrate_arc(
                     self.x, self.y, self.theta, self.command[0], self.command[1], dt)
         self.last_ns = now_ns
-        self.odom_pub.publish(odometry_msg(now_ns, self.x, self.y, self.theta, self.command[0],
-                                           self.command[1], self.frame_id, self.child_frame_id))
+        self._publish_odom(now_ns)
 
 
 def main(args: Sequence[str] | None = None) -> int:

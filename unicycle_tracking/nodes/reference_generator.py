@@ -12,6 +12,7 @@ once `reference` has a subscriber (the controller), and ends after `duration`.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Sequence
 
 from geometry_msgs.msg import AccelStamped
@@ -21,9 +22,9 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from ..core.scenario import profile_from_params
-from ..ros.conversions import accel_msg, reference_msg, time_to_ns
+from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
-from ..ros.qos import CONTROL_QOS
+from ..ros.qos import control_qos
 from ..ros.runner import Ticker, run_node
 
 __all__ = ['ReferenceGenerator', 'main']
@@ -42,27 +43,35 @@ class ReferenceGenerator(Node):
         self.mode = params.get('mode', 'lockstep')
         self.duration = float(params.get('duration', 20.0))
         self.frame_id = params.get('odom_frame_id', 'odom')
-        self.reference_pub = self.create_publisher(Odometry, 'reference', CONTROL_QOS)
-        self.accel_pub = self.create_publisher(AccelStamped, 'reference/accel', CONTROL_QOS)
+        qos = control_qos(self.mode)
+        self.reference_pub = self.create_publisher(Odometry, 'reference', qos)
+        self.accel_pub = self.create_publisher(AccelStamped, 'reference/accel', qos)
+        self.reference_codec = OdometryCodec(self.frame_id, 'reference')
+        self.accel_codec = TwistStampedCodec('reference')  # AccelStamped: the same layout
         self.tickers: list[Ticker] = []
         self.start_ns: int | None = None
         self.published = 0
         if self.mode == 'lockstep':
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
-            self.create_subscription(Clock, '/clock', self._on_clock, CONTROL_QOS)
+            self.create_subscription(Clock, '/clock', self._on_clock, qos, raw=True)
         else:
             rate = float(params.get('reference_rate', 100.0))
             self.tickers.append(Ticker(1.0 / rate, self._on_tick))
 
     def _publish(self, stamp_ns: int, t: float) -> None:
-        sample = self.profile.sample(t)
-        self.reference_pub.publish(reference_msg(stamp_ns, sample, self.frame_id))
-        self.accel_pub.publish(accel_msg(stamp_ns, sample))
+        ref = self.profile.sample(t)
+        half = 0.5 * ref.theta
+        self.reference_pub.publish(self.reference_codec.encode(
+            stamp_ns, ref.x, ref.y, math.sin(half), math.cos(half), ref.v, ref.omega))
+        self.accel_pub.publish(self.accel_codec.encode(stamp_ns, ref.dv, ref.domega))
         self.published += 1
 
-    def _on_clock(self, msg: Clock) -> None:
-        stamp_ns = time_to_ns(msg.clock)
+    def _on_clock(self, data: bytes) -> None:
+        try:
+            stamp_ns = decode_clock(data)
+        except CdrError:
+            return
         t = stamp_ns * 1e-9
         if t <= self.duration + 1e-9:
             self._publish(stamp_ns, t)

@@ -16,6 +16,7 @@ stops the robot when odometry is older than `odom_timeout`.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any, Sequence
 
@@ -32,10 +33,12 @@ from ..core.errors import CoreError
 from ..core.law import Gains
 from ..core.monitor import ERROR, MonitorStatus
 from ..core.scenario import scenario_from_params
-from ..ros.conversions import (
-    error_msg, ns_to_time, quaternion_tuple, state_msg, time_to_ns, twist_command)
+from ..ros.cdr import (
+    CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
+    decode_accel_stamped, encode_twist)
+from ..ros.conversions import STATE_FIELDS, ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
-from ..ros.qos import CONTROL_QOS, STATE_QOS
+from ..ros.qos import STATE_QOS, control_qos
 from ..ros.runner import Ticker, run_node
 
 __all__ = ['TrackingController', 'main']
@@ -76,14 +79,21 @@ class TrackingController(LifecycleNode):
         self.stale = ''
         self.last_level = -1
         self.commands = 0
+        qos = control_qos(self.mode)
         self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel',
-                                             CONTROL_QOS)
+                                             qos)
         self.error_pub = self.create_publisher(Vector3Stamped, 'tracking/error', STATE_QOS)
         self.state_pub = self.create_publisher(Float64MultiArray, 'tracking/state', STATE_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Odometry, 'odom', self._on_odom, CONTROL_QOS)
-        self.create_subscription(Odometry, 'reference', self._on_reference, CONTROL_QOS)
-        self.create_subscription(AccelStamped, 'reference/accel', self._on_accel, CONTROL_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', STATE_QOS)
+        self.cmd_codec = TwistStampedCodec(self.base_frame)
+        self.error_codec = Vector3StampedCodec('reference')
+        self.state_codec = Float64ArrayCodec(','.join(STATE_FIELDS), len(STATE_FIELDS))
+        # Raw subscriptions: the codecs read the few fields used (no message objects).
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos, raw=True)
+        self.create_subscription(Odometry, 'reference', self._on_reference, qos,
+                                 raw=True)
+        self.create_subscription(AccelStamped, 'reference/accel', self._on_accel, qos,
+                                 raw=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.tickers = [Ticker(1.0, self._publish_diagnostics)]
         if self.mode != 'lockstep':
@@ -101,6 +111,9 @@ class TrackingController(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
+        # Odometry has odom_timeout from now to arrive; the limits start from rest.
+        self.odom_received = max(self.odom_received, time.monotonic())
+        self.core.note_stop(self.get_clock().now().nanoseconds)
         if self.anchor_to_robot:
             self.core.request_anchor()
         self.get_logger().info('activated: commanding motion')
@@ -126,16 +139,18 @@ class TrackingController(LifecycleNode):
 
     # -- inputs ----------------------------------------------------------------------------
 
-    def _on_odom(self, msg: Odometry) -> None:
-        stamp_ns = time_to_ns(msg.header.stamp)
-        p = msg.pose.pose.position
+    def _on_odom(self, data: bytes) -> None:
+        try:
+            stamp_ns, x, y, qx, qy, qz, qw, _, _ = OdometryCodec.decode(data)
+        except CdrError:
+            self.core.dropped['odom:malformed'] += 1
+            return
         if self.mode != 'lockstep':
             age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
             if age > self.odom_timeout:
                 self.core.dropped['odom:stale'] += 1
                 return
-        reason = self.core.accept_odometry(stamp_ns, p.x, p.y,
-                                           quaternion_tuple(msg.pose.pose.orientation))
+        reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw))
         if reason == 'duplicate' and self.mode == 'lockstep':
             self._resend(stamp_ns)  # the plant re-sent a step whose answer was lost
             return
@@ -149,17 +164,23 @@ class TrackingController(LifecycleNode):
         if self.trigger_on_odom:
             self._control()
 
-    def _on_reference(self, msg: Odometry) -> None:
-        p = msg.pose.pose.position
-        self.core.accept_reference_pose(
-            time_to_ns(msg.header.stamp), p.x, p.y, quaternion_tuple(msg.pose.pose.orientation),
-            msg.twist.twist.linear.x, msg.twist.twist.angular.z)
+    def _on_reference(self, data: bytes) -> None:
+        try:
+            stamp_ns, x, y, qx, qy, qz, qw, v, omega = OdometryCodec.decode(data)
+        except CdrError:
+            self.core.dropped['reference:malformed'] += 1
+            return
+        self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega)
         if self.mode == 'lockstep':
             self._control()
 
-    def _on_accel(self, msg: AccelStamped) -> None:
-        self.core.accept_reference_accel(time_to_ns(msg.header.stamp), msg.accel.linear.x,
-                                         msg.accel.angular.z)
+    def _on_accel(self, data: bytes) -> None:
+        try:
+            stamp_ns, dv, domega = decode_accel_stamped(data)
+        except CdrError:
+            self.core.dropped['reference_accel:malformed'] += 1
+            return
+        self.core.accept_reference_accel(stamp_ns, dv, domega)
         if self.mode == 'lockstep':
             self._control()
 
@@ -173,31 +194,38 @@ class TrackingController(LifecycleNode):
         if step is not None:
             self._send(step)
 
+    def _command(self, v: float, omega: float, stamp_ns: int) -> bytes:
+        if self.stamped:
+            return self.cmd_codec.encode(stamp_ns, v, omega)
+        return encode_twist(v, omega)
+
     def _send(self, step: ControlStep) -> None:
-        self.cmd_pub.publish(twist_command(step.v, step.omega,
-                                           step.stamp_ns if self.stamped else None,
-                                           self.base_frame))
+        self.cmd_pub.publish(self._command(step.v, step.omega, step.stamp_ns))
         self.commands += 1
         if self.publish_state:
+            law = step.law
             odom_stamp = self.core.odom[0] if self.core.odom else step.stamp_ns
-            self.error_pub.publish(error_msg(odom_stamp, step))
+            self.error_pub.publish(self.error_codec.encode(odom_stamp, law.e_x, law.e_y,
+                                                           law.e_theta))
             bounds = self.core.monitor.bounds
-            self.state_pub.publish(state_msg(odom_stamp * 1e-9, step, bounds.s,
-                                             bounds.mu0_bound, max(self.last_level, 0),
-                                             self.core.dropped_total))
+            e_norm = math.hypot(law.e_x, law.e_y)
+            self.state_pub.publish(self.state_codec.encode([
+                odom_stamp * 1e-9, law.e_x, law.e_y, law.e_theta, law.mu, law.alpha, law.D,
+                law.N, step.v, step.omega, law.alpha_dot, e_norm, bounds.s - e_norm,
+                bounds.mu0_bound - abs(law.mu), float(max(self.last_level, 0)),
+                1.0 if step.saturated else 0.0, float(self.core.dropped_total)]))
         self._report_if_changed()
 
     def _resend(self, stamp_ns: int) -> None:
         last = self.core.last_step
         if self.active and last is not None and last.stamp_ns == stamp_ns:
-            self.cmd_pub.publish(twist_command(last.v, last.omega,
-                                               stamp_ns if self.stamped else None,
-                                               self.base_frame))
+            self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
 
     def send_zero(self) -> None:
         """Publish a zero command, stamped now."""
-        self.cmd_pub.publish(twist_command(0.0, 0.0, self.get_clock().now().nanoseconds
-                                           if self.stamped else None, self.base_frame))
+        now = self.get_clock().now().nanoseconds
+        self.cmd_pub.publish(self._command(0.0, 0.0, now))
+        self.core.note_stop(now)
 
     def _watchdog(self) -> None:
         if not self.active:

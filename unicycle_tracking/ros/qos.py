@@ -4,12 +4,23 @@ from __future__ import annotations
 
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ['CONTROL_QOS', 'STATE_QOS']
+__all__ = ['CONTROL_QOS', 'STATE_QOS', 'control_qos']
 
-# Reliable, keep-last 10: the lockstep loop has one message in flight per topic, and a real
-# base's odometry at 50-100 Hz never queues more than a few.
-CONTROL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST)
-# The controller's state topics: reliable too, so that a recorder loses nothing.
-STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+# Realtime: reliable, keep-last 10. A real base's 50-100 Hz odometry never queues more, and
+# a deeper queue would only deliver stale commands late.
+_REALTIME = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST)
+CONTROL_QOS = _REALTIME  # for realtime-only nodes (the diff-drive base)
+# Lockstep: reliable, keep-last 1000. The control loop has one message in flight, but a
+# reliable keep-last writer overwrites samples a slow reader (the recorder, during a VM stall
+# of 150 ms at thousands of steps per second) has not acknowledged; 1000 keeps them all.
+_LOCKSTEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST)
+# The controller's state topics and /diagnostics: deep, so that a recorder loses nothing.
+STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST)
+
+
+def control_qos(mode: str) -> QoSProfile:
+    """Return the QoS of odom, reference, cmd_vel and /clock for a mode."""
+    return _LOCKSTEP if mode == 'lockstep' else _REALTIME

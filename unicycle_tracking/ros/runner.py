@@ -21,6 +21,7 @@ from types import FrameType
 from typing import Callable, Iterable, Sequence
 
 import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -29,6 +30,9 @@ from rclpy.signals import SignalHandlerOptions
 from ..core.errors import CoreError
 
 __all__ = ['Ticker', 'run_node', 'spin_until']
+
+# Raised by rclpy when an override does not fit a declared parameter's type or range.
+ParameterException = (InvalidParameterTypeException, InvalidParameterValueException)
 
 IDLE_WAKE = 0.1
 
@@ -107,7 +111,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         spin_until(executor, [node], lambda: not rclpy.ok())
     except KeyboardInterrupt:
         pass
-    except CoreError as exc:
+    except (CoreError, ParameterException) as exc:
         print(f'error: {exc}', file=sys.stderr)
         status = 1
     finally:

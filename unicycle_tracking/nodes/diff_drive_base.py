@@ -1,0 +1,214 @@
+"""diff_drive_base: a realistic differential-drive base, as driven by diff_drive_controller.
+
+The realistic sibling of kinematic_plant, in real time only (the node clock). The physics is
+core.diffdrive: wheel-speed limit, first-order motor lag, exact arcs of the true pose,
+quantised (and optionally noisy) encoders, and odometry dead-reckoned from them, so the
+odometry drifts from the true pose.
+
+Subscribes `cmd_vel`: geometry_msgs/TwistStamped (default) or Twist (`cmd_vel_type: twist`).
+As in ros2_control's diff_drive_controller (Jazzy), a command holds until `base.cmd_timeout`
+after its stamp (after its arrival, for Twist), then the base stops; a TwistStamped whose
+stamp is already older than `base.cmd_timeout` is ignored (counted in `rejected['stale']`,
+logged throttled); a zero stamp is taken as "now" (warned once); a future stamp counts as
+now. Non-finite commands are ignored too.
+Publishes, at `base.odom_rate`:
+- `odom` (nav_msgs/Odometry, frame `odom_frame_id`, child `base_frame_id`, twist in the
+  child frame: REP-105): the dead-reckoned pose, the rolling-mean velocity estimate, and
+  the constant covariance diagonals `base.pose_covariance_diagonal` and
+  `base.twist_covariance_diagonal`; unless `base.publish_odom` is false (settable at run
+  time, to cut the odometry);
+- `base/ground_truth` (nav_msgs/Odometry, same frames, zero covariance): the true pose and
+  the true twist from the actual wheel speeds, unless `base.publish_ground_truth` is false.
+The model is advanced lazily to each event (command arrival, odometry tick) in sub-steps of
+at most 1 / `base.physics_rate`, so each command is held over exactly the time it was the
+latest one, and the command timeout cuts in at its exact instant.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+import math
+from typing import Any, Sequence
+
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ..core.diffdrive import DiffDriveConfig, DiffDriveModel, covariance_matrix
+from ..core.errors import ConfigError, ScenarioError
+from ..core.scenario import PARAMETERS
+from ..ros.conversions import odometry_msg, time_to_ns
+from ..ros.parameters import declare_parameters, parameter_values
+from ..ros.qos import CONTROL_QOS
+from ..ros.runner import Ticker, run_node
+
+__all__ = ['DiffDriveBase', 'main']
+
+# Longest stretch of time the model catches up in one go (s): after a longer stall (a
+# suspended process, a clock jump) the base resumes from where it was instead.
+MAX_CATCH_UP = 1.0
+
+_BASE = tuple(name for name in PARAMETERS if name.startswith('base.'))
+
+
+class DiffDriveBase(Node):
+    """Drives core.diffdrive.DiffDriveModel in real time from cmd_vel; publishes odom."""
+
+    PARAMETERS = ('start.x', 'start.y', 'start.theta', 'mode', 'cmd_vel_type',
+                  'odom_frame_id', 'base_frame_id', *_BASE)
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('diff_drive_base', **kwargs)
+        declare_parameters(self, self.PARAMETERS)
+        given = parameter_values(self, self.PARAMETERS)
+
+        def p(name: str) -> Any:
+            return given.get(name, PARAMETERS[name].default)
+
+        try:
+            self.config = DiffDriveConfig(
+                wheel_radius=p('base.wheel_radius'),
+                wheel_separation=p('base.wheel_separation'),
+                wheel_speed_max=p('base.wheel_speed_max'),
+                motor_time_constant=p('base.motor_time_constant'),
+                ticks_per_rev=p('base.encoder_ticks'), encoder_noise=p('base.encoder_noise'),
+                seed=p('base.seed'), velocity_window=p('base.velocity_window'),
+                pose_covariance_diagonal=tuple(p('base.pose_covariance_diagonal')),
+                twist_covariance_diagonal=tuple(p('base.twist_covariance_diagonal')))
+            self.model = DiffDriveModel(self.config, p('start.x'), p('start.y'),
+                                        p('start.theta'))
+        except ConfigError as exc:
+            prefix = '' if str(exc).startswith('start') else 'base.'
+            raise ScenarioError(f'node {self.get_name()}: {prefix}{exc}') from None
+        self.max_step = 1.0 / p('base.physics_rate')
+        self.cmd_timeout_ns = round(p('base.cmd_timeout') * 1e9)
+        self.stamped = p('cmd_vel_type') == 'twist_stamped'
+        self.frame_id = p('odom_frame_id')
+        self.child_frame_id = p('base_frame_id')
+        self.publish_odom = bool(p('base.publish_odom'))
+        self.publish_ground_truth = bool(p('base.publish_ground_truth'))
+        self.pose_covariance = covariance_matrix(self.config.pose_covariance_diagonal)
+        self.twist_covariance = covariance_matrix(self.config.twist_covariance_diagonal)
+        if p('mode') != 'realtime':
+            self.get_logger().warning(
+                f'mode is {p("mode")!r}, but diff_drive_base runs in real time only; run the '
+                'controller and the reference generator with mode:=realtime')
+        self.command = (0.0, 0.0)
+        self.command_ns: int | None = None  # when the command's hold started (stamp)
+        self.commands = 0
+        self.rejected: Counter[str] = Counter()
+        self.odom_published = 0
+        self.last_ns: int | None = None  # node-clock time the model has reached
+        self._warned_zero_stamp = False
+        self.odom_pub = self.create_publisher(Odometry, 'odom', CONTROL_QOS)
+        self.truth_pub = self.create_publisher(Odometry, 'base/ground_truth', CONTROL_QOS)
+        self.create_subscription(TwistStamped if self.stamped else Twist, 'cmd_vel',
+                                 self._on_cmd, CONTROL_QOS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.tickers = [Ticker(1.0 / p('base.odom_rate'), self._on_odom_tick)]
+        self.get_logger().info(
+            f'diff_drive_base: r = {self.config.wheel_radius:g} m, '
+            f'b = {self.config.wheel_separation:g} m, '
+            f'|wheel| <= {self.config.wheel_speed_max:g} rad/s, '
+            f'tau = {self.config.motor_time_constant:g} s, '
+            f'{self.config.ticks_per_rev} ticks/rev, odom at {p("base.odom_rate"):g} Hz')
+
+    # -- physics -------------------------------------------------------------------------
+
+    def _now_ns(self) -> int:
+        return int(self.get_clock().now().nanoseconds)
+
+    def advance_to(self, now_ns: int) -> None:
+        """Advance the model to now_ns, with the command held until its timeout."""
+        if self.last_ns is None or now_ns < self.last_ns:
+            self.last_ns = now_ns  # the first call, or the clock went back: restart here
+            return
+        if now_ns - self.last_ns > MAX_CATCH_UP * 1e9:
+            self.get_logger().warning(
+                f'no physics update for {(now_ns - self.last_ns) * 1e-9:.2f} s: skipping '
+                f'all but the last {MAX_CATCH_UP:g} s', throttle_duration_sec=5.0)
+            self.last_ns = now_ns - round(MAX_CATCH_UP * 1e9)
+        while self.last_ns < now_ns:
+            end, command = now_ns, (0.0, 0.0)
+            if self.command_ns is not None:
+                deadline = self.command_ns + self.cmd_timeout_ns
+                if self.last_ns < deadline:
+                    end, command = min(now_ns, deadline), self.command
+            self.model.advance(command[0], command[1], (end - self.last_ns) * 1e-9,
+                               self.max_step)
+            self.last_ns = end
+
+    # -- commands ------------------------------------------------------------------------
+
+    def _on_cmd(self, msg: Twist | TwistStamped) -> None:
+        now_ns = self._now_ns()
+        if isinstance(msg, TwistStamped):
+            twist = msg.twist
+            stamp_ns = time_to_ns(msg.header.stamp)
+            if stamp_ns == 0:
+                if not self._warned_zero_stamp:
+                    self.get_logger().warning(
+                        'received a TwistStamped with a zero stamp: taking it as now '
+                        '(shown once)')
+                    self._warned_zero_stamp = True
+                stamp_ns = now_ns
+            elif now_ns - stamp_ns > self.cmd_timeout_ns:
+                self.rejected['stale'] += 1
+                self.get_logger().warning(
+                    f'ignored a cmd_vel stamped {(now_ns - stamp_ns) * 1e-9:.3f} s ago '
+                    f'(> base.cmd_timeout = {self.cmd_timeout_ns * 1e-9:g} s); '
+                    f'{self.rejected["stale"]} so far', throttle_duration_sec=1.0)
+                return
+            stamp_ns = min(stamp_ns, now_ns)
+        else:
+            twist = msg
+            stamp_ns = now_ns
+        v, omega = twist.linear.x, twist.angular.z
+        if not (math.isfinite(v) and math.isfinite(omega)):
+            self.rejected['non_finite'] += 1
+            self.get_logger().warning('ignored a non-finite cmd_vel',
+                                      throttle_duration_sec=1.0)
+            return
+        self.advance_to(now_ns)  # the previous command holds up to its arrival
+        self.command = (float(v), float(omega))
+        self.command_ns = stamp_ns
+        self.commands += 1
+
+    # -- outputs -------------------------------------------------------------------------
+
+    def _on_odom_tick(self) -> None:
+        now_ns = self._now_ns()
+        self.advance_to(now_ns)
+        model = self.model
+        if self.publish_ground_truth:
+            self.truth_pub.publish(odometry_msg(now_ns, *model.true_pose, *model.true_twist,
+                                                self.frame_id, self.child_frame_id))
+        if self.publish_odom:
+            msg = odometry_msg(now_ns, *model.odom_pose, *model.odom_twist, self.frame_id,
+                               self.child_frame_id)
+            msg.pose.covariance = self.pose_covariance
+            msg.twist.covariance = self.twist_covariance
+            self.odom_pub.publish(msg)
+            self.odom_published += 1
+
+    # -- parameters ------------------------------------------------------------------------
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        switches = {'base.publish_odom': 'publish_odom',
+                    'base.publish_ground_truth': 'publish_ground_truth'}
+        for param in params:
+            if param.name in switches and param.type_ != Parameter.Type.BOOL:
+                return SetParametersResult(successful=False,
+                                           reason=f'{param.name} must be a bool')
+        for param in params:
+            if param.name in switches:
+                setattr(self, switches[param.name], bool(param.value))
+                self.get_logger().info(f'{param.name} set to {param.value}')
+        return SetParametersResult(successful=True)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the diff_drive_base node."""
+    return run_node(DiffDriveBase, args)
