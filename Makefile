@@ -19,7 +19,7 @@ ENV = . $(BIN)/activate && . install/setup.sh && \
 .PHONY: run test setup bench bench-quick clean
 
 run: setup
-	$(ENV) unicycle-tracking simulate $(SCENARIO) --out bags/$(SCENARIO)-pure.csv
+	$(ENV) unicycle-tracking run $(SCENARIO) --plots
 
 test: setup $(VENV)/.stamp-test
 	$(ENV) python -m pytest $(PYTEST_ARGS) test

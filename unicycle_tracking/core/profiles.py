@@ -404,22 +404,17 @@ class TrajectoryFile(Profile):
             raise ProfileError(
                 f'{self.source}: theta at t = {data["t"][i]:g} differs from the path direction '
                 f'by {gap[i]:.3f} rad; a unicycle moves along its heading')
-        if 'v' in data:
-            speed, _ = self.twist(tt)
-            err = np.abs(data['v'] - speed)
+        speed, turn = self.twist(tt)
+        for column, model, unit, verb in (('v', speed, 'm/s', 'moves'),
+                                          ('omega', turn, 'rad/s', 'turns')):
+            if column not in data:
+                continue
+            err = np.abs(data[column] - model)
             i = int(np.argmax(err))
-            if err[i] > 0.05 * max(1.0, abs(float(speed[i]))):
+            if err[i] > 0.05 * max(1.0, abs(float(model[i]))):
                 raise ProfileError(
-                    f'{self.source}: v at t = {data["t"][i]:g} is {data["v"][i]:g} m/s but the '
-                    f'path moves at {speed[i]:.4g} m/s')
-        if 'omega' in data:
-            _, turn = self.twist(tt)
-            err = np.abs(data['omega'] - turn)
-            i = int(np.argmax(err))
-            if err[i] > 0.05 * max(1.0, abs(float(turn[i]))):
-                raise ProfileError(
-                    f'{self.source}: omega at t = {data["t"][i]:g} is {data["omega"][i]:g} '
-                    f'rad/s but the path turns at {turn[i]:.4g} rad/s')
+                    f'{self.source}: {column} at t = {data["t"][i]:g} is '
+                    f'{data[column][i]:g} {unit} but the path {verb} at {model[i]:.4g} {unit}')
 
     @classmethod
     def from_csv(cls, path: str) -> TrajectoryFile:

@@ -14,7 +14,7 @@ from functools import partial
 import math
 import os
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import yaml
 
@@ -416,33 +416,34 @@ def _series(params: Mapping[str, Any], prefix: str, where: str) -> TimeSeries:
         value = params.get(f'{prefix}.{key}')
         return None if value is None else list(value)
 
-    amp, freq, phase = arr('sin_amplitude'), arr('sin_frequency'), arr('sin_phase')
-    if (amp is None) != (freq is None):
-        raise ScenarioError(f'{where}: {prefix}.sin_amplitude and sin_frequency go together')
-    sinusoids: tuple[Sinusoid, ...] = ()
-    if amp is not None and freq is not None:
-        phase = phase if phase is not None else [0.0] * len(amp)
-        if not len(amp) == len(freq) == len(phase):
-            raise ScenarioError(
-                f'{where}: {prefix}.sin_amplitude, sin_frequency and sin_phase need equal '
-                f'lengths, got {len(amp)}, {len(freq)}, {len(phase)}')
-        sinusoids = tuple(Sinusoid(a, f, p) for a, f, p in zip(amp, freq, phase))
-    elif phase is not None:
-        raise ScenarioError(f'{where}: {prefix}.sin_phase given without sin_amplitude')
-    ra, rb, rc = arr('rational_a'), arr('rational_b'), arr('rational_c')
-    rationals: tuple[Rational, ...] = ()
-    if (rb is None) != (rc is None):
-        raise ScenarioError(f'{where}: {prefix}.rational_b and rational_c go together')
-    if rb is not None and rc is not None:
-        ra = ra if ra is not None else [0.0] * len(rb)
-        if not len(ra) == len(rb) == len(rc):
-            raise ScenarioError(
-                f'{where}: {prefix}.rational_a, rational_b and rational_c need equal lengths, '
-                f'got {len(ra)}, {len(rb)}, {len(rc)}')
-        rationals = tuple(Rational(a, b, c) for a, b, c in zip(ra, rb, rc))
-    elif ra is not None:
-        raise ScenarioError(f'{where}: {prefix}.rational_a given without rational_b, rational_c')
+    sinusoids = tuple(Sinusoid(*row) for row in _columns(
+        arr, ('sin_amplitude', 'sin_frequency'), 'sin_phase', prefix, where))
+    rationals = tuple(Rational(a, b, c) for b, c, a in _columns(
+        arr, ('rational_b', 'rational_c'), 'rational_a', prefix, where))
     return TimeSeries(float(_get(params, f'{prefix}.constant')), sinusoids, rationals)
+
+
+def _columns(
+    arr: Callable[[str], list[float] | None], required: tuple[str, str], optional: str,
+    prefix: str, where: str,
+) -> list[tuple[float, float, float]]:
+    """Zip one family of term arrays into rows (required..., optional), checking lengths.
+
+    The two required arrays go together; the optional one defaults to zeros.
+    """
+    first, second, extra = arr(required[0]), arr(required[1]), arr(optional)
+    if (first is None) != (second is None):
+        raise ScenarioError(f'{where}: {prefix}.{required[0]} and {required[1]} go together')
+    if first is None or second is None:
+        if extra is not None:
+            raise ScenarioError(f'{where}: {prefix}.{optional} given without {required[0]}')
+        return []
+    extra = extra if extra is not None else [0.0] * len(first)
+    if not len(first) == len(second) == len(extra):
+        raise ScenarioError(
+            f'{where}: {prefix}.{required[0]}, {required[1]} and {optional} need equal '
+            f'lengths, got {len(first)}, {len(second)}, {len(extra)}')
+    return list(zip(first, second, extra))
 
 
 _TYPE_KEYS = {

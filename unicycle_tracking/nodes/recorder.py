@@ -11,8 +11,6 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 import rclpy.logging
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import Executor, ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -20,20 +18,20 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
-from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from ..bag import (
     DEFAULT_FLUSH_INTERVAL,
-    BagError,
     BagWriter,
     InvalidQosError,
     UnknownMessageTypeError,
     qos_profile,
 )
 from ..bag.schemas import schema_for
+from ..core.errors import CoreError
+from ..ros.runner import run_node
 
 __all__ = ['ALL_TOPICS', 'DEFAULT_TOPICS', 'Recorder', 'RecorderError', 'main']
 
@@ -52,7 +50,7 @@ DISCOVERY_PERIOD = 0.1
 ALL_DISCOVERY_PERIOD = 0.5
 
 
-class RecorderError(ValueError):
+class RecorderError(CoreError):
     """A recorder parameter is missing or invalid."""
 
 
@@ -286,40 +284,9 @@ class Recorder(Node):
         super().destroy_node()
 
 
-def spin_until_shutdown(executor: Executor, *, period: float = 0.25) -> None:
-    """Spin until the executor's context shuts down (SIGINT or SIGTERM).
-
-    ``EventsExecutor.spin()`` in rclpy 7.1.6 neither fires timers nor returns at shutdown,
-    so this spins in slices and checks the context between them.
-    """
-    context = executor.context
-    while context.ok():
-        executor.spin_once(timeout_sec=period)
-
-
 def main(args: list[str] | None = None) -> int:
     """Run the recorder until SIGINT or SIGTERM, then finish the bag; return the exit status."""
-    # rclpy's handlers shut the context down on SIGINT and on SIGTERM; the loop then ends and
-    # the bag is closed below.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
-    node: Recorder | None = None
-    status = 0
-    try:
-        node = Recorder()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        spin_until_shutdown(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (RecorderError, BagError) as exc:
-        print(f'recorder: error: {exc}', file=sys.stderr)
-        status = 1
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(Recorder, args)
 
 
 if __name__ == '__main__':

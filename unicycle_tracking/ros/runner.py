@@ -27,6 +27,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from ..bag.errors import BagError
 from ..core.errors import CoreError
 
 __all__ = ['Ticker', 'run_node', 'spin_until']
@@ -111,7 +112,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         spin_until(executor, [node], lambda: not rclpy.ok())
     except KeyboardInterrupt:
         pass
-    except (CoreError, ParameterException) as exc:
+    except (CoreError, BagError, ParameterException) as exc:
         print(f'error: {exc}', file=sys.stderr)
         status = 1
     finally:
