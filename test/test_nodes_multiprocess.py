@@ -93,7 +93,7 @@ def test_three_processes_converge_and_stop_cleanly(executables: dict[str, Path],
         try:
             extra = {'tracking_controller': ['-p', 'autostart:=true'],
                      # The plant steps only once the spy listens to odom and /clock, too.
-                     'kinematic_plant': ['-p', 'recorder_node:=spy']}
+                     'kinematic_plant': ['-p', 'wait_for_nodes:=[spy]']}
             for name in NODES:
                 if name == 'kinematic_plant':
                     # As `run` does: the plant last, once the spy hears the others.

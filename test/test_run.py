@@ -157,9 +157,10 @@ def test_run_records_a_bag_that_matches_the_pure_simulator(run_factory: object) 
     y = np.array([m.pose.pose.position.y for _, m in odom])
     assert np.max(np.hypot(x - pure.x, y - pure.y)) < 1e-9
     # In sim mode the bag's log times are sim time: the recorder's clock at receipt, which
-    # is the last /clock it saw: close to the stamp (wall-clock times would be ~1.8e18 ns).
+    # is the last /clock it saw, which trails the stamps while the recorder catches up
+    # (wall-clock times would be ~1.8e18 ns).
     lag = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - t for t, m in odom])
-    assert np.abs(lag).max() <= 100_000_000
+    assert np.abs(lag).max() <= 1_000_000_000
     assert 'summary of' in text and '||e|| < 5 cm' in text
 
 
@@ -190,7 +191,7 @@ def test_a_killed_recorder_leaves_a_bag_that_repair_recovers(run_factory: object
     assert wait_for(run.started, 60.0), run.output()
     bag_path = run.bag()
     mcap = next(bag_path.glob('*.mcap'))
-    assert wait_for(lambda: mcap.stat().st_size > 200_000, 60.0)
+    assert wait_for(lambda: mcap.stat().st_size > 1_000_000, 60.0)
     os.kill(run.child('recorder'), signal.SIGKILL)
     assert run.proc.wait(timeout=60) == 1
     assert 'error: node recorder exited early' in run.output()

@@ -106,20 +106,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (LauncherError, RunError) as exc:
         raise UserError(str(exc)) from None
     if status == 0 and plan.bag_path is not None:
-        _print_bag_summary(plan.bag_path, scenario)
+        from .inspect import inspect_bag
+
+        inspection = inspect_bag(plan.bag_path)  # gains from the run.json beside the bag
+        print(f'summary of {plan.bag_path.name} (recomputed from the bag):')
+        print(inspection.table())
+        if args.plots:
+            folder = plan.bag_path.parent / f'{plan.bag_path.name}.plots'
+            paths = inspection.write_plots(folder)
+            print(f'figures: {folder} ({", ".join(sorted(p.name for p in paths.values()))})')
     return status
-
-
-def _print_bag_summary(bag: Path, scenario: Scenario) -> None:
-    from .analysis import load_run
-    from .reporting import metrics_lines
-
-    run = load_run(bag, scenario.gains)
-    r = run.result
-    metrics = tracking_metrics(r.t, r.e_x, r.e_y, r.e_theta, r.mu, r.D, r.v, r.omega,
-                               s=scenario.bounds(q1_factor=1.0).s)
-    print(f'summary of {bag.name} (recomputed from the bag):')
-    print('\n'.join(metrics_lines(metrics)))
 
 
 def cmd_bag_repair(args: argparse.Namespace) -> int:
@@ -131,6 +127,33 @@ def cmd_bag_repair(args: argparse.Namespace) -> int:
     except BagError as exc:
         raise UserError(str(exc)) from None
     print(report.summary())
+    return 0
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    """Print the metrics, bounds and loop health of a recorded bag."""
+    from .analysis import TopicNames
+    from .inspect import inspect_bag
+
+    names = TopicNames(args.odom_topic, args.reference_topic, args.reference_accel_topic,
+                       args.cmd_vel_topic)
+    inspection = inspect_bag(args.bag, scenario=args.scenario, k_e=args.k_e, k_mu=args.k_mu,
+                             names=names, salvage=args.salvage)
+    if args.csv:
+        inspection.write_csv(args.csv)
+    if args.plots:
+        inspection.write_plots(args.plots)
+    print(json.dumps(inspection.as_dict(), indent=2) if args.json else inspection.table())
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Run the paper's four scenarios through the stack and write DIR/REPORT.md."""
+    from .reproduce import reproduce, summary_lines
+
+    result = reproduce(args.out, quick=args.quick, jobs=args.jobs,
+                       progress=lambda line: print(line, flush=True))
+    print('\n'.join(summary_lines(result)))
     return 0
 
 
@@ -175,9 +198,40 @@ def build_parser() -> argparse.ArgumentParser:
                      help='none: drive a real base (implies --realtime)')
     run.add_argument('--odom-topic', default='odom', help='odometry topic (default odom)')
     run.add_argument('--cmd-vel-topic', default='cmd_vel', help='command topic')
+    run.add_argument('--plots', action='store_true',
+                     help='also write the figures of the run beside its bag')
     run.add_argument('--cmd-vel-type', choices=('twist', 'twist_stamped'),
                      help='command message type (default: the scenario, else twist_stamped)')
     run.set_defaults(func=cmd_run)
+
+    inspect = sub.add_parser('inspect', help='metrics, bounds and loop health of a recorded bag')
+    inspect.add_argument('bag', metavar='BAG', help='the bag folder (or its .mcap file)')
+    inspect.add_argument('--json', action='store_true', help='machine-readable output')
+    inspect.add_argument('--plots', metavar='DIR', help='write PNG figures into DIR')
+    inspect.add_argument('--csv', metavar='FILE', help="write the time series (simulate's CSV)")
+    inspect.add_argument('--scenario', metavar='SCENARIO',
+                         help=f'gains and envelope from {scenario_help} (default: the '
+                              'run.json beside the bag)')
+    inspect.add_argument('--k-e', dest='k_e', type=float, help='k_e (overrides the source)')
+    inspect.add_argument('--k-mu', dest='k_mu', type=float, help='k_mu (overrides the source)')
+    inspect.add_argument('--odom-topic', default='/odom', help='default /odom')
+    inspect.add_argument('--reference-topic', default='/reference', help='default /reference')
+    inspect.add_argument('--reference-accel-topic', default='/reference/accel',
+                         help='default /reference/accel')
+    inspect.add_argument('--cmd-vel-topic', default='/cmd_vel', help='default /cmd_vel')
+    inspect.add_argument('--salvage', action='store_true',
+                         help='inspect a repaired temporary copy of an unfinished bag')
+    inspect.set_defaults(func=cmd_inspect)
+
+    reproduce = sub.add_parser('reproduce',
+                               help="run the paper's scenarios through the stack, check claims")
+    reproduce.add_argument('--out', default='reproduction', metavar='DIR',
+                           help='output folder (default reproduction/)')
+    reproduce.add_argument('--quick', action='store_true',
+                           help='short runs: checks the structure, not the settling claims')
+    reproduce.add_argument('--jobs', type=int, metavar='N',
+                           help='runs at a time (default 4 with --quick, else 2)')
+    reproduce.set_defaults(func=cmd_reproduce)
 
     bag = sub.add_parser('bag', help='bag tools')
     bag_sub = bag.add_subparsers(dest='bag_command', metavar='TOOL', required=True)

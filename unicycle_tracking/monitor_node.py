@@ -35,7 +35,7 @@ class GraphWatcher:
         self.sim_time = 0.0
         self.node.create_subscription(
             Clock, '/clock', self._on_clock,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
 
     def _on_clock(self, msg: object) -> None:
         clock = msg.clock  # type: ignore[attr-defined]

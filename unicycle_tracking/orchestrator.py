@@ -125,8 +125,10 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
     specs.append(('tracking_controller', [*common, *remaps]))
     if options.plant == 'kinematic':
         plant = [*common, *remaps]
-        if bag_path is not None and not realtime:
-            plant += _param('recorder_node', 'recorder')
+        if not realtime:
+            # The run's own watcher follows /clock; the recorder must hear the first step.
+            waited = ['unicycle_tracking_run'] + (['recorder'] if bag_path is not None else [])
+            plant += ['-p', 'wait_for_nodes:=[' + ','.join(waited) + ']']
         specs.append(('kinematic_plant', plant))
     elif options.plant != 'none':
         raise RunError(f'unknown plant {options.plant!r}: use kinematic or none')

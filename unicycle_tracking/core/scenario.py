@@ -134,9 +134,9 @@ _SPECS = [
               1e-3, 1e3, read_only=True),
     ParamSpec('wait_for_peers', 'bool', True,
               'lockstep: the plant starts only when its peers are matched', read_only=True),
-    ParamSpec('recorder_node', 'string', '',
-              'lockstep: the plant also waits for this node to subscribe to odom and /clock',
-              read_only=True),
+    ParamSpec('wait_for_nodes', 'string_array', None,
+              'lockstep: the plant also waits for these nodes to subscribe to /clock (and '
+              'for every subscriber of odom and /clock to be matched)', read_only=True),
     ParamSpec('control_trigger', 'string', 'odom',
               'realtime: compute on each odometry message, or on a timer at control_rate',
               read_only=True, choices=('odom', 'timer')),

@@ -6,7 +6,8 @@ child frame: REP-105).
 Lockstep mode (default): the plant owns time. At step k it publishes `/clock` and `odom` at
 t_k = k dt, waits for the command stamped t_k (any Twist, for plain Twist), holds it over
 [t_k, t_k+1) on the exact arc, and only then advances. It starts once its peers are matched
-and re-sends a step after `lockstep_retry` seconds without an answer.
+(`wait_for_nodes` adds nodes that must listen first, such as the recorder) and re-sends
+a step after `lockstep_retry` seconds without an answer.
 Realtime mode: integrates at `plant_rate` on the node clock with the last command, which it
 holds for `cmd_timeout` seconds before it stops the robot.
 """
@@ -38,7 +39,7 @@ class KinematicPlant(Node):
 
     PARAMETERS = ('dt', 'duration', 'start.x', 'start.y', 'start.theta', 'mode', 'plant_rate',
                   'cmd_timeout', 'cmd_vel_type', 'odom_frame_id', 'base_frame_id',
-                  'lockstep_retry', 'wait_for_peers', 'recorder_node')
+                  'lockstep_retry', 'wait_for_peers', 'wait_for_nodes')
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('kinematic_plant', **kwargs)
@@ -54,7 +55,7 @@ class KinematicPlant(Node):
         self.cmd_timeout = float(p.get('cmd_timeout', 0.5))
         self.retry = float(p.get('lockstep_retry', 1.0))
         self.wait_for_peers = bool(p.get('wait_for_peers', True))
-        self.recorder_node = str(p.get('recorder_node', ''))
+        self.wait_for_nodes = list(p.get('wait_for_nodes', []))
         qos = control_qos(self.mode)
         self.odom_pub = self.create_publisher(Odometry, 'odom', qos)
         self.odom_codec = OdometryCodec(self.frame_id, self.child_frame_id)
@@ -80,19 +81,24 @@ class KinematicPlant(Node):
     # -- lockstep --------------------------------------------------------------------------
 
     def peers_ready(self) -> bool:
-        """Whether the controller, the reference generator (and the recorder) are matched."""
+        """Whether the peers are there and every subscriber the graph shows is matched.
+
+        The controller must subscribe to odom, the reference generator to /clock, and a
+        cmd_vel publisher must exist; each node named in wait_for_nodes (the recorder, the
+        run's own watcher) must subscribe to /clock. Then every subscription of odom and
+        /clock in the graph must be matched by this plant's publishers, so that nobody misses
+        the first step.
+        """
         if not (self.odom_pub.get_subscription_count() >= 1
                 and self.clock_pub.get_subscription_count() >= 1
                 and self.count_publishers(self.resolve_topic_name('cmd_vel')) >= 1):
             return False
-        if self.recorder_node:
-            for topic in (self.odom_pub.topic_name, '/clock'):
-                names = {info.node_name for info in self.get_subscriptions_info_by_topic(topic)}
-                if self.recorder_node not in names:
-                    return False
-            # Matched in the graph is not yet matched by this publisher: count them too.
-            return self.odom_pub.get_subscription_count() >= 2
-        return True
+        clock_subs = self.get_subscriptions_info_by_topic('/clock')
+        if not set(self.wait_for_nodes) <= {info.node_name for info in clock_subs}:
+            return False
+        odom_subs = self.get_subscriptions_info_by_topic(self.odom_pub.topic_name)
+        return (self.odom_pub.get_subscription_count() >= len(odom_subs)
+                and self.clock_pub.get_subscription_count() >= len(clock_subs))
 
     def _publish_odom(self, stamp_ns: int) -> None:
         half = 0.5 * self.theta

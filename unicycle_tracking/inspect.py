@@ -1,0 +1,736 @@
+"""`unicycle-tracking inspect`: the metrics, bounds and loop health of a recorded run.
+
+A bag recorded by this stack, or one that holds only the reference, odometry and cmd_vel
+(a real robot), is read by `analysis.load_run`, which recomputes e, mu, alpha and D from the
+poses with the core; the numbers are the same either way. The gains come from
+`<bag>.logs/run.json` beside the bag (written by `unicycle-tracking run`), else from a
+scenario (`--scenario NAME|PATH`) or from `--k-e`/`--k-mu`; explicit flags win over run.json.
+
+JSON (`inspect_bag(...).as_dict()`, `inspect --json`), schema_version 1. Keys are only
+added within a version; a key that changes meaning or goes away bumps the version. Units:
+m, rad, s; null where a value does not exist (e.g. a settling time never reached).
+
+- schema_version: 1
+- bag: the bag folder given (absolute); inspected: the folder read (a repaired temporary
+  copy with --salvage, else the bag)
+- scenario: name or null; scenario_file: path or null
+- gains: {k_e, k_mu}; gains_source: 'run.json <path>', 'scenario <path>' or 'command line'
+- envelope: {v_r_min, v_r_max, omega_r_max} or null; envelope_source: 'scenario',
+  'run.json' or 'recorded reference'
+- mode: 'lockstep', 'realtime' or null (unknown); dt, duration: the run's step and length
+  from run.json or the scenario, or null
+- topics_used: {odom, reference, reference_accel, cmd_vel}: the names read
+- tracking: {samples, duration, settle_5cm, settle_1cm, settle_etheta (first times after
+  which ||e|| < 0.05 m, ||e|| < 0.01 m, |e_theta| < 0.01 rad hold), max_e, iae (integral of
+  ||e||, m s), ise (of ||e||^2, m^2 s), max_mu, min_D (m/s), peak_v, peak_omega (of |omega|),
+  effort (integral of v^2 + omega^2)}
+- bounds: {s (51) or null, within_s: ||e|| < s held (null without s), d_positive: D > 0
+  held, first_violation: {condition, t, value} or null, start: {e0_norm, mu0, e_theta0 of
+  the first sample, q1_factor: the default reading (1.0, q1 = v_r_max, as the bound monitor
+  and the paper's printed numbers), ok: that reading's verdict, readings: {factor2 (q1 =
+  v_r_max), formula (q1 = 2 v_r_max): {q1_factor, e0_bound, mu0_bound, e_theta0_bound,
+  alpha_max, e0_ok, mu0_ok, e_theta0_ok, ok}}} or null without an envelope}
+- health: {
+    topics: {name: {type, count, rate_hz, max_gap_s, gaps}}: from receipt (log) times, i.e.
+      the recorder's clock (sim time in lockstep); gaps counts intervals longer than
+      gap_factor times the topic's median interval;
+    gap_factor: 2.0;
+    lockstep: {expected_samples (round(duration / dt) + 1), distinct_odom_stamps,
+      missed_steps, duplicate_odom} or null (realtime, or dt/duration unknown);
+    odom_non_finite: poses with NaN/Inf (skipped); missing_reference: odometry samples
+      without a reference at their stamp (skipped); cmd_vel_unmatched: samples without a
+      command at or after their stamp (v, omega then are the law's);
+    latency_s: {count, p50, p99, max} of command receipt minus odometry receipt, or null;
+    latency_clock: 'sim' (lockstep: the recorder's sim clock, so usually 0), 'wall' or
+      'unknown';
+    controller: {dropped, non_finite, dropped_by_reason, source} as the controller reported
+      them on /tracking/state and /diagnostics (nulls when it did not)}
+- warnings: [str]
+- outputs: {csv, plots: {name: path}} (only when written)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import json
+import math
+from pathlib import Path
+import shutil
+import tempfile
+from typing import Any
+
+import numpy as np
+
+from .analysis import BagReadError, RunData, TopicNames, load_run
+from .core.bounds import BoundReport, check_start, compute_bounds
+from .core.errors import CoreError
+from .core.law import Gains
+from .core.metrics import TrackingMetrics, tracking_metrics
+from .core.profiles import Envelope
+from .core.scenario import Scenario, load_scenario, resolve_scenario_path
+from .core.simulator import step_count
+
+__all__ = [
+    'DEFAULT_Q1_FACTOR',
+    'SCHEMA_VERSION',
+    'GainSource',
+    'InspectError',
+    'Inspection',
+    'format_table',
+    'inspect_bag',
+    'locate_bag',
+    'resolve_gains',
+    'run_info_path',
+]
+
+SCHEMA_VERSION = 1
+DEFAULT_Q1_FACTOR = 1.0
+GAP_FACTOR = 2.0
+READINGS = {'factor2': 1.0, 'formula': 2.0}
+REPAIR_HINT = 'run `unicycle-tracking bag repair {bag}` (or inspect it with --salvage)'
+_MAGIC = b'\x89MCAP0\r\n'
+
+
+class InspectError(CoreError):
+    """A bag or its gains cannot be inspected; the message is one line."""
+
+
+@dataclass(frozen=True)
+class GainSource:
+    """Where the gains, the envelope and the run's timing came from."""
+
+    gains: Gains
+    source: str
+    scenario: Scenario | None = None
+    name: str | None = None
+    envelope: Envelope | None = None
+    envelope_source: str | None = None
+    dt: float | None = None
+    duration: float | None = None
+    realtime: bool | None = None
+
+
+# ---------------------------------------------------------------------------------------
+# Finding the bag and checking that it can be read.
+
+def run_info_path(bag: Path) -> Path:
+    """Return where `unicycle-tracking run` keeps run.json for a bag folder."""
+    return bag.parent / f'{bag.name}.logs' / 'run.json'
+
+
+def _mcap_state(file: Path) -> str:
+    """Return 'ok', 'empty', 'not-mcap', 'unreadable' or 'unfinished' for one .mcap file.
+
+    Finished means the file ends with the footer magic and has a summary with statistics,
+    which is what a recorder that was killed never writes.
+    """
+    from mcap.reader import make_reader
+
+    try:
+        with file.open('rb') as stream:
+            head = stream.read(len(_MAGIC))
+            if not head:
+                return 'empty'
+            if head != _MAGIC:
+                return 'not-mcap'
+            stream.seek(0, 2)
+            if stream.tell() < 2 * len(_MAGIC):
+                return 'unfinished'
+            stream.seek(-len(_MAGIC), 2)
+            if stream.read(len(_MAGIC)) != _MAGIC:
+                return 'unfinished'
+            stream.seek(0)
+            try:
+                summary = make_reader(stream).get_summary()
+            except Exception:  # mcap raises several types for a damaged summary
+                return 'unfinished'
+    except OSError:
+        return 'unreadable'
+    return 'ok' if summary is not None and summary.statistics is not None else 'unfinished'
+
+
+def locate_bag(path: str | Path) -> tuple[Path, str]:
+    """Return (bag folder, state) for a bag folder or its .mcap file.
+
+    state is 'ok' or 'unfinished' (an MCAP file without summary or a bag without
+    metadata.yaml: what a killed recorder leaves). Raises InspectError for a missing path,
+    an empty folder, an empty or non-MCAP file.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InspectError(f'{path}: no such bag')
+    if path.is_file():
+        state = _mcap_state(path)
+        if state == 'empty':
+            raise InspectError(f'{path}: the file is empty (0 bytes), not a bag')
+        if state in ('not-mcap', 'unreadable'):
+            raise InspectError(f'{path}: not a bag: not an MCAP file '
+                               '(it does not start with the MCAP magic)')
+        bag = path.parent
+        if not (bag / 'metadata.yaml').exists():
+            return bag, 'unfinished'
+        return bag, _folder_state(bag)
+    if not path.is_dir():
+        raise InspectError(f'{path}: not a bag folder or an MCAP file')
+    if not any(path.iterdir()):
+        raise InspectError(f'{path}: the folder is empty, not a bag')
+    return path, _folder_state(path)
+
+
+def _folder_state(bag: Path) -> str:
+    files = sorted(p for p in bag.glob('*.mcap') if p.is_file())
+    has_meta = (bag / 'metadata.yaml').exists()
+    if not files:
+        if has_meta and any(bag.glob('*.db3')):
+            return 'ok'  # an SQLite bag: rosbags reads it
+        others = ', '.join(sorted(p.name for p in bag.iterdir())[:5])
+        raise InspectError(f'{bag}: not a bag: no .mcap file in the folder (it has: {others})')
+    for file in files:
+        state = _mcap_state(file)
+        if state == 'empty':
+            raise InspectError(f'{file}: the file is empty (0 bytes); the recorder wrote '
+                               'nothing, there is nothing to inspect')
+        if state in ('not-mcap', 'unreadable'):
+            raise InspectError(f'{file}: not an MCAP file (it does not start with the MCAP '
+                               'magic); is this a bag?')
+        if state == 'unfinished':
+            return 'unfinished'
+    return 'ok' if has_meta else 'unfinished'
+
+
+def _salvaged_copy(bag: Path, workdir: Path) -> tuple[Path, str]:
+    """Repair a copy of the bag in workdir; return it and a warning for the output."""
+    from .bag import BagError, repair_bag
+
+    copy = workdir / bag.name
+    copy.mkdir()
+    for item in bag.iterdir():
+        if item.is_file() and (item.suffix in ('.mcap', '.yaml')):
+            shutil.copy2(item, copy / item.name)
+    try:
+        report = repair_bag(copy)
+    except BagError as exc:
+        raise InspectError(f'{bag}: cannot salvage the bag: {exc}') from None
+    return copy, (f'the bag is unfinished: inspected a repaired temporary copy '
+                  f'({report.message_count} messages recovered, {report.bytes_discarded} '
+                  f'bytes discarded); run `unicycle-tracking bag repair {bag}` to fix it')
+
+
+# ---------------------------------------------------------------------------------------
+# Gains.
+
+def _read_run_info(path: Path) -> dict[str, Any]:
+    try:
+        info = json.loads(path.read_text(encoding='utf-8'))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InspectError(f'{path}: cannot read run.json: {exc}') from None
+    if not isinstance(info, dict) or not isinstance(info.get('gains'), dict):
+        raise InspectError(f'{path}: run.json has no gains')
+    return info
+
+
+def _envelope(data: Any) -> Envelope | None:
+    try:
+        return Envelope(float(data['v_r_min']), float(data['v_r_max']),
+                        float(data['omega_r_max']))
+    except (CoreError, KeyError, TypeError, ValueError):
+        return None
+
+
+def resolve_gains(
+    bag: Path, *, scenario: str | None = None, k_e: float | None = None,
+    k_mu: float | None = None,
+) -> GainSource:
+    """Return the gains for a bag: --scenario, else run.json, else --k-e/--k-mu.
+
+    --k-e/--k-mu override whichever source gives the rest. Raises InspectError if there
+    is no source of gains.
+    """
+    gain_overrides = {k: v for k, v in (('gains.k_e', k_e), ('gains.k_mu', k_mu))
+                      if v is not None}
+    flags = ' (gains from --k-e/--k-mu)' if gain_overrides else ''
+    sc: Scenario | None
+    if scenario is not None:
+        path = resolve_scenario_path(scenario)
+        sc = load_scenario(path, **{k: float(v) for k, v in gain_overrides.items()})
+        return GainSource(sc.gains, f'scenario {path}{flags}', sc, sc.name, sc.envelope,
+                          'scenario', sc.dt, sc.duration, None)
+    info_path = run_info_path(bag)
+    if info_path.exists():
+        info = _read_run_info(info_path)
+        try:
+            gains = Gains(float(info['gains']['k_e']), float(info['gains']['k_mu']))
+            if gain_overrides:
+                gains = Gains(float(gain_overrides.get('gains.k_e', gains.k_e)),
+                              float(gain_overrides.get('gains.k_mu', gains.k_mu)))
+        except (CoreError, KeyError, TypeError, ValueError) as exc:
+            raise InspectError(f'{info_path}: bad gains in run.json: {exc}') from None
+        try:
+            overrides = {str(k): v for k, v in dict(info.get('overrides') or {}).items()}
+            sc = load_scenario(info['scenario_file'], **overrides)
+        except (CoreError, KeyError, TypeError, ValueError):
+            sc = None  # the scenario file moved: run.json alone still has what we need
+        envelope = _envelope(info.get('envelope') or {})
+        env_source = 'run.json'
+        if envelope is None and sc is not None:
+            envelope, env_source = sc.envelope, 'scenario'
+
+        def num(key: str) -> float | None:
+            value = info.get(key)
+            return float(value) if isinstance(value, (int, float)) else None
+
+        realtime = info.get('realtime')
+        return GainSource(gains, f'run.json {info_path}{flags}', sc,
+                          info.get('scenario') or (sc.name if sc else None), envelope,
+                          env_source if envelope is not None else None, num('dt'),
+                          num('duration'), realtime if isinstance(realtime, bool) else None)
+    if k_e is not None and k_mu is not None:
+        try:
+            gains = Gains(float(k_e), float(k_mu))
+        except CoreError as exc:
+            raise InspectError(f'bad gains: {exc}') from None
+        return GainSource(gains, 'command line')
+    missing = 'give both --k-e and --k-mu' if gain_overrides else \
+        'give --scenario NAME|PATH or --k-e and --k-mu'
+    raise InspectError(f'{bag}: no gains to recompute the run with: no run.json beside the '
+                       f'bag ({info_path}); {missing}')
+
+
+# ---------------------------------------------------------------------------------------
+# The second, light pass: receipt times of every topic, odometry stamps, controller reports.
+
+def _health_pass(bag: Path, names: TopicNames) -> dict[str, Any]:
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    receipts: dict[str, list[int]] = {}
+    types: dict[str, str] = {}
+    odom_stamps: list[int] = []
+    non_finite = 0
+    state_dropped: int | None = None
+    diag: dict[str, int] = {}
+    msg: Any
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn in reader.connections:
+            types[conn.topic] = conn.msgtype
+        for conn, log_ns, raw in reader.messages():
+            receipts.setdefault(conn.topic, []).append(log_ns)
+            if conn.topic == names.odom:
+                msg = reader.deserialize(raw, conn.msgtype)
+                p = msg.pose.pose
+                values = (p.position.x, p.position.y, p.orientation.x, p.orientation.y,
+                          p.orientation.z, p.orientation.w)
+                if not all(math.isfinite(v) for v in values):
+                    non_finite += 1
+                    continue
+                odom_stamps.append(int(msg.header.stamp.sec) * 1_000_000_000
+                                   + int(msg.header.stamp.nanosec))
+            elif conn.topic == '/tracking/state' \
+                    and conn.msgtype == 'std_msgs/msg/Float64MultiArray':
+                msg = reader.deserialize(raw, conn.msgtype)
+                index = _state_index(msg, 'dropped')
+                if index is not None and index < len(msg.data) \
+                        and math.isfinite(msg.data[index]):
+                    state_dropped = max(state_dropped or 0, int(msg.data[index]))
+            elif conn.topic == '/diagnostics' \
+                    and conn.msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
+                msg = reader.deserialize(raw, conn.msgtype)
+                for status in msg.status:
+                    for kv in status.values:
+                        if (kv.key == 'dropped' or kv.key.startswith('dropped_')) \
+                                and kv.value.isdigit():
+                            diag[kv.key] = max(diag.get(kv.key, 0), int(kv.value))
+    topics = {}
+    for topic in sorted(receipts):
+        arr = np.asarray(receipts[topic], dtype=np.int64)
+        intervals = np.diff(arr) * 1e-9
+        span = float(arr[-1] - arr[0]) * 1e-9 if len(arr) > 1 else 0.0
+        gaps = 0
+        if intervals.size >= 2:
+            median = float(np.median(intervals))
+            if median > 0.0:
+                gaps = int(np.count_nonzero(intervals > GAP_FACTOR * median))
+        topics[topic] = {
+            'type': types.get(topic), 'count': int(len(arr)),
+            'rate_hz': float((len(arr) - 1) / span) if span > 0.0 else None,
+            'max_gap_s': float(intervals.max()) if intervals.size else None, 'gaps': gaps}
+    for topic, msgtype in types.items():
+        topics.setdefault(topic, {'type': msgtype, 'count': 0, 'rate_hz': None,
+                                  'max_gap_s': None, 'gaps': 0})
+    by_reason = {k[len('dropped_'):]: v for k, v in sorted(diag.items()) if k != 'dropped'}
+    reported = [v for v in (state_dropped, diag.get('dropped')) if v is not None]
+    controller = {
+        'dropped': max(reported) if reported else None,
+        'non_finite': sum(v for k, v in by_reason.items() if k.endswith(':non_finite'))
+        if by_reason or reported else None,
+        'dropped_by_reason': by_reason,
+        'source': ', '.join(t for t, v in (('/tracking/state', state_dropped),
+                                           ('/diagnostics', diag or None)) if v is not None)
+        or None,
+    }
+    return {'topics': topics, 'odom_stamps': odom_stamps, 'odom_non_finite': non_finite,
+            'controller': controller}
+
+
+def _state_index(msg: Any, name: str) -> int | None:
+    from .ros.conversions import STATE_FIELDS
+
+    label = msg.layout.dim[0].label if msg.layout.dim else ''
+    fields = label.split(',') if ',' in label else list(STATE_FIELDS)
+    return fields.index(name) if name in fields else None
+
+
+# ---------------------------------------------------------------------------------------
+# The inspection.
+
+def _clean(value: Any) -> Any:
+    """Return value as plain JSON data (floats, not numpy; nan/inf as null)."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+@dataclass
+class Inspection:
+    """A recorded run, its metrics and its loop health; `as_dict()` is the JSON."""
+
+    bag: Path
+    inspected: Path
+    source: GainSource
+    names: TopicNames
+    run: RunData
+    metrics: TrackingMetrics
+    bounds: dict[str, BoundReport] = field(default_factory=dict)
+    health: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    outputs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def title(self) -> str:
+        """Return 'scenario: k_e = ..., k_mu = ...' for figure titles."""
+        g = self.source.gains
+        return f'{self.source.name or self.bag.name}: k_e = {g.k_e:g}, k_mu = {g.k_mu:g}'
+
+    @property
+    def mode(self) -> str | None:
+        """Return 'lockstep', 'realtime' or None (unknown)."""
+        if self.source.realtime is not None:
+            return 'realtime' if self.source.realtime else 'lockstep'
+        if '/clock' in self.health.get('topics', {}):
+            return 'lockstep'  # the plant publishes /clock only in lockstep
+        return None
+
+    def start_check(self, reading: str = 'factor2') -> dict[str, Any] | None:
+        """Return the start check of one reading as plain data (None without bounds)."""
+        report = self.bounds.get(reading)
+        if report is None:
+            return None
+        r = self.run.result
+        check = check_start(report, float(r.e_x[0]), float(r.e_y[0]), float(r.e_theta[0]),
+                            float(r.mu[0]))
+        return {'q1_factor': report.q1_factor, 'e0_bound': report.e0_bound,
+                'mu0_bound': report.mu0_bound, 'e_theta0_bound': report.e_theta0_bound,
+                'alpha_max': report.alpha_max, 'e0_ok': check.e0_ok, 'mu0_ok': check.mu0_ok,
+                'e_theta0_ok': check.e_theta0_ok, 'ok': check.ok}
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return the documented JSON (see the module docstring)."""
+        m = self.metrics.as_dict()
+        tracking = {k: m[k] for k in (
+            'samples', 'duration', 'settle_5cm', 'settle_1cm', 'settle_etheta', 'max_e', 'iae',
+            'ise', 'max_mu', 'min_D', 'peak_v', 'peak_omega', 'effort')}
+        r = self.run.result
+        start = None
+        if self.bounds:
+            readings = {name: self.start_check(name) for name in READINGS}
+            default = readings[next(n for n, f in READINGS.items() if f == DEFAULT_Q1_FACTOR)]
+            start = {'e0_norm': float(math.hypot(r.e_x[0], r.e_y[0])), 'mu0': float(r.mu[0]),
+                     'e_theta0': float(r.e_theta[0]), 'q1_factor': DEFAULT_Q1_FACTOR,
+                     'ok': default['ok'] if default else None,
+                     'readings': readings}
+        env = self.source.envelope
+        data = {
+            'schema_version': SCHEMA_VERSION,
+            'bag': str(self.bag.resolve()),
+            'inspected': str(self.inspected.resolve()),
+            'scenario': self.source.name,
+            'scenario_file': self.source.scenario.source if self.source.scenario else None,
+            'gains': {'k_e': self.source.gains.k_e, 'k_mu': self.source.gains.k_mu},
+            'gains_source': self.source.source,
+            'envelope': None if env is None else {
+                'v_r_min': env.v_r_min, 'v_r_max': env.v_r_max, 'omega_r_max': env.omega_r_max},
+            'envelope_source': self.source.envelope_source,
+            'mode': self.mode,
+            'dt': self.source.dt,
+            'duration': self.source.duration,
+            'topics_used': {'odom': self.names.odom, 'reference': self.names.reference,
+                            'reference_accel': self.names.reference_accel,
+                            'cmd_vel': self.names.cmd_vel},
+            'tracking': tracking,
+            'bounds': {'s': m['s'], 'within_s': m['within_s'], 'd_positive': m['d_positive'],
+                       'first_violation': m['first_violation'], 'start': start},
+            'health': self.health,
+            'warnings': list(self.warnings),
+        }
+        if self.outputs:
+            data['outputs'] = self.outputs
+        cleaned: dict[str, Any] = _clean(data)
+        return cleaned
+
+    # -- outputs ---------------------------------------------------------------------------
+
+    def write_csv(self, path: str | Path) -> Path:
+        """Write the time series in the simulator's CSV columns."""
+        path = Path(path)
+        if path.is_dir():
+            raise InspectError(f'{path}: is a folder; give the CSV file to write')
+        if not path.parent.is_dir():
+            raise InspectError(f'{path}: the folder {path.parent} does not exist')
+        try:
+            self.run.result.write_csv(path)
+        except OSError as exc:
+            raise InspectError(f'{path}: cannot write the CSV: {exc.strerror}') from None
+        self.outputs['csv'] = str(path)
+        return path
+
+    def write_plots(self, folder: str | Path, *, prefix: str = '') -> dict[str, Path]:
+        """Write the PNG figures (see plots.plot_run) into folder; return their paths."""
+        from .plots import plot_run
+
+        folder = Path(folder)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InspectError(f'{folder}: cannot create the folder: {exc.strerror}') from None
+        mu_bound = self.bounds.get('factor2')
+        try:
+            written = plot_run(self.run.result, folder, title=self.title, s=self.metrics.s,
+                               mu_bound=mu_bound.mu0_bound if mu_bound else None,
+                               prefix=prefix)
+        except OSError as exc:
+            raise InspectError(f'{folder}: cannot write the figures: {exc}') from None
+        paths = {name: path for name, (path, _) in written.items()}
+        self.outputs['plots'] = {name: str(p) for name, p in paths.items()}
+        return paths
+
+    def table(self) -> str:
+        """Return the compact table for people."""
+        return format_table(self.as_dict())
+
+
+def _recorded_envelope(run: RunData) -> Envelope | None:
+    r = run.result
+    return _envelope({'v_r_min': float(np.min(r.v_r)), 'v_r_max': float(np.max(r.v_r)),
+                      'omega_r_max': float(np.max(np.abs(r.omega_r)))})
+
+
+def _normal(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
+def inspect_bag(
+    bag: str | Path,
+    *,
+    scenario: str | None = None,
+    k_e: float | None = None,
+    k_mu: float | None = None,
+    names: TopicNames | None = None,
+    salvage: bool = False,
+) -> Inspection:
+    """Read a bag, recompute the run with the core and measure it.
+
+    Raises InspectError (a CoreError) with a one-line message for a bag that cannot be
+    read, lacks the topics, or has no source of gains. An unfinished bag (killed recorder)
+    is an error that names `unicycle-tracking bag repair`, unless salvage=True: then a
+    repaired temporary copy is inspected and the bag is left as it is.
+    """
+    names = names or TopicNames()
+    names = TopicNames(*(_normal(t) for t in (names.odom, names.reference,
+                                              names.reference_accel, names.cmd_vel)))
+    folder, state = locate_bag(bag)
+    source = resolve_gains(folder, scenario=scenario, k_e=k_e, k_mu=k_mu)
+    warnings: list[str] = []
+    with tempfile.TemporaryDirectory(prefix='unicycle-inspect-') as tmp:
+        target = folder
+        if state == 'unfinished':
+            if not salvage:
+                raise InspectError(
+                    f'{folder}: unfinished bag (an MCAP file without its summary, or no '
+                    'metadata.yaml: was the recorder killed?); '
+                    + REPAIR_HINT.format(bag=folder))
+            target, warning = _salvaged_copy(folder, Path(tmp))
+            warnings.append(warning)
+        try:
+            run = load_run(target, source.gains, names=names)
+            health = _health_pass(target, names)
+        except BagReadError as exc:
+            raise InspectError(str(exc).replace(str(target), str(folder))) from None
+        except Exception as exc:  # rosbags raises many types for damaged data
+            raise InspectError(f'{folder}: cannot read the bag: {exc}; '
+                               + REPAIR_HINT.format(bag=folder)) from None
+    return _measure(Path(bag), target, source, names, run, health, warnings)
+
+
+def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run: RunData,
+             health: dict[str, Any], warnings: list[str]) -> Inspection:
+    r = run.result
+    envelope = source.envelope
+    if envelope is None:
+        envelope = _recorded_envelope(run)
+        if envelope is not None:
+            source = GainSource(source.gains, source.source, source.scenario, source.name,
+                                envelope, 'recorded reference', source.dt, source.duration,
+                                source.realtime)
+        else:
+            warnings.append('no envelope (v_r_min <= 0 in the recorded reference): no bounds')
+    bounds = {}
+    if envelope is not None:
+        bounds = {name: compute_bounds(source.gains, envelope, q1_factor=f)
+                  for name, f in READINGS.items()}
+    s = bounds['factor2'].s if bounds else None
+    metrics = tracking_metrics(r.t, r.e_x, r.e_y, r.e_theta, r.mu, r.D, r.v, r.omega, s=s)
+    samples = len(r.t)
+    stamps = health.pop('odom_stamps')
+    distinct = len(set(stamps))
+    inspection = Inspection(bag=bag if bag.is_dir() else bag.parent, inspected=target,
+                            source=source, names=names, run=run, metrics=metrics,
+                            bounds=bounds, warnings=warnings)
+    health['gap_factor'] = GAP_FACTOR
+    inspection.health = health
+    mode = inspection.mode
+    lockstep = None
+    if mode == 'lockstep' and source.dt and source.duration:
+        expected = step_count(source.duration, source.dt) + 1
+        lockstep = {'expected_samples': expected, 'distinct_odom_stamps': distinct,
+                    'missed_steps': max(0, expected - distinct),
+                    'duplicate_odom': len(stamps) - distinct}
+        if expected > distinct:
+            warnings.append(f'lockstep: {expected - distinct} of {expected} steps missing '
+                            'from the odometry')
+    lat = run.latencies
+    health.update({
+        'lockstep': lockstep,
+        'missing_reference': run.missing_reference,
+        'cmd_vel_unmatched': samples - int(lat.size),
+        'latency_s': None if lat.size == 0 else {
+            'count': int(lat.size), 'p50': float(np.percentile(lat, 50)),
+            'p99': float(np.percentile(lat, 99)), 'max': float(lat.max())},
+        'latency_clock': {'lockstep': 'sim', 'realtime': 'wall'}.get(mode or '', 'unknown'),
+    })
+    if health['topics'].get(names.cmd_vel, {}).get('count', 0) == 0:
+        warnings.append(f"no {names.cmd_vel} messages: v and omega are the law's, recomputed")
+    if names.reference_accel not in health['topics']:
+        warnings.append(f"no {names.reference_accel}: alpha' without the reference "
+                        'accelerations (e, mu, alpha, D are unaffected)')
+    if run.missing_reference:
+        warnings.append(f'{run.missing_reference} odometry samples had no reference at their '
+                        'stamp and were skipped')
+    if health['odom_non_finite']:
+        warnings.append(f"{health['odom_non_finite']} odometry poses were not finite and were "
+                        'skipped')
+    return inspection
+
+
+# ---------------------------------------------------------------------------------------
+# The table for people.
+
+def _n(value: Any, fmt: str = '.4f', unit: str = '') -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, bool):
+        return 'yes' if value else 'NO'
+    return f'{value:{fmt}}' + (f' {unit}' if unit else '')
+
+
+def _when(value: float | None) -> str:
+    return 'never' if value is None else f'{value:.2f} s'
+
+
+def format_table(data: dict[str, Any]) -> str:
+    """Format the JSON of an inspection as a compact table."""
+    g, tr, b, h = data['gains'], data['tracking'], data['bounds'], data['health']
+    timing = ''
+    if data['dt'] is not None:
+        timing = f", dt = {data['dt']:g} s, duration {data['duration']:g} s"
+    lines = [
+        f"bag       {data['bag']}",
+        f"scenario  {data['scenario'] or '-'}: k_e = {g['k_e']:g}, k_mu = {g['k_mu']:g} "
+        f"(from {data['gains_source']})",
+        f"mode      {data['mode'] or 'unknown'}{timing}",
+        '',
+        'tracking (e, mu, alpha, D recomputed from the poses with the core)',
+        f"  samples {tr['samples']}, {tr['duration']:.2f} s",
+        f"  ||e|| < 5 cm from {_when(tr['settle_5cm'])}, < 1 cm from "
+        f"{_when(tr['settle_1cm'])}; |e_theta| < 0.01 rad from {_when(tr['settle_etheta'])}",
+        f"  max ||e|| {_n(tr['max_e'], unit='m')}; IAE {_n(tr['iae'], unit='m s')}, "
+        f"ISE {_n(tr['ise'], unit='m^2 s')}",
+        f"  max |mu| {_n(tr['max_mu'], unit='rad')}, min D {_n(tr['min_D'], unit='m/s')}",
+        f"  peak v {_n(tr['peak_v'], '.3f', 'm/s')}, peak |omega| "
+        f"{_n(tr['peak_omega'], '.3f', 'rad/s')}, effort {_n(tr['effort'], '.3f')} "
+        '(int v^2 + omega^2 dt)',
+        '',
+        'bounds',
+    ]
+    if b['s'] is None:
+        lines.append('  no envelope: no bound s')
+    else:
+        lines.append(f"  (51) ||e|| < s = {b['s']:.3f} m: "
+                     f"{'held' if b['within_s'] else 'VIOLATED'}; D > 0: "
+                     f"{'held' if b['d_positive'] else 'VIOLATED'}")
+    v = b['first_violation']
+    lines.append('  first violation: none' if v is None else
+                 f"  first violation: {v['condition']} fails at t = {v['t']:.2f} s "
+                 f"(value {v['value']:.4g})")
+    start = b['start']
+    if start is not None:
+        lines.append(f"  start: ||e(t0)|| {start['e0_norm']:.3f} m, |mu(t0)| "
+                     f"{abs(start['mu0']):.3f} rad, |e_theta(t0)| {abs(start['e_theta0']):.3f} "
+                     f'rad (envelope from {data["envelope_source"]})')
+        for name, label in (('factor2', 'q1 = v_r,max (default)'),
+                            ('formula', 'q1 = 2 v_r,max (formula)')):
+            r = start['readings'][name]
+            lines.append(
+                f"    {label:<26} (54) < {r['e0_bound']:.3f} {_n(r['e0_ok'])}, "
+                f"(55) < {r['mu0_bound']:.3f} {_n(r['mu0_ok'])}, "
+                f"e_theta < {r['e_theta0_bound']:.3f} {_n(r['e_theta0_ok'])}")
+    lines += ['', 'loop health (receipt times of the recorder'
+              + (', sim time)' if data['mode'] == 'lockstep' else ')'),
+              f"  {'topic':<20}{'type':<36}{'count':>7}{'rate Hz':>9}{'max gap s':>11}"
+              f"{'gaps':>6}"]
+    for topic, t in h['topics'].items():
+        lines.append(f"  {topic:<20}{t['type'] or '-':<36}{t['count']:>7}"
+                     f"{_n(t['rate_hz'], '.1f'):>9}{_n(t['max_gap_s'], '.3f'):>11}"
+                     f"{t['gaps']:>6}")
+    ls = h['lockstep']
+    if ls is not None:
+        lines.append(f"  lockstep: {ls['distinct_odom_stamps']} of {ls['expected_samples']} "
+                     f"steps recorded, {ls['missed_steps']} missed, {ls['duplicate_odom']} "
+                     're-sent')
+    lat = h['latency_s']
+    if lat is not None:
+        lines.append(f"  control latency ({h['latency_clock']} clock, receipt of cmd_vel minus "
+                     f"odom): p50 {lat['p50'] * 1e3:.2f} ms, p99 {lat['p99'] * 1e3:.2f} ms, "
+                     f"max {lat['max'] * 1e3:.2f} ms over {lat['count']}")
+    c = h['controller']
+    lines.append(f"  skipped: {h['odom_non_finite']} non-finite poses, "
+                 f"{h['missing_reference']} without reference, {h['cmd_vel_unmatched']} "
+                 'without command')
+    if c['dropped'] is not None:
+        reasons = ', '.join(f'{k} {n}' for k, n in c['dropped_by_reason'].items() if n)
+        lines.append(f"  controller reported {c['dropped']} dropped inputs "
+                     f"({c['non_finite']} non-finite){'; ' + reasons if reasons else ''}")
+    for warning in data['warnings']:
+        lines.append(f'warning: {warning}')
+    for path in data.get('outputs', {}).get('plots', {}).values():
+        lines.append(f'wrote {path}')
+    if 'csv' in data.get('outputs', {}):
+        lines.append(f"wrote {data['outputs']['csv']}")
+    return '\n'.join(lines)
