@@ -141,7 +141,6 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     cmds.sort(key=lambda c: (c[0], c[3]))
     cmd_stamps = [c[0] for c in cmds]
     rows: list[tuple[float, float, float, float, ReferenceSample, Any]] = []
-    t0 = odom[0][0]
     latencies: list[int] = []
     missing_ref = 0
     last_stamp = None
@@ -161,7 +160,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
         if i < len(cmds):
             out = out._replace(v=cmds[i][1], omega=cmds[i][2])
             latencies.append(cmds[i][3] - log_ns)
-        rows.append(((stamp - t0) * 1e-9, x, y, th, ref, out))
+        rows.append((stamp, x, y, th, ref, out))
     if not rows:
         raise BagReadError(f'{path}: no odometry sample has a reference at its stamp')
     topics = {}
@@ -171,6 +170,9 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
         gaps = np.diff(arr) * 1e-9 if len(arr) > 1 else np.zeros(0)
         topics[topic] = {'count': int(len(arr)), 'rate_hz': (len(arr) - 1) / span if span else 0.0,
                          'max_gap_s': float(gaps.max()) if gaps.size else 0.0}
+    # t = 0 at the first tracked sample (the first odometry with a reference at its stamp).
+    t0 = rows[0][0]
+    rows = [((stamp - t0) * 1e-9, *rest) for stamp, *rest in rows]
     return RunData(result=SimResult.from_rows(rows), t0_ns=t0, topics=topics,
                    latencies=np.asarray(latencies, dtype=float) * 1e-9,
                    missing_reference=missing_ref, dropped_reported=dropped)

@@ -219,6 +219,22 @@ def _salvaged_copy(bag: Path, workdir: Path) -> tuple[Path, str]:
 # ---------------------------------------------------------------------------------------
 # Gains.
 
+def _recorded_names(bag: Path) -> TopicNames | None:
+    """Return the topic names a `run` wrote into its run.json (remapped odom/cmd_vel)."""
+    path = run_info_path(bag)
+    if not path.is_file():
+        return None
+    try:
+        topics = json.loads(path.read_text(encoding='utf-8')).get('topics')
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+        return None
+    if not isinstance(topics, dict):
+        return None
+    default = TopicNames()
+    return TopicNames(**{k: str(topics.get(k, getattr(default, k)))
+                         for k in ('odom', 'reference', 'reference_accel', 'cmd_vel')})
+
+
 def _read_run_info(path: Path) -> dict[str, Any]:
     try:
         info = json.loads(path.read_text(encoding='utf-8'))
@@ -552,10 +568,10 @@ def inspect_bag(
     is an error that names `unicycle-tracking bag repair`, unless salvage=True: then a
     repaired temporary copy is inspected and the bag is left as it is.
     """
-    names = names or TopicNames()
+    folder, state = locate_bag(bag)
+    names = names or _recorded_names(folder) or TopicNames()
     names = TopicNames(*(_normal(t) for t in (names.odom, names.reference,
                                               names.reference_accel, names.cmd_vel)))
-    folder, state = locate_bag(bag)
     source = resolve_gains(folder, scenario=scenario, k_e=k_e, k_mu=k_mu)
     warnings: list[str] = []
     with tempfile.TemporaryDirectory(prefix='unicycle-inspect-') as tmp:

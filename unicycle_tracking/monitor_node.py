@@ -33,6 +33,16 @@ class GraphWatcher:
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.sim_time = 0.0
+        # Realtime: the reference's own time, from its first sample (it starts when the
+        # controller is active).
+        self.reference_start: int | None = None
+        self.reference_time = 0.0
+        self.reference_seen = 0.0
+        if plan.realtime:
+            from nav_msgs.msg import Odometry
+
+            self.node.create_subscription(Odometry, '/reference', self._on_reference,
+                                          QoSProfile(depth=10), raw=True)
         self.node.create_subscription(
             Clock, '/clock', self._on_clock,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
@@ -40,6 +50,18 @@ class GraphWatcher:
     def _on_clock(self, msg: object) -> None:
         clock = msg.clock  # type: ignore[attr-defined]
         self.sim_time = clock.sec + clock.nanosec * 1e-9
+
+    def _on_reference(self, data: bytes) -> None:
+        from .ros.cdr import CdrError, OdometryCodec
+
+        try:
+            stamp = OdometryCodec.decode(data)[0]
+        except CdrError:
+            return
+        if self.reference_start is None:
+            self.reference_start = stamp
+        self.reference_time = (stamp - self.reference_start) * 1e-9
+        self.reference_seen = time.monotonic()
 
     def spin(self, seconds: float) -> None:
         """Process events for up to `seconds`."""
@@ -106,14 +128,19 @@ class GraphWatcher:
         self.node.destroy_client(client)
 
     def follow(self, check: Callable[[], None], out: IO[str]) -> None:
-        """Show progress until the run's duration has passed (sim time, or wall in realtime)."""
+        """Show progress until the run's duration has passed.
+
+        Lockstep: sim time from /clock. Realtime: the reference's time since its first sample;
+        if no reference comes, wall time after a grace of READY_TIMEOUT.
+        """
         duration = self.plan.duration
         start = time.monotonic()
         bar = None
         if sys.stderr.isatty():
             from tqdm import tqdm
 
-            bar = tqdm(total=duration, unit='s', unit_scale=False, desc='sim time',
+            bar = tqdm(total=duration, unit='s', unit_scale=False,
+                       desc='reference time' if self.plan.realtime else 'sim time',
                        bar_format='{desc}: {n:.2f}/{total:.2f} s |{bar}| {postfix}')
         marks = [0.25, 0.5, 0.75]
         last = 0.0
@@ -121,7 +148,12 @@ class GraphWatcher:
             check()
             self.spin(0.1)
             wall = time.monotonic() - start
-            t = wall if self.plan.realtime else self.sim_time
+            if not self.plan.realtime:
+                t = self.sim_time
+            elif self.reference_start is not None or wall > READY_TIMEOUT:
+                t = self.reference_time if self.reference_start is not None else wall
+            else:
+                t = 0.0
             if bar is not None:
                 bar.update(max(0.0, min(t, duration) - last))
                 bar.set_postfix_str(f'real-time factor {t / wall:.1f}' if wall > 0 else '')
@@ -132,6 +164,8 @@ class GraphWatcher:
             last = max(last, min(t, duration))
             if t >= duration - 1e-9:
                 break
+            if self.reference_start is not None and time.monotonic() - self.reference_seen > 1.0:
+                break  # realtime: the reference has ended (its last sample is just before)
         if bar is not None:
             bar.close()
         # Let the last command and the last messages reach the recorder.

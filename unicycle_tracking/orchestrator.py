@@ -319,6 +319,10 @@ def execute(plan: RunPlan, *, out: IO[str] = sys.stdout, summary: bool = True) -
     return status
 
 
+def _absolute(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
 def write_run_info(plan: RunPlan, options: RunOptions, scenario: Scenario) -> None:
     """Keep the scenario and the plan beside the bag, so that inspect knows the gains."""
     if plan.bag_path is None:
@@ -331,6 +335,9 @@ def write_run_info(plan: RunPlan, options: RunOptions, scenario: Scenario) -> No
                      'v_r_max': scenario.envelope.v_r_max,
                      'omega_r_max': scenario.envelope.omega_r_max},
         'dt': scenario.dt, 'duration': scenario.duration, 'env': plan.env,
+        'topics': {'odom': _absolute(options.odom_topic), 'reference': '/reference',
+                   'reference_accel': '/reference/accel',
+                   'cmd_vel': _absolute(options.cmd_vel_topic)},
         'nodes': {n.name: n.argv for n in plan.nodes},
     }
     plan.log_dir.mkdir(parents=True, exist_ok=True)

@@ -6,8 +6,9 @@ Publishes
 - `reference/accel` (geometry_msgs/AccelStamped): accel.linear.x = v_r', accel.angular.z =
   omega_r', with the same stamp, for the controller's analytic alpha'.
 Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time).
-Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time starts
-once `reference` has a subscriber (the controller), and ends after `duration`.
+Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time t = 0
+is the moment the controller (`start_with`, a lifecycle node) is active, so the robot is
+asked to follow the trajectory from when it may move; it ends after `duration`.
 """
 
 from __future__ import annotations
@@ -16,9 +17,12 @@ import math
 from typing import Any, Sequence
 
 from geometry_msgs.msg import AccelStamped
+from lifecycle_msgs.msg import State
+from lifecycle_msgs.srv import GetState
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from ..core.scenario import profile_from_params
@@ -33,7 +37,8 @@ __all__ = ['ReferenceGenerator', 'main']
 class ReferenceGenerator(Node):
     """Samples the profile and publishes each sample with its accelerations."""
 
-    PARAMETERS = (*profile_parameter_names(), 'mode', 'reference_rate', 'odom_frame_id')
+    PARAMETERS = (*profile_parameter_names(), 'mode', 'reference_rate', 'odom_frame_id',
+                  'start_with')
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_generator', **kwargs)
@@ -58,6 +63,10 @@ class ReferenceGenerator(Node):
         else:
             rate = float(params.get('reference_rate', 100.0))
             self.tickers.append(Ticker(1.0 / rate, self._on_tick))
+            start_with = str(params.get('start_with', 'tracking_controller'))
+            self.state_client = self.create_client(
+                GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
+            self.state_future: Future | None = None
 
     def _publish(self, stamp_ns: int, t: float) -> None:
         ref = self.profile.sample(t)
@@ -76,13 +85,29 @@ class ReferenceGenerator(Node):
         if t <= self.duration + 1e-9:
             self._publish(stamp_ns, t)
 
+    def _ready_to_start(self) -> bool:
+        """Whether the controller is active (or, without start_with, listening)."""
+        if self.reference_pub.get_subscription_count() == 0:
+            return False
+        if self.state_client is None:
+            return True
+        future = self.state_future
+        if future is not None and future.done():
+            self.state_future = None
+            result = future.result()
+            if result is not None and result.current_state.id == State.PRIMARY_STATE_ACTIVE:
+                return True
+        if self.state_future is None and self.state_client.service_is_ready():
+            self.state_future = self.state_client.call_async(GetState.Request())
+        return False
+
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         if self.start_ns is None:
-            if self.reference_pub.get_subscription_count() == 0:
-                return  # the profile starts when someone listens (the controller)
+            if not self._ready_to_start():
+                return
             self.start_ns = now_ns
-            self.get_logger().info('realtime: reference starts now')
+            self.get_logger().info('realtime: the reference starts now (t = 0)')
         t = (now_ns - self.start_ns) * 1e-9
         if t <= self.duration:
             self._publish(now_ns, t)

@@ -78,6 +78,8 @@ class TrackingController(LifecycleNode):
         self.odom_received = -float('inf')  # steady time of the last accepted odometry
         self.stale = ''
         self.last_level = -1
+        self._level_key: tuple[bool, ...] | None = None  # see _report_if_changed
+        self._key_level = -1
         self.commands = 0
         qos = control_qos(self.mode)
         self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel',
@@ -274,7 +276,18 @@ class TrackingController(LifecycleNode):
         return self.core.status(stale=self.stale)
 
     def _report_if_changed(self) -> None:
+        # Called every step: status() formats every monitor value (5-20 us a step), but the
+        # level depends only on this key (see BoundMonitor.status; the start check is fixed
+        # once made), so status() runs only when the key or the last published level changed.
+        core, monitor = self.core, self.core.monitor
+        step = core.last_step
+        key = (bool(self.stale), monitor.samples > 0, monitor.d_ok, monitor.s_ok,
+               monitor.start is None, bool(step.saturated) if step is not None else False,
+               core.dropped_total > 0)
+        if key == self._level_key and self.last_level == self._key_level:
+            return
         status = self.status()
+        self._level_key, self._key_level = key, status.level
         if status.level != self.last_level:
             self._publish_diagnostics(status)
 
