@@ -24,6 +24,12 @@ run: setup
 test: setup $(VENV)/.stamp-test
 	$(ENV) python -m pytest $(PYTEST_ARGS) test
 
+bench: setup $(VENV)/.stamp-test
+	$(ENV) python bench/run.py
+
+bench-quick: setup $(VENV)/.stamp-test
+	$(ENV) python bench/run.py --quick
+
 setup: install/.stamp-build
 
 $(VENV)/.stamp-venv:
