@@ -10,9 +10,10 @@ PYTEST_ARGS ?=
 BIN := $(VENV)/bin
 ROOT := $(CURDIR)
 
-# Every recipe line that runs our code gets the venv, the colcon overlay, the wheels' ament
-# index, and DDS kept on this host.
+# Every recipe line that runs our code gets the venv, the colcon overlay (its executables on
+# PATH, as ros2 run finds them), the wheels' ament index, and DDS kept on this host.
 ENV = . $(BIN)/activate && . install/setup.sh && \
+	export PATH="$(ROOT)/install/unicycle_tracking/lib/unicycle_tracking:$$PATH" && \
 	export AMENT_PREFIX_PATH="$$AMENT_PREFIX_PATH:$(ROOT)/$(VENV)/share" && \
 	export ROS_AUTOMATIC_DISCOVERY_RANGE="$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" &&
 
