@@ -8,24 +8,19 @@ the real nodes only in doing no work.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
-import contextlib
-import os
+from collections.abc import Callable, Sequence
 import struct
 import sys
 from typing import Any
 
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
-import rclpy
-from rclpy.context import Context
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from unicycle_tracking.ros.cdr import OdometryCodec, TwistStampedCodec, encode_twist
 from unicycle_tracking.ros.qos import control_qos
-from unicycle_tracking.ros.runner import run_node, spin_until
+from unicycle_tracking.ros.runner import NodeStack, private_context, run_node
 
 __all__ = ['PongRaw', 'PongTyped', 'Stack', 'TrivialController', 'TrivialReference',
            'node_main', 'ros_context', 'stamp_of']
@@ -40,36 +35,8 @@ def stamp_of(data: bytes) -> int:
     return int(sec) * 1_000_000_000 + int(nsec)
 
 
-@contextlib.contextmanager
-def ros_context() -> Iterator[Context]:
-    """Yield a private Context on ROS_DOMAIN_ID."""
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
-    try:
-        yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
-
-
-class Stack:
-    """Nodes on one EventsExecutor, spun by the package's spin_until."""
-
-    def __init__(self, ctx: Context, nodes: list[Node]) -> None:
-        self.nodes = nodes
-        self.executor = EventsExecutor(context=ctx)
-        for node in nodes:
-            self.executor.add_node(node)
-
-    def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
-        return spin_until(self.executor, self.nodes, done, timeout=timeout)
-
-    def spin_for(self, seconds: float) -> None:
-        spin_until(self.executor, self.nodes, lambda: False, timeout=seconds)
-
-    def close(self) -> None:
-        for node in self.nodes:
-            node.destroy_node()
-        self.executor.shutdown()
+ros_context = private_context
+Stack = NodeStack
 
 
 class TrivialController(Node):

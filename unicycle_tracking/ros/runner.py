@@ -13,14 +13,17 @@ Two facts of this rclpy (7.1, from the Jazzy wheels) shape this module:
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
+import os
 import signal
 import sys
 import time
 from types import FrameType
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Iterable, Iterator, Sequence
 
 import rclpy
+from rclpy.context import Context
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
@@ -30,7 +33,7 @@ from rclpy.signals import SignalHandlerOptions
 from ..bag.errors import BagError
 from ..core.errors import CoreError
 
-__all__ = ['Ticker', 'run_node', 'spin_until']
+__all__ = ['NodeStack', 'Ticker', 'private_context', 'run_node', 'spin_until']
 
 # Raised by rclpy when an override does not fit a declared parameter's type or range.
 ParameterException = (InvalidParameterTypeException, InvalidParameterValueException)
@@ -123,3 +126,45 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+@contextlib.contextmanager
+def private_context() -> Iterator[Context]:
+    """Yield a Context of its own on ROS_DOMAIN_ID, as rclpy's own tests use one."""
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+class NodeStack:
+    """Several nodes on one EventsExecutor in one context, spun by spin_until (in-process)."""
+
+    def __init__(self, ctx: Context, nodes: list[Node]) -> None:
+        self.ctx = ctx
+        self.nodes = nodes
+        self.executor = EventsExecutor(context=ctx)
+        for node in nodes:
+            self.executor.add_node(node)
+
+    def add(self, node: Node) -> Node:
+        """Add a node to the executor; return it."""
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
+        """Spin until done() or timeout; return done()."""
+        return spin_until(self.executor, self.nodes, done, timeout=timeout)
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin for `seconds`."""
+        spin_until(self.executor, self.nodes, lambda: False, timeout=seconds)
+
+    def close(self) -> None:
+        """Destroy every node and shut the executor down."""
+        for node in self.nodes:
+            node.destroy_node()
+        self.executor.shutdown()
