@@ -7,6 +7,7 @@ PYTHON ?= python3
 VENV ?= .venv
 SCENARIO ?= curvilinear
 PYTEST_ARGS ?=
+TESTS ?= test
 BIN := $(VENV)/bin
 ROOT := $(CURDIR)
 
@@ -23,7 +24,7 @@ run: setup
 	$(ENV) unicycle-tracking run $(SCENARIO) --plots
 
 test: setup $(VENV)/.stamp-test
-	$(ENV) python -m pytest $(PYTEST_ARGS) test
+	$(ENV) python -m pytest $(PYTEST_ARGS) $(TESTS)
 
 bench: setup $(VENV)/.stamp-test
 	$(ENV) python bench/run.py

@@ -19,14 +19,14 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from unicycle_tracking import inspect as inspect_module
-from unicycle_tracking.analysis import TopicNames
+from unicycle_tracking.analysis import inspect as inspect_module
+from unicycle_tracking.analysis.reader import TopicNames
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 from unicycle_tracking.core.metrics import settling_time
 from unicycle_tracking.core.scenario import load_scenario, resolve_scenario_path
 from unicycle_tracking.core.simulator import SimResult, simulate_sampled, step_time_ns
-from unicycle_tracking.inspect import InspectError, inspect_bag
+from unicycle_tracking.analysis.inspect import InspectError, inspect_bag
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types

@@ -23,7 +23,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from unicycle_tracking.core.law import tracking_error  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
-from unicycle_tracking.launching import LauncherError, find_executable  # noqa: E402
+from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
 from unicycle_tracking.ros.conversions import time_to_ns  # noqa: E402
 
 pytestmark = pytest.mark.ros

@@ -12,7 +12,7 @@ import pytest
 
 from unicycle_tracking.core.scenario import load_scenario
 from unicycle_tracking.core.simulator import SimResult, simulate_sampled
-from unicycle_tracking.plots import DPI, FIGSIZE, FIGURES, plot_run, run_figures
+from unicycle_tracking.analysis.plots import DPI, FIGSIZE, FIGURES, plot_run, run_figures
 
 TITLE = 'curvilinear: k_e = 0.5, k_mu = 3.3'
 S, MU_BOUND = 2.121, 0.503

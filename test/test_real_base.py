@@ -14,10 +14,10 @@ import pytest
 
 pytest.importorskip('rclpy')
 
-from unicycle_tracking.analysis import TopicNames  # noqa: E402
+from unicycle_tracking.analysis.reader import TopicNames  # noqa: E402
 from unicycle_tracking.core.scenario import resolve_scenario_path  # noqa: E402
-from unicycle_tracking.inspect import inspect_bag  # noqa: E402
-from unicycle_tracking.launching import LauncherError, find_executable  # noqa: E402
+from unicycle_tracking.analysis.inspect import inspect_bag  # noqa: E402
+from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 import os
 from pathlib import Path
-import random
 import signal
 import subprocess
 import sys
@@ -17,7 +16,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import pytest
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
@@ -29,6 +27,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from unicycle_tracking.bag import BagExistsError, read_counts, read_metadata
 from unicycle_tracking.nodes.recorder import Recorder, RecorderError
+from unicycle_tracking.ros.runner import private_context
+from unicycle_tracking.ros.runner import spin_until as run_spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -77,23 +77,13 @@ STREAMS: dict[str, tuple[Any, Callable[[int], Any], Callable[[Any], int]]] = {
 
 
 @pytest.fixture
-def context(monkeypatch: pytest.MonkeyPatch) -> Iterator[Context]:
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=150 + random.SystemRandom().randint(1, 80))
-    try:
+def context() -> Iterator[Context]:
+    with private_context() as ctx:  # the test process's leased domain (conftest.py)
         yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
 
 
 def spin_until(executor: Any, done: Callable[[], bool], timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while not done():
-        if time.monotonic() > deadline:
-            return False
-        executor.spin_once(timeout_sec=0.05)
-    return True
+    return run_spin_until(executor, (), done, timeout=timeout)
 
 
 def recorder(context: Context, bag: Path, topics: list[str], **extra: Any) -> Recorder:

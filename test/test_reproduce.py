@@ -14,8 +14,8 @@ pytest.importorskip('rclpy')
 from unicycle_tracking.cli import main  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
-from unicycle_tracking.plots import FIGURES  # noqa: E402
-from unicycle_tracking.reproduce import (  # noqa: E402
+from unicycle_tracking.analysis.plots import FIGURES  # noqa: E402
+from unicycle_tracking.analysis.reproduce import (  # noqa: E402
     QUICK_DURATION,
     SCENARIOS,
     VERDICTS,

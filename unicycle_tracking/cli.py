@@ -44,7 +44,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         result = simulate_sampled(scenario.profile, scenario.gains, scenario.start,
                                   dt=scenario.dt, duration=scenario.duration)
-    from .reporting import metrics_lines
+    from .analysis.report import metrics_lines
 
     try:
         result.write_csv(out)
@@ -62,7 +62,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_bounds(args: argparse.Namespace) -> int:
     """Print the bounds table of a scenario."""
-    from .reporting import bounds_data, bounds_table
+    from .analysis.report import bounds_data, bounds_table
 
     data = bounds_data(_scenario(args))
     print(json.dumps(data, indent=2) if args.json else bounds_table(data))
@@ -72,9 +72,7 @@ def cmd_bounds(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a scenario through the three nodes as processes, recorded to a bag."""
     from .core.scenario import resolve_scenario_path
-    from .launching import LauncherError
-    from .orchestrator import RunError, RunOptions, domain_lease, execute, plan_run
-    from .orchestrator import write_run_info
+    from .run import LauncherError, RunError, RunOptions, run_scenario
 
     overrides: dict[str, object] = {}
     for name, key in (('duration', 'duration'), ('dt', 'dt'), ('k_e', 'gains.k_e'),
@@ -93,20 +91,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         network=args.network, plant=args.plant, odom_topic=args.odom_topic,
         cmd_vel_topic=args.cmd_vel_topic, cmd_vel_type=args.cmd_vel_type)
     try:
-        with domain_lease(os.environ.get('ROS_DOMAIN_ID')) as domain:
-            plan = plan_run(options, scenario, domain_id=domain)
-            from .orchestrator import print_plan
-
-            print(f'{scenario.name}: {scenario.duration:g} s at dt = {scenario.dt:g} s, '
-                  f"{'realtime' if plan.realtime else 'lockstep sim time'}, "
-                  f'k_e = {scenario.gains.k_e:g}, k_mu = {scenario.gains.k_mu:g}')
-            print_plan(plan, sys.stdout)
-            write_run_info(plan, options, scenario)
-            status = execute(plan)
+        outcome = run_scenario(options, scenario, domain=os.environ.get('ROS_DOMAIN_ID'))
     except (LauncherError, RunError) as exc:
         raise UserError(str(exc)) from None
+    plan, status = outcome.plan, outcome.status
     if status == 0 and plan.bag_path is not None:
-        from .inspect import inspect_bag
+        from .analysis.inspect import inspect_bag
 
         inspection = inspect_bag(plan.bag_path)  # gains from the run.json beside the bag
         print(f'summary of {plan.bag_path.name} (recomputed from the bag):')
@@ -132,8 +122,8 @@ def cmd_bag_repair(args: argparse.Namespace) -> int:
 
 def cmd_inspect(args: argparse.Namespace) -> int:
     """Print the metrics, bounds and loop health of a recorded bag."""
-    from .analysis import TopicNames
-    from .inspect import inspect_bag
+    from .analysis.inspect import inspect_bag
+    from .analysis.reader import TopicNames
 
     names = TopicNames(args.odom_topic, args.reference_topic, args.reference_accel_topic,
                        args.cmd_vel_topic)
@@ -149,7 +139,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's four scenarios through the stack and write DIR/REPORT.md."""
-    from .reproduce import reproduce, summary_lines
+    from .analysis.reproduce import reproduce, summary_lines
 
     result = reproduce(args.out, quick=args.quick, jobs=args.jobs,
                        progress=lambda line: print(line, flush=True))

@@ -19,19 +19,18 @@ import datetime as _dt
 import io
 import json
 import math
-import os
 from pathlib import Path
 import time
 from typing import IO, Any, Callable
 
 import numpy as np
 
-from .core.errors import CoreError
-from .core.metrics import decay_rate
-from .core.paper import PRINTED_BOUNDS
-from .core.scenario import Scenario, load_scenario, resolve_scenario_path
+from ..core.errors import CoreError
+from ..core.metrics import decay_rate
+from ..core.paper import PRINTED_BOUNDS
+from ..core.scenario import Scenario, load_scenario, resolve_scenario_path
 from .inspect import Inspection, inspect_bag
-from .reporting import bounds_data, bounds_table
+from .report import bounds_data, bounds_table
 
 __all__ = [
     'FULL_DURATION',
@@ -55,7 +54,6 @@ QUICK_DURATION: dict[str, float | None] = {
     'curvilinear': 3.0, 'straight_test1': 2.0, 'straight_test2': 2.0,
     'spiral_comparative': 5.0}
 VERDICTS = ('agrees', 'partly', 'disagrees', 'inconclusive')
-EXIT_INTERRUPTED = 130
 # A printed bound (two decimals) agrees within 2 % (or 0.01), is close within 5 %.
 AGREE_REL, AGREE_ABS, CLOSE_REL = 0.02, 0.01, 0.05
 DECAY_TOLERANCE = 0.10
@@ -102,35 +100,22 @@ def run_scenario(name: str, bags_dir: Path, *, duration: float | None = None,
                  out: IO[str] | None = None) -> Path:
     """Run one scenario through the node stack in lockstep, recorded; return the bag.
 
-    The run leases a ROS domain of its own; the orchestrator's output goes to `out`, and
-    os.environ is restored afterwards (execute() sets ROS_DOMAIN_ID and the discovery range
-    for its own process). Must be called from the main thread (execute() handles signals).
+    The run leases a ROS domain of its own; the orchestrator's output goes to `out`. Must be
+    called from the main thread (execute() handles signals).
     """
-    from .launching import LauncherError
-    from .orchestrator import RunError, RunOptions, domain_lease, execute, plan_run
-    from .orchestrator import print_plan, write_run_info
+    from ..run import EXIT_INTERRUPTED, LauncherError, RunError, RunOptions
+    from ..run import run_scenario as run_stack
 
     path = resolve_scenario_path(name)
     overrides: dict[str, Any] = {} if duration is None else {'duration': float(duration)}
     scenario = load_scenario(path, **overrides)
     options = RunOptions(scenario_path=path, scenario_name=scenario.name, overrides=overrides,
                          bag_dir=bags_dir, bag_name=name)
-    out = out or io.StringIO()
-    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
     try:
-        with domain_lease(None) as leased:
-            plan = plan_run(options, scenario, domain_id=leased)
-            print_plan(plan, out)
-            write_run_info(plan, options, scenario)
-            status = execute(plan, out=out)
+        outcome = run_stack(options, scenario, out=out or io.StringIO())
     except (LauncherError, RunError) as exc:
         raise ReproduceError(f'{name}: {exc}') from None
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
+    plan, status = outcome.plan, outcome.status
     if status == EXIT_INTERRUPTED:
         raise KeyboardInterrupt
     if status != 0 or plan.bag_path is None:

@@ -1,4 +1,4 @@
-"""Finding and starting the package's executables the way `ros2 run` does (ROS-free).
+"""Finding and starting the package's executables the way `ros2 run` does.
 
 `ros2 run PKG EXE` looks up PKG's prefix in the ament index (the first prefix on
 AMENT_PREFIX_PATH holding share/ament_index/resource_index/packages/PKG) and runs
@@ -23,13 +23,14 @@ class LauncherError(RuntimeError):
 
 def package_prefix(package: str = PACKAGE) -> Path:
     """Return the install prefix of `package` from the ament index on AMENT_PREFIX_PATH."""
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        if prefix and (Path(prefix) / 'share' / 'ament_index' / 'resource_index' / 'packages'
-                       / package).is_file():
-            return Path(prefix)
-    raise LauncherError(
-        f'package {package!r} is not in the ament index (AMENT_PREFIX_PATH); build it with '
-        'colcon and source install/setup.sh (make run does both)')
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        return Path(get_package_prefix(package))
+    except (PackageNotFoundError, LookupError):
+        raise LauncherError(
+            f'package {package!r} is not in the ament index (AMENT_PREFIX_PATH); build it '
+            'with colcon and source install/setup.sh (make run does both)') from None
 
 
 def find_executable(name: str, package: str = PACKAGE) -> Path:

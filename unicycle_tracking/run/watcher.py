@@ -1,10 +1,15 @@
-"""The orchestrator's own node: waits for the graph, activates the controller, shows progress."""
+"""The run's own node: waits for the graph, activates the controller, follows progress.
+
+Named `watcher` to keep it apart from core.monitor (the bound monitor of the control law).
+"""
 
 from __future__ import annotations
 
+import contextlib
+import os
 import sys
 import time
-from typing import IO, TYPE_CHECKING, Callable
+from typing import IO, Callable, Iterator, Mapping
 
 import rclpy
 from rclpy.context import Context
@@ -12,12 +17,30 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-if TYPE_CHECKING:
-    from .orchestrator import RunPlan
+from .plan import RunError, RunPlan
 
 __all__ = ['GraphWatcher']
 
 READY_TIMEOUT = 60.0
+
+
+@contextlib.contextmanager
+def _environment(values: Mapping[str, str]) -> Iterator[None]:
+    """Set `values` in os.environ for the duration, then restore it exactly.
+
+    rcl reads the discovery settings (ROS_AUTOMATIC_DISCOVERY_RANGE, ...) from the
+    environment when a context is initialised, and rclpy offers no argument for them.
+    """
+    saved = {key: os.environ.get(key) for key in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 class GraphWatcher:
@@ -28,7 +51,8 @@ class GraphWatcher:
 
         self.plan = plan
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=int(plan.env['ROS_DOMAIN_ID']))
+        with _environment(plan.env):
+            rclpy.init(context=self.context, domain_id=int(plan.env['ROS_DOMAIN_ID']))
         self.node = Node('unicycle_tracking_run', context=self.context)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -52,7 +76,7 @@ class GraphWatcher:
         self.sim_time = clock.sec + clock.nanosec * 1e-9
 
     def _on_reference(self, data: bytes) -> None:
-        from .ros.cdr import CdrError, OdometryCodec
+        from ..ros.cdr import CdrError, OdometryCodec
 
         try:
             stamp = OdometryCodec.decode(data)[0]
@@ -82,8 +106,6 @@ class GraphWatcher:
             if not missing and self._recorder_ready(names):
                 return
             if time.monotonic() > deadline:
-                from .orchestrator import RunError
-
                 raise RunError(f'nodes not up after {READY_TIMEOUT:g} s: {", ".join(missing)}')
             self.spin(0.05)
 
@@ -112,8 +134,6 @@ class GraphWatcher:
         while not client.service_is_ready():
             check()
             if time.monotonic() > deadline:
-                from .orchestrator import RunError
-
                 raise RunError('tracking_controller: lifecycle service not available')
             self.spin(0.05)
         for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
@@ -122,8 +142,6 @@ class GraphWatcher:
                 check()
                 self.spin(0.05)
             if not future.result().success:
-                from .orchestrator import RunError
-
                 raise RunError(f'tracking_controller refused lifecycle transition {transition}')
         self.node.destroy_client(client)
 

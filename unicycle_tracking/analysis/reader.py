@@ -16,12 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from .core.alignment import ReferenceBuffer
-from .core.controller import quaternion_yaw
-from .core.errors import CoreError
-from .core.law import Gains, cascade_law, tracking_error
-from .core.profiles import ReferenceSample
-from .core.simulator import SimResult
+from ..core.alignment import ReferenceBuffer
+from ..core.controller import quaternion_yaw
+from ..core.errors import CoreError
+from ..core.law import Gains, cascade_law, tracking_error
+from ..core.profiles import ReferenceSample
+from ..core.simulator import SimResult
 
 __all__ = ['BagReadError', 'RunData', 'TopicNames', 'load_run']
 

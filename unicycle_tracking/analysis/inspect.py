@@ -61,14 +61,14 @@ from typing import Any
 
 import numpy as np
 
-from .analysis import BagReadError, RunData, TopicNames, load_run
-from .core.bounds import BoundReport, check_start, compute_bounds
-from .core.errors import CoreError
-from .core.law import Gains
-from .core.metrics import TrackingMetrics, tracking_metrics
-from .core.profiles import Envelope
-from .core.scenario import Scenario, load_scenario, resolve_scenario_path
-from .core.simulator import step_count
+from .reader import BagReadError, RunData, TopicNames, load_run
+from ..core.bounds import BoundReport, check_start, compute_bounds
+from ..core.errors import CoreError
+from ..core.law import Gains
+from ..core.metrics import TrackingMetrics, tracking_metrics
+from ..core.profiles import Envelope
+from ..core.scenario import Scenario, load_scenario, resolve_scenario_path
+from ..core.simulator import step_count
 
 __all__ = [
     'DEFAULT_Q1_FACTOR',
@@ -200,7 +200,7 @@ def _folder_state(bag: Path) -> str:
 
 def _salvaged_copy(bag: Path, workdir: Path) -> tuple[Path, str]:
     """Repair a copy of the bag in workdir; return it and a warning for the output."""
-    from .bag import BagError, repair_bag
+    from ..bag import BagError, repair_bag
 
     copy = workdir / bag.name
     copy.mkdir()
@@ -389,7 +389,7 @@ def _health_pass(bag: Path, names: TopicNames) -> dict[str, Any]:
 
 
 def _state_index(msg: Any, name: str) -> int | None:
-    from .ros.conversions import STATE_FIELDS
+    from ..ros.conversions import STATE_FIELDS
 
     label = msg.layout.dim[0].label if msg.layout.dim else ''
     fields = label.split(',') if ',' in label else list(STATE_FIELDS)

@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .core.bounds import BoundReport, StartCheck, check_start
-from .core.metrics import TrackingMetrics
-from .core.paper import PRINTED_BOUNDS
-from .core.scenario import Scenario
-from .core.simulator import control
+from ..core.bounds import BoundReport, StartCheck, check_start
+from ..core.metrics import TrackingMetrics
+from ..core.paper import PRINTED_BOUNDS
+from ..core.scenario import Scenario
+from ..core.simulator import control
 
 __all__ = ['bounds_data', 'bounds_table', 'metrics_lines', 'start_check']
 

@@ -1,7 +1,7 @@
 """`unicycle-tracking run`: each node as its own process, recorded, in order, nothing left behind.
 
-The plan (which processes, which arguments, which environment) is pure data, built by
-`plan_run` and printed first, so a user can rerun any node by hand. `execute` then:
+The plan (run.plan) is pure data, printed first, so a user can rerun any node by hand.
+`execute` then:
 1. takes a ROS domain of its own (a lock under /tmp, so parallel runs never share one) and
    keeps DDS on localhost unless --network is given;
 2. starts the recorder, the reference generator and the controller in one process group
@@ -20,158 +20,42 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-from dataclasses import dataclass, field
-import datetime as _dt
-import fcntl
 import json
 import os
 from pathlib import Path
-import random
 import shlex
 import signal
 import subprocess
 import sys
-from typing import IO, Any, Iterator
+from dataclasses import dataclass
+from typing import IO, Any
 
-from .core.scenario import Scenario
-from .launching import node_command
+from ..core.scenario import Scenario
+from .domain import domain_lease
+from .plan import NodeSpec, RunError, RunOptions, RunPlan, plan_run
 
-__all__ = ['RunError', 'RunOptions', 'RunPlan', 'execute', 'plan_run']
+__all__ = ['EXIT_INTERRUPTED', 'RunOutcome', 'child_environment', 'execute', 'print_plan',
+           'run_scenario', 'write_run_info']
 
 EXIT_INTERRUPTED = 130
 STOP_TIMEOUT = 10.0
-LOCK_DIR = Path('/tmp/unicycle_tracking-domains')
-
-
-class RunError(RuntimeError):
-    """The run could not start or a node failed; the message names the node."""
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    """What the user asked for (None: take the scenario's value)."""
-
-    scenario_path: Path
-    scenario_name: str
-    overrides: dict[str, Any] = field(default_factory=dict)
-    realtime: bool = False
-    record: bool = True
-    bag_dir: Path = Path('bags')
-    bag_name: str | None = None
-    network: bool = False
-    plant: str = 'kinematic'
-    odom_topic: str = 'odom'
-    cmd_vel_topic: str = 'cmd_vel'
-    cmd_vel_type: str | None = None
-    use_ros2_cli: bool | None = None
-
-
-@dataclass(frozen=True)
-class NodeSpec:
-    """One process of the run."""
-
-    name: str
-    launcher: str
-    argv: list[str]
-
-
-@dataclass(frozen=True)
-class RunPlan:
-    """Everything execute() needs, printable."""
-
-    nodes: list[NodeSpec]
-    bag_path: Path | None
-    log_dir: Path
-    duration: float
-    realtime: bool
-    env: dict[str, str]
-
-
-def _param(name: str, value: Any) -> list[str]:
-    if isinstance(value, bool):
-        text = 'true' if value else 'false'
-    elif isinstance(value, float):
-        text = repr(value)
-    else:
-        text = str(value)
-    return ['-p', f'{name}:={text}']
-
-
-def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunPlan:
-    """Build the processes and their arguments for a run (no side effects)."""
-    stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
-    name = options.bag_name or f'{stamp}-{scenario.name}'
-    bag_path = (options.bag_dir / name).resolve() if options.record else None
-    log_dir = (bag_path.parent / f'{name}.logs') if bag_path else Path(f'/tmp/{name}.logs')
-    realtime = options.realtime or options.plant == 'none'
-    common = ['--params-file', str(options.scenario_path.resolve())]
-    for key, value in options.overrides.items():
-        common += _param(key, value)
-    common += _param('mode', 'realtime' if realtime else 'lockstep')
-    if options.cmd_vel_type:
-        common += _param('cmd_vel_type', options.cmd_vel_type)
-    remaps = []
-    if options.odom_topic != 'odom':
-        remaps += ['-r', f'odom:={options.odom_topic}']
-    if options.cmd_vel_topic != 'cmd_vel':
-        remaps += ['-r', f'cmd_vel:={options.cmd_vel_topic}']
-    specs: list[tuple[str, list[str]]] = []
-    if bag_path is not None:
-        rec = [*common, *_param('bag_path', str(bag_path)), *remaps]
-        if not realtime:
-            rec += _param('use_sim_time', True)
-        specs.append(('recorder', rec))
-    specs.append(('reference_generator', list(common)))
-    specs.append(('tracking_controller', [*common, *remaps]))
-    if options.plant == 'kinematic':
-        plant = [*common, *remaps]
-        if not realtime:
-            # The run's own watcher follows /clock; the recorder must hear the first step.
-            waited = ['unicycle_tracking_run'] + (['recorder'] if bag_path is not None else [])
-            plant += ['-p', 'wait_for_nodes:=[' + ','.join(waited) + ']']
-        specs.append(('kinematic_plant', plant))
-    elif options.plant != 'none':
-        raise RunError(f'unknown plant {options.plant!r}: use kinematic or none')
-    nodes = []
-    for exe, args in specs:
-        launcher, argv = node_command(exe, args, use_ros2_cli=options.use_ros2_cli)
-        nodes.append(NodeSpec(exe, launcher, argv))
-    env = {'ROS_DOMAIN_ID': str(domain_id)}
-    if not options.network:
-        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    return RunPlan(nodes=nodes, bag_path=bag_path, log_dir=log_dir,
-                   duration=scenario.duration, realtime=realtime, env=env)
-
-
-@contextlib.contextmanager
-def domain_lease(requested: str | None) -> Iterator[int]:
-    """Yield the ROS_DOMAIN_ID to use: the user's, or one no other run here holds."""
-    if requested:
-        yield int(requested)
-        return
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    candidates = list(range(1, 101))
-    random.SystemRandom().shuffle(candidates)
-    for domain in candidates:
-        handle = (LOCK_DIR / f'{domain}.lock').open('w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        try:
-            yield domain
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-            handle.close()
-        return
-    raise RunError('no free ROS domain in 1-100: too many runs at once')
 
 
 def _die_with_parent() -> None:
     """In the child: get SIGTERM when the parent dies (Linux prctl PR_SET_PDEATHSIG)."""
     with contextlib.suppress(Exception):
         ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)
+
+
+def child_environment(plan: RunPlan, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Return the environment of the run's processes: `base` (os.environ) with plan.env.
+
+    Without a discovery range in the plan (--network), the user's own setting is dropped.
+    """
+    env = {**(os.environ if base is None else base), **plan.env}
+    if 'ROS_AUTOMATIC_DISCOVERY_RANGE' not in plan.env:
+        env.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
+    return env
 
 
 class Children:
@@ -248,20 +132,16 @@ def print_plan(plan: RunPlan, out: IO[str]) -> None:
 
 def execute(plan: RunPlan, *, out: IO[str] = sys.stdout, summary: bool = True) -> int:
     """Run the plan; return the exit status (0 ok, 1 a node failed, 130 interrupted)."""
-    from .monitor_node import GraphWatcher
+    from .watcher import GraphWatcher
 
     plan.log_dir.mkdir(parents=True, exist_ok=True)
-    env = {**os.environ, **plan.env}
-    if 'ROS_AUTOMATIC_DISCOVERY_RANGE' not in plan.env:
-        env.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
-    children = Children(plan.log_dir, env)
+    children = Children(plan.log_dir, child_environment(plan))
     interrupted = {'signal': ''}
 
     def on_signal(signum: int, frame: Any) -> None:
         interrupted['signal'] = signal.Signals(signum).name
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    os.environ.update(plan.env)
     watcher = GraphWatcher(plan)
     status = 0
     failed: str | None = None
@@ -343,3 +223,30 @@ def write_run_info(plan: RunPlan, options: RunOptions, scenario: Scenario) -> No
     plan.log_dir.mkdir(parents=True, exist_ok=True)
     (plan.log_dir / 'run.json').write_text(json.dumps(info, indent=2) + '\n')
 
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What run_scenario did: the plan it ran and the exit status."""
+
+    plan: RunPlan
+    status: int
+
+
+def run_scenario(options: RunOptions, scenario: Scenario, *, out: IO[str] | None = None,
+                 domain: str | None = None) -> RunOutcome:
+    """Lease a domain, plan, print the plan, keep run.json beside the bag, and execute.
+
+    The one way to run a scenario through the node stack, used by `run` and `reproduce`.
+    `domain` is a ROS_DOMAIN_ID the user asked for (None: lease a free one). Must be called
+    from the main thread (execute() handles signals). Raises RunError or LauncherError.
+    """
+    out = sys.stdout if out is None else out
+    with domain_lease(domain) as leased:
+        plan = plan_run(options, scenario, domain_id=leased)
+        print(f'{scenario.name}: {scenario.duration:g} s at dt = {scenario.dt:g} s, '
+              f"{'realtime' if plan.realtime else 'lockstep sim time'}, "
+              f'k_e = {scenario.gains.k_e:g}, k_mu = {scenario.gains.k_mu:g}', file=out)
+        print_plan(plan, out)
+        write_run_info(plan, options, scenario)
+        return RunOutcome(plan, execute(plan, out=out))

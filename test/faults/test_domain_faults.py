@@ -1,0 +1,80 @@
+"""Fault suite: ROS domains. An explicit domain is leased too; a busy or bad one is refused."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+from unicycle_tracking.run.domain import (
+    LEASE_ENV, DomainBusyError, DomainLease, parse_domain_id)
+from unicycle_tracking.run.plan import RunError
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize('text', ['abc', '-1', '300', '1.5', ''])
+def test_a_bad_domain_id_is_one_line(text: str) -> None:
+    if not text:
+        assert DomainLease.take(text).domain in range(1, 101)  # empty: lease a free one
+        return
+    with pytest.raises(RunError) as info:
+        parse_domain_id(text)
+    assert 'ROS_DOMAIN_ID' in str(info.value) and '\n' not in str(info.value)
+
+
+def test_a_busy_explicit_domain_is_refused_naming_the_holder(monkeypatch: pytest.MonkeyPatch
+                                                             ) -> None:
+    monkeypatch.delenv(LEASE_ENV, raising=False)
+    first = DomainLease.take(None)
+    try:
+        with pytest.raises(DomainBusyError) as info:
+            DomainLease.take(str(first.domain))
+        assert f'ROS_DOMAIN_ID={first.domain} is in use' in str(info.value)
+        assert f'pid {os.getpid()}' in str(info.value)
+    finally:
+        first.release()
+    again = DomainLease.take(str(first.domain))  # free once released
+    again.release()
+
+
+def test_a_lease_handed_down_to_a_child_is_accepted_there(monkeypatch: pytest.MonkeyPatch
+                                                          ) -> None:
+    lease = DomainLease.take(None)
+    try:
+        env = dict(os.environ)
+        lease.export(env)
+        code = ('from unicycle_tracking.run.domain import DomainLease; import os; '
+                'print(DomainLease.take(os.environ["ROS_DOMAIN_ID"]).domain)')
+        child = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                               text=True, timeout=60, cwd=ROOT, check=False)
+        assert child.returncode == 0, child.stderr
+        assert int(child.stdout) == lease.domain
+        env.pop(LEASE_ENV)  # the same domain without the hand-down: busy
+        child = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                               text=True, timeout=60, cwd=ROOT, check=False)
+        assert child.returncode != 0 and 'DomainBusyError' in child.stderr
+    finally:
+        lease.release()
+
+
+def test_run_with_a_busy_or_bad_domain_exits_2_in_one_line(tmp_path: Path) -> None:
+    lease = DomainLease.take(None)
+    try:
+        for domain, expected in ((str(lease.domain), 'is in use by another run'),
+                                 ('abc', 'is not a whole number'), ('300', 'out of range')):
+            env = {k: v for k, v in os.environ.items() if k != LEASE_ENV}
+            env['ROS_DOMAIN_ID'] = domain
+            done = subprocess.run(
+                [sys.executable, '-m', 'unicycle_tracking.cli', 'run', 'curvilinear',
+                 '--duration', '0.1', '--bag-dir', str(tmp_path)],
+                env=env, capture_output=True, text=True, timeout=60, cwd=ROOT, check=False)
+            assert done.returncode == 2, (domain, done.stdout, done.stderr)
+            lines = done.stderr.strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith('error: ') and expected in lines[0]
+            assert 'Traceback' not in done.stdout + done.stderr
+    finally:
+        lease.release()

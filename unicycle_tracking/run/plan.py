@@ -1,0 +1,117 @@
+"""The plan of a run: which processes, with which arguments and environment (pure data).
+
+`plan_run` builds it from the user's options and the scenario, with no side effects, so it
+can be printed first and a user can rerun any node by hand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import datetime as _dt
+from pathlib import Path
+from typing import Any
+
+from ..core.scenario import Scenario
+from .launch import node_command
+
+__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'plan_run']
+
+
+class RunError(RuntimeError):
+    """The run could not start or a node failed; the message names the node."""
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """What the user asked for (None: take the scenario's value)."""
+
+    scenario_path: Path
+    scenario_name: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+    realtime: bool = False
+    record: bool = True
+    bag_dir: Path = Path('bags')
+    bag_name: str | None = None
+    network: bool = False
+    plant: str = 'kinematic'
+    odom_topic: str = 'odom'
+    cmd_vel_topic: str = 'cmd_vel'
+    cmd_vel_type: str | None = None
+    use_ros2_cli: bool | None = None
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One process of the run."""
+
+    name: str
+    launcher: str
+    argv: list[str]
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """Everything execute() needs, printable."""
+
+    nodes: list[NodeSpec]
+    bag_path: Path | None
+    log_dir: Path
+    duration: float
+    realtime: bool
+    env: dict[str, str]
+
+
+def _param(name: str, value: Any) -> list[str]:
+    if isinstance(value, bool):
+        text = 'true' if value else 'false'
+    elif isinstance(value, float):
+        text = repr(value)
+    else:
+        text = str(value)
+    return ['-p', f'{name}:={text}']
+
+
+def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunPlan:
+    """Build the processes and their arguments for a run (no side effects)."""
+    stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
+    name = options.bag_name or f'{stamp}-{scenario.name}'
+    bag_path = (options.bag_dir / name).resolve() if options.record else None
+    log_dir = (bag_path.parent / f'{name}.logs') if bag_path else Path(f'/tmp/{name}.logs')
+    realtime = options.realtime or options.plant == 'none'
+    common = ['--params-file', str(options.scenario_path.resolve())]
+    for key, value in options.overrides.items():
+        common += _param(key, value)
+    common += _param('mode', 'realtime' if realtime else 'lockstep')
+    if options.cmd_vel_type:
+        common += _param('cmd_vel_type', options.cmd_vel_type)
+    remaps = []
+    if options.odom_topic != 'odom':
+        remaps += ['-r', f'odom:={options.odom_topic}']
+    if options.cmd_vel_topic != 'cmd_vel':
+        remaps += ['-r', f'cmd_vel:={options.cmd_vel_topic}']
+    specs: list[tuple[str, list[str]]] = []
+    if bag_path is not None:
+        rec = [*common, *_param('bag_path', str(bag_path)), *remaps]
+        if not realtime:
+            rec += _param('use_sim_time', True)
+        specs.append(('recorder', rec))
+    specs.append(('reference_generator', list(common)))
+    specs.append(('tracking_controller', [*common, *remaps]))
+    if options.plant == 'kinematic':
+        plant = [*common, *remaps]
+        if not realtime:
+            # The run's own watcher follows /clock; the recorder must hear the first step.
+            waited = ['unicycle_tracking_run'] + (['recorder'] if bag_path is not None else [])
+            plant += ['-p', 'wait_for_nodes:=[' + ','.join(waited) + ']']
+        specs.append(('kinematic_plant', plant))
+    elif options.plant != 'none':
+        raise RunError(f'unknown plant {options.plant!r}: use kinematic or none')
+    nodes = []
+    for exe, args in specs:
+        launcher, argv = node_command(exe, args, use_ros2_cli=options.use_ros2_cli)
+        nodes.append(NodeSpec(exe, launcher, argv))
+    env = {'ROS_DOMAIN_ID': str(domain_id)}
+    if not options.network:
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    return RunPlan(nodes=nodes, bag_path=bag_path, log_dir=log_dir,
+                   duration=scenario.duration, realtime=realtime, env=env)
