@@ -5,6 +5,8 @@ from glob import glob
 from setuptools import find_packages, setup
 
 PACKAGE = 'unicycle_tracking'
+RUNTIME_REQUIREMENTS = ['numpy>=1.26', 'scipy>=1.11', 'pyyaml>=6.0', 'rosbags>=0.11.9',
+                        'mcap>=1.6', 'matplotlib>=3.8', 'tqdm>=4.66']
 
 # Each ROS executable is installed to lib/<package> (see setup.cfg), where `ros2 run` looks.
 NODES = {
@@ -24,7 +26,10 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml') + glob('config/*.csv')),
     ],
-    install_requires=['setuptools'],
+    # What the ROS-free commands (simulate, bounds, inspect, bag repair, plots) need, so that
+    # `pip install .` without ROS gives working tools; the pins are in requirements.txt. ROS
+    # itself (rclpy, the message packages) comes from the ROS install or requirements-ros.txt.
+    install_requires=['setuptools', *RUNTIME_REQUIREMENTS],
     zip_safe=True,
     maintainer='unicycle_tracking maintainers',
     maintainer_email='maintainers@unicycle-tracking.invalid',

@@ -255,3 +255,30 @@ def test_bad_input_is_refused_with_one_line_messages(tmp_path: Path) -> None:
         assert '\n' not in str(caught.value) and str(path) in str(caught.value)
     assert (tmp_path / 'fake' / 'fake_0.mcap').read_text() == 'this is not an mcap file\n'
     assert sorted(p.name for p in (tmp_path / 'fake').iterdir()) == ['fake_0.mcap']
+
+
+def test_message_record_size_is_the_size_mcap_writes() -> None:
+    # An unchunked file lays the Message records out flat: their on-disk size (opcode,
+    # length and content) is what the salvager counts as discarded for an orphan message.
+    from mcap.writer import Writer
+
+    from unicycle_tracking.bag.repair import _message_record_size
+
+    out = BytesIO()
+    writer = Writer(out, use_chunking=False)
+    writer.start()
+    channel = writer.register_channel('/t', 'cdr', 0)
+    sizes = [0, 1, 7, 1000]
+    for size in sizes:
+        writer.add_message(channel, 1, b'x' * size, 1)
+    writer.finish()
+    data = out.getvalue()
+    pos, found = 8, []
+    while pos + 9 <= len(data):
+        opcode, length = struct.unpack_from('<BQ', data, pos)
+        if opcode == Opcode.MESSAGE:
+            found.append(9 + length)
+        if opcode == Opcode.FOOTER:
+            break
+        pos += 9 + length
+    assert found == [_message_record_size(size) for size in sizes]

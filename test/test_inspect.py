@@ -20,13 +20,13 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from unicycle_tracking.analysis import inspect as inspect_module
-from unicycle_tracking.analysis.reader import TopicNames
+from unicycle_tracking.analysis.reader import TopicNames, TopicStats
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 from unicycle_tracking.core.metrics import settling_time
 from unicycle_tracking.core.scenario import load_scenario, resolve_scenario_path
 from unicycle_tracking.core.simulator import SimResult, simulate_sampled, step_time_ns
-from unicycle_tracking.analysis.inspect import InspectError, inspect_bag
+from unicycle_tracking.analysis.inspect import InspectError, LoopHealth, inspect_bag
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types
@@ -260,6 +260,42 @@ def test_loop_health(full_bag: Path, sim: SimResult) -> None:
     assert h['latency_clock'] == 'sim'
     assert h['controller']['dropped'] == 0 and h['controller']['source'] == '/tracking/state'
     assert h['missing_reference'] == 0 and h['cmd_vel_unmatched'] == 0
+
+
+def test_inspect_reads_the_bag_once(full_bag: Path, sim: SimResult,
+                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    from rosbags.highlevel import AnyReader
+
+    passes: list[object] = []
+    original = AnyReader.messages
+
+    def counted(self: AnyReader, *args: Any, **kwargs: Any) -> Any:
+        passes.append(kwargs.get('connections'))
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(AnyReader, 'messages', counted)
+    inspection = inspect_bag(full_bag)
+    assert passes == [None]  # one pass over every connection
+    health = inspection.health
+    assert isinstance(health, LoopHealth)
+    assert health.topics['/odom'] == TopicStats('nav_msgs/msg/Odometry', len(sim.t),
+                                                pytest.approx(100.0, rel=1e-9),
+                                                pytest.approx(0.01, abs=1e-9), 0)
+    assert health.as_dict() == inspection.as_dict()['health']
+
+
+def test_topic_stats_by_hand() -> None:
+    ms = 1_000_000
+    stats = TopicStats.from_receipts('std_msgs/msg/Empty', [0, 10 * ms, 20 * ms, 50 * ms,
+                                                            60 * ms])
+    # Intervals 10, 10, 30, 10 ms: median 10 ms, one longer than twice that.
+    assert stats.count == 5 and stats.gaps == 1
+    assert stats.rate_hz == pytest.approx(4 / 0.06)
+    assert stats.max_gap_s == pytest.approx(0.03)
+    assert TopicStats.from_receipts(None, [5]) == TopicStats(None, 1, None, None, 0)
+    two = TopicStats.from_receipts(None, [0, 40 * ms])
+    assert (two.rate_hz, two.max_gap_s, two.gaps) == (pytest.approx(25.0), pytest.approx(0.04),
+                                                      0)
 
 
 def test_missed_steps_gaps_and_non_finite_poses(tmp_path: Path, sim: SimResult) -> None:

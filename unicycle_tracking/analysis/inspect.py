@@ -51,7 +51,7 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 import json
 import math
 from pathlib import Path
@@ -61,7 +61,9 @@ from typing import Any
 
 import numpy as np
 
-from .reader import BagReadError, RunData, TopicNames, load_run
+from .reader import (
+    GAP_FACTOR, BagReadError, ControllerReport, RunData, TopicNames, TopicStats, load_run)
+from ..bag.writer import MCAP_MAGIC
 from ..core.bounds import BoundReport, check_start, compute_bounds
 from ..core.errors import CoreError
 from ..core.law import Gains
@@ -76,6 +78,9 @@ __all__ = [
     'GainSource',
     'InspectError',
     'Inspection',
+    'LatencyStats',
+    'LockstepHealth',
+    'LoopHealth',
     'format_table',
     'inspect_bag',
     'locate_bag',
@@ -85,10 +90,8 @@ __all__ = [
 
 SCHEMA_VERSION = 1
 DEFAULT_Q1_FACTOR = 1.0
-GAP_FACTOR = 2.0
 READINGS = {'factor2': 1.0, 'formula': 2.0}
 REPAIR_HINT = 'run `unicycle-tracking bag repair {bag}` (or inspect it with --salvage)'
-_MAGIC = b'\x89MCAP0\r\n'
 
 
 class InspectError(CoreError):
@@ -128,16 +131,16 @@ def _mcap_state(file: Path) -> str:
 
     try:
         with file.open('rb') as stream:
-            head = stream.read(len(_MAGIC))
+            head = stream.read(len(MCAP_MAGIC))
             if not head:
                 return 'empty'
-            if head != _MAGIC:
+            if head != MCAP_MAGIC:
                 return 'not-mcap'
             stream.seek(0, 2)
-            if stream.tell() < 2 * len(_MAGIC):
+            if stream.tell() < 2 * len(MCAP_MAGIC):
                 return 'unfinished'
-            stream.seek(-len(_MAGIC), 2)
-            if stream.read(len(_MAGIC)) != _MAGIC:
+            stream.seek(-len(MCAP_MAGIC), 2)
+            if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
                 return 'unfinished'
             stream.seek(0)
             try:
@@ -313,87 +316,45 @@ def resolve_gains(
 
 
 # ---------------------------------------------------------------------------------------
-# The second, light pass: receipt times of every topic, odometry stamps, controller reports.
+# Loop health: what the reader's one pass saw, and what it means for the run's mode.
 
-def _health_pass(bag: Path, names: TopicNames) -> dict[str, Any]:
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
+@dataclass(frozen=True)
+class LockstepHealth:
+    """Lockstep steps against the odometry recorded (expected: round(duration / dt) + 1)."""
 
-    receipts: dict[str, list[int]] = {}
-    types: dict[str, str] = {}
-    odom_stamps: list[int] = []
-    non_finite = 0
-    state_dropped: int | None = None
-    diag: dict[str, int] = {}
-    msg: Any
-    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        for conn in reader.connections:
-            types[conn.topic] = conn.msgtype
-        for conn, log_ns, raw in reader.messages():
-            receipts.setdefault(conn.topic, []).append(log_ns)
-            if conn.topic == names.odom:
-                msg = reader.deserialize(raw, conn.msgtype)
-                p = msg.pose.pose
-                values = (p.position.x, p.position.y, p.orientation.x, p.orientation.y,
-                          p.orientation.z, p.orientation.w)
-                if not all(math.isfinite(v) for v in values):
-                    non_finite += 1
-                    continue
-                odom_stamps.append(int(msg.header.stamp.sec) * 1_000_000_000
-                                   + int(msg.header.stamp.nanosec))
-            elif conn.topic == '/tracking/state' \
-                    and conn.msgtype == 'std_msgs/msg/Float64MultiArray':
-                msg = reader.deserialize(raw, conn.msgtype)
-                index = _state_index(msg, 'dropped')
-                if index is not None and index < len(msg.data) \
-                        and math.isfinite(msg.data[index]):
-                    state_dropped = max(state_dropped or 0, int(msg.data[index]))
-            elif conn.topic == '/diagnostics' \
-                    and conn.msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
-                msg = reader.deserialize(raw, conn.msgtype)
-                for status in msg.status:
-                    for kv in status.values:
-                        if (kv.key == 'dropped' or kv.key.startswith('dropped_')) \
-                                and kv.value.isdigit():
-                            diag[kv.key] = max(diag.get(kv.key, 0), int(kv.value))
-    topics = {}
-    for topic in sorted(receipts):
-        arr = np.asarray(receipts[topic], dtype=np.int64)
-        intervals = np.diff(arr) * 1e-9
-        span = float(arr[-1] - arr[0]) * 1e-9 if len(arr) > 1 else 0.0
-        gaps = 0
-        if intervals.size >= 2:
-            median = float(np.median(intervals))
-            if median > 0.0:
-                gaps = int(np.count_nonzero(intervals > GAP_FACTOR * median))
-        topics[topic] = {
-            'type': types.get(topic), 'count': int(len(arr)),
-            'rate_hz': float((len(arr) - 1) / span) if span > 0.0 else None,
-            'max_gap_s': float(intervals.max()) if intervals.size else None, 'gaps': gaps}
-    for topic, msgtype in types.items():
-        topics.setdefault(topic, {'type': msgtype, 'count': 0, 'rate_hz': None,
-                                  'max_gap_s': None, 'gaps': 0})
-    by_reason = {k[len('dropped_'):]: v for k, v in sorted(diag.items()) if k != 'dropped'}
-    reported = [v for v in (state_dropped, diag.get('dropped')) if v is not None]
-    controller = {
-        'dropped': max(reported) if reported else None,
-        'non_finite': sum(v for k, v in by_reason.items() if k.endswith(':non_finite'))
-        if by_reason or reported else None,
-        'dropped_by_reason': by_reason,
-        'source': ', '.join(t for t, v in (('/tracking/state', state_dropped),
-                                           ('/diagnostics', diag or None)) if v is not None)
-        or None,
-    }
-    return {'topics': topics, 'odom_stamps': odom_stamps, 'odom_non_finite': non_finite,
-            'controller': controller}
+    expected_samples: int
+    distinct_odom_stamps: int
+    missed_steps: int
+    duplicate_odom: int
 
 
-def _state_index(msg: Any, name: str) -> int | None:
-    from ..ros.conversions import STATE_FIELDS
+@dataclass(frozen=True)
+class LatencyStats:
+    """Command receipt minus odometry receipt (s), over the samples with a command."""
 
-    label = msg.layout.dim[0].label if msg.layout.dim else ''
-    fields = label.split(',') if ',' in label else list(STATE_FIELDS)
-    return fields.index(name) if name in fields else None
+    count: int
+    p50: float
+    p99: float
+    max: float
+
+
+@dataclass(frozen=True)
+class LoopHealth:
+    """The `health` part of an inspection (see the module docstring for each field)."""
+
+    topics: dict[str, TopicStats]
+    gap_factor: float
+    lockstep: LockstepHealth | None
+    odom_non_finite: int
+    missing_reference: int
+    cmd_vel_unmatched: int
+    latency_s: LatencyStats | None
+    latency_clock: str
+    controller: ControllerReport
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return the documented JSON of the health part."""
+        return asdict(self)
 
 
 # ---------------------------------------------------------------------------------------
@@ -424,8 +385,8 @@ class Inspection:
     names: TopicNames
     run: RunData
     metrics: TrackingMetrics
+    health: LoopHealth
     bounds: dict[str, BoundReport] = field(default_factory=dict)
-    health: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     outputs: dict[str, Any] = field(default_factory=dict)
 
@@ -438,11 +399,7 @@ class Inspection:
     @property
     def mode(self) -> str | None:
         """Return 'lockstep', 'realtime' or None (unknown)."""
-        if self.source.realtime is not None:
-            return 'realtime' if self.source.realtime else 'lockstep'
-        if '/clock' in self.health.get('topics', {}):
-            return 'lockstep'  # the plant publishes /clock only in lockstep
-        return None
+        return _mode(self.source, self.run)
 
     def start_check(self, reading: str = 'factor2') -> dict[str, Any] | None:
         """Return the start check of one reading as plain data (None without bounds)."""
@@ -493,7 +450,7 @@ class Inspection:
             'tracking': tracking,
             'bounds': {'s': m['s'], 'within_s': m['within_s'], 'd_positive': m['d_positive'],
                        'first_violation': m['first_violation'], 'start': start},
-            'health': self.health,
+            'health': self.health.as_dict(),
             'warnings': list(self.warnings),
         }
         if self.outputs:
@@ -586,17 +543,26 @@ def inspect_bag(
             warnings.append(warning)
         try:
             run = load_run(target, source.gains, names=names)
-            health = _health_pass(target, names)
         except BagReadError as exc:
             raise InspectError(str(exc).replace(str(target), str(folder))) from None
+        except ImportError:
+            raise  # a broken install, not a damaged bag: say so with the traceback
         except Exception as exc:  # rosbags raises many types for damaged data
             raise InspectError(f'{folder}: cannot read the bag: {exc}; '
                                + REPAIR_HINT.format(bag=folder)) from None
-    return _measure(Path(bag), target, source, names, run, health, warnings)
+    return _measure(Path(bag), target, source, names, run, warnings)
+
+
+def _mode(source: GainSource, run: RunData) -> str | None:
+    if source.realtime is not None:
+        return 'realtime' if source.realtime else 'lockstep'
+    if '/clock' in run.topics:
+        return 'lockstep'  # the plant publishes /clock only in lockstep
+    return None
 
 
 def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run: RunData,
-             health: dict[str, Any], warnings: list[str]) -> Inspection:
+             warnings: list[str]) -> Inspection:
     r = run.result
     envelope = source.envelope
     if envelope is None:
@@ -614,45 +580,41 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     s = bounds['factor2'].s if bounds else None
     metrics = tracking_metrics(r.t, r.e_x, r.e_y, r.e_theta, r.mu, r.D, r.v, r.omega, s=s)
     samples = len(r.t)
-    stamps = health.pop('odom_stamps')
-    distinct = len(set(stamps))
-    inspection = Inspection(bag=bag if bag.is_dir() else bag.parent, inspected=target,
-                            source=source, names=names, run=run, metrics=metrics,
-                            bounds=bounds, warnings=warnings)
-    health['gap_factor'] = GAP_FACTOR
-    inspection.health = health
-    mode = inspection.mode
+    mode = _mode(source, run)
     lockstep = None
     if mode == 'lockstep' and source.dt and source.duration:
         expected = step_count(source.duration, source.dt) + 1
-        lockstep = {'expected_samples': expected, 'distinct_odom_stamps': distinct,
-                    'missed_steps': max(0, expected - distinct),
-                    'duplicate_odom': len(stamps) - distinct}
+        distinct = run.distinct_odom_stamps
+        lockstep = LockstepHealth(expected, distinct, max(0, expected - distinct),
+                                  run.odom_messages - distinct)
         if expected > distinct:
             warnings.append(f'lockstep: {expected - distinct} of {expected} steps missing '
                             'from the odometry')
     lat = run.latencies
-    health.update({
-        'lockstep': lockstep,
-        'missing_reference': run.missing_reference,
-        'cmd_vel_unmatched': samples - int(lat.size),
-        'latency_s': None if lat.size == 0 else {
-            'count': int(lat.size), 'p50': float(np.percentile(lat, 50)),
-            'p99': float(np.percentile(lat, 99)), 'max': float(lat.max())},
-        'latency_clock': {'lockstep': 'sim', 'realtime': 'wall'}.get(mode or '', 'unknown'),
-    })
-    if health['topics'].get(names.cmd_vel, {}).get('count', 0) == 0:
+    health = LoopHealth(
+        topics=run.topics, gap_factor=GAP_FACTOR, lockstep=lockstep,
+        odom_non_finite=run.odom_non_finite, missing_reference=run.missing_reference,
+        cmd_vel_unmatched=samples - int(lat.size),
+        latency_s=None if lat.size == 0 else LatencyStats(
+            int(lat.size), float(np.percentile(lat, 50)), float(np.percentile(lat, 99)),
+            float(lat.max())),
+        latency_clock={'lockstep': 'sim', 'realtime': 'wall'}.get(mode or '', 'unknown'),
+        controller=run.controller)
+    cmd_stats = run.topics.get(names.cmd_vel)
+    if cmd_stats is None or cmd_stats.count == 0:
         warnings.append(f"no {names.cmd_vel} messages: v and omega are the law's, recomputed")
-    if names.reference_accel not in health['topics']:
+    if names.reference_accel not in run.topics:
         warnings.append(f"no {names.reference_accel}: alpha' without the reference "
                         'accelerations (e, mu, alpha, D are unaffected)')
     if run.missing_reference:
         warnings.append(f'{run.missing_reference} odometry samples had no reference at their '
                         'stamp and were skipped')
-    if health['odom_non_finite']:
-        warnings.append(f"{health['odom_non_finite']} odometry poses were not finite and were "
+    if run.odom_non_finite:
+        warnings.append(f'{run.odom_non_finite} odometry poses were not finite and were '
                         'skipped')
-    return inspection
+    return Inspection(bag=bag if bag.is_dir() else bag.parent, inspected=target,
+                      source=source, names=names, run=run, metrics=metrics, health=health,
+                      bounds=bounds, warnings=warnings)
 
 
 # ---------------------------------------------------------------------------------------

@@ -4,6 +4,9 @@ Only `odom`, `reference`, `reference/accel` and `cmd_vel` are needed: e, mu, alp
 recomputed from the poses with the core's law, so a bag from a real robot (which has no
 tracking/state) gives the same numbers as one recorded by this stack. A bag needs no ROS
 install to read: rosbags carries the message definitions.
+
+The bag is read once: the same pass collects what the loop-health report needs (receipt
+statistics of every topic, odometry stamps, what the controller said it dropped).
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import bisect
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -22,8 +25,15 @@ from ..core.errors import CoreError
 from ..core.law import Gains, cascade_law, tracking_error
 from ..core.profiles import ReferenceSample
 from ..core.simulator import SimResult
+from ..core.state import state_fields
 
-__all__ = ['BagReadError', 'RunData', 'TopicNames', 'load_run']
+__all__ = ['GAP_FACTOR', 'BagReadError', 'ControllerReport', 'RunData', 'TopicNames',
+           'TopicStats', 'load_run']
+
+# A receipt interval longer than this many times the topic's median interval is a gap.
+GAP_FACTOR = 2.0
+STATE_TOPIC = '/tracking/state'
+DIAGNOSTICS_TOPIC = '/diagnostics'
 
 
 class BagReadError(CoreError):
@@ -40,16 +50,68 @@ class TopicNames:
     cmd_vel: str = '/cmd_vel'
 
 
+@dataclass(frozen=True)
+class TopicStats:
+    """Receipt statistics of one topic, from the recorder's log times (its clock).
+
+    rate_hz is (count - 1) over the span of receipts and max_gap_s the longest interval
+    (None below two messages); gaps counts the intervals longer than GAP_FACTOR times the
+    topic's median interval (0 below three messages).
+    """
+
+    type: str | None
+    count: int
+    rate_hz: float | None
+    max_gap_s: float | None
+    gaps: int
+
+    @classmethod
+    def from_receipts(cls, msgtype: str | None, log_ns: Sequence[int]) -> TopicStats:
+        """Return the statistics of one topic's receipt times (ns, in the order received)."""
+        arr = np.asarray(log_ns, dtype=np.int64)
+        intervals = np.diff(arr) * 1e-9
+        span = float(arr[-1] - arr[0]) * 1e-9 if len(arr) > 1 else 0.0
+        gaps = 0
+        if intervals.size >= 2:
+            median = float(np.median(intervals))
+            if median > 0.0:
+                gaps = int(np.count_nonzero(intervals > GAP_FACTOR * median))
+        return cls(msgtype, int(len(arr)),
+                   float((len(arr) - 1) / span) if span > 0.0 else None,
+                   float(intervals.max()) if intervals.size else None, gaps)
+
+
+@dataclass(frozen=True)
+class ControllerReport:
+    """What the controller said it dropped, on /tracking/state and /diagnostics.
+
+    dropped is the largest count either reported (None if neither did); non_finite the sum
+    of the per-reason counts ending in ':non_finite'; dropped_by_reason the largest count
+    of each `dropped_<reason>` key of /diagnostics; source names the topics that reported.
+    """
+
+    dropped: int | None = None
+    non_finite: int | None = None
+    dropped_by_reason: dict[str, int] = field(default_factory=dict)
+    source: str | None = None
+
+
 @dataclass
 class RunData:
     """A run as arrays (SimResult), plus what the bag says about the loop's health."""
 
     result: SimResult
     t0_ns: int
-    topics: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # Receipt statistics of every topic of the bag (those without messages have count 0).
+    topics: dict[str, TopicStats] = field(default_factory=dict)
     latencies: np.ndarray = field(default_factory=lambda: np.zeros(0))
     missing_reference: int = 0
-    dropped_reported: int = 0
+    # Odometry messages with a finite pose, and how many distinct stamps they carry.
+    odom_messages: int = 0
+    distinct_odom_stamps: int = 0
+    # Odometry poses with NaN/Inf (skipped).
+    odom_non_finite: int = 0
+    controller: ControllerReport = field(default_factory=ControllerReport)
     warnings: list[str] = field(default_factory=list)
 
 
@@ -92,41 +154,59 @@ def load_run(bag: str | Path, gains: Gains, *, names: TopicNames | None = None) 
 
 
 def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
-    wanted = {names.odom, names.reference, names.reference_accel, names.cmd_vel,
-              '/diagnostics'}
     present = {c.topic: c for c in reader.connections}
     missing = [t for t in (names.odom, names.reference) if t not in present]
     if missing:
         raise BagReadError(f'{path}: the bag has no {", ".join(missing)} topic '
                            f'(it has: {", ".join(sorted(present)) or "none"})')
+    types = {c.topic: c.msgtype for c in reader.connections}
     odom: list[tuple[int, float, float, float, int]] = []
+    odom_stamps: list[int] = []
+    odom_non_finite = 0
     refs: dict[int, list[float]] = {}
     accels: dict[int, tuple[float, float]] = {}
     cmds: list[tuple[int, float, float, int]] = []
     receipts: dict[str, list[int]] = {}
-    dropped = 0
-    conns = [c for c in reader.connections if c.topic in wanted]
-    for conn, log_ns, raw in reader.messages(connections=conns):
+    state_dropped: int | None = None
+    diag: dict[str, int] = {}
+    for conn, log_ns, raw in reader.messages():
         receipts.setdefault(conn.topic, []).append(log_ns)
-        msg = reader.deserialize(raw, conn.msgtype)
         if conn.topic == names.odom:
+            msg = reader.deserialize(raw, conn.msgtype)
             p = msg.pose.pose
-            odom.append((_stamp(msg), p.position.x, p.position.y, _yaw(p.orientation), log_ns))
+            q = p.orientation
+            if all(math.isfinite(v) for v in (p.position.x, p.position.y, q.x, q.y, q.z, q.w)):
+                odom_stamps.append(_stamp(msg))
+            else:
+                odom_non_finite += 1
+            odom.append((_stamp(msg), p.position.x, p.position.y, _yaw(q), log_ns))
         elif conn.topic == names.reference:
+            msg = reader.deserialize(raw, conn.msgtype)
             p = msg.pose.pose
             refs[_stamp(msg)] = [p.position.x, p.position.y, _yaw(p.orientation),
                                  msg.twist.twist.linear.x, msg.twist.twist.angular.z]
         elif conn.topic == names.reference_accel:
+            msg = reader.deserialize(raw, conn.msgtype)
             accels[_stamp(msg)] = (msg.accel.linear.x, msg.accel.angular.z)
         elif conn.topic == names.cmd_vel:
+            msg = reader.deserialize(raw, conn.msgtype)
             twist = msg.twist if hasattr(msg, 'header') else msg
             stamp = _stamp(msg) if hasattr(msg, 'header') else log_ns
             cmds.append((stamp, twist.linear.x, twist.angular.z, log_ns))
-        elif conn.topic == '/diagnostics':
+        elif conn.topic == STATE_TOPIC and conn.msgtype == 'std_msgs/msg/Float64MultiArray':
+            msg = reader.deserialize(raw, conn.msgtype)
+            fields = state_fields(msg.layout.dim[0].label if msg.layout.dim else '')
+            index = fields.index('dropped') if 'dropped' in fields else None
+            if index is not None and index < len(msg.data) and math.isfinite(msg.data[index]):
+                state_dropped = max(state_dropped or 0, int(msg.data[index]))
+        elif conn.topic == DIAGNOSTICS_TOPIC \
+                and conn.msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
+            msg = reader.deserialize(raw, conn.msgtype)
             for status in msg.status:
                 for kv in status.values:
-                    if kv.key == 'dropped' and kv.value.isdigit():
-                        dropped = max(dropped, int(kv.value))
+                    if (kv.key == 'dropped' or kv.key.startswith('dropped_')) \
+                            and kv.value.isdigit():
+                        diag[kv.key] = max(diag.get(kv.key, 0), int(kv.value))
     if not odom or not refs:
         raise BagReadError(f'{path}: {names.odom} or {names.reference} has no messages')
     odom.sort()
@@ -163,16 +243,29 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
         rows.append((stamp, x, y, th, ref, out))
     if not rows:
         raise BagReadError(f'{path}: no odometry sample has a reference at its stamp')
-    topics = {}
-    for topic, stamps in receipts.items():
-        arr = np.asarray(stamps, dtype=np.int64)
-        span = (arr[-1] - arr[0]) * 1e-9 if len(arr) > 1 else 0.0
-        gaps = np.diff(arr) * 1e-9 if len(arr) > 1 else np.zeros(0)
-        topics[topic] = {'count': int(len(arr)), 'rate_hz': (len(arr) - 1) / span if span else 0.0,
-                         'max_gap_s': float(gaps.max()) if gaps.size else 0.0}
+    topics = {topic: TopicStats.from_receipts(types.get(topic), receipts[topic])
+              for topic in sorted(receipts)}
+    for topic, msgtype in types.items():
+        topics.setdefault(topic, TopicStats(msgtype, 0, None, None, 0))
     # t = 0 at the first tracked sample (the first odometry with a reference at its stamp).
     t0 = rows[0][0]
     rows = [((stamp - t0) * 1e-9, *rest) for stamp, *rest in rows]
     return RunData(result=SimResult.from_rows(rows), t0_ns=t0, topics=topics,
                    latencies=np.asarray(latencies, dtype=float) * 1e-9,
-                   missing_reference=missing_ref, dropped_reported=dropped)
+                   missing_reference=missing_ref, odom_messages=len(odom_stamps),
+                   distinct_odom_stamps=len(set(odom_stamps)),
+                   odom_non_finite=odom_non_finite,
+                   controller=_controller_report(state_dropped, diag))
+
+
+def _controller_report(state_dropped: int | None, diag: dict[str, int]) -> ControllerReport:
+    by_reason = {k[len('dropped_'):]: v for k, v in sorted(diag.items()) if k != 'dropped'}
+    reported = [v for v in (state_dropped, diag.get('dropped')) if v is not None]
+    return ControllerReport(
+        dropped=max(reported) if reported else None,
+        non_finite=sum(v for k, v in by_reason.items() if k.endswith(':non_finite'))
+        if by_reason or reported else None,
+        dropped_by_reason=by_reason,
+        source=', '.join(t for t, v in ((STATE_TOPIC, state_dropped),
+                                        (DIAGNOSTICS_TOPIC, diag or None)) if v is not None)
+        or None)

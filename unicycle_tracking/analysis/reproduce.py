@@ -477,9 +477,9 @@ def write_report(out_dir: Path, result: ReproduceResult,
     lines += ['', '## Runs', '', '| ' + ' | '.join(_md(h) for h in header) + ' |',
               '|' + '---|' * len(header)]
     for name, insp in result.inspections.items():
-        m, ls = insp.metrics, insp.health.get('lockstep') or {}
-        steps = (f"{ls.get('distinct_odom_stamps', '-')} ({ls.get('missed_steps', '-')}, "
-                 f"{ls.get('duplicate_odom', '-')})")
+        m, ls = insp.metrics, insp.health.lockstep
+        steps = '- (-, -)' if ls is None else \
+            f'{ls.distinct_odom_stamps} ({ls.missed_steps}, {ls.duplicate_odom})'
         lines.append(
             f'| {name} | {SECTIONS[name]} | {m.duration:g} s | {steps} | '
             f'{result.wall.get(name, 0.0):.1f} s | {_fmt(m.settle_5cm)} | '
@@ -522,14 +522,15 @@ def write_report(out_dir: Path, result: ReproduceResult,
     lines += ['## Loop health', '']
     for name, insp in result.inspections.items():
         h = insp.health
-        lat = h.get('latency_s') or {}
-        c = h['controller']
+        lat = h.latency_s
+        odom = h.topics.get('/odom')
         lines.append(f"- {name}: {insp.metrics.samples} samples; odom "
-                     f"{_num(h['topics'].get('/odom', {}).get('rate_hz'), 1)} Hz (sim time); "
-                     f"latency p50/p99/max {_num(lat.get('p50'), 4)}/{_num(lat.get('p99'), 4)}"
-                     f"/{_num(lat.get('max'), 4)} s ({h['latency_clock']} clock); dropped "
-                     f"{c['dropped'] if c['dropped'] is not None else '-'}; warnings: "
-                     f"{'; '.join(insp.warnings) or 'none'}")
+                     f"{_num(odom.rate_hz if odom else None, 1)} Hz (sim time); "
+                     f"latency p50/p99/max {_num(lat.p50 if lat else None, 4)}/"
+                     f"{_num(lat.p99 if lat else None, 4)}/{_num(lat.max if lat else None, 4)}"
+                     f" s ({h.latency_clock} clock); dropped "
+                     f"{h.controller.dropped if h.controller.dropped is not None else '-'}; "
+                     f"warnings: {'; '.join(insp.warnings) or 'none'}")
     report = out_dir / 'REPORT.md'
     report.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     data = {

@@ -21,6 +21,7 @@ from .schemas import MessageSchema, dump_qos_profiles, qos_profile, schema_for
 from .writer import (
     DEFAULT_CHUNK_SIZE,
     DEFAULT_FLUSH_INTERVAL,
+    MCAP_MAGIC,
     BagWriter,
     FileInfo,
     TopicInfo,
@@ -32,6 +33,7 @@ from .writer import (
 __all__ = [
     'DEFAULT_CHUNK_SIZE',
     'DEFAULT_FLUSH_INTERVAL',
+    'MCAP_MAGIC',
     'BagError',
     'BagExistsError',
     'BagNotFoundError',

@@ -29,19 +29,31 @@ from .errors import (
 from .schemas import normalize_qos_profiles
 from .writer import (
     DEFAULT_CHUNK_SIZE,
-    FileInfo,
+    MCAP_MAGIC,
     SERIALIZATION_FORMAT,
+    FileInfo,
+    McapFile,
     TopicInfo,
-    _McapFile,
-    _write_text_atomically,
     render_metadata,
+    write_text_atomically,
 )
 
 __all__ = ['FileRepair', 'RepairReport', 'repair_bag']
 
-MAGIC = b'\x89MCAP0\r\n'
 BROKEN_SUFFIX = '.broken'
+# MCAP records (spec: "Records"): opcode (uint8) and content length (uint64), then content.
 _RECORD_HEADER = struct.Struct('<BQ')
+# A Message record's content before its data: channel_id (uint16), sequence (uint32),
+# log_time and publish_time (uint64 each).
+_MESSAGE_FIELDS = struct.Struct('<HIQQ')
+# A Footer record: header, summary_start and summary_offset_start (uint64), summary_crc
+# (uint32).
+_FOOTER_SIZE = _RECORD_HEADER.size + struct.calcsize('<QQI')
+
+
+def _message_record_size(data_size: int) -> int:
+    """Return the bytes a Message record with data_size bytes of data takes in a file."""
+    return _RECORD_HEADER.size + _MESSAGE_FIELDS.size + data_size
 
 
 @dataclass
@@ -157,7 +169,7 @@ def repair_bag(path: str | os.PathLike[str], *, dry_run: bool = False) -> Repair
                 report.metadata_backup = _unique(metadata_path.with_name(
                     metadata_path.name + BROKEN_SUFFIX))
                 metadata_path.rename(report.metadata_backup)
-            _write_text_atomically(metadata_path, text)
+            write_text_atomically(metadata_path, text)
         except OSError as exc:
             raise BagRepairError(f'{bag}: cannot write metadata.yaml: {exc}') from None
     return report
@@ -183,12 +195,12 @@ def _locate(path: Path) -> tuple[Path, list[Path]]:
 def _check_magic(file: Path) -> None:
     try:
         with file.open('rb') as stream:
-            head = stream.read(len(MAGIC))
+            head = stream.read(len(MCAP_MAGIC))
     except OSError as exc:
         raise BagRepairError(f'{file}: cannot read: {exc.strerror}') from None
     if not head:
         raise EmptyBagError(f'{file}: the file is empty (0 bytes); nothing to recover')
-    if not MAGIC.startswith(head[:len(MAGIC)]):
+    if not MCAP_MAGIC.startswith(head[:len(MCAP_MAGIC)]):
         raise NotAnMcapError(f'{file}: not an MCAP file (it does not start with the MCAP magic)')
 
 
@@ -197,10 +209,10 @@ def _intact_summary(file: Path) -> Summary | None:
     try:
         with file.open('rb') as stream:
             stream.seek(0, os.SEEK_END)
-            if stream.tell() < 2 * len(MAGIC) + 29:
+            if stream.tell() < 2 * len(MCAP_MAGIC) + _FOOTER_SIZE:
                 return None
-            stream.seek(-len(MAGIC), os.SEEK_END)
-            if stream.read(len(MAGIC)) != MAGIC:
+            stream.seek(-len(MCAP_MAGIC), os.SEEK_END)
+            if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
                 return None
             stream.seek(0)
             summary = make_reader(stream).get_summary()
@@ -277,7 +289,7 @@ class _Salvager:
 
     def __init__(self, target: Path | None) -> None:
         self.target = target
-        self.sink: _McapFile | None = None
+        self.sink: McapFile | None = None
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.channel_map: dict[int, int] = {}
@@ -288,9 +300,9 @@ class _Salvager:
         self.orphan_bytes = 0
         self.compression = 'none'
 
-    def _sink(self) -> _McapFile | None:
+    def _sink(self) -> McapFile | None:
         if self.sink is None and self.target is not None:
-            self.sink = _McapFile(self.target, chunk_size=DEFAULT_CHUNK_SIZE,
+            self.sink = McapFile(self.target, chunk_size=DEFAULT_CHUNK_SIZE,
                                   compression=self.compression)
         return self.sink
 
@@ -362,8 +374,8 @@ def _read_records(stream: BinaryIO, size: int, salvager: _Salvager) -> tuple[int
     The good end is the offset after the last complete data record, or the file size if the
     data section ended properly (then only the summary, which is rebuilt, was unreadable).
     """
-    stream.seek(len(MAGIC))
-    good_end = min(len(MAGIC), size)
+    stream.seek(len(MCAP_MAGIC))
+    good_end = min(len(MCAP_MAGIC), size)
     bad_bytes = bad_chunks = 0
     while True:
         head = stream.read(_RECORD_HEADER.size)
@@ -407,7 +419,7 @@ def _handle(opcode: int, body: bytes, salvager: _Salvager, record_size: int) -> 
                 elif isinstance(record, Channel):
                     salvager.channel(record)
                 elif isinstance(record, Message):
-                    salvager.message(record, 31 + len(record.data))
+                    salvager.message(record, _message_record_size(len(record.data)))
         elif opcode == Opcode.ATTACHMENT:
             salvager.attachment(Attachment.read(data))
         elif opcode == Opcode.METADATA:

@@ -37,12 +37,16 @@ from .schemas import dump_qos_profiles, dump_yaml, normalize_qos_profiles, schem
 __all__ = [
     'DEFAULT_CHUNK_SIZE',
     'DEFAULT_FLUSH_INTERVAL',
+    'MCAP_MAGIC',
+    'SERIALIZATION_FORMAT',
     'BagWriter',
     'FileInfo',
+    'McapFile',
     'TopicInfo',
     'read_counts',
     'read_metadata',
     'render_metadata',
+    'write_text_atomically',
 ]
 
 # Seconds between flushes: a killed writer loses at most about this much data.
@@ -54,10 +58,11 @@ METADATA_VERSION = 9
 ROS_DISTRO = 'jazzy'
 STORAGE_IDENTIFIER = 'mcap'
 SERIALIZATION_FORMAT = 'cdr'
+# The 8 bytes an MCAP file starts and ends with (MCAP spec: "Magic").
+MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 _COMPRESSION = {'none': CompressionType.NONE, 'lz4': CompressionType.LZ4,
                 'zstd': CompressionType.ZSTD}
-_MAGIC = b'\x89MCAP0\r\n'
 _TOPIC_NAME = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+\Z')
 
 
@@ -157,7 +162,8 @@ def render_metadata(*, topics: Sequence[TopicInfo], files: Sequence[FileInfo],
     return dump_yaml({'rosbag2_bagfile_information': info} if wrapped else info)
 
 
-def _write_text_atomically(path: Path, text: str) -> None:
+def write_text_atomically(path: Path, text: str) -> None:
+    """Write text to path through a fsync'ed temporary file, so a crash leaves old or new."""
     tmp = path.with_name(path.name + '.tmp')
     with tmp.open('w', encoding='utf-8') as stream:
         stream.write(text)
@@ -166,7 +172,7 @@ def _write_text_atomically(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
-class _McapFile:
+class McapFile:
     """One MCAP storage file laid out as rosbag2's MCAP plugin writes it (profile ros2)."""
 
     def __init__(self, path: Path, *, chunk_size: int, compression: str) -> None:
@@ -302,7 +308,7 @@ class BagWriter:
         name = self.path.resolve().name
         self.mcap_path = self.path / f'{name}_0.mcap'
         self.metadata_path = self.path / 'metadata.yaml'
-        self._file: _McapFile | None = _McapFile(
+        self._file: McapFile | None = McapFile(
             self.mcap_path, chunk_size=chunk_size, compression=compression)
         self._channels: dict[str, int] = {}
         self._topics: dict[str, TopicInfo] = {}
@@ -346,7 +352,7 @@ class BagWriter:
         """The topics added so far, by name."""
         return dict(self._topics)
 
-    def _open_file(self) -> _McapFile:
+    def _open_file(self) -> McapFile:
         if self._file is None:
             raise BagWriterClosedError(f'bag {self.path} is closed')
         return self._file
@@ -449,7 +455,7 @@ class BagWriter:
             file.finish(render_metadata(topics=topics, files=[info],
                                         custom_data=self._custom_data, wrapped=False))
         finally:
-            _write_text_atomically(self.metadata_path, render_metadata(
+            write_text_atomically(self.metadata_path, render_metadata(
                 topics=topics, files=[info], custom_data=self._custom_data))
 
     def __enter__(self) -> BagWriter:
@@ -498,10 +504,10 @@ def read_counts(path: str | os.PathLike[str]) -> dict[str, int]:
     counts: dict[str, int] = {}
     for file in _mcap_files(path):
         with file.open('rb') as stream:
-            head = stream.read(len(_MAGIC))
+            head = stream.read(len(MCAP_MAGIC))
             if not head:
                 raise EmptyBagError(f'{file}: the file is empty')
-            if not _MAGIC.startswith(head):
+            if not MCAP_MAGIC.startswith(head):
                 raise NotAnMcapError(f'{file}: not an MCAP file')
             stream.seek(0)
             try:

@@ -14,6 +14,7 @@ from functools import partial
 import math
 import os
 from pathlib import Path
+import sys
 from typing import Any, Callable, Mapping
 
 import yaml
@@ -381,11 +382,15 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
 
 
 def config_dirs() -> list[Path]:
-    """Where shipped scenarios live: the source tree, then share/ of each ament prefix."""
+    """Return where shipped scenarios live: the sources, then the share/ of each prefix.
+
+    The prefixes are AMENT_PREFIX_PATH's (a colcon or ROS install), then this Python's (where
+    `pip install` puts setup.py's data_files).
+    """
     folders = [Path(__file__).resolve().parents[2] / 'config']
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        if prefix:
-            folders.append(Path(prefix) / 'share' / 'unicycle_tracking' / 'config')
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for prefix in (*prefixes, sys.prefix):
+        folders.append(Path(prefix) / 'share' / 'unicycle_tracking' / 'config')
     return [folder for folder in folders if folder.is_dir()]
 
 

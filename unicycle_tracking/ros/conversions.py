@@ -1,4 +1,7 @@
-"""Conversions between ROS message objects and plain numbers (the hot path uses ros.cdr)."""
+"""Conversions between ROS message objects and plain numbers (the hot path uses ros.cdr).
+
+STATE_FIELDS (the tracking/state layout) lives in core.state and is re-exported here.
+"""
 
 from __future__ import annotations
 
@@ -8,14 +11,10 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Quaternion
 from nav_msgs.msg import Odometry
 
+from ..core.state import STATE_FIELDS
+
 __all__ = ['STATE_FIELDS', 'ns_to_time', 'odometry_msg', 'time_to_ns',
            'yaw_quaternion']
-
-# tracking/state (std_msgs/Float64MultiArray): data[i] is STATE_FIELDS[i]; the layout's one
-# dimension carries these names, comma-separated, as its label.
-STATE_FIELDS = (
-    't', 'e_x', 'e_y', 'e_theta', 'mu', 'alpha', 'D', 'N', 'v', 'omega', 'alpha_dot',
-    'e_norm', 's_margin', 'mu_margin', 'level', 'saturated', 'dropped')
 
 
 def ns_to_time(stamp_ns: int) -> Time:

@@ -1,0 +1,191 @@
+"""The bag and analysis commands work on a machine without ROS, after `pip install .` alone.
+
+The package is pip-installed (a wheel built from a copy of the sources, as a user would)
+into a fresh venv that has no ROS wheels. Its other dependencies come from the test venv
+through a path entry, and so would the ROS wheels: the child's import system therefore
+refuses every ROS module (rclpy, the rcl/rmw/rosidl layers, every message package,
+ament_index_python). It runs outside the source tree with a bare environment (no
+PYTHONPATH, no AMENT_PREFIX_PATH), so the shipped scenarios must come from the install.
+The expectations are those of the same commands with ROS, in this process.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+import sysconfig
+from typing import Any
+
+import numpy as np
+import pytest
+
+from test_inspect import write_run_info, write_sim_bag
+from unicycle_tracking.cli import main
+from unicycle_tracking.core.scenario import load_scenario
+from unicycle_tracking.core.simulator import simulate_sampled
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Installed first in the child: a meta-path finder that raises ImportError for ROS modules.
+BLOCKER = r'''
+import importlib.abc, sys
+
+ROS_PREFIXES = ('rclpy', 'rcl_', 'rcl', 'rmw', 'rosidl', 'rpyutils', 'rcutils', 'rcpputils',
+                'builtin_interfaces', 'ament_', 'launch', 'tracetools', 'ros_', 'ros2')
+
+
+def is_ros(name):
+    top = name.split('.')[0]
+    if top in ('rosbags',):
+        return False
+    return top.startswith(ROS_PREFIXES) or top.endswith(('_msgs', '_srvs', '_interfaces'))
+
+
+class NoRos(importlib.abc.MetaPathFinder):
+    attempts = []
+
+    def find_spec(self, name, path=None, target=None):
+        if is_ros(name):
+            NoRos.attempts.append(name)
+            raise ImportError(f'{name}: blocked, this test runs without ROS')
+        return None
+
+
+# What the interpreter loaded before us (the ROS wheels' .pth start-up hook) is not ours.
+PRELOADED = set(sys.modules)
+sys.meta_path.insert(0, NoRos())
+'''
+
+# Then the command, and a check that no ROS module was loaded or even asked for.
+RUN = BLOCKER + r'''
+import atexit, json, os
+
+def _report():
+    loaded = sorted(m for m in sys.modules if is_ros(m) and m not in PRELOADED)
+    with open(os.environ['NO_ROS_REPORT'], 'w') as f:
+        json.dump({'attempts': NoRos.attempts, 'loaded': loaded}, f)
+
+atexit.register(_report)
+import unicycle_tracking
+from unicycle_tracking.cli import main
+assert unicycle_tracking.__file__.startswith(sys.prefix), unicycle_tracking.__file__
+sys.exit(main(sys.argv[1:]))
+'''
+SOURCES = ('setup.py', 'setup.cfg', 'package.xml', 'resource', 'config', 'unicycle_tracking')
+
+
+@pytest.fixture(scope='module')
+def venv(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Return the python of a fresh venv into which this package alone was pip-installed."""
+    work = tmp_path_factory.mktemp('no-ros')
+    src = work / 'src'
+    src.mkdir()
+    for name in SOURCES:
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, src / name,
+                            ignore=shutil.ignore_patterns('__pycache__', '*.pyc'))
+        else:
+            shutil.copy2(ROOT / name, src / name)
+    env_dir = work / 'venv'
+    subprocess.run([sys.executable, '-m', 'venv', '--without-pip', str(env_dir)], check=True,
+                   timeout=120)
+    python = env_dir / 'bin' / 'python'
+    purelib = subprocess.run([str(python), '-c', 'import sysconfig; print(sysconfig.get_paths()'
+                              '["purelib"])'], check=True, capture_output=True, text=True,
+                             timeout=60).stdout.strip()
+    # numpy, rosbags, mcap, matplotlib... from this venv (its ROS wheels are blocked).
+    Path(purelib, 'test-deps.pth').write_text(sysconfig.get_paths()['purelib'] + '\n')
+    subprocess.run([sys.executable, '-m', 'pip', '--python', str(python), 'install', '-q',
+                    '--disable-pip-version-check', '--no-deps', '--no-build-isolation',
+                    '--no-index', str(src)], check=True, timeout=300, cwd=work)
+    return python
+
+
+def no_ros(venv: Path, args: list[str],
+           tmp_path: Path) -> tuple[subprocess.CompletedProcess[str], dict[str, Any]]:
+    """Run `unicycle-tracking ARGS` from the venv, ROS blocked; return the process, report."""
+    report = tmp_path / f'report-{len(list(tmp_path.glob("report-*")))}.json'
+    env = {k: os.environ[k] for k in ('PATH', 'HOME', 'LANG', 'TMPDIR') if k in os.environ}
+    env['NO_ROS_REPORT'] = str(report)
+    proc = subprocess.run([str(venv), '-c', RUN, *args], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert report.exists(), proc.stderr
+    return proc, json.loads(report.read_text())
+
+
+def test_the_blocker_blocks(venv: Path, tmp_path: Path) -> None:
+    # Without this the other tests could pass because nothing was blocked.
+    code = BLOCKER + (
+        'for name in ("rclpy", "nav_msgs.msg", "rosidl_runtime_py", "ament_index_python",'
+        ' "rcl_interfaces.msg", "lifecycle_msgs.srv"):\n'
+        '    try:\n'
+        '        __import__(name)\n'
+        '    except ImportError:\n'
+        '        continue\n'
+        '    raise SystemExit(f"{name} imported")\n'
+        'import rosbags.highlevel, mcap.reader, numpy, yaml, matplotlib\n')
+    subprocess.run([str(venv), '-c', code], check=True, cwd=tmp_path, timeout=60)
+
+
+def with_ros(args: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    """Run `unicycle-tracking ARGS` in this process (ROS importable); return its stdout."""
+    assert main(args) == 0
+    return capsys.readouterr().out
+
+
+def test_simulate_and_bounds_without_ros(venv: Path, tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / 'sim.csv'
+    proc, report = no_ros(venv, ['simulate', 'curvilinear', '--duration', '2', '--out',
+                                 str(out)], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert report == {'attempts': [], 'loaded': []}
+    sc = load_scenario('curvilinear', duration=2.0)
+    sim = simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
+    rows = np.loadtxt(out, delimiter=',', skiprows=1)
+    assert rows.shape[0] == len(sim.t)
+    assert np.allclose(rows[:, 1], sim.x, atol=1e-12)
+
+    proc, report = no_ros(venv, ['bounds', 'curvilinear', '--json'], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert report == {'attempts': [], 'loaded': []}
+    without, with_ = json.loads(proc.stdout), json.loads(
+        with_ros(['bounds', 'curvilinear', '--json'], capsys))
+    # The shipped scenario, from the venv's share/ (setup.py's data_files), not the sources.
+    assert Path(without.pop('source')).is_relative_to(venv.parents[1] / 'share')
+    with_.pop('source')
+    assert without == with_
+
+
+def test_inspect_and_repair_a_stack_bag_without_ros(
+        venv: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    sc = load_scenario('curvilinear', duration=4.0)
+    sim = simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
+    bag = write_sim_bag(tmp_path / 'run', sim)  # with /tracking/state rows, as the stack's
+    write_run_info(bag)
+    proc, report = no_ros(venv, ['inspect', str(bag), '--json'], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert report == {'attempts': [], 'loaded': []}
+    data = json.loads(proc.stdout)
+    assert data == json.loads(with_ros(['inspect', str(bag), '--json'], capsys))
+    assert data['tracking']['samples'] == len(sim.t)
+    assert data['tracking']['max_e'] == pytest.approx(
+        float(np.max(np.hypot(sim.e_x, sim.e_y))), abs=1e-9)
+    assert data['health']['controller']['source'] == '/tracking/state'
+
+    # A bag whose recorder was killed: the metadata is gone, repair rebuilds it.
+    broken = tmp_path / 'broken'
+    shutil.copytree(bag, broken)
+    (broken / 'metadata.yaml').unlink()
+    proc, report = no_ros(venv, ['bag', 'repair', str(broken)], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert report == {'attempts': [], 'loaded': []}
+    assert (broken / 'metadata.yaml').is_file()
+    proc, report = no_ros(venv, ['inspect', str(broken), '--k-e', '0.5', '--k-mu', '3.3',
+                                 '--json'], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)['tracking']['samples'] == len(sim.t)
