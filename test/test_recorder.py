@@ -18,7 +18,6 @@ from nav_msgs.msg import Odometry
 import pytest
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -27,8 +26,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from unicycle_tracking.bag import BagExistsError, read_counts, read_metadata
 from unicycle_tracking.nodes.recorder import Recorder, RecorderError
-from unicycle_tracking.ros.runner import private_context
-from unicycle_tracking.ros.runner import spin_until as run_spin_until
+from unicycle_tracking.ros.runner import NodeStack, private_context
 
 pytestmark = pytest.mark.ros
 
@@ -82,10 +80,6 @@ def context() -> Iterator[Context]:
         yield ctx
 
 
-def spin_until(executor: Any, done: Callable[[], bool], timeout: float) -> bool:
-    return run_spin_until(executor, (), done, timeout=timeout)
-
-
 def recorder(context: Context, bag: Path, topics: list[str], **extra: Any) -> Recorder:
     overrides = [Parameter('topics', value=topics), Parameter('bag_path', value=str(bag)),
                  *(Parameter(k, value=v) for k, v in extra.items())]
@@ -99,11 +93,9 @@ def test_records_every_message_of_four_topics_at_1khz(context: Context, tmp_path
     publishers = {name: talker.create_publisher(cls, name, qos)
                   for name, (cls, _, _) in STREAMS.items()}
     rec = recorder(context, bag, list(STREAMS), flush_interval=0.1)
-    executor = EventsExecutor(context=context)
-    executor.add_node(talker)
-    executor.add_node(rec)
+    stack = NodeStack(context, [talker, rec])
     try:
-        assert spin_until(executor, lambda: not rec.pending_topics and all(
+        assert stack.spin_until(lambda: not rec.pending_topics and all(
             p.get_subscription_count() >= 1 for p in publishers.values()), 10.0), \
             rec.pending_topics
         sent = dict.fromkeys(STREAMS, 0)
@@ -119,17 +111,21 @@ def test_records_every_message_of_four_topics_at_1khz(context: Context, tmp_path
                     publisher.publish(make(sent[name]))
                     sent[name] += 1
 
+        # An rclpy timer on purpose (spin_once fires timers, test_runner.py): it waits in the
+        # executor's queue behind the messages already received, so on a starved machine the
+        # talker publishes bigger bursts less often. A Ticker runs before queued events and
+        # would keep publishing while the recorder, in this same thread, falls behind by more
+        # than its queue (1000) holds: the process, not the recorder, would drop messages.
         talker.create_timer(0.005, publish_due, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        spin_until(executor, lambda: time.monotonic() - start > DURATION_S + 0.02,
-                   DURATION_S + 5.0)
+        stack.spin_until(lambda: time.monotonic() - start > DURATION_S + 0.02,
+                         DURATION_S + 5.0)
         publish_due()
         resolved = {name: rec.resolve_topic_name(name) for name in STREAMS}
-        assert spin_until(executor, lambda: all(
+        assert stack.spin_until(lambda: all(
             rec.counts.get(resolved[n], 0) >= sent[n] for n in STREAMS), 10.0), rec.counts
         wall_end = time.time_ns()
     finally:
-        rec.destroy_node()  # closes the bag
-        talker.destroy_node()
+        stack.close()  # destroys the recorder, which closes the bag
     expected = {resolved[name]: count for name, count in sent.items()}
     assert all(count >= RATE_HZ * DURATION_S * 0.99 for count in sent.values()), sent
     assert rec.counts == expected
@@ -156,23 +152,20 @@ def test_record_all_subscribes_to_topics_that_appear_later(context: Context,
                                                           tmp_path: Path) -> None:
     rec = recorder(context, tmp_path / 'all', ['all'])
     talker = Node('late_talker', context=context)
-    executor = EventsExecutor(context=context)
-    executor.add_node(rec)
-    executor.add_node(talker)
+    stack = NodeStack(context, [rec, talker])
     try:
-        spin_until(executor, lambda: False, 0.3)
+        stack.spin_for(0.3)
         late = talker.create_publisher(TwistStamped, 'late/cmd', 10)
         hidden = talker.create_publisher(TwistStamped, '_hidden', 10)
-        assert spin_until(executor, lambda: '/late/cmd' in rec.subscribed_topics
-                          and late.get_subscription_count() >= 1, 10.0)
+        assert stack.spin_until(lambda: '/late/cmd' in rec.subscribed_topics
+                                and late.get_subscription_count() >= 1, 10.0)
         for i in range(20):
             late.publish(make_twist(i))
             hidden.publish(make_twist(i))
-        assert spin_until(executor, lambda: rec.counts.get('/late/cmd') == 20, 10.0)
+        assert stack.spin_until(lambda: rec.counts.get('/late/cmd') == 20, 10.0)
         assert '/_hidden' not in rec.subscribed_topics and rec.pending_topics == []
     finally:
-        rec.destroy_node()
-        talker.destroy_node()
+        stack.close()
     assert read_counts(tmp_path / 'all')['/late/cmd'] == 20
 
 
@@ -181,21 +174,17 @@ def test_stamps_are_sim_time_when_use_sim_time(context: Context, tmp_path: Path)
     talker = Node('sim_talker', context=context)
     clock = talker.create_publisher(ClockMsg, '/clock', 10)
     odom = talker.create_publisher(Odometry, 'odom', 10)
-    executor = EventsExecutor(context=context)
-    executor.add_node(rec)
-    executor.add_node(talker)
+    stack = NodeStack(context, [rec, talker])
     sim_ns = 1_234 * 10**9 + 5_000_000
     try:
-        assert spin_until(executor, lambda: not rec.pending_topics
-                          and odom.get_subscription_count() >= 1, 10.0)
+        assert stack.spin_until(lambda: not rec.pending_topics
+                                and odom.get_subscription_count() >= 1, 10.0)
         clock.publish(ClockMsg(clock=Time(sec=1_234, nanosec=5_000_000)))
-        assert spin_until(executor,
-                          lambda: rec.get_clock().now().nanoseconds == sim_ns, 10.0)
+        assert stack.spin_until(lambda: rec.get_clock().now().nanoseconds == sim_ns, 10.0)
         odom.publish(make_odom(7))
-        assert spin_until(executor, lambda: rec.counts.get('/odom') == 1, 10.0)
+        assert stack.spin_until(lambda: rec.counts.get('/odom') == 1, 10.0)
     finally:
-        rec.destroy_node()
-        talker.destroy_node()
+        stack.close()
     with AnyReader([tmp_path / 'sim']) as reader:
         stamps = {c.topic: t for c, t, _ in reader.messages()}
     assert stamps['/odom'] == sim_ns
@@ -229,23 +218,22 @@ def test_main_closes_the_bag_on_sigterm(context: Context, tmp_path: Path) -> Non
              '-p', 'flush_interval:=0.1'], stdout=subprocess.DEVNULL, stderr=stderr, env=env)
     talker = Node('diagnostics_talker', context=context)
     publisher = talker.create_publisher(DiagnosticArray, '/diagnostics', 100)
-    executor = EventsExecutor(context=context)
-    executor.add_node(talker)
+    stack = NodeStack(context, [talker])
     try:
-        assert spin_until(executor, lambda: publisher.get_subscription_count() >= 1
-                          or child.poll() is not None, 20.0), err.read_text()
+        assert stack.spin_until(lambda: publisher.get_subscription_count() >= 1
+                                or child.poll() is not None, 20.0), err.read_text()
         assert child.poll() is None, err.read_text()
         for i in range(50):
             publisher.publish(make_diagnostics(i))
-            spin_until(executor, lambda: False, 0.01)
-        spin_until(executor, lambda: False, 0.5)
+            stack.spin_for(0.01)
+        stack.spin_for(0.5)
         child.send_signal(signal.SIGTERM)
         status = child.wait(timeout=15.0)
     finally:
         if child.poll() is None:
             child.kill()
             child.wait()
-        talker.destroy_node()
+        stack.close()
     log = err.read_text()
     assert status == 0, log
     assert 'recorded' in log and str(bag) in log, log

@@ -33,7 +33,6 @@ from typing import Any, Sequence
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ..core.diffdrive import DiffDriveConfig, DiffDriveModel, covariance_matrix
@@ -42,7 +41,7 @@ from ..core.scenario import PARAMETERS
 from ..ros.conversions import odometry_msg, time_to_ns
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import CONTROL_QOS
-from ..ros.runner import Ticker, run_node
+from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['DiffDriveBase', 'main']
 
@@ -53,7 +52,7 @@ MAX_CATCH_UP = 1.0
 _BASE = tuple(name for name in PARAMETERS if name.startswith('base.'))
 
 
-class DiffDriveBase(Node):
+class DiffDriveBase(TickingNode):
     """Drives core.diffdrive.DiffDriveModel in real time from cmd_vel; publishes odom."""
 
     PARAMETERS = ('start.x', 'start.y', 'start.theta', 'mode', 'cmd_vel_type',

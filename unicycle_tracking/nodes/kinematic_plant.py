@@ -20,7 +20,6 @@ from typing import Any, Sequence
 
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
@@ -29,12 +28,12 @@ from ..core.simulator import step_count, step_time_ns
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import control_qos
-from ..ros.runner import Ticker, run_node
+from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['KinematicPlant', 'main']
 
 
-class KinematicPlant(Node):
+class KinematicPlant(TickingNode):
     """Integrates the unicycle from cmd_vel and publishes odometry (and /clock in lockstep)."""
 
     PARAMETERS = ('dt', 'duration', 'start.x', 'start.y', 'start.theta', 'mode', 'plant_rate',

@@ -10,8 +10,6 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 import rclpy.logging
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -31,7 +29,7 @@ from ..bag import (
 )
 from ..bag.schemas import schema_for
 from ..core.errors import CoreError
-from ..ros.runner import run_node
+from ..ros.runner import TickingNode, run_node
 
 __all__ = ['ALL_TOPICS', 'DEFAULT_TOPICS', 'Recorder', 'RecorderError', 'main']
 
@@ -87,11 +85,11 @@ def message_class(msgtype: str) -> Any:
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
-class Recorder(Node):
+class Recorder(TickingNode):
     """Record topics to a ROS 2 Jazzy bag (MCAP storage), without deserialising anything.
 
     Each topic is subscribed with ``raw=True`` once the graph shows a publisher (and so its
-    type and offered QoS); until then a steady timer re-checks the graph. Messages are
+    type and offered QoS); until then a ticker (steady clock) re-checks the graph. Messages are
     stamped with the node clock at receipt (sim time when ``use_sim_time`` is true), which
     rosbag2 also uses as the log time. :meth:`close` (also run by :meth:`destroy_node`)
     finishes the bag; until then it is flushed every ``flush_interval`` seconds, so a killed
@@ -122,12 +120,10 @@ class Recorder(Node):
         self._record_all = topics == [ALL_TOPICS]
         self._wanted = set() if self._record_all else {self._resolve(t) for t in topics}
         self._bag = BagWriter(self._bag_path, flush_interval=self._flush_interval)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._flush_timer = self.create_timer(
-            max(0.02, min(self._flush_interval, 1.0) / 2), self._bag.maybe_flush, clock=steady)
-        self._discovery_timer = self.create_timer(
-            ALL_DISCOVERY_PERIOD if self._record_all else DISCOVERY_PERIOD, self._discover,
-            clock=steady)
+        self._flush_ticker = self.add_ticker(
+            max(0.02, min(self._flush_interval, 1.0) / 2), self._bag.maybe_flush)
+        self._discovery_ticker = self.add_ticker(
+            ALL_DISCOVERY_PERIOD if self._record_all else DISCOVERY_PERIOD, self._discover)
         what = 'every topic' if self._record_all else ', '.join(sorted(self._wanted))
         self.get_logger().info(f'recording {what} to {self._bag.path}')
         self._discover()
@@ -211,7 +207,7 @@ class Recorder(Node):
             if publishers:
                 self._subscribe(name, types, publishers)
         if not self._record_all and not self.pending_topics:
-            self._discovery_timer.cancel()
+            self.remove_ticker(self._discovery_ticker)
 
     def _subscribe(self, name: str, types: Sequence[str],
                    publishers: Sequence[TopicEndpointInfo]) -> None:
@@ -259,10 +255,8 @@ class Recorder(Node):
         self._closed = True
         for subscription in self._subscriptions_by_topic.values():
             self.destroy_subscription(subscription)
-        for timer in (getattr(self, '_flush_timer', None),
-                      getattr(self, '_discovery_timer', None)):
-            if timer is not None:
-                self.destroy_timer(timer)
+        for ticker in list(self.tickers):
+            self.remove_ticker(ticker)
         if self._bag is None:
             return
         self._bag.close()

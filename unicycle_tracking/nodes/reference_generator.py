@@ -20,7 +20,6 @@ from geometry_msgs.msg import AccelStamped
 from lifecycle_msgs.msg import State
 from lifecycle_msgs.srv import GetState
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
@@ -29,12 +28,12 @@ from ..core.scenario import profile_from_params
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
 from ..ros.qos import control_qos
-from ..ros.runner import Ticker, run_node
+from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['ReferenceGenerator', 'main']
 
 
-class ReferenceGenerator(Node):
+class ReferenceGenerator(TickingNode):
     """Samples the profile and publishes each sample with its accelerations."""
 
     PARAMETERS = (*profile_parameter_names(), 'mode', 'reference_rate', 'odom_frame_id',

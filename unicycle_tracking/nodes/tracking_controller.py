@@ -39,7 +39,7 @@ from ..ros.cdr import (
 from ..ros.conversions import STATE_FIELDS, ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
 from ..ros.qos import STATE_QOS, control_qos
-from ..ros.runner import Ticker, run_node
+from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['TrackingController', 'main']
 
@@ -50,7 +50,7 @@ _OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
         'limits.accel_max', 'limits.alpha_max')
 
 
-class TrackingController(LifecycleNode):
+class TrackingController(TickingNode, LifecycleNode):
     """Thin ROS wrapper over core.controller.TrackingCore."""
 
     PARAMETERS = (*profile_parameter_names(), *_OWN)

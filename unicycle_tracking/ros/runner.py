@@ -1,26 +1,36 @@
 """Running nodes: the EventsExecutor loop, periodic tickers, and orderly shutdown on signals.
 
-Two facts of this rclpy (7.1, from the Jazzy wheels) shape this module:
+Three facts of this rclpy (7.1, from the Jazzy wheels; pinned by test/test_runner.py) shape
+this module:
 - `rclpy.experimental.EventsExecutor` is 3-5x faster than SingleThreadedExecutor, but its
-  timers never fire here (and spin at 100 % CPU). Periodic work therefore runs from Tickers:
-  the loop below calls `spin_once(timeout)` with the timeout set to the next tick, on the
-  spinning thread, so every rclpy call stays on one thread.
+  `spin()` never fires a timer (and spins at 100 % CPU); `spin_once(timeout)` does fire
+  them, and waits idle for the timeout when nothing is due. So spin_until below is a loop
+  of `spin_once(timeout)` on the spinning thread (every rclpy call stays on that thread).
+- Periodic work has one mechanism: Tickers on the steady clock, run by that loop between
+  events, with the spin_once timeout set to the next tick (no rclpy timers). A due ticker
+  runs before events already queued (an rclpy timer would wait its turn behind them), which
+  keeps control ticks on time under a burst of messages. A node with periodic work is a
+  TickingNode; adding one to an executor that spin_until does not drive (rclpy.spin's, a
+  hand-made one) raises TickerError, because nothing would ever tick it.
 - rclpy's own signal handlers shut the context down before node code runs, so a node could
-  not publish its last message (the controller's zero command). SIGINT and SIGTERM only set
-  a flag here; the loop sees it within 0.1 s and returns, and the node's `on_exit()` runs
-  while the context is still valid.
+  not publish its last message (the controller's zero command). Under run_node, SIGINT and
+  SIGTERM only set a flag of that run; the loop sees it within 0.1 s and returns, and the
+  node's `on_exit()` runs while the context is still valid. The previous handlers are back
+  when run_node returns, and the next run_node starts with a fresh flag.
 """
 
 from __future__ import annotations
 
 import contextlib
 from dataclasses import dataclass, field
+import math
 import os
 import signal
 import sys
 import time
 from types import FrameType
-from typing import Callable, Iterable, Iterator, Sequence
+from typing import Any, Callable, Iterable, Iterator, Sequence
+import weakref
 
 import rclpy
 from rclpy.context import Context
@@ -33,7 +43,8 @@ from rclpy.signals import SignalHandlerOptions
 from ..bag.errors import BagError
 from ..core.errors import CoreError
 
-__all__ = ['NodeStack', 'Ticker', 'private_context', 'run_node', 'spin_until']
+__all__ = ['NodeStack', 'Ticker', 'TickerError', 'TickingNode', 'private_context', 'run_node',
+           'spin_until', 'ticking_executor']
 
 # Raised by rclpy when an override does not fit a declared parameter's type or range.
 ParameterException = (InvalidParameterTypeException, InvalidParameterValueException)
@@ -48,6 +59,7 @@ class Ticker:
     period: float
     callback: Callable[[], None]
     next_due: float = field(default=0.0)
+    cancelled: bool = field(default=False)
 
     def __post_init__(self) -> None:
         if not self.period > 0.0:
@@ -63,9 +75,65 @@ class Ticker:
         if self.next_due < now:
             self.next_due = now + self.period
 
+    def cancel(self) -> None:
+        """Never run again."""
+        self.cancelled = True
+        self.next_due = math.inf
 
-class _Stop:
-    requested = ''
+
+class TickerError(RuntimeError):
+    """A TickingNode was added to an executor that would never run its tickers."""
+
+
+# The executors spin_until drives (made by ticking_executor); weak, so they can go away.
+_DRIVEN: weakref.WeakSet[Any] = weakref.WeakSet()
+
+
+def ticking_executor(context: Context | None = None) -> Executor:
+    """Return an EventsExecutor for spin_until: the one kind a TickingNode may be added to."""
+    executor = EventsExecutor(context=context)
+    _DRIVEN.add(executor)
+    return executor
+
+
+class TickingNode(Node):
+    """A node with periodic work: `tickers`, run by spin_until (run_node, NodeStack).
+
+    Put it first among the bases (`class Plant(TickingNode)`, `class Controller(TickingNode,
+    LifecycleNode)`). Only an executor from ticking_executor() may take the node: any other
+    (rclpy.spin's SingleThreadedExecutor, an EventsExecutor made by hand) raises
+    TickerError when the node is added, instead of silently never ticking.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        self.tickers: list[Ticker] = []
+        super().__init__(*args, **kwargs)
+
+    def add_ticker(self, period: float, callback: Callable[[], None]) -> Ticker:
+        """Run callback every period seconds (steady clock) while the node spins; return it."""
+        ticker = Ticker(period, callback)
+        self.tickers.append(ticker)
+        return ticker
+
+    def remove_ticker(self, ticker: Ticker) -> None:
+        """Cancel a ticker and forget it (the loop no longer even looks at it)."""
+        ticker.cancel()
+        if ticker in self.tickers:
+            self.tickers.remove(ticker)
+
+    @property
+    def executor(self) -> Executor | None:
+        """The executor the node was added to, if any."""
+        return Node.executor.fget(self)  # type: ignore[attr-defined,no-any-return]
+
+    @executor.setter
+    def executor(self, new_executor: Executor | None) -> None:
+        if new_executor is not None and new_executor not in _DRIVEN:
+            raise TickerError(
+                f'{self.get_name()}: its tickers run only in the loop of ros.runner (run_node, '
+                f'NodeStack, spin_until on a ticking_executor()); a '
+                f'{type(new_executor).__name__} would never run them')
+        Node.executor.fset(self, new_executor)  # type: ignore[attr-defined]
 
 
 def spin_until(
@@ -77,42 +145,56 @@ def spin_until(
 ) -> bool:
     """Spin until done() is true or timeout (s) passes; run the nodes' tickers on the way.
 
-    Returns done(). Every node may carry a `tickers` list of Ticker. This is the loop of
-    run_node and of the launch-free tests.
+    Returns done(). The tickers are those of the TickingNodes among `nodes` (re-read on
+    every pass, so a ticker added or cancelled meanwhile counts). This is the loop of
+    run_node, of NodeStack and of the launch-free tests.
     """
-    tickers: list[Ticker] = [t for node in nodes for t in getattr(node, 'tickers', ())]
+    ticking = [node for node in nodes if isinstance(node, TickingNode)]
     deadline = None if timeout is None else time.monotonic() + timeout
-    while not done() and not _Stop.requested:
+    while not done():
         now = time.monotonic()
         if deadline is not None and now >= deadline:
             break
         wait = IDLE_WAKE
-        for ticker in tickers:
-            ticker.run_if_due(now)
-            wait = min(wait, ticker.next_due - now)
+        for node in ticking:
+            for ticker in node.tickers:
+                ticker.run_if_due(now)
+                wait = min(wait, ticker.next_due - now)
         if deadline is not None:
             wait = min(wait, deadline - now)
         executor.spin_once(timeout_sec=max(0.0, wait))
     return done()
 
 
-def _request_stop(signum: int, frame: FrameType | None) -> None:
-    _Stop.requested = signal.Signals(signum).name
+class _SignalStop:
+    """SIGINT/SIGTERM handlers of one run_node: they only record the signal's name."""
+
+    def __init__(self) -> None:
+        self.requested = ''
+        self._previous = {signum: signal.signal(signum, self._handle)
+                          for signum in (signal.SIGINT, signal.SIGTERM)}
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        self.requested = signal.Signals(signum).name
+
+    def restore(self) -> None:
+        """Put back the handlers that were there before."""
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Create the node, spin it until SIGINT/SIGTERM, shut down in order; return the status."""
     rclpy.init(args=list(sys.argv if args is None else args),
                signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _request_stop)
-    signal.signal(signal.SIGTERM, _request_stop)
+    stop = _SignalStop()
     node: Node | None = None
     status = 0
     try:
         node = factory()
-        executor = EventsExecutor()
+        executor = ticking_executor()
         executor.add_node(node)
-        spin_until(executor, [node], lambda: not rclpy.ok())
+        spin_until(executor, [node], lambda: bool(stop.requested) or not rclpy.ok())
     except KeyboardInterrupt:
         pass
     except (CoreError, BagError, ParameterException) as exc:
@@ -125,6 +207,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
                 on_exit()
             node.destroy_node()
         rclpy.try_shutdown()
+        stop.restore()
     return status
 
 
@@ -145,7 +228,7 @@ class NodeStack:
     def __init__(self, ctx: Context, nodes: list[Node]) -> None:
         self.ctx = ctx
         self.nodes = nodes
-        self.executor = EventsExecutor(context=ctx)
+        self.executor = ticking_executor(ctx)
         for node in nodes:
             self.executor.add_node(node)
 
