@@ -53,7 +53,8 @@ REMOVALS = {
 def _run(variant: str, duration: float) -> dict[str, float]:
     import rclpy.time_source as time_source
 
-    from bench.rosnodes import Stack, TrivialController, TrivialReference, ros_context
+    from bench.rosnodes import TrivialController, TrivialReference
+    from unicycle_tracking.ros.runner import NodeStack, private_context
     from unicycle_tracking.nodes.kinematic_plant import KinematicPlant
     from unicycle_tracking.nodes.reference_generator import ReferenceGenerator
     from unicycle_tracking.nodes.tracking_controller import TrackingController
@@ -66,7 +67,7 @@ def _run(variant: str, duration: float) -> dict[str, float]:
     def no_subscription(self: Any) -> None:
         return None
 
-    with ros_context() as ctx:
+    with private_context() as ctx:
         try:
             if 'plant_clock_sub' in removed:
                 time_source.TimeSource._subscribe_to_clock_topic = no_subscription  # type: ignore[method-assign]
@@ -101,7 +102,7 @@ def _run(variant: str, duration: float) -> dict[str, float]:
                     generator.profile = Cached()  # type: ignore[assignment]
         finally:
             time_source.TimeSource._subscribe_to_clock_topic = subscribe  # type: ignore[method-assign]
-        stack = Stack(ctx, [*nodes, plant])
+        stack = NodeStack(ctx, [*nodes, plant])
         times: dict[str, float] = {}
 
         def done() -> bool:

@@ -37,7 +37,8 @@ def _child(args: argparse.Namespace) -> None:
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
-    from bench.rosnodes import LOCKSTEP_QOS, PongRaw, PongTyped, Stack, ros_context, stamp_of
+    from bench.rosnodes import LOCKSTEP_QOS, PongRaw, PongTyped, stamp_of
+    from unicycle_tracking.ros.runner import NodeStack, private_context
     from unicycle_tracking.core.scenario import load_scenario
     from unicycle_tracking.nodes.tracking_controller import TrackingController
     from unicycle_tracking.ros.cdr import OdometryCodec, TwistStampedCodec
@@ -122,7 +123,7 @@ def _child(args: argparse.Namespace) -> None:
             self.lost += 1
             self._send()
 
-    with ros_context() as ctx:
+    with private_context() as ctx:
         pinger = Pinger([sample(k) for k in range(total + 1)], context=ctx)
         nodes: list[Any] = [pinger]
         if args.layout == 'inproc':
@@ -130,7 +131,7 @@ def _child(args: argparse.Namespace) -> None:
                    '-p', f'duration:={total * DT_NS * 1e-9 + 1.0}', '-p', 'autostart:=true']
             nodes += [TrackingController(context=ctx, cli_args=cli), PongRaw(context=ctx),
                       PongTyped(context=ctx)]
-        stack = Stack(ctx, nodes)
+        stack = NodeStack(ctx, nodes)
 
         def publish_references(upto: int) -> None:
             # In small groups: the controller keeps at most 64 half-received samples

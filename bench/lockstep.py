@@ -37,13 +37,14 @@ def _params(duration: float) -> list[str]:
 # --- the child: all nodes in one process ----------------------------------------------------
 
 def _inproc(variant: str, duration: float) -> dict[str, float]:
-    from bench.rosnodes import Stack, TrivialController, TrivialReference, ros_context
+    from bench.rosnodes import TrivialController, TrivialReference
+    from unicycle_tracking.ros.runner import NodeStack, private_context
     from unicycle_tracking.nodes.kinematic_plant import KinematicPlant
     from unicycle_tracking.nodes.reference_generator import ReferenceGenerator
     from unicycle_tracking.nodes.tracking_controller import TrackingController
 
     args = ['--ros-args', *_params(duration)]
-    with ros_context() as ctx:
+    with private_context() as ctx:
         plant = KinematicPlant(context=ctx, cli_args=args)
         nodes: list[Any]
         if variant == 'stack':
@@ -54,7 +55,7 @@ def _inproc(variant: str, duration: float) -> dict[str, float]:
                      TrivialController(with_reference=True, context=ctx)]
         else:
             nodes = [TrivialController(with_reference=False, context=ctx)]
-        stack = Stack(ctx, [*nodes, plant])
+        stack = NodeStack(ctx, [*nodes, plant])
         times: dict[str, float] = {}
 
         def done() -> bool:

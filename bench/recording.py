@@ -60,7 +60,7 @@ def _paced(pub: Any, codec: Any, rate: float, count: int, log: list[tuple[int, f
 
 
 def _child_publish(args: argparse.Namespace) -> None:
-    from bench.rosnodes import ros_context
+    from unicycle_tracking.ros.runner import private_context
     from unicycle_tracking.ros.cdr import OdometryCodec
 
     import rclpy
@@ -68,7 +68,7 @@ def _child_publish(args: argparse.Namespace) -> None:
     codec = OdometryCodec('odom', 'base_link')
     rates = [float(r) for r in args.rates.split(',')]
     topics = [f'{args.prefix}_{r:g}' for r in rates]
-    with ros_context() as ctx:
+    with private_context() as ctx:
         node = rclpy.create_node('bench_publisher', context=ctx)
         pubs = _publishers(node, topics)
         if not wait_for(lambda: all(p.get_subscription_count() >= args.subs for p in pubs),
@@ -86,13 +86,13 @@ def _child_publish(args: argparse.Namespace) -> None:
 
 
 def _child_stream(args: argparse.Namespace) -> None:
-    from bench.rosnodes import ros_context
+    from unicycle_tracking.ros.runner import private_context
     from unicycle_tracking.ros.cdr import OdometryCodec
 
     import rclpy
 
     codec = OdometryCodec('odom', 'base_link')
-    with ros_context() as ctx:
+    with private_context() as ctx:
         node = rclpy.create_node('bench_stream', context=ctx)
         (pub,) = _publishers(node, [args.topic])
         if not wait_for(lambda: pub.get_subscription_count() >= args.subs, 30.0):
@@ -111,7 +111,8 @@ def _child_rosbags(args: argparse.Namespace) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
-    from bench.rosnodes import LOCKSTEP_QOS, Stack, ros_context
+    from bench.rosnodes import LOCKSTEP_QOS
+    from unicycle_tracking.ros.runner import NodeStack, private_context
 
     import rclpy
 
@@ -121,7 +122,7 @@ def _child_rosbags(args: argparse.Namespace) -> None:
     writer.open()
     conn = writer.add_connection(args.topic, 'nav_msgs/msg/Odometry',
                                  typestore=get_typestore(Stores.ROS2_JAZZY))
-    with ros_context() as ctx:
+    with private_context() as ctx:
         node = rclpy.create_node('rosbags_recorder', context=ctx)
         clock = node.get_clock()
 
@@ -129,7 +130,7 @@ def _child_rosbags(args: argparse.Namespace) -> None:
             writer.write(conn, clock.now().nanoseconds, data)
 
         node.create_subscription(Odometry, args.topic, record, LOCKSTEP_QOS, raw=True)
-        stack = Stack(ctx, [node])
+        stack = NodeStack(ctx, [node])
         stack.spin_until(lambda: bool(stop), timeout=600.0)
         stack.close()
     writer.close()
@@ -139,20 +140,21 @@ def _child_count(args: argparse.Namespace) -> None:
     """Subscribe raw and keep only each sequence number: the floor of recording."""
     from nav_msgs.msg import Odometry
 
-    from bench.rosnodes import LOCKSTEP_QOS, Stack, ros_context, stamp_of
+    from bench.rosnodes import LOCKSTEP_QOS, stamp_of
+    from unicycle_tracking.ros.runner import NodeStack, private_context
 
     import rclpy
 
     stop = []
     signal.signal(signal.SIGINT, lambda *_: stop.append(1))
     seen: dict[str, list[int]] = {t: [] for t in args.topics.split(',')}
-    with ros_context() as ctx:
+    with private_context() as ctx:
         node = rclpy.create_node('bench_counter', context=ctx)
         for topic, sink in seen.items():
             node.create_subscription(Odometry, topic, lambda data, sink=sink: sink.append(
                 stamp_of(data)), LOCKSTEP_QOS, raw=True)
         print('counting', file=sys.stderr, flush=True)
-        stack = Stack(ctx, [node])
+        stack = NodeStack(ctx, [node])
         stack.spin_until(lambda: bool(stop), timeout=600.0)
         stack.close()
     emit({'sequences': seen})

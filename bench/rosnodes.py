@@ -20,10 +20,10 @@ from rosgraph_msgs.msg import Clock
 
 from unicycle_tracking.ros.cdr import OdometryCodec, TwistStampedCodec, encode_twist
 from unicycle_tracking.ros.qos import control_qos
-from unicycle_tracking.ros.runner import NodeStack, private_context, run_node
+from unicycle_tracking.ros.runner import run_node
 
-__all__ = ['PongRaw', 'PongTyped', 'Stack', 'TrivialController', 'TrivialReference',
-           'node_main', 'ros_context', 'stamp_of']
+__all__ = ['PongRaw', 'PongTyped', 'TrivialController', 'TrivialReference', 'node_main',
+           'stamp_of']
 
 _TIME = struct.Struct('<iI')
 LOCKSTEP_QOS = control_qos('lockstep')
@@ -33,10 +33,6 @@ def stamp_of(data: bytes) -> int:
     """Return the header stamp (ns) of a stamped message's CDR bytes."""
     sec, nsec = _TIME.unpack_from(data, 4)
     return int(sec) * 1_000_000_000 + int(nsec)
-
-
-ros_context = private_context
-Stack = NodeStack
 
 
 class TrivialController(Node):

@@ -1,4 +1,9 @@
-"""Helpers for the launch-free ROS tests: contexts, the node stack, and steady deadlines."""
+"""Helpers of the launch-free ROS tests that the runner does not have: scenario args, sinks.
+
+The context, the node stack and the spinning loop are the package's own
+(`unicycle_tracking.ros.runner`: private_context, NodeStack, spin_until), shared with the
+nodes and the benchmarks; import them from there.
+"""
 
 from __future__ import annotations
 
@@ -11,9 +16,8 @@ rclpy = pytest.importorskip('rclpy')
 from rclpy.node import Node  # noqa: E402
 
 from unicycle_tracking.core.scenario import resolve_scenario_path  # noqa: E402
-from unicycle_tracking.ros.runner import NodeStack, private_context, spin_until  # noqa: E402
 
-__all__ = ['Stack', 'collect', 'ros_context', 'scenario_args', 'spin_until']
+__all__ = ['collect', 'scenario_args']
 
 
 def scenario_args(name: str, *overrides: str) -> list[str]:
@@ -22,10 +26,6 @@ def scenario_args(name: str, *overrides: str) -> list[str]:
     for item in overrides:
         args += ['-p', item]
     return args
-
-
-ros_context = private_context
-Stack = NodeStack
 
 
 def collect(node: Node, msg_type: Any, topic: str, sink: list[Any], depth: int = 1000) -> Any:

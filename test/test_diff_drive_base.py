@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from rosutil import Stack, collect, ros_context, scenario_args
+from rosutil import collect, scenario_args
 
 import rclpy  # noqa: E402
 
@@ -26,6 +26,7 @@ from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
 from unicycle_tracking.nodes.tracking_controller import TrackingController  # noqa: E402
 from unicycle_tracking.ros.conversions import ns_to_time, time_to_ns  # noqa: E402
+from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -69,7 +70,7 @@ class Loop:
             context=ctx, cli_args=args + (['-p', 'autostart:=true'] if autostart else []))
         self.base = DiffDriveBase(context=ctx, cli_args=args + [
             arg for item in base_extra for arg in ('-p', item)])
-        self.stack = Stack(ctx, [self.ref, self.controller, self.base])
+        self.stack = NodeStack(ctx, [self.ref, self.controller, self.base])
         spy = self.stack.add(rclpy.create_node('spy', context=ctx))
         self.truth: list[Odometry] = []
         self.odom: list[Odometry] = []
@@ -84,7 +85,7 @@ class Loop:
 
 def test_tracks_the_curvilinear_scenario() -> None:
     # 4.1: e(0) = (1.2, 1.2, 0.3), ||e|| decays like exp(-0.5 t) down to the lag's floor.
-    with ros_context() as ctx:
+    with private_context() as ctx:
         loop = Loop(ctx)
         try:
             loop.stack.spin_for(12.0)
@@ -116,7 +117,7 @@ def test_tracks_the_curvilinear_scenario() -> None:
 
 
 def test_the_base_does_not_move_before_the_controller_is_activated() -> None:
-    with ros_context() as ctx:
+    with private_context() as ctx:
         loop = Loop(ctx, autostart=False)
         try:
             loop.stack.spin_for(1.0)
@@ -138,7 +139,7 @@ def test_the_base_does_not_move_before_the_controller_is_activated() -> None:
 def test_cut_odometry_makes_the_controller_stop_the_robot() -> None:
     # The base would hold a command for 5 s: the stop must come from the controller.
     odom_timeout = 0.5
-    with ros_context() as ctx:
+    with private_context() as ctx:
         loop = Loop(ctx, f'odom_timeout:={odom_timeout}', base_extra=('base.cmd_timeout:=5.0',))
         try:
             loop.stack.spin_for(2.5)
@@ -167,10 +168,11 @@ def test_cut_odometry_makes_the_controller_stop_the_robot() -> None:
             loop.close()
 
 
-def base_alone(ctx: Any, *extra: str) -> tuple[Stack, DiffDriveBase, Any, list[Odometry]]:
+def base_alone(ctx: Any, *extra: str
+               ) -> tuple[NodeStack, DiffDriveBase, Any, list[Odometry]]:
     base = DiffDriveBase(context=ctx, cli_args=scenario_args('curvilinear', 'mode:=realtime',
                                                              *extra))
-    stack = Stack(ctx, [base])
+    stack = NodeStack(ctx, [base])
     spy = stack.add(rclpy.create_node('spy', context=ctx))
     truth: list[Odometry] = []
     collect(spy, Odometry, 'base/ground_truth', truth)
@@ -178,7 +180,7 @@ def base_alone(ctx: Any, *extra: str) -> tuple[Stack, DiffDriveBase, Any, list[O
 
 
 def test_stale_commands_are_ignored_and_fresh_ones_time_out() -> None:
-    with ros_context() as ctx:
+    with private_context() as ctx:
         stack, base, spy, truth = base_alone(ctx)
         pub = spy.create_publisher(TwistStamped, 'cmd_vel', 10)
         try:
@@ -218,7 +220,7 @@ def test_stale_commands_are_ignored_and_fresh_ones_time_out() -> None:
 
 
 def test_plain_twist_holds_for_the_timeout_after_arrival() -> None:
-    with ros_context() as ctx:
+    with private_context() as ctx:
         stack, base, spy, truth = base_alone(ctx, 'cmd_vel_type:=twist', 'base.cmd_timeout:=0.3')
         pub = spy.create_publisher(Twist, 'cmd_vel', 10)
         try:
@@ -239,7 +241,7 @@ def test_plain_twist_holds_for_the_timeout_after_arrival() -> None:
 def test_bad_parameters_fail_with_a_readable_message() -> None:
     from unicycle_tracking.core.errors import ScenarioError
 
-    with ros_context() as ctx:
+    with private_context() as ctx:
         with pytest.raises(ScenarioError, match='node diff_drive_base: '
                            r'base.pose_covariance_diagonal needs 6 values .* got 2'):
             DiffDriveBase(context=ctx, cli_args=scenario_args(
@@ -260,7 +262,7 @@ def test_bad_parameters_fail_with_a_readable_message() -> None:
 def test_the_timeout_cuts_in_exactly_and_catch_up_is_bounded() -> None:
     from unicycle_tracking.nodes.diff_drive_base import MAX_CATCH_UP
 
-    with ros_context() as ctx:
+    with private_context() as ctx:
         base = DiffDriveBase(context=ctx, cli_args=scenario_args('curvilinear'))
         try:
             t0 = 10**18
@@ -286,7 +288,7 @@ LIMITS = {'v_max': 1.5, 'omega_max': 1.0, 'accel_max': 1.0, 'alpha_max': 3.0}
 @pytest.fixture(scope='module')
 def limited_run() -> dict[str, Any]:
     """Run 4.1 for 4 s with command limits; return the commands, the truth, the core."""
-    with ros_context() as ctx:
+    with private_context() as ctx:
         loop = Loop(ctx, *(f'limits.{k}:={v}' for k, v in LIMITS.items()))
         try:
             loop.stack.spin_for(4.0)

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rosutil import Stack, collect, ros_context, scenario_args
+from rosutil import collect, scenario_args
 
 import rclpy  # noqa: E402
 
@@ -23,6 +23,7 @@ from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
 from unicycle_tracking.nodes.tracking_controller import TrackingController  # noqa: E402
 from unicycle_tracking.ros.conversions import odometry_msg, time_to_ns  # noqa: E402
+from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -30,10 +31,11 @@ pytestmark = pytest.mark.ros
 def run_lockstep(name: str, *overrides: str, duration: float = 4.0) -> dict[str, Any]:
     """Run a scenario in lockstep in one process; return what a spy saw and the nodes."""
     args = scenario_args(name, f'duration:={duration}', *overrides)
-    with ros_context() as ctx:
+    with private_context() as ctx:
         plant = KinematicPlant(context=ctx, cli_args=args)
         controller = TrackingController(context=ctx, cli_args=args + ['-p', 'autostart:=true'])
-        stack = Stack(ctx, [ReferenceGenerator(context=ctx, cli_args=args), controller, plant])
+        stack = NodeStack(ctx, [ReferenceGenerator(context=ctx, cli_args=args), controller,
+                                plant])
         spy = stack.add(rclpy.create_node('spy', context=ctx))
         odom: list[Odometry] = []
         cmds: list[TwistStamped] = []
@@ -106,7 +108,7 @@ def test_d_not_positive_is_an_error_with_its_numbers() -> None:
 
 def test_runtime_gain_changes_are_validated() -> None:
     args = scenario_args('curvilinear')
-    with ros_context() as ctx:
+    with private_context() as ctx:
         node = TrackingController(context=ctx, cli_args=args)
         try:
             result = node.set_parameters([Parameter('gains.k_e', value=-1.0)])[0]
@@ -124,7 +126,7 @@ def test_runtime_gain_changes_are_validated() -> None:
 def test_invalid_gain_at_start_up_fails_with_a_readable_message() -> None:
     from unicycle_tracking.core.errors import ScenarioError
 
-    with ros_context() as ctx:
+    with private_context() as ctx:
         with pytest.raises(ScenarioError, match='gains.k_mu.*outside|k_mu must be'):
             TrackingController(context=ctx, cli_args=scenario_args('curvilinear',
                                                                      'gains.k_mu:=-2.0'))
@@ -136,9 +138,9 @@ def realtime_controller(ctx: Any, *extra: str) -> TrackingController:
 
 
 def test_bad_odometry_is_dropped_and_stale_odometry_stops_the_robot() -> None:
-    with ros_context() as ctx:
+    with private_context() as ctx:
         controller = realtime_controller(ctx)
-        stack = Stack(ctx, [controller])
+        stack = NodeStack(ctx, [controller])
         feeder = stack.add(rclpy.create_node('feeder', context=ctx))
         odom_pub = feeder.create_publisher(Odometry, 'odom', 10)
         ref_gen = ReferenceGenerator(context=ctx, cli_args=scenario_args(
@@ -194,12 +196,12 @@ def test_free_running_loop_converges() -> None:
     # Realtime mode: timers at 100 Hz, reference aligned to odometry stamps. Faster gains
     # than Test 1 keep the test short: ||e|| decays like exp(-1.5 t).
     extra = ['mode:=realtime', 'duration:=30.0', 'gains.k_e:=1.5', 'gains.k_mu:=4.0']
-    with ros_context() as ctx:
+    with private_context() as ctx:
         controller = TrackingController(context=ctx, cli_args=scenario_args(
             'straight_test1', *extra, 'autostart:=true'))
         plant = KinematicPlant(context=ctx, cli_args=scenario_args('straight_test1', *extra))
         ref = ReferenceGenerator(context=ctx, cli_args=scenario_args('straight_test1', *extra))
-        stack = Stack(ctx, [ref, controller, plant])
+        stack = NodeStack(ctx, [ref, controller, plant])
         try:
             stack.spin_for(6.0)
             law = controller.core.last_step.law

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from rosutil import Stack, collect, ros_context, scenario_args
+from rosutil import collect, scenario_args
 
 import rclpy  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
@@ -25,6 +25,7 @@ from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
 from unicycle_tracking.ros.conversions import time_to_ns  # noqa: E402
+from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -79,9 +80,9 @@ def test_three_processes_converge_and_stop_cleanly(executables: dict[str, Path],
                                                     processes: Processes) -> None:
     duration = 4.0
     args = scenario_args('spiral_comparative', f'duration:={duration}')[1:]
-    with ros_context() as ctx:
+    with private_context() as ctx:
         spy = rclpy.create_node('spy', context=ctx)
-        stack = Stack(ctx, [spy])
+        stack = NodeStack(ctx, [spy])
         odom: list[Odometry] = []
         refs: list[Odometry] = []
         cmds: list[TwistStamped] = []
