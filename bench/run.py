@@ -6,7 +6,7 @@
 Writes bench/results.json (bench/results-quick.json with --quick; with --only, which runs
 some sections, bench/results-partial.json) with the machine, the software versions and every
 figure, prints the results table, and (complete full runs only, unless --no-readme) replaces
-the table between `<!-- bench:begin -->` and `<!-- bench:end -->` in README.md. Figures
+the table between `<!-- bench:begin -->` and `<!-- bench:end -->` in bench/README.md. Figures
 are medians over repetitions with their range; ratios are measured against floors run in
 the same invocation, interleaved. See bench/README.md.
 """
@@ -46,7 +46,7 @@ BEGIN, END = '<!-- bench:begin -->', '<!-- bench:end -->'
 RESULTS = ROOT / 'bench' / 'results.json'
 QUICK_RESULTS = ROOT / 'bench' / 'results-quick.json'
 PARTIAL_RESULTS = ROOT / 'bench' / 'results-partial.json'
-README = ROOT / 'README.md'
+README = ROOT / 'bench' / 'README.md'
 
 
 def table(results: dict[str, Any], quick_wall: float | None) -> str:
@@ -83,7 +83,7 @@ def table(results: dict[str, Any], quick_wall: float | None) -> str:
 
 
 def update_readme(text: str) -> bool:
-    """Replace the table between the markers in README.md; warn and skip if they are absent."""
+    """Replace the table between the markers in bench/README.md; warn, skip if they are absent."""
     try:
         readme = README.read_text(encoding='utf-8')
     except OSError as exc:
@@ -108,7 +108,7 @@ def main() -> int:
     parser.add_argument('--quick', action='store_true', help='the < 60 s version')
     parser.add_argument('--only', default='', help='comma-separated sections: '
                         + ', '.join(SECTIONS))
-    parser.add_argument('--no-readme', action='store_true', help='do not touch README.md')
+    parser.add_argument('--no-readme', action='store_true', help='do not touch bench/README.md')
     parser.add_argument('--keep', action='store_true', help='keep the work directory (logs)')
     args = parser.parse_args()
     only = [s for s in args.only.split(',') if s] or [
@@ -166,7 +166,7 @@ def main() -> int:
     print(f'\nbench: wrote {out.relative_to(ROOT)} ({results["wall_s"]:.0f} s)')
     if not args.quick and not args.no_readme and complete:
         if update_readme(text):
-            print(f'bench: updated the table in {README.name}')
+            print(f'bench: updated the table in {README.relative_to(ROOT)}')
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
     return 1 if failed else 0

@@ -33,7 +33,7 @@ H_NS = 10_000_000  # h = 0.01 s
 H = H_NS * 1e-9
 COUNT = 1001  # samples at 0, h, ..., 10 s
 
-# Sec. 4.1 (CONTROL_LAW.md): v_r = 1.6 - 0.1 sin t, omega_r = 0.5 sin(0.25 t).
+# Sec. 4.1 (docs/control_law.md): v_r = 1.6 - 0.1 sin t, omega_r = 0.5 sin(0.25 t).
 V41 = TimeSeries(1.6, (Sinusoid(-0.1, 1.0),))
 W41 = TimeSeries(0.0, (Sinusoid(0.5, 0.25),))
 # Derivative bounds of the 4.1 twist: |v''| <= 0.1, |w''| <= 0.5 * 0.25^2, |w'| <= 0.125.

@@ -1,6 +1,6 @@
 """BoundMonitor with the Sec. 4.1 gains and envelope: levels, messages, first violations.
 
-The bounds are recomputed here from the formulas of CONTROL_LAW.md (s of (51), the fixed
+The bounds are recomputed here from the formulas of docs/control_law.md (s of (51), the fixed
 point of (55) by a root finder, (54) at its delta) and the law outputs are built with
 cascade_law at hand-picked errors whose D, N, ||e|| and mu are known in closed form.
 """

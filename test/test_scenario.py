@@ -19,14 +19,14 @@ CONFIG = Path(__file__).resolve().parents[1] / 'config'
 
 def spec_mu0(e_x: float, e_y: float, e_theta: float, v_r: float, omega_r: float,
              k_e: float) -> float:
-    """mu0 from CONTROL_LAW.md by hand: D, N, alpha = atan2(N, D), mu = wrap(e_th - a) / 2."""
+    """mu0 from docs/control_law.md by hand: D, N, alpha = atan2(N, D), mu = wrap(e_th - a) / 2."""
     d = v_r - k_e * e_x - omega_r * e_y
     n = omega_r * e_x - k_e * e_y
     return math.remainder(e_theta - math.atan2(n, d), 2 * math.pi) / 2
 
 
 # name: (k_e, k_mu, start pose, dt, profile type, v_r(t), omega_r(t), theta_r(t),
-#        mu0 printed in the spec or None), all from CONTROL_LAW.md's scenario table
+#        mu0 printed in the spec or None), all from docs/control_law.md's scenario table
 SPEC = {
     'curvilinear': (0.5, 3.3, (1.2, 1.2, 0.3), 0.01, TermsProfile,
                     lambda t: 1.6 - 0.1 * math.sin(t), lambda t: 0.5 * math.sin(0.25 * t),

@@ -3,7 +3,7 @@
 Inputs: the robot pose (x, y, theta), the reference sample (x_r, y_r, theta_r, v_r, omega_r)
 with the reference accelerations (v_r', omega_r'), and the gains (k_e, k_mu).
 Outputs: the command (v, omega) and every intermediate a monitor or a plot needs.
-Signs follow ../shared/spec/CONTROL_LAW.md. Everything is plain `math` on floats: this is
+Signs follow docs/control_law.md. Everything is plain `math` on floats: this is
 the hot path of the controller (about 1-2 us a call).
 """
 
