@@ -1,9 +1,9 @@
 """ros/runner.py: the rclpy behaviour it is built on, tickers, TickingNode and run_node's signals.
 
 The first tests pin what this rclpy (7.1.6, Jazzy wheels) does, because the runner is shaped
-by it: EventsExecutor.spin() never fires a timer, spin_once(timeout) does and idles for the
-timeout. If rclpy changes, these fail first and say which sentence of the runner's docstring
-is out of date.
+by it: EventsExecutor.spin() does not run timers (at most one tick that was already due),
+spin_once(timeout) does and idles for the timeout. If rclpy changes, these fail first and
+say which sentence of the runner's docstring is out of date.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def run_child(code: str, timeout: float = 60.0) -> dict:
 
 # --- what this rclpy does ------------------------------------------------------------------
 
-def test_events_executor_spin_fires_no_timer() -> None:
+def test_events_executor_spin_does_not_run_timers() -> None:
     # spin() never returns on its own, so a watchdog thread reports and ends the child.
     result = run_child('''
         import json, os, threading, time
@@ -70,8 +70,9 @@ def test_events_executor_spin_fires_no_timer() -> None:
         threading.Thread(target=report, daemon=True).start()
         executor.spin()
     ''')
-    # 1 s of 100 Hz timers: none fired. (If they do, EventsExecutor.spin() was fixed.)
-    assert result == {'ros': 0, 'steady': 0}
+    # 1 s of 100 Hz timers, about 100 ticks due each: none ran, or (seen on a loaded machine)
+    # only one that was due as spin() began. (If they run, EventsExecutor.spin() was fixed.)
+    assert set(result) == {'ros', 'steady'} and all(n <= 1 for n in result.values()), result
 
 
 def test_events_executor_spin_once_fires_timers_and_idles_for_its_timeout() -> None:

@@ -3,8 +3,9 @@
 Three facts of this rclpy (7.1, from the Jazzy wheels; pinned by test/test_runner.py) shape
 this module:
 - `rclpy.experimental.EventsExecutor` is 3-5x faster than SingleThreadedExecutor, but its
-  `spin()` never fires a timer (and spins at 100 % CPU); `spin_once(timeout)` does fire
-  them, and waits idle for the timeout when nothing is due. So spin_until below is a loop
+  `spin()` does not run timers (at most one tick already due as it starts; and it spins at
+  100 % CPU); `spin_once(timeout)` does run them, and waits idle for the timeout when
+  nothing is due. So spin_until below is a loop
   of `spin_once(timeout)` on the spinning thread (every rclpy call stays on that thread).
 - Periodic work has one mechanism: Tickers on the steady clock, run by that loop between
   events, with the spin_once timeout set to the next tick (no rclpy timers). A due ticker
