@@ -359,7 +359,7 @@ def test_error_envelope_speed_crosses_zero() -> None:
     assert envelope.v_r_max == pytest.approx(1.5, abs=1e-4)
     with pytest.raises(ProfileError, match=r'v_r must be > 0') as info:
         profile.envelope(10.0)
-    # the reported time is the grid point (spacing 5 ms) nearest the minimum at 3 pi / 2
+    # the reported time and value are those of the minimum at 3 pi / 2
     found = re.search(r'v_r\(([0-9.]+) s\) = (-?[0-9.]+) m/s', str(info.value))
     assert found is not None
     assert float(found.group(1)) == pytest.approx(1.5 * math.pi, abs=0.005)
@@ -404,12 +404,12 @@ def test_error_twist_columns_inconsistent_with_path(tmp_path: Path) -> None:
 
 def test_envelope_of_curvilinear() -> None:
     # v_r = 1.6 - 0.1 sin t spans [1.5, 1.7] and |omega_r| = |0.5 sin(t/4)| reaches 0.5
-    # within 20 s (t = 2 pi); the grid must catch the extrema to 1e-4.
+    # within 20 s (t = 2 pi); the envelope bounds them, tight up to rounding.
     envelope = curvilinear().envelope(20.0)
-    assert envelope.v_r_min == pytest.approx(1.5, abs=1e-4)
-    assert envelope.v_r_max == pytest.approx(1.7, abs=1e-4)
-    assert envelope.omega_r_max == pytest.approx(0.5, abs=1e-4)
-    assert 1.5 <= envelope.v_r_min and envelope.v_r_max <= 1.7
+    assert envelope.v_r_min == pytest.approx(1.5, abs=1e-12)
+    assert envelope.v_r_max == pytest.approx(1.7, abs=1e-12)
+    assert envelope.omega_r_max == pytest.approx(0.5, abs=1e-12)
+    assert envelope.v_r_min <= 1.5 and envelope.v_r_max >= 1.7 and envelope.omega_r_max >= 0.5
 
 
 def test_envelope_of_spiral_is_its_endpoints() -> None:

@@ -4,6 +4,8 @@ Every profile gives, at any t >= 0, the sample (x_r, y_r, theta_r, v_r, omega_r,
 omega_r'). Poses are exact where a closed form exists (constant twist, figure-eight) and
 otherwise come from composite 8-point Gauss-Legendre quadrature of the closed-form twist,
 accurate to ~1e-14 m: the reference is never integrated by holding its twist per step.
+A profile's envelope (Assumption 1) is a certified bound of its twist over [0, duration],
+computed without a grid that grows with the duration (envelope_range).
 """
 
 from __future__ import annotations
@@ -11,7 +13,8 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 import math
-from typing import NamedTuple, Sequence
+import sys
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -77,21 +80,234 @@ class Profile(ABC):
     def twist(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (v_r, omega_r) at the times t, vectorised."""
 
-    def envelope(self, duration: float, *, samples_per_second: int = 200) -> Envelope:
-        """Measure the envelope of (v_r, omega_r) over [0, duration] on a dense grid.
+    def twist_and_rates(
+        self, t: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Return (v_r, omega_r, v_r', omega_r') at the times t, vectorised."""
+        rows = [self.sample(float(x)) for x in np.ravel(t)]
+        table = np.array([[r.v, r.omega, r.dv, r.domega] for r in rows], dtype=float)
+        table = table.reshape(-1, 4)
+        return table[:, 0], table[:, 1], table[:, 2], table[:, 3]
 
+    def envelope_horizon(self, duration: float) -> float:
+        """Return the end of the interval whose twist range is that of [0, duration]."""
+        return duration
+
+    def envelope(self, duration: float) -> Envelope:
+        """Bound (v_r, omega_r) over [0, duration]: v_r_min below, v_r_max and |omega_r| above.
+
+        Generic rule (subclasses with closed-form derivative bounds do better): the twist and
+        its rates on a grid of at most ENVELOPE_INTERVALS intervals over the horizon, with
+        the interpolation margin from the grid's largest second difference (doubled), refined
+        near the extremes; see envelope_range. Memory does not grow with the duration.
         Raises ProfileError when v_r is not positive somewhere in that interval.
         """
-        count = max(2, int(math.ceil(duration * samples_per_second)) + 1)
-        t = np.linspace(0.0, duration, count)
-        v, omega = self.twist(t)
-        worst = int(np.argmin(v))
-        if not np.all(np.isfinite(v)) or not np.all(np.isfinite(omega)):
-            raise ProfileError('the reference twist is not finite on [0, duration]')
-        if v[worst] <= 0.0:
-            raise ProfileError(
-                f'v_r must be > 0 (Assumption 1) but v_r({t[worst]:.3f} s) = {v[worst]:.6g} m/s')
-        return Envelope(float(v.min()), float(v.max()), float(np.abs(omega).max()))
+        end = self.envelope_horizon(duration)
+
+        def part(index: int) -> _Function:
+            def evaluate(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                both = self.twist_and_rates(t)
+                return both[index], both[index + 2]
+
+            return _Function(evaluate, *_estimate(evaluate, 0.0, end))
+
+        v, omega = part(0), part(1)
+        return _envelope_from(envelope_range(v, 0.0, end), envelope_range(omega, 0.0, end))
+
+
+# ---------------------------------------------------------------------------------------
+# Certified ranges of a smooth function of time, in memory that does not grow with the span.
+
+ENVELOPE_INTERVALS = 2 ** 18  # at most this many first-level intervals over the span
+_CHUNK = 4096  # intervals split at once (times _SPLIT: the working set of one step)
+_SPLIT = 8  # an unresolved interval is split into this many
+_OPEN = 2 ** 16  # unresolved intervals kept; beyond that the highest are settled as they are
+_BUDGET = 2 ** 20  # evaluations per bound, after which the open intervals are settled
+_FIRST_MARGIN = 0.01  # first-level intervals have an interpolation margin of about 1 %
+_EPS = 8.0 * sys.float_info.epsilon  # rounding allowance, relative to the function's scale
+
+Evaluate = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+Curvature = Callable[[np.ndarray, np.ndarray], np.ndarray]
+Bounds = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class _Function:
+    """A smooth f of time, vectorised over arrays of times or of intervals [a, b].
+
+    evaluate(t) gives (f, f'); curvature(a, b) >= |f''| on each [a, b]; bounds(a, b), when
+    given, are other bounds (low, high) of f on each [a, b], such as each term's own range.
+    """
+
+    evaluate: Evaluate
+    curvature: Curvature
+    scale: float = 1.0  # a bound of |f|, for the tolerances
+    bounds: Bounds | None = None
+
+    def negated(self) -> _Function:
+        def evaluate(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            values, rates = self.evaluate(t)
+            return -values, -rates
+
+        bounds = self.bounds
+        negated_bounds: Bounds | None = None
+        if bounds is not None:
+            def negated_bounds(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                low, high = bounds(a, b)
+                return -high, -low
+
+        return _Function(evaluate, self.curvature, self.scale, negated_bounds)
+
+
+@dataclass(frozen=True)
+class Range:
+    """lower <= f <= upper on the span; f(t_min) = f_min is the lowest value found."""
+
+    lower: float
+    upper: float
+    t_min: float
+    f_min: float
+
+
+def envelope_range(f: _Function, t0: float, t1: float, *, tolerance: float = 1e-9) -> Range:
+    """Return certified bounds of f on [t0, t1] (rounding allowed for) by branch and bound.
+
+    On [a, b] with |f''| <= m, f is at least min(f(a), f(b)) - m (b - a)^2 / 8 (the linear
+    interpolation error), and exactly min(f(a), f(b)) when f' provably keeps its sign:
+    f'(a), f'(b) of one sign with |f'(a) + f'(b)| > m (b - a); f.bounds can only raise that.
+    The interval with the lowest bound is split first (best first), until every interval's
+    margin is within tolerance * scale or its bound is above the lowest value found. The
+    first level has at most ENVELOPE_INTERVALS intervals, made _CHUNK at a time; at most
+    _OPEN stay unresolved, and after _BUDGET evaluations the rest are settled as they are:
+    the bounds stay certified, only looser, and memory and time do not grow with t1 - t0.
+    """
+    low = _Search(f, t0, t1, tolerance).run()
+    high = _Search(f.negated(), t0, t1, tolerance).run()
+    pad = _EPS * max(1.0, f.scale)
+    return Range(low[0] - pad, -high[0] + pad, low[2], low[1])
+
+
+class _Search:
+    """Best-first branch and bound for a certified lower bound of f on [t0, t1]."""
+
+    def __init__(self, f: _Function, t0: float, t1: float, tolerance: float) -> None:
+        self.f = f
+        self.t0, self.t1 = t0, t1
+        self.scale = max(1.0, f.scale)
+        self.tol = tolerance * self.scale
+        self.best = math.inf  # the lowest value of f found, at best_t
+        self.best_t = t0
+        self.bound = math.inf  # the lowest bound of the settled intervals
+        self.budget = _BUDGET
+        self.open = np.empty((7, 0))  # rows a, b, f(a), f(b), f'(a), f'(b), bound
+
+    def run(self) -> tuple[float, float, float]:
+        """Return (certified lower bound, lowest value found, its time)."""
+        span = self.t1 - self.t0
+        m_all = float(self.f.curvature(np.array([self.t0]), np.array([self.t1]))[0])
+        n = 1
+        if span > 0.0 and m_all > 0.0:
+            first = math.sqrt(8.0 * _FIRST_MARGIN * self.scale / m_all)
+            n = int(min(ENVELOPE_INTERVALS, max(1.0, math.ceil(span / first))))
+        for start in range(0, n, _CHUNK):
+            k = np.arange(start, min(n, start + _CHUNK) + 1, dtype=float)
+            t = self.t0 + span * (k / n)
+            values, rates = self.f.evaluate(t)
+            self.budget -= len(t)
+            self._add(t[:-1], t[1:], values[:-1], values[1:], rates[:-1], rates[1:])
+        while self.open.shape[1]:
+            self._settle(self.open[6] >= self.best)  # cannot hold anything lower
+            if not self.open.shape[1]:
+                break
+            if self.budget <= 0:
+                self._settle(np.ones(self.open.shape[1], dtype=bool))
+                break
+            self._split()
+        return min(self.bound, self.best), self.best, self.best_t
+
+    def _settle(self, which: np.ndarray) -> None:
+        if which.any():
+            self.bound = min(self.bound, float(self.open[6, which].min()))
+            self.open = self.open[:, ~which]
+
+    def _add(self, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray,
+             da: np.ndarray, db: np.ndarray) -> None:
+        lowest = np.minimum(fa, fb)
+        i = int(np.argmin(lowest))
+        if lowest[i] < self.best:
+            self.best, self.best_t = float(lowest[i]), float(a[i] if fa[i] <= fb[i] else b[i])
+        h = b - a
+        m = self.f.curvature(a, b)
+        monotone = (((da > 0.0) & (db > 0.0) & (da + db > m * h))
+                    | ((da < 0.0) & (db < 0.0) & (da + db < -m * h)))
+        margin = np.where(monotone, 0.0, m * h * h / 8.0)
+        low = lowest - margin
+        if self.f.bounds is not None:
+            low = np.maximum(low, self.f.bounds(a, b)[0])
+        unresolved = (margin > self.tol) & (low < self.best)
+        if not unresolved.all():
+            self.bound = min(self.bound, float(low[~unresolved].min()))
+        rows = np.vstack([a, b, fa, fb, da, db, low])[:, unresolved]
+        self.open = np.hstack([self.open, rows])
+        if self.open.shape[1] > _OPEN:
+            order = np.argsort(self.open[6])
+            self.bound = min(self.bound, float(self.open[6, order[_OPEN]]))
+            self.open = self.open[:, order[:_OPEN]]
+
+    def _split(self) -> None:
+        count = self.open.shape[1]
+        if count > _CHUNK:
+            chosen = np.zeros(count, dtype=bool)
+            chosen[np.argpartition(self.open[6], _CHUNK)[:_CHUNK]] = True
+        else:
+            chosen = np.ones(count, dtype=bool)
+        a, b, fa, fb, da, db, _ = self.open[:, chosen]
+        self.open = self.open[:, ~chosen]
+        h = b - a
+        inner = a[:, None] + h[:, None] * (np.arange(1, _SPLIT) / _SPLIT)
+        fi, di = self.f.evaluate(inner.ravel())
+        self.budget -= inner.size
+        points = np.hstack([a[:, None], inner, b[:, None]])
+        values = np.hstack([fa[:, None], fi.reshape(inner.shape), fb[:, None]])
+        rates = np.hstack([da[:, None], di.reshape(inner.shape), db[:, None]])
+        self._add(points[:, :-1].ravel(), points[:, 1:].ravel(), values[:, :-1].ravel(),
+                  values[:, 1:].ravel(), rates[:, :-1].ravel(), rates[:, 1:].ravel())
+
+
+def _estimate(evaluate: Evaluate, t0: float, t1: float,
+              count: int = 2 ** 16) -> tuple[Curvature, float]:
+    """Return (a constant |f''| bound, the scale of |f|) from a grid of count intervals.
+
+    The bound is twice the largest second difference on the grid: an estimate, for profiles
+    without closed-form derivative bounds.
+    """
+    largest, scale = 0.0, 0.0
+    step = (t1 - t0) / count
+    for first in range(0, count, _CHUNK):
+        k = np.arange(first, min(count, first + _CHUNK) + 1, dtype=float)
+        values, slopes = evaluate(t0 + (t1 - t0) * (k / count))
+        scale = max(scale, float(np.max(np.abs(values))))
+        if step > 0.0:
+            largest = max(largest, float(np.max(np.abs(np.diff(slopes)))) / step)
+    m = 2.0 * largest
+
+    def curvature(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.full(np.shape(a), m)
+
+    return curvature, scale
+
+
+def _envelope_from(v: Range, omega: Range) -> Envelope:
+    """Return the envelope of two twist ranges; ProfileError if v_r is not positive."""
+    if not all(math.isfinite(x) for x in (v.lower, v.upper, omega.lower, omega.upper)):
+        raise ProfileError('the reference twist is not finite on [0, duration]')
+    if v.lower <= 0.0:
+        if v.f_min <= 0.0:
+            raise ProfileError(f'v_r must be > 0 (Assumption 1) but v_r({v.t_min:.3f} s) = '
+                               f'{v.f_min:.6g} m/s')
+        raise ProfileError(f'v_r must be > 0 (Assumption 1) but v_r falls to {v.f_min:.6g} m/s '
+                           f'at {v.t_min:.3f} s (bound {v.lower:.3g})')
+    return Envelope(v.lower, v.upper, max(omega.upper, -omega.lower, 0.0))
 
 
 # ---------------------------------------------------------------------------------------
@@ -118,6 +334,16 @@ class ConstantTwist(Profile):
 
     def twist(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return np.full_like(t, self.v, dtype=float), np.full_like(t, self.omega, dtype=float)
+
+    def twist_and_rates(
+        self, t: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        v, omega = self.twist(t)
+        return v, omega, np.zeros_like(v), np.zeros_like(v)
+
+    def envelope(self, duration: float) -> Envelope:
+        """Return the exact envelope: the twist is constant."""
+        return Envelope(self.v, self.v, abs(self.omega))
 
 
 # ---------------------------------------------------------------------------------------
@@ -202,6 +428,117 @@ class TimeSeries:
             total += r.a + r.b / (t + r.c)
         return total
 
+    def values_and_rates(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return f and f' at the times t, vectorised."""
+        rates = np.zeros_like(t, dtype=float)
+        for s in self.sinusoids:
+            rates += s.amplitude * s.frequency * np.cos(s.frequency * t + s.phase)
+        for r in self.rationals:
+            rates -= r.b / (t + r.c) ** 2
+        return self.values(t), rates
+
+    def curvature(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Return a bound of |f''| on each [a, b] (a >= 0): sum A f^2 + sum 2 |b| / (a + c)^3."""
+        bound = np.full_like(a, sum(abs(s.amplitude) * s.frequency ** 2 for s in self.sinusoids),
+                             dtype=float)
+        for r in self.rationals:
+            bound += 2.0 * abs(r.b) / (a + r.c) ** 3
+        return bound
+
+    def scale(self) -> float:
+        """Return a bound of |f| for t >= 0."""
+        return (abs(self.constant) + sum(abs(s.amplitude) for s in self.sinusoids)
+                + sum(abs(r.a) + abs(r.b) / r.c for r in self.rationals))
+
+    def term_bounds(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return (low, high) of f on each [a, b], from each term's own range (vectorised)."""
+        low = np.full_like(a, self.constant, dtype=float)
+        high = low.copy()
+        for s in self.sinusoids:
+            u0, u1 = s.frequency * a + s.phase, s.frequency * b + s.phase
+            least, most = _sine_ranges(np.minimum(u0, u1), np.maximum(u0, u1))
+            amplitude = abs(s.amplitude)
+            if s.amplitude < 0.0:
+                least, most = -most, -least
+            low += amplitude * least
+            high += amplitude * most
+        for r in self.rationals:
+            ends_a, ends_b = r.b / (a + r.c), r.b / (b + r.c)
+            low += r.a + np.minimum(ends_a, ends_b)
+            high += r.a + np.maximum(ends_a, ends_b)
+        return low, high
+
+    def period(self) -> float | None:
+        """Return a period of f when it has one (no rational terms, commensurate frequencies).
+
+        The frequencies must be integer multiples of a common one up to 1e-12 (relative),
+        with ratios of denominators up to 1000.
+        """
+        from fractions import Fraction
+
+        if any(r.b != 0.0 for r in self.rationals):
+            return None
+        frequencies = [abs(s.frequency) for s in self.sinusoids
+                       if s.amplitude != 0.0 and s.frequency != 0.0]
+        if not frequencies:
+            return None
+        base = frequencies[0]
+        ratios = [Fraction(f / base).limit_denominator(1000) for f in frequencies]
+        if any(abs(float(q) * base - f) > 1e-12 * f for q, f in zip(ratios, frequencies)):
+            return None
+        denominator = math.lcm(*(q.denominator for q in ratios))
+        numerator = math.gcd(*(q.numerator * (denominator // q.denominator) for q in ratios))
+        return 2.0 * math.pi / (base * numerator / denominator)
+
+    def term_range(self, t1: float) -> tuple[float, float, bool]:
+        """Return (low, high, exact): the sum of each term's own range over [0, t1].
+
+        low <= f <= high on [0, t1]; the bounds are attained (exact) when at most one term
+        varies, since a sum's extremes need not coincide.
+        """
+        low = high = self.constant
+        varying = 0
+        for s in self.sinusoids:
+            if s.amplitude == 0.0:
+                continue
+            if s.frequency == 0.0:
+                low += s.amplitude * math.sin(s.phase)
+                high += s.amplitude * math.sin(s.phase)
+                continue
+            least, most = _sine_range(s.phase, s.phase + s.frequency * t1)
+            varying += 1
+            low += s.amplitude * (least if s.amplitude > 0.0 else most)
+            high += s.amplitude * (most if s.amplitude > 0.0 else least)
+        for r in self.rationals:
+            ends = (r.b / r.c, r.b / (t1 + r.c))
+            low += r.a + min(ends)
+            high += r.a + max(ends)
+            varying += r.b != 0.0
+        return low, high, varying <= 1
+
+
+def _sine_ranges(u0: np.ndarray, u1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return (min, max) of sin over each [u0, u1] (u0 <= u1), vectorised."""
+    ends_0, ends_1 = np.sin(u0), np.sin(u1)
+
+    def reaches(peak: float) -> np.ndarray:  # a peak + 2 pi k in [u0, u1]
+        return peak + 2.0 * math.pi * np.ceil((u0 - peak) / (2.0 * math.pi)) <= u1
+
+    return (np.where(reaches(1.5 * math.pi), -1.0, np.minimum(ends_0, ends_1)),
+            np.where(reaches(0.5 * math.pi), 1.0, np.maximum(ends_0, ends_1)))
+
+
+def _sine_range(u0: float, u1: float) -> tuple[float, float]:
+    """Return (min, max) of sin over the interval between u0 and u1."""
+    u0, u1 = min(u0, u1), max(u0, u1)
+    ends = (math.sin(u0), math.sin(u1))
+
+    def reaches(peak: float) -> bool:  # a peak + 2 pi k in [u0, u1]
+        return peak + 2.0 * math.pi * math.ceil((u0 - peak) / (2.0 * math.pi)) <= u1
+
+    return (-1.0 if reaches(1.5 * math.pi) else min(ends),
+            1.0 if reaches(0.5 * math.pi) else max(ends))
+
 
 # Nodes and weights of 8-point Gauss-Legendre on [0, 1]: exact for polynomials of degree 15.
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
@@ -275,6 +612,36 @@ class TermsProfile(Profile):
     def twist(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.v_r.values(t), self.omega_r.values(t)
 
+    def twist_and_rates(
+        self, t: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        v, dv = self.v_r.values_and_rates(t)
+        omega, domega = self.omega_r.values_and_rates(t)
+        return v, omega, dv, domega
+
+    def envelope(self, duration: float) -> Envelope:
+        """Bound the twist over [0, duration]: each term's range, tightened by branch and bound.
+
+        A sum of one varying term has the exact range of that term (TimeSeries.term_range);
+        otherwise envelope_range searches with the closed-form bound of |f''|, so the result is
+        certified. Memory and time do not grow with the duration (see envelope_range).
+        """
+        ranges = []
+        for series in (self.v_r, self.omega_r):
+            low, high, exact = series.term_range(duration)
+            pad = _EPS * max(1.0, series.scale())
+            found = Range(low - pad, high + pad, 0.0, math.inf)
+            if not exact or (series is self.v_r and found.lower <= 0.0):
+                f = _Function(series.values_and_rates, series.curvature, series.scale(),
+                              series.term_bounds)
+                period = series.period()
+                searched = envelope_range(f, 0.0, duration if period is None
+                                          else min(duration, period))
+                found = Range(max(found.lower, searched.lower), min(found.upper, searched.upper),
+                              searched.t_min, searched.f_min)
+            ranges.append(found)
+        return _envelope_from(*ranges)
+
 
 # ---------------------------------------------------------------------------------------
 # Figure-eight, closed form.
@@ -324,11 +691,21 @@ class FigureEight(Profile):
         return ReferenceSample(t, x, y, math.atan2(y1, x1), v, omega, dv, domega)
 
     def twist(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.twist_and_rates(t)[:2]
+
+    def twist_and_rates(
+        self, t: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         w = 2.0 * math.pi / self.period
-        x1, y1 = self.a * w * np.cos(w * t), 2 * self.b * w * np.cos(2 * w * t)
-        x2, y2 = -self.a * w * w * np.sin(w * t), -4 * self.b * w * w * np.sin(2 * w * t)
-        v2 = x1 * x1 + y1 * y1
-        return np.sqrt(v2), (x1 * y2 - y1 * x2) / v2
+        su, cu, s2, c2 = np.sin(w * t), np.cos(w * t), np.sin(2 * w * t), np.cos(2 * w * t)
+        x1, y1 = self.a * w * cu, 2 * self.b * w * c2
+        x2, y2 = -self.a * w * w * su, -4 * self.b * w * w * s2
+        x3, y3 = -self.a * w ** 3 * cu, -8 * self.b * w ** 3 * c2
+        return _planar_twist(x1, y1, x2, y2, x3, y3)
+
+    def envelope_horizon(self, duration: float) -> float:
+        """Return at most one period: the twist is periodic."""
+        return min(duration, self.period)
 
 
 # ---------------------------------------------------------------------------------------
@@ -480,6 +857,28 @@ class TrajectoryFile(Profile):
         x2, y2 = self._px(t, 2), self._py(t, 2)
         v2 = x1 * x1 + y1 * y1
         return np.sqrt(v2), (x1 * y2 - y1 * x2) / v2
+
+    def twist_and_rates(
+        self, t: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return _planar_twist(*(spline(t, k) for k in (1, 2, 3)
+                               for spline in (self._px, self._py)))
+
+    def envelope_horizon(self, duration: float) -> float:
+        return min(duration, self.t_end)
+
+
+def _planar_twist(
+    x1: np.ndarray, y1: np.ndarray, x2: np.ndarray, y2: np.ndarray, x3: np.ndarray,
+    y3: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return (v, omega, v', omega') of a planar curve from its first three derivatives."""
+    v2 = x1 * x1 + y1 * y1
+    v = np.sqrt(v2)
+    cross = x1 * y2 - y1 * x2
+    dot = x1 * x2 + y1 * y2
+    domega = (x1 * y3 - y1 * x3) / v2 - cross * 2.0 * dot / (v2 * v2)
+    return v, cross / v2, dot / v, domega
 
 
 def _require_finite(obj: object, names: Sequence[str]) -> None:

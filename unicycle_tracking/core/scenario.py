@@ -5,6 +5,9 @@ for every node), so the same file is handed to each node with `--params-file`. N
 flatten to dotted parameter names (`profile: {type: terms}` is `profile.type`). Every key is
 declared once, in PARAMETERS, with its type, default, range and description: the nodes build
 their ROS parameter descriptors from this table, and the loader validates files against it.
+The loader types values as ROS's parameter parser does (core.paramfile: `1e9` is a double,
+`1` an integer), so a file means the same to `simulate` as to the nodes; a key given twice
+is an error.
 """
 
 from __future__ import annotations
@@ -16,11 +19,10 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-import yaml
-
 from .bounds import BoundReport, compute_bounds
 from .errors import CoreError, ScenarioError
 from .law import Gains
+from .paramfile import Located, parse_parameter_yaml
 from .profiles import (
     ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
     TimeSeries, TrajectoryFile)
@@ -281,17 +283,28 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
 # ---------------------------------------------------------------------------------------
 # Parameter files.
 
-def _flatten(tree: Mapping[str, Any], prefix: str, where: str) -> dict[str, Any]:
-    flat: dict[str, Any] = {}
+def _flatten(tree: Mapping[str, Any], prefix: str, where: str,
+             flat: dict[str, Any] | None = None, lines: dict[str, int] | None = None,
+             ) -> dict[str, Any]:
+    """Flatten nested keys to dotted names; a name given twice (say, a.b and a: {b}) fails."""
+    flat = {} if flat is None else flat
+    lines = {} if lines is None else lines
+    known = tree.lines if isinstance(tree, Located) else {}
     for key, value in tree.items():
         if not isinstance(key, str):
             raise ScenarioError(f'{where}: key {key!r} under {prefix or "ros__parameters"} '
                                 'is not a string')
         name = f'{prefix}.{key}' if prefix else key
         if isinstance(value, Mapping):
-            flat.update(_flatten(value, name, where))
-        else:
-            flat[name] = value
+            _flatten(value, name, where, flat, lines)
+            continue
+        line = known.get(key, 0)
+        if name in flat:
+            raise ScenarioError(
+                f'{where}: duplicate key {name!r} at line {line} (first at line '
+                f'{lines.get(name, 0)}); give each key once')
+        flat[name] = value
+        lines[name] = line
     return flat
 
 
@@ -302,13 +315,7 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
         text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise ScenarioError(f'{path}: cannot read the scenario file: {exc.strerror}') from exc
-    try:
-        tree = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        at = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
-        problem = getattr(exc, 'problem', None) or str(exc)
-        raise ScenarioError(f'{path}: not valid YAML{at}: {problem}') from None
+    tree = parse_parameter_yaml(text, str(path))
     if not isinstance(tree, Mapping) or not tree:
         raise ScenarioError(
             f'{path}: a scenario is a ROS 2 parameter file: a mapping of node names '
@@ -318,6 +325,10 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
         if section != '/**' and str(section).lstrip('/') not in NODE_NAMES:
             raise ScenarioError(
                 f'{path}: unknown section {section!r}; use /** or one of {", ".join(NODE_NAMES)}')
+        key = str(section).lstrip('/') if section != '/**' else '/**'
+        if key in sections:
+            raise ScenarioError(f'{path}: section {section!r} is given twice (as {key} and '
+                                f'/{key}); give each node once')
         if not isinstance(body, Mapping) or set(body) != {'ros__parameters'}:
             raise ScenarioError(f'{path}: section {section!r} must hold exactly ros__parameters')
         params = body['ros__parameters']
@@ -332,7 +343,7 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
             if spec is None:
                 raise ScenarioError(f'{where}: unknown key {name!r}' + _suggest(name))
             flat[name] = check_value(spec, value, where)
-        sections[str(section).lstrip('/') if section != '/**' else '/**'] = flat
+        sections[key] = flat
     return sections
 
 
