@@ -289,3 +289,155 @@ def test_envelope_memory_does_not_grow_with_duration(scenario: str, tmp_path: Pa
     assert long['kb'] < 40 * 1024, long
     assert long['kb'] < short['kb'] + 30 * 1024, (short, long)
     assert 0.0 < long['v_r_min'] <= short['v_r_min'] + 1e-12
+
+
+# ---------------------------------------------------------------------------------------
+# Non-finite values: inf only where it means "no limit" (limits.*); never NaN.
+
+TERMS_KEYS = SCENARIO.replace('''      type: constant_twist
+      v: 1.0
+      omega: 0.5
+''', '''      type: terms
+      v_r:
+        constant: 1.0
+        sin_amplitude: [0.1]
+        sin_frequency: [1.0]
+''')
+NON_FINITE_KEYS = {
+    'start.x': ('      x: 0.5', '      x: {}'),
+    'start.theta': ('      theta: 0.0', '      theta: {}'),
+    'profile.v': ('      v: 1.0', '      v: {}'),
+    'profile.omega': ('      omega: 0.5', '      omega: {}'),
+    'dt': ('    dt: 0.01', '    dt: {}'),
+    'duration': ('    duration: 10.0', '    duration: {}'),
+    'gains.k_e': ('      k_e: 0.5', '      k_e: {}'),
+    'gains.k_mu': ('      k_mu: 3.3', '      k_mu: {}'),
+    'envelope.v_r_max': ('    gains:', '    envelope:\n      from_profile: false\n'
+                                        '      v_r_max: {}\n    gains:'),
+    'profile.v_r.constant': ('        constant: 1.0', '        constant: {}'),
+    'profile.x0': ('      type: terms', '      type: terms\n      x0: {}'),
+}
+
+
+@pytest.mark.parametrize('value', ['.inf', '-.inf', '.nan', 'inf', 'nan'])
+@pytest.mark.parametrize('key', sorted(NON_FINITE_KEYS))
+def test_non_finite_value_is_a_one_line_error_naming_the_key(key: str, value: str,
+                                                               tmp_path: Path) -> None:
+    old, new = NON_FINITE_KEYS[key]
+    base = TERMS_KEYS if key.startswith('profile.') and key not in (
+        'profile.v', 'profile.omega') else SCENARIO
+    assert old in base
+    path = write(tmp_path, base.replace(old, new.format(value)))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert message.startswith(f'{path}: ') and '\n' not in message
+    assert f'{key}: ' in message
+    assert f'must be finite, got {"nan" if "nan" in value else ""}' in message
+
+
+@pytest.mark.parametrize('key', ['limits.v_max', 'limits.omega_max', 'limits.accel_max',
+                                 'limits.alpha_max'])
+def test_inf_means_no_limit_for_limits(key: str, tmp_path: Path) -> None:
+    name = key.split('.')[1]
+    text = SCENARIO + f'    limits:\n      {name}: .inf\n'
+    assert load_scenario(write(tmp_path, text)).params[key] == math.inf
+    for bad, phrase in (('.nan', 'must be finite, got nan'),
+                        ('-.inf', r'-inf is outside \[0, inf\]')):
+        path = write(tmp_path, SCENARIO + f'    limits:\n      {name}: {bad}\n', 'bad.yaml')
+        with pytest.raises(ScenarioError, match=re.escape(key) + ': ' + phrase):
+            load_scenario(path)
+
+
+@pytest.mark.parametrize('flag', ['--duration=inf', '--dt=nan', '--duration=-inf'])
+def test_cli_non_finite_override_exits_2(flag: str, tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    from unicycle_tracking.cli import main
+
+    out = tmp_path / 'x.csv'
+    code = main(['simulate', 'curvilinear', flag, '--out', str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith('error: ') and err.count('\n') == 1, err
+    assert flag[2:].split('=')[0] + ': ' in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize('command', ['simulate', 'bounds'])
+def test_cli_non_finite_file_value_exits_2(command: str, tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    from unicycle_tracking.cli import main
+
+    path = write(tmp_path, SCENARIO.replace('      x: 0.5', '      x: .inf'))
+    out = tmp_path / 'x.csv'
+    args = [command, str(path)] + (['--out', str(out)] if command == 'simulate' else [])
+    code = main(args)
+    err = capsys.readouterr().err
+    assert code == 2 and err.count('\n') == 1, err
+    assert err.startswith(f'error: {path}: ') and 'start.x: must be finite, got inf' in err
+    assert not out.exists()
+
+
+def test_run_with_an_infinite_start_exits_2_before_starting_anything(tmp_path: Path) -> None:
+    # Once a silent hang (step 0 re-sent forever); now refused at load, in a real process.
+    done = subprocess.run(
+        [sys.executable, '-m', 'unicycle_tracking.cli', 'run', 'curvilinear', '--start', 'inf',
+         '0', '0', '--bag-dir', str(tmp_path)],
+        capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith('error: ') and done.stderr.count('\n') == 1, done.stderr
+    assert 'start.x: must be finite, got inf' in done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.ros
+def test_node_refuses_a_non_finite_parameter() -> None:
+    pytest.importorskip('rclpy')
+    from unicycle_tracking.core.scenario import resolve_scenario_path
+    from unicycle_tracking.nodes.kinematic_plant import KinematicPlant
+    from unicycle_tracking.nodes.tracking_controller import TrackingController
+    from unicycle_tracking.ros.runner import private_context
+
+    args = ['--ros-args', '--params-file', str(resolve_scenario_path('curvilinear'))]
+    with private_context() as ctx:
+        with pytest.raises(ScenarioError, match=r'^node kinematic_plant: start.x: must be finite'):
+            KinematicPlant(context=ctx, cli_args=args + ['-p', 'start.x:=inf'])
+        with pytest.raises(ScenarioError, match=r'gains.k_e: must be finite, got nan$'):
+            TrackingController(context=ctx, cli_args=args + ['-p', 'gains.k_e:=nan'])
+        node = TrackingController(context=ctx, cli_args=args + ['-p', 'limits.v_max:=.inf'])
+        try:
+            assert node.core.limits.v_max == math.inf
+        finally:
+            node.destroy_node()
+
+
+# ---------------------------------------------------------------------------------------
+# Files that are not UTF-8 text.
+
+@pytest.mark.parametrize('data', [
+    b'\xff\xfe/\x00*\x00*\x00:\x00',  # UTF-16
+    SCENARIO.replace('scenario: faults', '# caf\xe9\n    scenario: faults').encode('latin-1'),
+    b'\x89PNG\r\n\x1a\n\x00\x00',
+])
+def test_non_utf8_file_is_a_one_line_error(data: bytes, tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    from unicycle_tracking.cli import main
+
+    path = tmp_path / 'scenario.yaml'
+    path.write_bytes(data)
+    with pytest.raises(ScenarioError, match=r'not a UTF-8 text file \(byte 0x[0-9a-f]{2} at '
+                                            r'offset \d+\)'):
+        load_scenario(path)
+    for command in (['bounds', str(path)], ['simulate', str(path), '--out',
+                                              str(tmp_path / 'x.csv')]):
+        code = main(command)
+        err = capsys.readouterr().err
+        assert code == 2 and err.startswith(f'error: {path}: not a UTF-8 text file'), err
+        assert err.count('\n') == 1
+
+
+def test_control_characters_are_a_one_line_yaml_error(tmp_path: Path) -> None:
+    path = write(tmp_path, SCENARIO.replace('scenario: faults', 'scenario: fa\x00ults'))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert message.startswith(f'{path}: not valid YAML') and '\n' not in message

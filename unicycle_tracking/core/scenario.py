@@ -50,7 +50,10 @@ INF = math.inf
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: name, type ('double', 'integer', 'bool', 'string', 'double_array')."""
+    """One parameter: name, type ('double', 'integer', 'bool', 'string', 'double_array').
+
+    A double is finite unless `unlimited`: then inf means "no limit" (limits.*).
+    """
 
     name: str
     type: str
@@ -60,6 +63,7 @@ class ParamSpec:
     high: float = INF
     read_only: bool = False
     choices: tuple[str, ...] = ()
+    unlimited: bool = False
 
 
 def _terms(prefix: str, what: str) -> list[ParamSpec]:
@@ -160,11 +164,13 @@ _SPECS = [
               'q1 = q1_factor v_r_max in (55): 1 reproduces the printed bounds, 2 the proof',
               0.1, 10.0, read_only=True),
     ParamSpec('limits.v_max', 'double', INF, 'limit on |v| after the law (m/s; inf = none)',
-              0.0, INF),
-    ParamSpec('limits.omega_max', 'double', INF, 'limit on |omega| (rad/s; inf = none)', 0.0, INF),
-    ParamSpec('limits.accel_max', 'double', INF, 'limit on |dv/dt| (m/s^2; inf = none)', 0.0, INF),
+              0.0, INF, unlimited=True),
+    ParamSpec('limits.omega_max', 'double', INF, 'limit on |omega| (rad/s; inf = none)', 0.0, INF,
+              unlimited=True),
+    ParamSpec('limits.accel_max', 'double', INF, 'limit on |dv/dt| (m/s^2; inf = none)', 0.0, INF,
+              unlimited=True),
     ParamSpec('limits.alpha_max', 'double', INF, 'limit on |domega/dt| (rad/s^2; inf = none)',
-              0.0, INF),
+              0.0, INF, unlimited=True),
     # --- diff_drive_base: the realistic base (core/diffdrive.py; realtime only) ---------------
     ParamSpec('base.wheel_radius', 'double', 0.05, 'base: wheel radius r (m)', 1e-4, 10.0,
               read_only=True),
@@ -173,7 +179,7 @@ _SPECS = [
               read_only=True),
     ParamSpec('base.wheel_speed_max', 'double', 50.0,
               'base: limit on each |wheel speed| (rad/s; inf = none); both wheels are scaled '
-              'together, keeping the curvature', 1e-3, INF, read_only=True),
+              'together, keeping the curvature', 1e-3, INF, read_only=True, unlimited=True),
     ParamSpec('base.motor_time_constant', 'double', 0.05,
               'base: first-order lag tau of each wheel speed (s; 0 = ideal motor)', 0.0, 10.0,
               read_only=True),
@@ -247,8 +253,10 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
             hint = f' (write {value}.0: ROS 2 parameters are typed)' \
                 if isinstance(value, int) and not isinstance(value, bool) else ''
             raise fail(f'expected a float, got {type(value).__name__} {value!r}{hint}')
-        if math.isnan(value) or (math.isinf(value) and spec.high != INF):
-            raise fail(f'must be finite, got {value!r}')
+        if math.isnan(value):
+            raise fail('must be finite, got nan')
+        if math.isinf(value) and not spec.unlimited:
+            raise fail(f'must be finite, got {value!r} (inf, for "none", is only for limits)')
         if not spec.low <= value <= spec.high:
             raise fail(f'{value!r} is outside [{spec.low:g}, {spec.high:g}]')
     elif spec.type == 'integer':
@@ -315,6 +323,10 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
         text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise ScenarioError(f'{path}: cannot read the scenario file: {exc.strerror}') from exc
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f'{path}: not a UTF-8 text file (byte 0x{exc.object[exc.start]:02x} at offset '
+            f'{exc.start}); a scenario is a YAML parameter file') from None
     tree = parse_parameter_yaml(text, str(path))
     if not isinstance(tree, Mapping) or not tree:
         raise ScenarioError(
@@ -518,6 +530,7 @@ def scenario_from_params(
         raise ScenarioError(f'{source}: dt ({dt}) is longer than duration ({duration})')
     try:
         gains = Gains(g('gains.k_e'), g('gains.k_mu'))
+        start = StartPose(g('start.x'), g('start.y'), g('start.theta'))
         if g('envelope.from_profile'):
             horizon = duration
             if isinstance(profile, TrajectoryFile):
@@ -533,7 +546,6 @@ def scenario_from_params(
         raise
     except CoreError as exc:
         raise ScenarioError(f'{source}: {exc}') from None
-    start = StartPose(g('start.x'), g('start.y'), g('start.theta'))
     return Scenario(
         name=g('scenario'), dt=dt, duration=duration, profile=profile, start=start,
         gains=gains, envelope=envelope, source=source, params=dict(params))

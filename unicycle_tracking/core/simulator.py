@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import ConfigError
 from .kinematics import integrate_arc
 from .law import Gains, LawOutput, cascade_law, tracking_error
 from .profiles import Profile, ReferenceSample
@@ -30,11 +31,18 @@ CSV_COLUMNS = (
 
 @dataclass(frozen=True)
 class StartPose:
-    """The robot's pose at t = 0 in the odom frame (m, m, rad)."""
+    """The robot's pose at t = 0 in the odom frame (m, m, rad); finite."""
 
     x: float
     y: float
     theta: float
+
+    def __post_init__(self) -> None:
+        for name in ('x', 'y', 'theta'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise ConfigError(f'start.{name} must be a finite number, got {value!r}')
 
 
 @dataclass(frozen=True)
