@@ -5,6 +5,9 @@ for every node), so the same file is handed to each node with `--params-file`. N
 flatten to dotted parameter names (`profile: {type: terms}` is `profile.type`). Every key is
 declared once, in PARAMETERS, with its type, default, range and description: the nodes build
 their ROS parameter descriptors from this table, and the loader validates files against it.
+The loader types values as ROS's parameter parser does (core.paramfile: `1e9` is a double,
+`1` an integer), so a file means the same to `simulate` as to the nodes; a key given twice
+is an error.
 """
 
 from __future__ import annotations
@@ -16,11 +19,10 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-import yaml
-
 from .bounds import BoundReport, compute_bounds
 from .errors import CoreError, ScenarioError
 from .law import Gains
+from .paramfile import Located, parse_parameter_yaml
 from .profiles import (
     ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
     TimeSeries, TrajectoryFile)
@@ -48,7 +50,10 @@ INF = math.inf
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: name, type ('double', 'integer', 'bool', 'string', 'double_array')."""
+    """One parameter: name, type ('double', 'integer', 'bool', 'string', 'double_array').
+
+    A double is finite unless `unlimited`: then inf means "no limit" (limits.*).
+    """
 
     name: str
     type: str
@@ -58,6 +63,7 @@ class ParamSpec:
     high: float = INF
     read_only: bool = False
     choices: tuple[str, ...] = ()
+    unlimited: bool = False
 
 
 def _terms(prefix: str, what: str) -> list[ParamSpec]:
@@ -158,11 +164,13 @@ _SPECS = [
               'q1 = q1_factor v_r_max in (55): 1 reproduces the printed bounds, 2 the proof',
               0.1, 10.0, read_only=True),
     ParamSpec('limits.v_max', 'double', INF, 'limit on |v| after the law (m/s; inf = none)',
-              0.0, INF),
-    ParamSpec('limits.omega_max', 'double', INF, 'limit on |omega| (rad/s; inf = none)', 0.0, INF),
-    ParamSpec('limits.accel_max', 'double', INF, 'limit on |dv/dt| (m/s^2; inf = none)', 0.0, INF),
+              0.0, INF, unlimited=True),
+    ParamSpec('limits.omega_max', 'double', INF, 'limit on |omega| (rad/s; inf = none)', 0.0, INF,
+              unlimited=True),
+    ParamSpec('limits.accel_max', 'double', INF, 'limit on |dv/dt| (m/s^2; inf = none)', 0.0, INF,
+              unlimited=True),
     ParamSpec('limits.alpha_max', 'double', INF, 'limit on |domega/dt| (rad/s^2; inf = none)',
-              0.0, INF),
+              0.0, INF, unlimited=True),
     # --- diff_drive_base: the realistic base (core/diffdrive.py; realtime only) ---------------
     ParamSpec('base.wheel_radius', 'double', 0.05, 'base: wheel radius r (m)', 1e-4, 10.0,
               read_only=True),
@@ -171,7 +179,7 @@ _SPECS = [
               read_only=True),
     ParamSpec('base.wheel_speed_max', 'double', 50.0,
               'base: limit on each |wheel speed| (rad/s; inf = none); both wheels are scaled '
-              'together, keeping the curvature', 1e-3, INF, read_only=True),
+              'together, keeping the curvature', 1e-3, INF, read_only=True, unlimited=True),
     ParamSpec('base.motor_time_constant', 'double', 0.05,
               'base: first-order lag tau of each wheel speed (s; 0 = ideal motor)', 0.0, 10.0,
               read_only=True),
@@ -245,8 +253,10 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
             hint = f' (write {value}.0: ROS 2 parameters are typed)' \
                 if isinstance(value, int) and not isinstance(value, bool) else ''
             raise fail(f'expected a float, got {type(value).__name__} {value!r}{hint}')
-        if math.isnan(value) or (math.isinf(value) and spec.high != INF):
-            raise fail(f'must be finite, got {value!r}')
+        if math.isnan(value):
+            raise fail('must be finite, got nan')
+        if math.isinf(value) and not spec.unlimited:
+            raise fail(f'must be finite, got {value!r} (inf, for "none", is only for limits)')
         if not spec.low <= value <= spec.high:
             raise fail(f'{value!r} is outside [{spec.low:g}, {spec.high:g}]')
     elif spec.type == 'integer':
@@ -281,17 +291,28 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
 # ---------------------------------------------------------------------------------------
 # Parameter files.
 
-def _flatten(tree: Mapping[str, Any], prefix: str, where: str) -> dict[str, Any]:
-    flat: dict[str, Any] = {}
+def _flatten(tree: Mapping[str, Any], prefix: str, where: str,
+             flat: dict[str, Any] | None = None, lines: dict[str, int] | None = None,
+             ) -> dict[str, Any]:
+    """Flatten nested keys to dotted names; a name given twice (say, a.b and a: {b}) fails."""
+    flat = {} if flat is None else flat
+    lines = {} if lines is None else lines
+    known = tree.lines if isinstance(tree, Located) else {}
     for key, value in tree.items():
         if not isinstance(key, str):
             raise ScenarioError(f'{where}: key {key!r} under {prefix or "ros__parameters"} '
                                 'is not a string')
         name = f'{prefix}.{key}' if prefix else key
         if isinstance(value, Mapping):
-            flat.update(_flatten(value, name, where))
-        else:
-            flat[name] = value
+            _flatten(value, name, where, flat, lines)
+            continue
+        line = known.get(key, 0)
+        if name in flat:
+            raise ScenarioError(
+                f'{where}: duplicate key {name!r} at line {line} (first at line '
+                f'{lines.get(name, 0)}); give each key once')
+        flat[name] = value
+        lines[name] = line
     return flat
 
 
@@ -302,13 +323,11 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
         text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise ScenarioError(f'{path}: cannot read the scenario file: {exc.strerror}') from exc
-    try:
-        tree = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        at = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
-        problem = getattr(exc, 'problem', None) or str(exc)
-        raise ScenarioError(f'{path}: not valid YAML{at}: {problem}') from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f'{path}: not a UTF-8 text file (byte 0x{exc.object[exc.start]:02x} at offset '
+            f'{exc.start}); a scenario is a YAML parameter file') from None
+    tree = parse_parameter_yaml(text, str(path))
     if not isinstance(tree, Mapping) or not tree:
         raise ScenarioError(
             f'{path}: a scenario is a ROS 2 parameter file: a mapping of node names '
@@ -318,6 +337,10 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
         if section != '/**' and str(section).lstrip('/') not in NODE_NAMES:
             raise ScenarioError(
                 f'{path}: unknown section {section!r}; use /** or one of {", ".join(NODE_NAMES)}')
+        key = str(section).lstrip('/') if section != '/**' else '/**'
+        if key in sections:
+            raise ScenarioError(f'{path}: section {section!r} is given twice (as {key} and '
+                                f'/{key}); give each node once')
         if not isinstance(body, Mapping) or set(body) != {'ros__parameters'}:
             raise ScenarioError(f'{path}: section {section!r} must hold exactly ros__parameters')
         params = body['ros__parameters']
@@ -332,7 +355,7 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
             if spec is None:
                 raise ScenarioError(f'{where}: unknown key {name!r}' + _suggest(name))
             flat[name] = check_value(spec, value, where)
-        sections[str(section).lstrip('/') if section != '/**' else '/**'] = flat
+        sections[key] = flat
     return sections
 
 
@@ -507,6 +530,7 @@ def scenario_from_params(
         raise ScenarioError(f'{source}: dt ({dt}) is longer than duration ({duration})')
     try:
         gains = Gains(g('gains.k_e'), g('gains.k_mu'))
+        start = StartPose(g('start.x'), g('start.y'), g('start.theta'))
         if g('envelope.from_profile'):
             horizon = duration
             if isinstance(profile, TrajectoryFile):
@@ -522,7 +546,6 @@ def scenario_from_params(
         raise
     except CoreError as exc:
         raise ScenarioError(f'{source}: {exc}') from None
-    start = StartPose(g('start.x'), g('start.y'), g('start.theta'))
     return Scenario(
         name=g('scenario'), dt=dt, duration=duration, profile=profile, start=start,
         gains=gains, envelope=envelope, source=source, params=dict(params))
