@@ -3,7 +3,9 @@
 1. cascade_law (the analytic alpha') per call, by timeit over many calls, the best of each
    repetition's loops divided by the loop count; repetitions give the range.
 2. simulate_sampled on the curvilinear scenario (20 s at dt = 0.01: 2000 steps), a fresh
-   profile each time: closed-loop steps per second.
+   profile each time: closed-loop steps per second. Also TermsProfile.sample alone at the
+   same 2001 stamps, in order, as the generator samples it (its quadrature is incremental):
+   microseconds per sample.
 3. core.batch.simulate_batch over N starts (uniform within 0.5 m and 0.5 rad of the paper's
    start), float64 and float32 interleaved, the reference sampled once beforehand (its cost
    is reported apart): N x steps / wall time.
@@ -56,6 +58,24 @@ def _simulator(reps: int) -> dict[str, Any]:
     return {'steps': steps, 'steps_per_s': spread(rates)}
 
 
+def _reference(reps: int) -> dict[str, Any]:
+    from unicycle_tracking.core.profiles import TermsProfile
+    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.simulator import step_time_ns
+
+    base = load_scenario(SCENARIO, duration=20.0).profile
+    assert isinstance(base, TermsProfile)
+    times = [step_time_ns(k, 0.01) * 1e-9 for k in range(2001)]
+    per = []
+    for _ in range(reps):
+        profile = TermsProfile(base.v_r, base.omega_r, base.x0, base.y0, base.theta0)
+        t0 = time.perf_counter()
+        for t in times:
+            profile.sample(t)
+        per.append((time.perf_counter() - t0) / len(times) * 1e6)
+    return {'samples': len(times), 'us_per_sample': spread(per)}
+
+
 def _batch(sizes: list[tuple[int, float, int]]) -> dict[str, Any]:
     from unicycle_tracking.core.batch import DEFAULT_CHUNK, BatchReference, simulate_batch
     from unicycle_tracking.core.scenario import load_scenario
@@ -93,14 +113,17 @@ def measure(quick: bool) -> dict[str, Any]:
     if quick:
         law = _law(5, 50_000)
         sim = _simulator(3)
+        reference = _reference(5)
         batch = _batch([(1000, 20.0, 2), (10_000, 20.0, 2), (100_000, 2.0, 1)])
     else:
         law = _law(7, 200_000)
         sim = _simulator(5)
+        reference = _reference(15)
         batch = _batch([(1000, 20.0, 5), (10_000, 20.0, 3), (100_000, 20.0, 2)])
     n4 = batch['sizes']['10000']['float64']['steps_per_s']['median']
     return {
-        'scenario': SCENARIO, 'law': law, 'simulator': sim, 'batch': batch,
+        'scenario': SCENARIO, 'law': law, 'simulator': sim, 'reference': reference,
+        'batch': batch,
         'batch_speedup_vs_simulator_1e4_float64': n4 / sim['steps_per_s']['median'],
         'target': {'cascade_law_us_max': 3.0, 'batch_steps_per_s_min_1e4': 2e7},
         'met': {'law': law['cascade_law_us']['median'] <= 3.0, 'batch': n4 >= 2e7},
@@ -119,6 +142,9 @@ def rows(res: dict[str, Any]) -> list[tuple[str, str, str]]:
         (f'2. simulate_sampled, one trajectory ({res["simulator"]["steps"]} steps)',
          fmt_spread(res['simulator']['steps_per_s'], 3, 'steps/s'), ''),
     ]
+    if 'reference' in res:
+        result.append(('2. TermsProfile.sample per control step (curvilinear, in order)',
+                       fmt_spread(res['reference']['us_per_sample'], 3, 'µs'), ''))
     for n, fig in res['batch']['sizes'].items():
         size = f'1e{int(round(math.log10(int(n))))}'
         f64 = fig['float64']['steps_per_s']

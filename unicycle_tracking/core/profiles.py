@@ -540,18 +540,32 @@ def _sine_range(u0: float, u1: float) -> tuple[float, float]:
             1.0 if reaches(0.5 * math.pi) else max(ends))
 
 
-# Nodes and weights of 8-point Gauss-Legendre on [0, 1]: exact for polynomials of degree 15.
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
-_GL_NODES = tuple(float(x) for x in (_GL_X + 1.0) / 2.0)
-_GL_WEIGHTS = tuple(float(w) for w in _GL_W / 2.0)
+@dataclass
+class _Walk:
+    """Where the position integral was last taken: time, integral, integrand and its rate."""
+
+    t: float
+    x: float
+    y: float
+    g: tuple[float, float, float, float]  # v_r (cos, sin) theta_r and its time derivative
 
 
 @dataclass(frozen=True)
 class TermsProfile(Profile):
     """v_r(t) and omega_r(t) given as TimeSeries; theta_r in closed form, x_r, y_r by quadrature.
 
-    The position integral is cached at panel boundaries every `panel` seconds, so a sample
-    costs one 8-point quadrature over at most one panel (plus the panels added once).
+    The position integral of g = v_r (cos, sin) theta_r is taken incrementally, from the
+    previous sample to this one, in steps of at most `panel` seconds, each by Simpson's rule
+    corrected with the end derivatives (exact for polynomials of degree 5):
+
+        int_a^b g = h (7 (g(a) + g(b)) / 30 + 8 g(m) / 15) + h^2 (g'(a) - g'(b)) / 60,
+
+    with m the midpoint and g' = v_r' (cos, sin) - v_r omega_r (sin, -cos). A sample already
+    needs v_r, omega_r, v_r' and theta_r at its own time, so the next control step costs one
+    new evaluation of the twist (at m); the error is ~1e-6 h^7 |g| a step, ~1e-20 m at
+    h = 0.01 s. A sample before the previous one starts again from the integral cached at
+    panel boundaries (every `panel` seconds), so results agree whatever the order of the
+    queries, to rounding.
     """
 
     v_r: TimeSeries
@@ -560,54 +574,74 @@ class TermsProfile(Profile):
     y0: float = 0.0
     theta0: float = 0.0
     panel: float = 0.05
-    _cache: list[tuple[float, float]] = field(
-        default_factory=lambda: [(0.0, 0.0)], init=False, repr=False, compare=False)
+    _cache: list[_Walk] = field(default_factory=list, init=False, repr=False, compare=False)
+    _walk: list[_Walk] = field(default_factory=list, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _require_finite(self, ('x0', 'y0', 'theta0'))
         if self.v_r.value(0.0) <= 0.0:
             raise ProfileError(
                 f'v_r must be > 0 (Assumption 1) but v_r(0) = {self.v_r.value(0.0):.6g} m/s')
+        if not (isinstance(self.panel, float) and 0.0 < self.panel <= 1.0):
+            raise ProfileError(f'TermsProfile.panel must be in (0, 1] s, got {self.panel!r}')
+        start = _Walk(0.0, 0.0, 0.0, self._integrand(0.0))
+        self._cache.append(start)
+        self._walk.append(start)
 
     def _theta(self, t: float) -> float:
         return self.theta0 + self.omega_r.integral(t)
 
-    def _segment(self, a: float, b: float) -> tuple[float, float]:
-        """Return the integral of v_r (cos, sin) theta_r over [a, b] (relative to x0, y0)."""
-        h = b - a
-        sx = 0.0
-        sy = 0.0
-        for node, weight in zip(_GL_NODES, _GL_WEIGHTS):
-            tau = a + h * node
-            speed = self.v_r.value(tau)
-            theta = self._theta(tau)
-            sx += weight * speed * math.cos(theta)
-            sy += weight * speed * math.sin(theta)
-        return sx * h, sy * h
+    def _integrand(self, t: float, speed: float | None = None, theta: float | None = None,
+                   omega: float | None = None, dv: float | None = None,
+                   ) -> tuple[float, float, float, float]:
+        """Return g = v_r (cos, sin) theta_r at t and g' (the given values are not recomputed)."""
+        speed = self.v_r.value(t) if speed is None else speed
+        theta = self._theta(t) if theta is None else theta
+        omega = self.omega_r.value(t) if omega is None else omega
+        dv = self.v_r.derivative(t) if dv is None else dv
+        c, s = math.cos(theta), math.sin(theta)
+        turn = speed * omega
+        return speed * c, speed * s, dv * c - turn * s, dv * s + turn * c
 
-    def _position(self, t: float) -> tuple[float, float]:
-        k = int(t // self.panel)
-        cache = self._cache
-        while len(cache) <= k:
-            i = len(cache)
-            dx, dy = self._segment((i - 1) * self.panel, i * self.panel)
-            px, py = cache[-1]
-            cache.append((px + dx, py + dy))
-        px, py = cache[k]
-        start = k * self.panel
-        if t > start:
-            dx, dy = self._segment(start, t)
-            px += dx
-            py += dy
-        return self.x0 + px, self.y0 + py
+    def _advance(self, start: _Walk, t: float, g: tuple[float, float, float, float]) -> _Walk:
+        """Integrate from start to t (where the integrand is g) in steps of at most a panel."""
+        steps = max(1, math.ceil((t - start.t) / self.panel - 1e-9))
+        a, ga = start.t, start.g
+        x, y = start.x, start.y
+        for i in range(1, steps + 1):
+            b = t if i == steps else start.t + (t - start.t) * i / steps
+            gb = g if i == steps else self._integrand(b)
+            h = b - a
+            m = a + 0.5 * h
+            speed, theta = self.v_r.value(m), self._theta(m)
+            x += h * (7.0 / 30.0 * (ga[0] + gb[0]) + 8.0 / 15.0 * speed * math.cos(theta)
+                      + h / 60.0 * (ga[2] - gb[2]))
+            y += h * (7.0 / 30.0 * (ga[1] + gb[1]) + 8.0 / 15.0 * speed * math.sin(theta)
+                      + h / 60.0 * (ga[3] - gb[3]))
+            a, ga = b, gb
+        return _Walk(t, x, y, g)
+
+    def _position(self, t: float, g: tuple[float, float, float, float]) -> tuple[float, float]:
+        walk = self._walk[0]
+        if t != walk.t:
+            if t < walk.t:  # backwards: from the panel boundary below t
+                k = int(t // self.panel)
+                cache = self._cache
+                while len(cache) <= k:
+                    end = len(cache) * self.panel
+                    cache.append(self._advance(cache[-1], end, self._integrand(end)))
+                walk = cache[k]
+            if t != walk.t:
+                walk = self._walk[0] = self._advance(walk, t, g)
+        return self.x0 + walk.x, self.y0 + walk.y
 
     def sample(self, t: float) -> ReferenceSample:
         if t < 0.0:
             raise ProfileError(f'a profile starts at t = 0; got t = {t}')
-        x, y = self._position(t)
-        return ReferenceSample(
-            t, x, y, self._theta(t), self.v_r.value(t), self.omega_r.value(t),
-            self.v_r.derivative(t), self.omega_r.derivative(t))
+        speed, theta = self.v_r.value(t), self._theta(t)
+        omega, dv = self.omega_r.value(t), self.v_r.derivative(t)
+        x, y = self._position(t, self._integrand(t, speed, theta, omega, dv))
+        return ReferenceSample(t, x, y, theta, speed, omega, dv, self.omega_r.derivative(t))
 
     def twist(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.v_r.values(t), self.omega_r.values(t)
