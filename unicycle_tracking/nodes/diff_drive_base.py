@@ -36,9 +36,9 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..core.diffdrive import DiffDriveConfig, DiffDriveModel, covariance_matrix
+from ..core.config import BaseConfig
+from ..core.diffdrive import DiffDriveModel, covariance_matrix
 from ..core.errors import ConfigError, ScenarioError
-from ..core.scenario import PARAMETERS
 from ..ros.conversions import odometry_msg, time_to_ns
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import CONTROL_QOS
@@ -50,51 +50,35 @@ __all__ = ['DiffDriveBase', 'main']
 # suspended process, a clock jump) the base resumes from where it was instead.
 MAX_CATCH_UP = 1.0
 
-_BASE = tuple(name for name in PARAMETERS if name.startswith('base.'))
-
-
 class DiffDriveBase(Node):
     """Drives core.diffdrive.DiffDriveModel in real time from cmd_vel; publishes odom."""
 
-    PARAMETERS = ('start.x', 'start.y', 'start.theta', 'mode', 'cmd_vel_type',
-                  'odom_frame_id', 'base_frame_id', *_BASE)
+    PARAMETERS = BaseConfig.parameter_names()
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('diff_drive_base', **kwargs)
         declare_parameters(self, self.PARAMETERS)
-        given = parameter_values(self, self.PARAMETERS)
-
-        def p(name: str) -> Any:
-            return given.get(name, PARAMETERS[name].default)
-
+        self.config = config = BaseConfig.from_params(
+            parameter_values(self, self.PARAMETERS), where=f'node {self.get_name()}')
         try:
-            self.config = DiffDriveConfig(
-                wheel_radius=p('base.wheel_radius'),
-                wheel_separation=p('base.wheel_separation'),
-                wheel_speed_max=p('base.wheel_speed_max'),
-                motor_time_constant=p('base.motor_time_constant'),
-                ticks_per_rev=p('base.encoder_ticks'), encoder_noise=p('base.encoder_noise'),
-                seed=p('base.seed'), velocity_window=p('base.velocity_window'),
-                pose_covariance_diagonal=tuple(p('base.pose_covariance_diagonal')),
-                twist_covariance_diagonal=tuple(p('base.twist_covariance_diagonal')))
-            self.model = DiffDriveModel(self.config, p('start.x'), p('start.y'),
-                                        p('start.theta'))
+            self.model = DiffDriveModel(config.model(), config.start_x, config.start_y,
+                                        config.start_theta)
         except ConfigError as exc:
             prefix = '' if str(exc).startswith('start') else 'base.'
             raise ScenarioError(f'node {self.get_name()}: {prefix}{exc}') from None
-        self.max_step = 1.0 / p('base.physics_rate')
-        self.cmd_timeout_ns = round(p('base.cmd_timeout') * 1e9)
-        self.stamped = p('cmd_vel_type') == 'twist_stamped'
-        self.frame_id = p('odom_frame_id')
-        self.child_frame_id = p('base_frame_id')
-        self.publish_odom = bool(p('base.publish_odom'))
-        self.publish_ground_truth = bool(p('base.publish_ground_truth'))
-        self.pose_covariance = covariance_matrix(self.config.pose_covariance_diagonal)
-        self.twist_covariance = covariance_matrix(self.config.twist_covariance_diagonal)
-        if p('mode') != 'realtime':
+        self.max_step = 1.0 / config.physics_rate
+        self.cmd_timeout_ns = round(config.cmd_timeout * 1e9)
+        self.stamped = config.stamped
+        self.frame_id = config.odom_frame_id
+        self.child_frame_id = config.base_frame_id
+        self.publish_odom = config.publish_odom
+        self.publish_ground_truth = config.publish_ground_truth
+        self.pose_covariance = covariance_matrix(config.pose_covariance_diagonal)
+        self.twist_covariance = covariance_matrix(config.twist_covariance_diagonal)
+        if config.mode != 'realtime':
             self.get_logger().warning(
-                f'mode is {p("mode")!r}, but diff_drive_base runs in real time only; run the '
-                'controller and the reference generator with mode:=realtime')
+                f'mode is {config.mode!r}, but diff_drive_base runs in real time only; run '
+                'the controller and the reference generator with mode:=realtime')
         self.command = (0.0, 0.0)
         self.command_ns: int | None = None  # when the command's hold started (stamp)
         self.commands = 0
@@ -107,13 +91,13 @@ class DiffDriveBase(Node):
         self.create_subscription(TwistStamped if self.stamped else Twist, 'cmd_vel',
                                  self._on_cmd, CONTROL_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.tickers = [Ticker(1.0 / p('base.odom_rate'), self._on_odom_tick)]
+        self.tickers = [Ticker(1.0 / config.odom_rate, self._on_odom_tick)]
         self.get_logger().info(
             f'diff_drive_base: r = {self.config.wheel_radius:g} m, '
             f'b = {self.config.wheel_separation:g} m, '
             f'|wheel| <= {self.config.wheel_speed_max:g} rad/s, '
             f'tau = {self.config.motor_time_constant:g} s, '
-            f'{self.config.ticks_per_rev} ticks/rev, odom at {p("base.odom_rate"):g} Hz')
+            f'{self.config.ticks_per_rev} ticks/rev, odom at {config.odom_rate:g} Hz')
 
     # -- physics -------------------------------------------------------------------------
 

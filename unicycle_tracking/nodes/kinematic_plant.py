@@ -24,6 +24,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
+from ..core.config import PlantConfig
 from ..core.kinematics import integrate_arc
 from ..core.simulator import step_count, step_time_ns
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
@@ -37,25 +38,24 @@ __all__ = ['KinematicPlant', 'main']
 class KinematicPlant(Node):
     """Integrates the unicycle from cmd_vel and publishes odometry (and /clock in lockstep)."""
 
-    PARAMETERS = ('dt', 'duration', 'start.x', 'start.y', 'start.theta', 'mode', 'plant_rate',
-                  'cmd_timeout', 'cmd_vel_type', 'odom_frame_id', 'base_frame_id',
-                  'lockstep_retry', 'wait_for_peers', 'wait_for_nodes')
+    PARAMETERS = PlantConfig.parameter_names()
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('kinematic_plant', **kwargs)
         declare_parameters(self, self.PARAMETERS)
-        p = parameter_values(self, self.PARAMETERS)
-        self.dt = float(p.get('dt', 0.01))
-        self.steps = step_count(float(p.get('duration', 20.0)), self.dt)
-        self.x, self.y, self.theta = (float(p.get(f'start.{k}', 0.0)) for k in 'x y theta'.split())
-        self.mode = p.get('mode', 'lockstep')
-        self.stamped = p.get('cmd_vel_type', 'twist_stamped') == 'twist_stamped'
-        self.frame_id = p.get('odom_frame_id', 'odom')
-        self.child_frame_id = p.get('base_frame_id', 'base_link')
-        self.cmd_timeout = float(p.get('cmd_timeout', 0.5))
-        self.retry = float(p.get('lockstep_retry', 1.0))
-        self.wait_for_peers = bool(p.get('wait_for_peers', True))
-        self.wait_for_nodes = list(p.get('wait_for_nodes', []))
+        self.config = config = PlantConfig.from_params(
+            parameter_values(self, self.PARAMETERS), where=f'node {self.get_name()}')
+        self.dt = config.dt
+        self.steps = step_count(config.duration, self.dt)
+        self.x, self.y, self.theta = config.start_x, config.start_y, config.start_theta
+        self.mode = config.mode
+        self.stamped = config.stamped
+        self.frame_id = config.odom_frame_id
+        self.child_frame_id = config.base_frame_id
+        self.cmd_timeout = config.cmd_timeout
+        self.retry = config.lockstep_retry
+        self.wait_for_peers = config.wait_for_peers
+        self.wait_for_nodes = list(config.wait_for_nodes)
         qos = control_qos(self.mode)
         self.odom_pub = self.create_publisher(Odometry, 'odom', qos)
         self.odom_codec = OdometryCodec(self.frame_id, self.child_frame_id)
@@ -76,7 +76,7 @@ class KinematicPlant(Node):
             self.tickers.append(Ticker(0.05, self._lockstep_watch))
         else:
             self.last_ns: int | None = None
-            self.tickers.append(Ticker(1.0 / float(p.get('plant_rate', 100.0)), self._on_tick))
+            self.tickers.append(Ticker(1.0 / config.plant_rate, self._on_tick))
 
     # -- lockstep --------------------------------------------------------------------------
 

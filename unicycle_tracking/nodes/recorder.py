@@ -23,25 +23,21 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from ..bag import (
-    DEFAULT_FLUSH_INTERVAL,
     BagWriter,
     InvalidQosError,
     UnknownMessageTypeError,
     qos_profile,
 )
 from ..bag.schemas import schema_for
-from ..core.errors import CoreError
+from ..core.config import ALL_TOPICS, RECORDER_TOPICS, RecorderConfig
+from ..core.errors import ConfigError, CoreError
 from ..ros.runner import run_node
 
 __all__ = ['ALL_TOPICS', 'DEFAULT_TOPICS', 'Recorder', 'RecorderError', 'main']
 
 # The stack's topics, recorded by default (relative names resolve in the node's namespace).
-DEFAULT_TOPICS: tuple[str, ...] = (
-    'reference', 'reference/accel', 'odom', 'cmd_vel', '/clock', '/diagnostics',
-    'tracking/state', 'tracking/error',
-)
+DEFAULT_TOPICS = RECORDER_TOPICS
 # ``topics: ['all']`` records every (non-hidden) topic, re-checking the graph periodically.
-ALL_TOPICS = 'all'
 # Subscription queue depth: deep enough that bursts after a stall drop nothing.
 QOS_DEPTH = 1000
 # Seconds between graph checks while listed topics still lack a publisher.
@@ -118,9 +114,12 @@ class Recorder(Node):
             raise
 
     def _start(self) -> None:
-        topics = self._declare_and_read()
-        self._record_all = topics == [ALL_TOPICS]
-        self._wanted = set() if self._record_all else {self._resolve(t) for t in topics}
+        self.config = self._declare_and_read()
+        self._bag_path = self.config.bag_path
+        self._flush_interval = self.config.flush_interval
+        self._record_all = self.config.record_all
+        self._wanted = set() if self._record_all else {
+            self._resolve(t) for t in self.config.topics}
         self._bag = BagWriter(self._bag_path, flush_interval=self._flush_interval)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(
@@ -134,36 +133,25 @@ class Recorder(Node):
 
     # --- parameters ---
 
-    def _declare_and_read(self) -> list[str]:
-        self.declare_parameter('topics', list(DEFAULT_TOPICS), ParameterDescriptor(
+    def _declare_and_read(self) -> RecorderConfig:
+        self.declare_parameter('topics', list(RecorderConfig.topics), ParameterDescriptor(
             description="Topics to record; ['all'] records every topic (graph re-checked).",
             read_only=True))
         self.declare_parameter('bag_path', '', ParameterDescriptor(
             description='Bag directory to create (required; must not exist or be empty).',
             read_only=True))
-        self.declare_parameter('flush_interval', DEFAULT_FLUSH_INTERVAL, ParameterDescriptor(
-            description='Seconds between flushes to disk: the most a killed recorder loses.',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)],
-            read_only=True))
-        topics = self.get_parameter('topics').value
-        if not isinstance(topics, (list, tuple)) or not topics \
-                or not all(isinstance(t, str) and t for t in topics):
-            raise RecorderError(
-                f'parameter topics must be a non-empty list of topic names, got {topics!r}')
-        topics = list(topics)
-        if ALL_TOPICS in topics and topics != [ALL_TOPICS]:
-            raise RecorderError(f"parameter topics: use ['{ALL_TOPICS}'] alone, got {topics!r}")
-        bag_path = self.get_parameter('bag_path').value
-        if not isinstance(bag_path, str) or not bag_path.strip():
-            raise RecorderError('parameter bag_path is required (a new or empty directory)')
-        self._bag_path = bag_path
-        flush = self.get_parameter('flush_interval').value
-        if isinstance(flush, int) and not isinstance(flush, bool):
-            flush = float(flush)
-        if not isinstance(flush, float) or not 0.0 <= flush <= 60.0:
-            raise RecorderError(f'parameter flush_interval must be in [0, 60] s, got {flush!r}')
-        self._flush_interval = flush
-        return topics
+        self.declare_parameter(
+            'flush_interval', RecorderConfig.flush_interval, ParameterDescriptor(
+                description='Seconds between flushes to disk: the most a killed recorder loses.',
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)],
+                read_only=True))
+        try:
+            return RecorderConfig(
+                topics=self.get_parameter('topics').value,
+                bag_path=self.get_parameter('bag_path').value,
+                flush_interval=self.get_parameter('flush_interval').value)
+        except ConfigError as exc:
+            raise RecorderError(str(exc)) from None
 
     def _resolve(self, topic: str) -> str:
         try:

@@ -25,6 +25,7 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
+from ..core.config import ReferenceConfig
 from ..core.scenario import profile_from_params
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
@@ -37,17 +38,19 @@ __all__ = ['ReferenceGenerator', 'main']
 class ReferenceGenerator(Node):
     """Samples the profile and publishes each sample with its accelerations."""
 
-    PARAMETERS = (*profile_parameter_names(), 'mode', 'reference_rate', 'odom_frame_id',
-                  'start_with')
+    PARAMETERS = tuple(dict.fromkeys((*profile_parameter_names(),
+                                      *ReferenceConfig.parameter_names())))
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_generator', **kwargs)
         declare_parameters(self, self.PARAMETERS)
         params = parameter_values(self, self.PARAMETERS)
-        self.profile = profile_from_params(params, where=f'node {self.get_name()}')
-        self.mode = params.get('mode', 'lockstep')
-        self.duration = float(params.get('duration', 20.0))
-        self.frame_id = params.get('odom_frame_id', 'odom')
+        where = f'node {self.get_name()}'
+        self.profile = profile_from_params(params, where=where)
+        self.config = config = ReferenceConfig.from_params(params, where=where)
+        self.mode = config.mode
+        self.duration = config.duration
+        self.frame_id = config.odom_frame_id
         qos = control_qos(self.mode)
         self.reference_pub = self.create_publisher(Odometry, 'reference', qos)
         self.accel_pub = self.create_publisher(AccelStamped, 'reference/accel', qos)
@@ -61,9 +64,8 @@ class ReferenceGenerator(Node):
                 self.set_parameters([Parameter('use_sim_time', value=True)])
             self.create_subscription(Clock, '/clock', self._on_clock, qos, raw=True)
         else:
-            rate = float(params.get('reference_rate', 100.0))
-            self.tickers.append(Ticker(1.0 / rate, self._on_tick))
-            start_with = str(params.get('start_with', 'tracking_controller'))
+            self.tickers.append(Ticker(1.0 / config.reference_rate, self._on_tick))
+            start_with = config.start_with
             self.state_client = self.create_client(
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None

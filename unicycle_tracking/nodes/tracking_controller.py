@@ -28,7 +28,8 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
-from ..core.controller import CommandLimits, ControlStep, TrackingCore
+from ..core.config import ControllerConfig
+from ..core.controller import ControlStep, TrackingCore
 from ..core.errors import CoreError
 from ..core.law import Gains
 from ..core.monitor import ERROR, MonitorStatus
@@ -44,10 +45,7 @@ from ..ros.runner import Ticker, run_node
 __all__ = ['TrackingController', 'main']
 
 _OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
-        'envelope.v_r_max', 'envelope.omega_r_max', 'monitor.q1_factor', 'mode',
-        'cmd_vel_type', 'base_frame_id', 'control_trigger', 'control_rate', 'odom_timeout',
-        'autostart', 'anchor_to_robot', 'publish_state', 'limits.v_max', 'limits.omega_max',
-        'limits.accel_max', 'limits.alpha_max')
+        'envelope.v_r_max', 'envelope.omega_r_max', *ControllerConfig.parameter_names())
 
 
 class TrackingController(LifecycleNode):
@@ -59,19 +57,18 @@ class TrackingController(LifecycleNode):
         super().__init__('tracking_controller', **kwargs)
         declare_parameters(self, self.PARAMETERS)
         params = parameter_values(self, self.PARAMETERS)
-        scenario = scenario_from_params(params, source=f'node {self.get_name()}')
-        self.mode = params.get('mode', 'lockstep')
-        self.stamped = params.get('cmd_vel_type', 'twist_stamped') == 'twist_stamped'
-        self.base_frame = params.get('base_frame_id', 'base_link')
-        self.odom_timeout = float(params.get('odom_timeout', 0.5))
-        self.publish_state = bool(params.get('publish_state', True))
-        self.anchor_to_robot = bool(params.get('anchor_to_robot', False))
+        where = f'node {self.get_name()}'
+        scenario = scenario_from_params(params, source=where)
+        self.config = config = ControllerConfig.from_params(params, where=where)
+        self.mode = config.mode
+        self.stamped = config.stamped
+        self.base_frame = config.base_frame_id
+        self.odom_timeout = config.odom_timeout
+        self.publish_state = config.publish_state
+        self.anchor_to_robot = config.anchor_to_robot
         self.core = TrackingCore(
-            scenario.gains, scenario.envelope,
-            q1_factor=float(params.get('monitor.q1_factor', 1.0)),
-            limits=CommandLimits(*(float(params.get(f'limits.{n}', float('inf')))
-                                   for n in ('v_max', 'omega_max', 'accel_max', 'alpha_max'))),
-            exact_alignment=self.mode == 'lockstep')
+            scenario.gains, scenario.envelope, q1_factor=config.q1_factor,
+            limits=config.limits, exact_alignment=self.mode == 'lockstep')
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
         self.active = False
@@ -100,12 +97,10 @@ class TrackingController(LifecycleNode):
         self.tickers = [Ticker(1.0, self._publish_diagnostics)]
         if self.mode != 'lockstep':
             self.tickers.append(Ticker(0.05, self._watchdog))
-            if params.get('control_trigger', 'odom') == 'timer':
-                self.tickers.append(Ticker(1.0 / float(params.get('control_rate', 50.0)),
-                                           self._control))
-        self.trigger_on_odom = self.mode == 'lockstep' or \
-            params.get('control_trigger', 'odom') == 'odom'
-        if params.get('autostart', False):
+            if config.control_trigger == 'timer':
+                self.tickers.append(Ticker(1.0 / config.control_rate, self._control))
+        self.trigger_on_odom = self.mode == 'lockstep' or config.control_trigger == 'odom'
+        if config.autostart:
             self.trigger_configure()
             self.trigger_activate()
 

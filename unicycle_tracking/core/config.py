@@ -1,0 +1,248 @@
+"""One frozen, validated configuration per node, built from the parameter schema.
+
+Each field of a node's configuration names its parameter in core.scenario.PARAMETERS
+(`param('lockstep_retry')`), and takes its default from there: the schema is the one place
+where defaults live. `from_params` fills the fields from flat parameters (a scenario file's,
+or a node's ROS parameters as ros.parameters.parameter_values reads them, which leaves out
+values equal to their default) and uses the schema default for whatever is not given; every
+value is checked against the schema (type, range, choices) in `__post_init__`.
+
+The recorder's parameters (topics, bag_path, flush_interval) are its own, not scenario keys:
+RecorderConfig holds and checks them the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+import math
+from typing import Any, Mapping, Self
+
+from .controller import CommandLimits
+from .diffdrive import DiffDriveConfig
+from .errors import ConfigError
+from .scenario import PARAMETERS, check_value
+from .simulator import StartPose
+
+__all__ = [
+    'BaseConfig',
+    'ControllerConfig',
+    'NodeConfig',
+    'PlantConfig',
+    'RECORDER_TOPICS',
+    'RecorderConfig',
+    'ReferenceConfig',
+    'param',
+]
+
+
+def param(name: str) -> Any:
+    """Return a dataclass field for the schema parameter name, with the schema's default.
+
+    Arrays are tuples (frozen); an array without a default is the empty tuple (unset).
+    """
+    spec = PARAMETERS[name]
+    default = spec.default
+    if spec.type.endswith('_array'):
+        default = () if default is None else tuple(default)
+    return field(default=default, metadata={'param': name})
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Base of the node configurations: every field with a `param` is a schema parameter."""
+
+    def __post_init__(self) -> None:
+        where = type(self).__name__
+        for item in fields(self):
+            name = item.metadata.get('param')
+            if name is None:
+                continue
+            value = getattr(self, item.name)
+            spec = PARAMETERS[name]
+            if spec.type.endswith('_array'):
+                value = tuple(value)
+                object.__setattr__(self, item.name, value)
+                if value:
+                    check_value(spec, list(value), where)
+            else:
+                check_value(spec, value, where)
+
+    @classmethod
+    def parameter_names(cls) -> tuple[str, ...]:
+        """Return the schema parameters of the fields, in field order."""
+        return tuple(item.metadata['param'] for item in fields(cls) if 'param' in item.metadata)
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any], *, where: str = '<parameters>') -> Self:
+        """Build from flat parameters by schema name; missing or unset ones take the default.
+
+        Raises ScenarioError (naming where and the parameter) for a bad value.
+        """
+        values: dict[str, Any] = {}
+        for item in fields(cls):
+            name = item.metadata.get('param')
+            if name is None or params.get(name) is None:
+                continue
+            value = check_value(PARAMETERS[name], params[name], where)
+            values[item.name] = tuple(value) if isinstance(value, list) else value
+        return cls(**values)
+
+
+@dataclass(frozen=True)
+class PlantConfig(NodeConfig):
+    """kinematic_plant: the run's timing, the start pose, the command path and lockstep."""
+
+    dt: float = param('dt')
+    duration: float = param('duration')
+    start_x: float = param('start.x')
+    start_y: float = param('start.y')
+    start_theta: float = param('start.theta')
+    mode: str = param('mode')
+    plant_rate: float = param('plant_rate')
+    cmd_timeout: float = param('cmd_timeout')
+    cmd_vel_type: str = param('cmd_vel_type')
+    odom_frame_id: str = param('odom_frame_id')
+    base_frame_id: str = param('base_frame_id')
+    lockstep_retry: float = param('lockstep_retry')
+    wait_for_peers: bool = param('wait_for_peers')
+    wait_for_nodes: tuple[str, ...] = param('wait_for_nodes')
+
+    @property
+    def start(self) -> StartPose:
+        """The robot's pose at t = 0."""
+        return StartPose(self.start_x, self.start_y, self.start_theta)
+
+    @property
+    def stamped(self) -> bool:
+        """Whether cmd_vel is geometry_msgs/TwistStamped (else Twist)."""
+        return self.cmd_vel_type == 'twist_stamped'
+
+
+@dataclass(frozen=True)
+class ReferenceConfig(NodeConfig):
+    """reference_generator (besides the profile, built by core.scenario.profile_from_params)."""
+
+    mode: str = param('mode')
+    duration: float = param('duration')
+    odom_frame_id: str = param('odom_frame_id')
+    reference_rate: float = param('reference_rate')
+    start_with: str = param('start_with')
+
+
+@dataclass(frozen=True)
+class ControllerConfig(NodeConfig):
+    """tracking_controller (besides gains and envelope, from core.scenario.Scenario)."""
+
+    mode: str = param('mode')
+    cmd_vel_type: str = param('cmd_vel_type')
+    base_frame_id: str = param('base_frame_id')
+    control_trigger: str = param('control_trigger')
+    control_rate: float = param('control_rate')
+    odom_timeout: float = param('odom_timeout')
+    autostart: bool = param('autostart')
+    anchor_to_robot: bool = param('anchor_to_robot')
+    publish_state: bool = param('publish_state')
+    q1_factor: float = param('monitor.q1_factor')
+    v_max: float = param('limits.v_max')
+    omega_max: float = param('limits.omega_max')
+    accel_max: float = param('limits.accel_max')
+    alpha_max: float = param('limits.alpha_max')
+
+    @property
+    def stamped(self) -> bool:
+        """Whether cmd_vel is geometry_msgs/TwistStamped (else Twist)."""
+        return self.cmd_vel_type == 'twist_stamped'
+
+    @property
+    def limits(self) -> CommandLimits:
+        """The command limits applied after the law."""
+        return CommandLimits(self.v_max, self.omega_max, self.accel_max, self.alpha_max)
+
+
+@dataclass(frozen=True)
+class BaseConfig(NodeConfig):
+    """diff_drive_base: the start pose, the command path and the base's physics (base.*)."""
+
+    start_x: float = param('start.x')
+    start_y: float = param('start.y')
+    start_theta: float = param('start.theta')
+    mode: str = param('mode')
+    cmd_vel_type: str = param('cmd_vel_type')
+    odom_frame_id: str = param('odom_frame_id')
+    base_frame_id: str = param('base_frame_id')
+    wheel_radius: float = param('base.wheel_radius')
+    wheel_separation: float = param('base.wheel_separation')
+    wheel_speed_max: float = param('base.wheel_speed_max')
+    motor_time_constant: float = param('base.motor_time_constant')
+    ticks_per_rev: int = param('base.encoder_ticks')
+    encoder_noise: float = param('base.encoder_noise')
+    seed: int = param('base.seed')
+    velocity_window: int = param('base.velocity_window')
+    pose_covariance_diagonal: tuple[float, ...] = param('base.pose_covariance_diagonal')
+    twist_covariance_diagonal: tuple[float, ...] = param('base.twist_covariance_diagonal')
+    physics_rate: float = param('base.physics_rate')
+    odom_rate: float = param('base.odom_rate')
+    cmd_timeout: float = param('base.cmd_timeout')
+    publish_odom: bool = param('base.publish_odom')
+    publish_ground_truth: bool = param('base.publish_ground_truth')
+
+    @property
+    def stamped(self) -> bool:
+        """Whether cmd_vel is geometry_msgs/TwistStamped (else Twist)."""
+        return self.cmd_vel_type == 'twist_stamped'
+
+    def model(self) -> DiffDriveConfig:
+        """Return the physics configuration of core.diffdrive (raises ConfigError)."""
+        return DiffDriveConfig(
+            wheel_radius=self.wheel_radius, wheel_separation=self.wheel_separation,
+            wheel_speed_max=self.wheel_speed_max, motor_time_constant=self.motor_time_constant,
+            ticks_per_rev=self.ticks_per_rev, encoder_noise=self.encoder_noise, seed=self.seed,
+            velocity_window=self.velocity_window,
+            pose_covariance_diagonal=self.pose_covariance_diagonal,
+            twist_covariance_diagonal=self.twist_covariance_diagonal)
+
+
+# The stack's topics, recorded by default (relative names resolve in the node's namespace).
+RECORDER_TOPICS: tuple[str, ...] = (
+    'reference', 'reference/accel', 'odom', 'cmd_vel', '/clock', '/diagnostics',
+    'tracking/state', 'tracking/error',
+)
+# `topics: ['all']` records every (non-hidden) topic.
+ALL_TOPICS = 'all'
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """recorder: the topics (or ['all']), the bag directory (required), the flush interval.
+
+    flush_interval's default is bag.writer.DEFAULT_FLUSH_INTERVAL (the core does not import
+    the bag package; a test keeps the two equal).
+    """
+
+    bag_path: str
+    topics: tuple[str, ...] = RECORDER_TOPICS
+    flush_interval: float = 0.25
+
+    def __post_init__(self) -> None:
+        topics = self.topics
+        if not isinstance(topics, (list, tuple)) or not topics \
+                or not all(isinstance(t, str) and t for t in topics):
+            raise ConfigError(
+                f'parameter topics must be a non-empty list of topic names, got {topics!r}')
+        object.__setattr__(self, 'topics', tuple(topics))
+        if ALL_TOPICS in topics and tuple(topics) != (ALL_TOPICS,):
+            raise ConfigError(f"parameter topics: use ['{ALL_TOPICS}'] alone, "
+                              f'got {list(topics)!r}')
+        if not isinstance(self.bag_path, str) or not self.bag_path.strip():
+            raise ConfigError('parameter bag_path is required (a new or empty directory)')
+        flush = self.flush_interval
+        if isinstance(flush, int) and not isinstance(flush, bool):
+            flush = float(flush)
+            object.__setattr__(self, 'flush_interval', flush)
+        if not isinstance(flush, float) or not math.isfinite(flush) or not 0.0 <= flush <= 60.0:
+            raise ConfigError(f'parameter flush_interval must be in [0, 60] s, got {flush!r}')
+
+    @property
+    def record_all(self) -> bool:
+        """Whether every topic is recorded."""
+        return self.topics == (ALL_TOPICS,)
