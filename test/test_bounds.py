@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from unicycle_tracking.core.bounds import check_start, compute_bounds, d_positive, within_s
+from unicycle_tracking.core.bounds import (
+    Q1_PRINTED, Q1_PROOF, check_start, compute_bounds, d_positive, within_s)
 from unicycle_tracking.core.law import Gains
 from unicycle_tracking.core.profiles import Envelope
 
@@ -32,8 +33,8 @@ def test_factor_two_reading_reproduces_test1_mu_bound() -> None:
 
 
 @pytest.mark.parametrize('case, mu', [(CURVILINEAR, 0.28), (TEST1, 0.44)])
-def test_formula_reading_gives_the_spec_numbers(case: tuple[Gains, Envelope], mu: float) -> None:
-    assert compute_bounds(*case).mu0_bound == pytest.approx(mu, abs=5e-3)
+def test_proof_reading_gives_the_spec_numbers(case: tuple[Gains, Envelope], mu: float) -> None:
+    assert compute_bounds(*case, q1_factor=Q1_PROOF).mu0_bound == pytest.approx(mu, abs=5e-3)
 
 
 @pytest.mark.parametrize('case', [CURVILINEAR, TEST1, TEST2])
@@ -78,14 +79,14 @@ def test_factor_two_reading_is_near_the_printed_orientation_bounds() -> None:
 
 
 def test_check_start_of_section_4_1() -> None:
-    formula = compute_bounds(*CURVILINEAR)
-    factor2 = compute_bounds(*CURVILINEAR, q1_factor=1.0)
+    proof = compute_bounds(*CURVILINEAR, q1_factor=Q1_PROOF)
+    printed = compute_bounds(*CURVILINEAR, q1_factor=Q1_PRINTED)
     e0 = math.hypot(1.2, 1.2)
     # The spec: the 4.1 start (mu0 = 0.42) violates the printed (55), satisfies the 0.50 one.
-    assert not check_start(formula, 1.2, 1.2, 0.3, 0.420).mu0_ok
-    assert check_start(factor2, 1.2, 1.2, 0.3, 0.420).mu0_ok
-    assert check_start(factor2, 1.2, 1.2, 0.3, 0.420).e0_norm == pytest.approx(e0)
-    assert check_start(factor2, 1.2, 1.2, 0.3, 0.420).ok
+    assert not check_start(proof, 1.2, 1.2, 0.3, 0.420).mu0_ok
+    assert check_start(printed, 1.2, 1.2, 0.3, 0.420).mu0_ok
+    assert check_start(printed, 1.2, 1.2, 0.3, 0.420).e0_norm == pytest.approx(e0)
+    assert check_start(printed, 1.2, 1.2, 0.3, 0.420).ok
 
 
 def test_run_time_predicates() -> None:

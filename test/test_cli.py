@@ -131,24 +131,24 @@ def test_bounds_json(capsys: pytest.CaptureFixture[str]) -> None:
     # s (51) = v_r_min / sqrt(k_e^2 + omega_r_max^2) with v_r in [1.5, 1.7], |omega_r| <= 0.5
     k_e, k_mu, v_min, v_max, w_max = 0.5, 3.3, 1.5, 1.7, 0.5
     s = v_min / math.hypot(k_e, w_max)
-    assert rows['s']['formula'] == pytest.approx(s, abs=1e-4)
-    assert rows['s']['formula'] == pytest.approx(2.121, abs=5e-4)
+    assert rows['s']['proof'] == pytest.approx(s, abs=1e-4)
+    assert rows['s']['proof'] == pytest.approx(2.121, abs=5e-4)
     # (55) as a fixed point m = k_e s / (q1 exp(q2 m / k_mu)), q2 = 2 sqrt(k_e^2 + w_max^2)
     q2 = 2.0 * math.hypot(k_e, w_max)
-    for reading, q1 in (('factor2', v_max), ('formula', 2.0 * v_max)):
+    for reading, q1 in (('printed', v_max), ('proof', 2.0 * v_max)):
         mu = brentq(lambda m, q1=q1: m - k_e * s / (q1 * math.exp(q2 * m / k_mu)), 0.0, 1.0)
         assert rows['mu0'][reading] == pytest.approx(mu, abs=1e-4)
         # (54) at that delta: ||e(t0)|| < s / delta
         assert rows['e0'][reading] == pytest.approx(s / math.exp(q2 * mu / k_mu), abs=1e-4)
-    assert rows['mu0']['factor2'] == pytest.approx(0.50, abs=0.005)
-    assert rows['e0']['factor2'] == pytest.approx(1.71, abs=0.005)
-    assert rows['mu0']['formula'] == pytest.approx(0.28, abs=0.005)  # spec: 'about 0.28'
+    assert rows['mu0']['printed'] == pytest.approx(0.50, abs=0.005)
+    assert rows['e0']['printed'] == pytest.approx(1.71, abs=0.005)
+    assert rows['mu0']['proof'] == pytest.approx(0.28, abs=0.005)  # spec: 'about 0.28'
     # the paper's printed values are shown side by side
     assert (rows['s']['paper'], rows['e0']['paper'], rows['mu0']['paper']) == (2.12, 1.71, 0.50)
-    # the 4.1 start (mu0 = 0.420) violates the printed (55) but meets the factor-2 reading
+    # the 4.1 start (mu0 = 0.420) violates the proof's (55) but meets the printed reading
     assert rows['mu0']['start'] == pytest.approx(0.420, abs=5e-4)
-    assert rows['mu0']['formula_ok'] is False
-    assert rows['mu0']['factor2_ok'] is True
+    assert rows['mu0']['proof_ok'] is False
+    assert rows['mu0']['printed_ok'] is True
 
 
 def test_bounds_table(capsys: pytest.CaptureFixture[str]) -> None:

@@ -96,3 +96,52 @@ def test_nodes_repeat_no_default_literals() -> None:
         text = path.read_text(encoding='utf-8')
         found = re.findall(r'\b(?:p|params|given)\.get\(', text)
         assert not found, f'{path.name} reads parameters with .get(): {found}'
+
+
+def test_one_q1_default_everywhere() -> None:
+    from unicycle_tracking.core.bounds import (
+        DEFAULT_Q1_FACTOR, Q1_PRINTED, Q1_PROOF, READINGS, compute_bounds)
+    from unicycle_tracking.core.controller import TrackingCore
+    from unicycle_tracking.core.monitor import BoundMonitor
+    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.inspect import DEFAULT_Q1_FACTOR as INSPECT_DEFAULT
+
+    assert READINGS == {'printed': 1.0, 'proof': 2.0} and DEFAULT_Q1_FACTOR == Q1_PRINTED
+    sc = load_scenario('curvilinear')
+    assert PARAMETERS['monitor.q1_factor'].default == INSPECT_DEFAULT == DEFAULT_Q1_FACTOR
+    assert sc.bounds() == compute_bounds(sc.gains, sc.envelope) == compute_bounds(
+        sc.gains, sc.envelope, q1_factor=Q1_PRINTED)
+    assert BoundMonitor(sc.gains, sc.envelope).bounds == sc.bounds()
+    assert TrackingCore(sc.gains, sc.envelope).monitor.bounds == sc.bounds()
+    assert ControllerConfig().q1_factor == DEFAULT_Q1_FACTOR
+    # a scenario that sets monitor.q1_factor gets that reading from Scenario.bounds()
+    proof = load_scenario('curvilinear', **{'monitor.q1_factor': Q1_PROOF})
+    assert proof.bounds().q1_factor == Q1_PROOF
+    assert proof.bounds().mu0_bound < sc.bounds().mu0_bound
+
+
+def test_one_extrapolation_default() -> None:
+    from unicycle_tracking.core.alignment import MAX_EXTRAPOLATION, ReferenceBuffer
+    from unicycle_tracking.core.controller import TrackingCore
+    from unicycle_tracking.core.law import Gains
+    from unicycle_tracking.core.profiles import Envelope
+
+    assert MAX_EXTRAPOLATION == 0.1  # the README's figure
+    core = TrackingCore(Gains(0.5, 3.3), Envelope(1.0, 2.0, 0.5))
+    assert core.references._max_extrapolation_ns == ReferenceBuffer()._max_extrapolation_ns \
+        == round(MAX_EXTRAPOLATION * 1e9)
+    # nobody passes a number of their own (the analysis used 0.05 s)
+    package = NODES.parent
+    for path in sorted(package.rglob('*.py')):
+        assert not re.search(r'max_extrapolation=[0-9]', path.read_text(encoding='utf-8')), path
+
+
+def test_every_shipped_scenario_is_a_scenario() -> None:
+    from unicycle_tracking.core.scenario import SHIPPED_SCENARIOS, load_scenario
+
+    config = NODES.parents[1] / 'config'
+    assert set(SHIPPED_SCENARIOS) == {p.stem for p in config.glob('*.yaml')}
+    for name in SHIPPED_SCENARIOS:
+        scenario = load_scenario(name)
+        assert scenario.name == name and scenario.envelope.v_r_min > 0.0
+        assert scenario.bounds().s > 0.0

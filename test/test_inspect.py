@@ -192,14 +192,14 @@ def test_bounds_and_start_checks(full_bag: Path) -> None:
     assert start['e0_norm'] == pytest.approx(math.hypot(1.2, 1.2), abs=1e-9)
     assert start['e_theta0'] == pytest.approx(0.3, abs=1e-9)
     assert start['mu0'] == pytest.approx(0.420, abs=1e-3)  # the paper's mu0 of Sec. 4.1
-    # mu0 = 0.42 is inside the printed (q1 = v_r_max) bound 0.50 but outside the formula's.
-    factor2, formula = start['readings']['factor2'], start['readings']['formula']
-    assert start['q1_factor'] == 1.0 and factor2['q1_factor'] == 1.0
-    assert formula['q1_factor'] == 2.0
-    assert factor2['mu0_bound'] == pytest.approx(0.503, abs=1e-3)
-    assert formula['mu0_bound'] == pytest.approx(0.277, abs=1e-3)
-    assert factor2['mu0_ok'] is True and formula['mu0_ok'] is False
-    assert start['ok'] is factor2['ok'] is True
+    # mu0 = 0.42 is inside the printed (q1 = v_r_max) bound 0.50 but outside the proof's.
+    printed, proof = start['readings']['printed'], start['readings']['proof']
+    assert start['q1_factor'] == 1.0 and printed['q1_factor'] == 1.0
+    assert proof['q1_factor'] == 2.0
+    assert printed['mu0_bound'] == pytest.approx(0.503, abs=1e-3)
+    assert proof['mu0_bound'] == pytest.approx(0.277, abs=1e-3)
+    assert printed['mu0_ok'] is True and proof['mu0_ok'] is False
+    assert start['ok'] is printed['ok'] is True
 
 
 def test_first_violation_when_s_is_exceeded(tmp_path: Path) -> None:
@@ -315,7 +315,7 @@ def test_json_schema(full_bag: Path, capsys: pytest.CaptureFixture[str]) -> None
     assert set(data['bounds']) == {'s', 'within_s', 'd_positive', 'first_violation', 'start'}
     assert set(data['bounds']['start']) == {'e0_norm', 'mu0', 'e_theta0', 'q1_factor', 'ok',
                                             'readings'}
-    assert set(data['bounds']['start']['readings']) == {'factor2', 'formula'}
+    assert set(data['bounds']['start']['readings']) == {'printed', 'proof'}
     assert set(data['health']) == {
         'topics', 'gap_factor', 'lockstep', 'odom_non_finite', 'missing_reference',
         'cmd_vel_unmatched', 'latency_s', 'latency_clock', 'controller'}

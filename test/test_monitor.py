@@ -72,7 +72,7 @@ def test_bounds_match_the_formulas() -> None:
     assert b.s == pytest.approx(S, rel=1e-14)
     assert b.mu0_bound == pytest.approx(MU0_BOUND, rel=1e-12)
     assert b.e0_bound == pytest.approx(E0_BOUND, rel=1e-12)
-    assert round(b.mu0_bound, 2) == 0.50  # the paper's printed 4.1 value (factor-2 reading)
+    assert round(b.mu0_bound, 2) == 0.50  # the paper's printed 4.1 value (printed reading)
 
 
 def test_no_sample_yet_is_ok_and_waiting() -> None:

@@ -130,7 +130,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     if not odom or not refs:
         raise BagReadError(f'{path}: {names.odom} or {names.reference} has no messages')
     odom.sort()
-    buffer = ReferenceBuffer(capacity=len(refs) + 2, max_extrapolation=0.05)
+    buffer = ReferenceBuffer(capacity=len(refs) + 2)  # MAX_EXTRAPOLATION, as the controller
     for stamp in sorted(refs):
         x, y, th, v, w = refs[stamp]
         dv, dw = accels.get(stamp, (0.0, 0.0))

@@ -27,8 +27,8 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
 - bounds: {s (51) or null, within_s: ||e|| < s held (null without s), d_positive: D > 0
   held, first_violation: {condition, t, value} or null, start: {e0_norm, mu0, e_theta0 of
   the first sample, q1_factor: the default reading (1.0, q1 = v_r_max, as the bound monitor
-  and the paper's printed numbers), ok: that reading's verdict, readings: {factor2 (q1 =
-  v_r_max), formula (q1 = 2 v_r_max): {q1_factor, e0_bound, mu0_bound, e_theta0_bound,
+  and the paper's printed numbers), ok: that reading's verdict, readings: {printed (q1 =
+  v_r_max), proof (q1 = 2 v_r_max): {q1_factor, e0_bound, mu0_bound, e_theta0_bound,
   alpha_max, e0_ok, mu0_ok, e_theta0_ok, ok}}} or null without an envelope}
 - health: {
     topics: {name: {type, count, rate_hz, max_gap_s, gaps}}: from receipt (log) times, i.e.
@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from .analysis import BagReadError, RunData, TopicNames, load_run
-from .core.bounds import BoundReport, check_start, compute_bounds
+from .core.bounds import DEFAULT_Q1_FACTOR, READINGS, BoundReport, check_start, compute_bounds
 from .core.errors import CoreError
 from .core.law import Gains
 from .core.metrics import TrackingMetrics, tracking_metrics
@@ -84,9 +84,7 @@ __all__ = [
 ]
 
 SCHEMA_VERSION = 1
-DEFAULT_Q1_FACTOR = 1.0
 GAP_FACTOR = 2.0
-READINGS = {'factor2': 1.0, 'formula': 2.0}
 REPAIR_HINT = 'run `unicycle-tracking bag repair {bag}` (or inspect it with --salvage)'
 _MAGIC = b'\x89MCAP0\r\n'
 
@@ -444,7 +442,7 @@ class Inspection:
             return 'lockstep'  # the plant publishes /clock only in lockstep
         return None
 
-    def start_check(self, reading: str = 'factor2') -> dict[str, Any] | None:
+    def start_check(self, reading: str = 'printed') -> dict[str, Any] | None:
         """Return the start check of one reading as plain data (None without bounds)."""
         report = self.bounds.get(reading)
         if report is None:
@@ -526,7 +524,7 @@ class Inspection:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InspectError(f'{folder}: cannot create the folder: {exc.strerror}') from None
-        mu_bound = self.bounds.get('factor2')
+        mu_bound = self.bounds.get('printed')
         try:
             written = plot_run(self.run.result, folder, title=self.title, s=self.metrics.s,
                                mu_bound=mu_bound.mu0_bound if mu_bound else None,
@@ -611,7 +609,7 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     if envelope is not None:
         bounds = {name: compute_bounds(source.gains, envelope, q1_factor=f)
                   for name, f in READINGS.items()}
-    s = bounds['factor2'].s if bounds else None
+    s = bounds['printed'].s if bounds else None
     metrics = tracking_metrics(r.t, r.e_x, r.e_y, r.e_theta, r.mu, r.D, r.v, r.omega, s=s)
     samples = len(r.t)
     stamps = health.pop('odom_stamps')
@@ -710,8 +708,8 @@ def format_table(data: dict[str, Any]) -> str:
         lines.append(f"  start: ||e(t0)|| {start['e0_norm']:.3f} m, |mu(t0)| "
                      f"{abs(start['mu0']):.3f} rad, |e_theta(t0)| {abs(start['e_theta0']):.3f} "
                      f'rad (envelope from {data["envelope_source"]})')
-        for name, label in (('factor2', 'q1 = v_r,max (default)'),
-                            ('formula', 'q1 = 2 v_r,max (formula)')):
+        for name, label in (('printed', 'q1 = v_r,max (default)'),
+                            ('proof', 'q1 = 2 v_r,max (the proof)')):
             r = start['readings'][name]
             lines.append(
                 f"    {label:<26} (54) < {r['e0_bound']:.3f} {_n(r['e0_ok'])}, "

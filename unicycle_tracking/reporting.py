@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .core.bounds import BoundReport, StartCheck, check_start
+from .core.bounds import Q1_PRINTED, Q1_PROOF, BoundReport, StartCheck, check_start
 from .core.metrics import TrackingMetrics
 from .core.paper import PRINTED_BOUNDS
 from .core.scenario import Scenario
@@ -35,8 +35,8 @@ _OK = {'e0': 'e0_ok', 'mu0': 'mu0_ok', 'e_theta0': 'e_theta0_ok'}
 
 def bounds_data(scenario: Scenario) -> dict[str, Any]:
     """Return the bounds of a scenario in both readings, the paper's numbers and the checks."""
-    readings = {'formula': scenario.bounds(q1_factor=2.0),
-                'factor2': scenario.bounds(q1_factor=1.0)}
+    readings = {'proof': scenario.bounds(q1_factor=Q1_PROOF),
+                'printed': scenario.bounds(q1_factor=Q1_PRINTED)}
     checks = {name: start_check(scenario, report) for name, report in readings.items()}
     printed = PRINTED_BOUNDS.get(scenario.name, {})
     rows = []
@@ -46,7 +46,7 @@ def bounds_data(scenario: Scenario) -> dict[str, Any]:
             row[name] = getattr(report, _FIELDS[key])
             if key in _OK:
                 row[f'{name}_ok'] = getattr(checks[name], _OK[key])
-        row['start'] = abs(getattr(checks['formula'], start_field)) if start_field else None
+        row['start'] = abs(getattr(checks['proof'], start_field)) if start_field else None
         rows.append(row)
     return {
         'scenario': scenario.name,
@@ -76,19 +76,19 @@ def bounds_table(data: dict[str, Any]) -> str:
         f"v_r in [{env['v_r_min']:.4g}, {env['v_r_max']:.4g}] m/s, "
         f"|omega_r| <= {env['omega_r_max']:.4g} rad/s",
         '',
-        f"  {'bound':<22}{'formula':>9}{'factor-2':>10}{'paper':>8}{'start':>8}   start ok "
-        '(formula / factor-2)',
+        f"  {'bound':<22}{'proof':>9}{'printed':>10}{'paper':>8}{'start':>8}   start ok "
+        '(proof / printed)',
     ]
     for row in data['rows']:
         ok = ''
-        if 'formula_ok' in row:
-            ok = f"{'yes' if row['formula_ok'] else 'NO'} / {'yes' if row['factor2_ok'] else 'NO'}"
+        if 'proof_ok' in row:
+            ok = f"{'yes' if row['proof_ok'] else 'NO'} / {'yes' if row['printed_ok'] else 'NO'}"
         lines.append(
-            f"  {row['label']:<22}{_num(row['formula']):>9}{_num(row['factor2']):>10}"
+            f"  {row['label']:<22}{_num(row['proof']):>9}{_num(row['printed']):>10}"
             f"{_num(row['paper'], 2):>8}{_num(row['start']):>8}   {ok}")
     lines += [
         '',
-        '  formula: q1 = 2 v_r_max as the proof derives it; factor-2: q1 = v_r_max, the only',
+        '  proof: q1 = 2 v_r_max as the proof derives it; printed: q1 = v_r_max, the only',
         "  reading that reproduces the paper's printed mu bounds of Sec. 4.1 and Test 1.",
         "  Test 2's printed pair (6.56 m, 0.98 rad) follows from no single delta.",
         '  alpha_max = max |atan2(N, D)| over the box |e_x|, |e_y| < e0 bound / sqrt(2),',

@@ -26,6 +26,7 @@ from typing import IO, Any, Callable
 
 import numpy as np
 
+from .core.bounds import Q1_PROOF
 from .core.errors import CoreError
 from .core.metrics import decay_rate
 from .core.paper import PRINTED_BOUNDS
@@ -278,12 +279,12 @@ def _region_claim(b1: dict[str, Any], b2: dict[str, Any]) -> Claim:
     rows2 = {row['key']: row for row in b2['rows']}
     parts, larger = [], {}
     for key, label in (('e0', '||e(t0)||'), ('mu0', '|mu(t0)|')):
-        for reading in ('formula', 'factor2'):
+        for reading in ('proof', 'printed'):
             v1, v2 = rows1[key][reading], rows2[key][reading]
             larger[(key, reading)] = v2 > v1
             parts.append(f'{label} ({reading}): {v2:.3f} vs {v1:.3f} ({v2 / v1:.2f}x)')
-    e0 = all(larger[('e0', r)] for r in ('formula', 'factor2'))
-    mu0 = all(larger[('mu0', r)] for r in ('formula', 'factor2'))
+    e0 = all(larger[('e0', r)] for r in ('proof', 'printed'))
+    mu0 = all(larger[('mu0', r)] for r in ('proof', 'printed'))
     verdict = 'agrees' if e0 and mu0 else 'partly' if e0 or mu0 else 'disagrees'
     note = ''
     if e0 and not mu0:
@@ -306,18 +307,18 @@ def _below_claim(runs: dict[str, Inspection], bounds: dict[str, dict[str, Any]])
             continue
         r = runs[name].run.result
         rows = {row['key']: row for row in bounds[name]['rows']}
-        s = rows['s']['formula']
+        s = rows['s']['proof']
         max_e, max_mu = float(r.e_norm.max()), float(np.abs(r.mu).max())
-        mu_f2, mu_formula = rows['mu0']['factor2'], rows['mu0']['formula']
-        ok = max_e < s and max_mu < mu_f2
+        mu_printed, mu_proof = rows['mu0']['printed'], rows['mu0']['proof']
+        ok = max_e < s and max_mu < mu_printed
         parts.append(f'{SECTIONS[name]}: max ||e|| {max_e:.3f} < s {s:.3f} m '
-                     f"{'yes' if max_e < s else 'NO'}, max |mu| {max_mu:.3f} < {mu_f2:.3f} "
-                     f"rad {'yes' if max_mu < mu_f2 else 'NO'}")
+                     f"{'yes' if max_e < s else 'NO'}, max |mu| {max_mu:.3f} < {mu_printed:.3f} "
+                     f"rad {'yes' if max_mu < mu_printed else 'NO'}")
         if not ok:
             verdict = 'disagrees'
-        if max_mu >= mu_formula:
-            notes.append(f'{SECTIONS[name]}: |mu| {max_mu:.3f} exceeds the formula bound '
-                         f'{mu_formula:.3f} rad (q1 = 2 v_r,max)')
+        if max_mu >= mu_proof:
+            notes.append(f'{SECTIONS[name]}: |mu| {max_mu:.3f} exceeds the proof bound '
+                         f'{mu_proof:.3f} rad (q1 = 2 v_r,max)')
     return Claim(
         'below_bounds', '4.1, 4.2', '||e|| and |mu| stay below their bounds',
         '"the value of the position error two-norm ||e|| is below the bound determined in '
@@ -347,10 +348,10 @@ def bound_rows(bounds: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
                 continue
             p = printed[row['key']]
             rows.append({'scenario': name, 'key': row['key'], 'label': row['label'],
-                         'unit': row['unit'], 'paper': p, 'formula': row['formula'],
-                         'factor2': row['factor2'],
-                         'formula_verdict': _agreement(row['formula'], p),
-                         'factor2_verdict': _agreement(row['factor2'], p)})
+                         'unit': row['unit'], 'paper': p, 'proof': row['proof'],
+                         'printed': row['printed'],
+                         'proof_verdict': _agreement(row['proof'], p),
+                         'printed_verdict': _agreement(row['printed'], p)})
     return rows
 
 
@@ -365,42 +366,43 @@ def delta_rows(scenarios: dict[str, Scenario]) -> list[dict[str, Any]]:
         printed = PRINTED_BOUNDS.get(name, {})
         if 'e0' not in printed or 'mu0' not in printed:
             continue
-        b = sc.bounds(q1_factor=2.0)
+        b = sc.bounds(q1_factor=Q1_PROOF)
         k_e, k_mu = sc.gains.k_e, sc.gains.k_mu
         e0, mu0 = printed['e0'], printed['mu0']
         rows.append({
             'scenario': name, 'paper_e0': e0, 'paper_mu0': mu0,
             'delta_from_e0': b.s / e0,
-            'delta_from_mu0_formula': k_e * b.s / (2.0 * sc.envelope.v_r_max * mu0),
-            'delta_from_mu0_factor2': k_e * b.s / (sc.envelope.v_r_max * mu0),
+            'delta_from_mu0_proof': k_e * b.s / (2.0 * sc.envelope.v_r_max * mu0),
+            'delta_from_mu0_printed': k_e * b.s / (sc.envelope.v_r_max * mu0),
             'delta_definition': math.exp(b.q2 * mu0 / k_mu)})
     return rows
 
 
 def _numbers_claim(rows: list[dict[str, Any]], deltas: list[dict[str, Any]]) -> Claim:
-    s_ok = all(r['formula_verdict'] == 'agrees' for r in rows if r['key'] == 's')
+    s_ok = all(r['proof_verdict'] == 'agrees' for r in rows if r['key'] == 's')
     mu_rows = {r['scenario']: r for r in rows if r['key'] == 'mu0'}
-    f2_mu = [n for n, r in mu_rows.items() if r['factor2_verdict'] == 'agrees']
-    formula_mu = [n for n, r in mu_rows.items() if r['formula_verdict'] == 'agrees']
+    printed_mu = [n for n, r in mu_rows.items() if r['printed_verdict'] == 'agrees']
+    proof_mu = [n for n, r in mu_rows.items() if r['proof_verdict'] == 'agrees']
     inconsistent = [d['scenario'] for d in deltas if _spread(d) > 0.1]
     counts = {}
-    for reading in ('formula', 'factor2'):
+    for reading in ('proof', 'printed'):
         verdicts = [r[f'{reading}_verdict'] for r in rows]
         counts[reading] = ', '.join(f'{verdicts.count(v)} {v}' for v in
                                     ('agrees', 'close', 'differs') if verdicts.count(v))
     measured = (f"s agrees in all three ({'yes' if s_ok else 'NO'}); mu0 bound agrees with "
-                f"q1 = v_r,max for {', '.join(SECTIONS[n] for n in f2_mu) or 'none'} and with "
-                f"q1 = 2 v_r,max for {', '.join(SECTIONS[n] for n in formula_mu) or 'none'}; "
-                f"of {len(rows)} printed numbers: formula {counts['formula']}; factor-2 "
-                f"{counts['factor2']}")
-    if s_ok and len(f2_mu) == 2 and not formula_mu and inconsistent == ['straight_test2']:
+                f"q1 = v_r,max for {', '.join(SECTIONS[n] for n in printed_mu) or 'none'} and "
+                f"with "
+                f"q1 = 2 v_r,max for {', '.join(SECTIONS[n] for n in proof_mu) or 'none'}; "
+                f"of {len(rows)} printed numbers: proof {counts['proof']}; printed "
+                f"{counts['printed']}")
+    if s_ok and len(printed_mu) == 2 and not proof_mu and inconsistent == ['straight_test2']:
         verdict = 'partly'
-    elif s_ok and len(f2_mu) == len(mu_rows):
+    elif s_ok and len(printed_mu) == len(mu_rows):
         verdict = 'agrees'
     else:
         verdict = 'partly' if s_ok else 'disagrees'
     note = ('The printed mu bounds of 4.1 and Test 1 come out only if (55) is evaluated with '
-            'q1 = v_r,max, half the q1 = 2 v_r,max that the proof derives (the factor-2 '
+            'q1 = v_r,max, half the q1 = 2 v_r,max that the proof derives (the printed '
             "reading); Test 2's printed pair (6.56 m, 0.98 rad) follows from no single delta "
             '(see the delta table); alpha_max and the e_theta bounds differ by a few '
             'hundredths (the paper does not say over which set it takes alpha_max).')
@@ -415,7 +417,7 @@ def _numbers_claim(rows: list[dict[str, Any]], deltas: list[dict[str, Any]]) -> 
 def _spread(row: dict[str, Any]) -> float:
     """Return how far apart the deltas of a printed pair are, at best over the readings."""
     best = math.inf
-    for reading in ('formula', 'factor2'):
+    for reading in ('proof', 'printed'):
         values = [row['delta_from_e0'], row[f'delta_from_mu0_{reading}'],
                   row['delta_definition']]
         best = min(best, (max(values) - min(values)) / min(values))
@@ -503,15 +505,15 @@ def write_report(out_dir: Path, result: ReproduceResult,
     rows = bound_rows({n: bounds[n] for n in PRINTED_BOUNDS})
     lines += ['', '## Bound numbers', '',
               "Ours with the paper's formulas (q1 = 2 v_r,max, as the proof derives it) and in "
-              'the factor-2 reading (q1 = v_r,max), beside the printed values; '
+              'the printed reading (q1 = v_r,max), beside the printed values; '
               f'agrees: within {AGREE_REL:.0%} or {AGREE_ABS:g}; close: within '
               f'{CLOSE_REL:.0%}.', '',
-              '| scenario | bound | paper | formula | verdict | factor-2 | verdict |',
+              '| scenario | bound | paper | proof | verdict | printed | verdict |',
               '|---|---|---|---|---|---|---|']
     for r in rows:
         lines.append(f"| {r['scenario']} | {_md(r['label'])} | {r['paper']:.2f} | "
-                     f"{r['formula']:.3f} | {r['formula_verdict']} | {r['factor2']:.3f} | "
-                     f"{r['factor2_verdict']} |")
+                     f"{r['proof']:.3f} | {r['proof_verdict']} | {r['printed']:.3f} | "
+                     f"{r['printed_verdict']} |")
     deltas = delta_rows({n: load_scenario(n) for n in PRINTED_BOUNDS})
     lines += ['', 'Does a printed pair (||e(t0)||, |mu(t0)|) follow from one delta? It does '
               'if s / e0 (54), k_e s / (q1 mu0) (55) and exp(q2 mu0 / k_mu) (the '
@@ -520,8 +522,8 @@ def write_report(out_dir: Path, result: ReproduceResult,
               '| exp(q2 mu0 / k_mu) |', '|---|---|---|---|---|---|']
     for d in deltas:
         lines.append(f"| {d['scenario']} | {d['paper_e0']:.2f} m, {d['paper_mu0']:.2f} rad | "
-                     f"{d['delta_from_e0']:.3f} | {d['delta_from_mu0_formula']:.3f} | "
-                     f"{d['delta_from_mu0_factor2']:.3f} | {d['delta_definition']:.3f} |")
+                     f"{d['delta_from_e0']:.3f} | {d['delta_from_mu0_proof']:.3f} | "
+                     f"{d['delta_from_mu0_printed']:.3f} | {d['delta_definition']:.3f} |")
     lines += ['', 'The bounds as `unicycle-tracking bounds` prints them:', '']
     for name in SCENARIOS:
         lines += ['```', bounds_table(bounds[name]), '```', '']
@@ -596,7 +598,7 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, jobs: int | None = No
         result.inspections[name] = insp
         rows = {row['key']: row for row in bounds[name]['rows']}
         written = plot_run(insp.run.result, out / 'figures' / name, title=insp.title,
-                           s=rows['s']['factor2'], mu_bound=rows['mu0']['factor2'])
+                           s=rows['s']['printed'], mu_bound=rows['mu0']['printed'])
         result.figures[name] = {fig: path for fig, (path, _) in written.items()}
         m = insp.metrics
         say(f'{name}: {m.samples} samples over {m.duration:g} s; ||e|| < 5 cm from '

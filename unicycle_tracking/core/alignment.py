@@ -22,7 +22,11 @@ import math
 from .kinematics import integrate_arc, wrap_angle
 from .profiles import ReferenceSample
 
-__all__ = ['ReferenceBuffer']
+__all__ = ['MAX_EXTRAPOLATION', 'ReferenceBuffer']
+
+# How far (s) past its last sample the reference is predicted: the controller's and the
+# analysis's one default.
+MAX_EXTRAPOLATION = 0.1
 
 
 def _hermite(p0: float, m0: float, p1: float, m1: float, h: float, s: float) -> float:
@@ -35,7 +39,8 @@ def _hermite(p0: float, m0: float, p1: float, m1: float, h: float, s: float) -> 
 class ReferenceBuffer:
     """Recent reference samples keyed by stamp (int nanoseconds), oldest first."""
 
-    def __init__(self, *, capacity: int = 512, max_extrapolation: float = 0.1) -> None:
+    def __init__(self, *, capacity: int = 512,
+                 max_extrapolation: float = MAX_EXTRAPOLATION) -> None:
         if capacity < 2:
             raise ValueError(f'capacity must be >= 2, got {capacity}')
         self._stamps: list[int] = []

@@ -10,8 +10,9 @@ q1 = 2 v_r_max, q2 = 2 sqrt(k_e^2 + omega_r_max^2), delta = exp(rho4 q2 |mu0| / 
 
 (55) is implicit in |mu(t0)| through delta; its bound is the unique fixed point
 m* = k_e s / (q1 exp(q2 m* / k_mu)), and (54) is evaluated at delta(m*). The paper's printed
-mu bounds of Sec. 4.1 and Test 1 follow only with q1 = v_r_max (the 'factor-2 reading');
-compute_bounds(..., q1_factor=1.0) gives that reading.
+mu bounds of Sec. 4.1 and Test 1 follow only with q1 = v_r_max: the "printed" reading,
+q1_factor = Q1_PRINTED = 1, the default of compute_bounds, the bound monitor, inspect and
+the scenario parameter monitor.q1_factor; the "proof" reading is q1_factor = Q1_PROOF = 2.
 """
 
 from __future__ import annotations
@@ -24,6 +25,10 @@ from .law import Gains
 from .profiles import Envelope
 
 __all__ = [
+    'DEFAULT_Q1_FACTOR',
+    'Q1_PRINTED',
+    'Q1_PROOF',
+    'READINGS',
     'BoundReport',
     'StartCheck',
     'check_start',
@@ -32,6 +37,12 @@ __all__ = [
     'within_s',
 ]
 
+
+# The two readings of q1 in (55), named after what they mean.
+Q1_PRINTED = 1.0  # q1 = v_r_max: reproduces the paper's printed mu bounds (4.1, Test 1)
+Q1_PROOF = 2.0  # q1 = 2 v_r_max, as the proof derives it
+READINGS = {'printed': Q1_PRINTED, 'proof': Q1_PROOF}
+DEFAULT_Q1_FACTOR = Q1_PRINTED  # the one default reading (monitor, inspect, scenario)
 
 @dataclass(frozen=True)
 class BoundReport:
@@ -69,11 +80,13 @@ class StartCheck:
         return self.e0_ok and self.mu0_ok and self.e_theta0_ok
 
 
-def compute_bounds(gains: Gains, envelope: Envelope, *, q1_factor: float = 2.0) -> BoundReport:
+def compute_bounds(gains: Gains, envelope: Envelope, *,
+                   q1_factor: float = DEFAULT_Q1_FACTOR) -> BoundReport:
     """Compute s (51), the fixed point of (55), (54) there, and the e_theta(t0) bound.
 
-    q1_factor is the factor in q1 = q1_factor * v_r_max: 2 as the proof derives it, 1 for
-    the reading that reproduces the paper's printed mu bounds.
+    q1_factor is the factor in q1 = q1_factor * v_r_max: Q1_PROOF (2) as the proof derives
+    it, Q1_PRINTED (1, the default) for the reading that reproduces the paper's printed mu
+    bounds.
 
     alpha_max is max |atan2(N, D)| over the admissible box that the paper uses in Sec. 4,
     |e_x|, |e_y| <= e0_bound / sqrt(2) (the square inscribed in the disc (54)), with

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from .alignment import ReferenceBuffer
+from .alignment import MAX_EXTRAPOLATION, ReferenceBuffer
+from .bounds import DEFAULT_Q1_FACTOR
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
 from .monitor import BoundMonitor, MonitorStatus
@@ -96,10 +97,10 @@ class TrackingCore:
         gains: Gains,
         envelope: Envelope,
         *,
-        q1_factor: float = 1.0,
+        q1_factor: float = DEFAULT_Q1_FACTOR,
         limits: CommandLimits | None = None,
         exact_alignment: bool = False,
-        max_extrapolation: float = 0.1,
+        max_extrapolation: float = MAX_EXTRAPOLATION,
     ) -> None:
         self.gains = gains
         self.limits = limits or CommandLimits()

@@ -14,7 +14,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import math
 
-from .bounds import BoundReport, StartCheck, check_start, compute_bounds, d_positive, within_s
+from .bounds import (
+    DEFAULT_Q1_FACTOR, BoundReport, StartCheck, check_start, compute_bounds, d_positive,
+    within_s)
 from .law import Gains, LawOutput
 from .profiles import Envelope
 
@@ -36,7 +38,8 @@ class MonitorStatus:
 class BoundMonitor:
     """Tracks the paper's conditions along a run; cheap enough to call every step."""
 
-    def __init__(self, gains: Gains, envelope: Envelope, *, q1_factor: float = 1.0) -> None:
+    def __init__(self, gains: Gains, envelope: Envelope, *,
+                 q1_factor: float = DEFAULT_Q1_FACTOR) -> None:
         self._envelope = envelope
         self._q1_factor = q1_factor
         self.bounds: BoundReport = compute_bounds(gains, envelope, q1_factor=q1_factor)

@@ -19,7 +19,7 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from .bounds import BoundReport, compute_bounds
+from .bounds import DEFAULT_Q1_FACTOR, BoundReport, compute_bounds
 from .errors import CoreError, ScenarioError
 from .law import Gains
 from .paramfile import Located, parse_parameter_yaml
@@ -43,7 +43,8 @@ __all__ = [
 NODE_NAMES = (
     'reference_generator', 'kinematic_plant', 'tracking_controller', 'recorder',
     'diff_drive_base')
-SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative')
+SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative',
+                     'real_base')
 PROFILE_TYPES = ('constant_twist', 'terms', 'figure_eight', 'file')
 INF = math.inf
 
@@ -160,7 +161,7 @@ _SPECS = [
               'on activation, move the reference so that it starts at the robot pose '
               '(otherwise absolute coordinates in odom)', read_only=True),
     ParamSpec('publish_state', 'bool', True, 'publish tracking/error and tracking/state'),
-    ParamSpec('monitor.q1_factor', 'double', 1.0,
+    ParamSpec('monitor.q1_factor', 'double', DEFAULT_Q1_FACTOR,
               'q1 = q1_factor v_r_max in (55): 1 reproduces the printed bounds, 2 the proof',
               0.1, 10.0, read_only=True),
     ParamSpec('limits.v_max', 'double', INF, 'limit on |v| after the law (m/s; inf = none)',
@@ -235,8 +236,13 @@ class Scenario:
     source: str = '<parameters>'
     params: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
-    def bounds(self, *, q1_factor: float = 2.0) -> BoundReport:
-        """Return the Sec. 3.2.4 bounds for this scenario's gains and envelope."""
+    def bounds(self, *, q1_factor: float | None = None) -> BoundReport:
+        """Return the Sec. 3.2.4 bounds for this scenario's gains and envelope.
+
+        q1_factor defaults to the scenario's monitor.q1_factor (the reading its monitor uses).
+        """
+        if q1_factor is None:
+            q1_factor = float(self.params.get('monitor.q1_factor') or DEFAULT_Q1_FACTOR)
         return compute_bounds(self.gains, self.envelope, q1_factor=q1_factor)
 
 
