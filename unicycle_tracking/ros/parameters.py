@@ -30,9 +30,11 @@ def profile_parameter_names() -> list[str]:
             *[name for name in PARAMETERS if name.startswith('profile.')]]
 
 
-def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """Return the ROS descriptor of a schema entry (description, range, read-only)."""
-    desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+def descriptor(spec: ParamSpec, *, read_only: bool | None = None) -> ParameterDescriptor:
+    """Return the ROS descriptor of a schema entry (description, type, range, read-only)."""
+    desc = ParameterDescriptor(
+        description=spec.description, type=_TYPES[spec.type].value,
+        read_only=spec.read_only if read_only is None else read_only)
     if spec.choices:
         desc.additional_constraints = 'one of: ' + ', '.join(spec.choices)
     if spec.type == 'double' and (math.isfinite(spec.low) or math.isfinite(spec.high)):
@@ -52,20 +54,37 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
 def declare_parameters(node: Node, names: Iterable[str]) -> None:
     """Declare each named schema parameter with its type, default and descriptor.
 
-    Parameters without a default (term arrays) are declared statically typed and unset.
+    A parameter without a default (the profile's term arrays, wait_for_nodes) is declared
+    statically typed, so that a --params-file or -p value of its type sets it; left unset,
+    it then holds the empty array of its type, which means "none" (parameter_values leaves
+    it out). An unset parameter would answer get_parameters with no value, and rclpy's
+    parameter service then answers a request naming it with no values at all: `ros2 param
+    dump`, rqt_reconfigure and Foxglove would see nothing. (rclpy cannot declare a typed
+    empty array directly: [] is taken as a byte array. So the parameter is declared
+    writable, given [], and only then made read-only.)
     """
     for name in names:
         spec = PARAMETERS[name]
-        value: Any = _TYPES[spec.type] if spec.default is None else spec.default
-        node.declare_parameter(name, value, descriptor(spec))
+        if spec.default is not None:
+            node.declare_parameter(name, spec.default, descriptor(spec))
+            continue
+        kind = _TYPES[spec.type]
+        declared = node.declare_parameter(name, kind, descriptor(spec, read_only=False))
+        if declared.type_ == Parameter.Type.NOT_SET:
+            result = node.set_parameters([Parameter(name, kind, [])])[0]
+            if not result.successful:  # pragma: no cover - no callbacks are registered yet
+                raise RuntimeError(f'cannot give {name} its empty value: {result.reason}')
+        if spec.read_only:
+            node.set_descriptor(name, descriptor(spec))
 
 
 def parameter_values(node: Node, names: Iterable[str]) -> dict[str, Any]:
     """Read the named parameters into a flat dict, checked against the schema.
 
-    Parameters that are unset or still at their default are left out, as in a parameter
-    file that does not mention them (the core then applies the same defaults). Raises
-    ScenarioError naming the node and the parameter for a bad value.
+    Parameters that are unset, empty arrays (see declare_parameters) or still at their
+    default are left out, as in a parameter file that does not mention them (the core then
+    applies the same defaults). Raises ScenarioError naming the node and the parameter for
+    a bad value.
     """
     where = f'node {node.get_name()}'
     values: dict[str, Any] = {}
@@ -77,6 +96,8 @@ def parameter_values(node: Node, names: Iterable[str]) -> dict[str, Any]:
         if value is None:
             continue
         spec = PARAMETERS[name]
+        if spec.type.endswith('_array') and spec.default is None and len(value) == 0:
+            continue
         if spec.type == 'double_array':
             value = [float(item) for item in value]
         elif value == spec.default and type(value) is type(spec.default):
