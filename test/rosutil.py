@@ -28,6 +28,11 @@ ros_context = private_context
 Stack = NodeStack
 
 
-def collect(node: Node, msg_type: Any, topic: str, sink: list[Any], depth: int = 1000) -> Any:
-    """Subscribe node to topic (reliable, keep-last depth), appending every message to sink."""
-    return node.create_subscription(msg_type, topic, sink.append, depth)
+def collect(node: Node, msg_type: Any, topic: str, sink: list[Any], depth: int = 1000,
+            qos: Any = None) -> Any:
+    """Subscribe node to topic, appending every message to sink.
+
+    With `qos` None: reliable, keep-last `depth`, volatile. Pass ros.qos.LOCKSTEP_QOS to see
+    every lockstep step from step 0 whenever the subscription matches (transient local).
+    """
+    return node.create_subscription(msg_type, topic, sink.append, depth if qos is None else qos)

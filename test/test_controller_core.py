@@ -122,6 +122,22 @@ def test_odometry_checks_reasons_and_counters() -> None:
     assert status.values['dropped_odom:out_of_order'] == '2'
 
 
+def test_an_identical_repeat_of_odometry_is_a_resent_step_not_a_drop() -> None:
+    # The lockstep plant re-sends a step, byte for byte, when its answer is late: that is
+    # counted as resent and leaves the input counters (and the monitor's level) alone.
+    core = make_core()
+    unit = yaw_quaternion(0.2)
+    assert core.accept_odometry(100, 1.0, 2.0, unit) == ''
+    assert core.accept_odometry(100, 1.0, 2.0, unit) == 'resent'
+    assert core.accept_odometry(100, 1.0, 2.0, unit) == 'resent'
+    assert core.resent == 2 and core.dropped_total == 0
+    # The same stamp with another pose is a conflicting duplicate: dropped.
+    assert core.accept_odometry(100, 1.0, 2.5, unit) == 'duplicate'
+    assert core.dropped == {'odom:duplicate': 1} and core.resent == 2
+    status = core.status()
+    assert status.values['resent'] == '2' and status.values['dropped'] == '1'
+
+
 def test_reference_checks_reasons_and_counters() -> None:
     core = make_core()
     unit = yaw_quaternion(0.0)

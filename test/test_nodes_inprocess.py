@@ -23,6 +23,7 @@ from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
 from unicycle_tracking.nodes.tracking_controller import TrackingController  # noqa: E402
 from unicycle_tracking.ros.conversions import odometry_msg, time_to_ns  # noqa: E402
+from unicycle_tracking.ros.qos import LOCKSTEP_QOS  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -38,8 +39,8 @@ def run_lockstep(name: str, *overrides: str, duration: float = 4.0) -> dict[str,
         odom: list[Odometry] = []
         cmds: list[TwistStamped] = []
         diags: list[DiagnosticArray] = []
-        collect(spy, Odometry, 'odom', odom)
-        collect(spy, TwistStamped, 'cmd_vel', cmds)
+        collect(spy, Odometry, 'odom', odom, qos=LOCKSTEP_QOS)  # every step from step 0
+        collect(spy, TwistStamped, 'cmd_vel', cmds, qos=LOCKSTEP_QOS)
         collect(spy, DiagnosticArray, '/diagnostics', diags)
         try:
             assert stack.spin_until(lambda: plant.finished, timeout=60.0), 'lockstep stalled'

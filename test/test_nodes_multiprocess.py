@@ -25,6 +25,9 @@ from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
 from unicycle_tracking.ros.conversions import time_to_ns  # noqa: E402
+from unicycle_tracking.ros.qos import LOCKSTEP_QOS  # noqa: E402
+
+from lockstep_checks import check_stream, logged_count, step_stamps  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -85,11 +88,13 @@ def test_three_processes_converge_and_stop_cleanly(executables: dict[str, Path],
         odom: list[Odometry] = []
         refs: list[Odometry] = []
         cmds: list[TwistStamped] = []
-        collect(spy, Odometry, 'odom', odom)
-        ref_sub = collect(spy, Odometry, 'reference', refs)
-        cmd_sub = collect(spy, TwistStamped, 'cmd_vel', cmds)
+        # The lockstep QoS (transient local): the spy sees every step from step 0, whether
+        # its subscriptions match before the plant's first step or after it.
+        collect(spy, Odometry, 'odom', odom, qos=LOCKSTEP_QOS)
+        ref_sub = collect(spy, Odometry, 'reference', refs, qos=LOCKSTEP_QOS)
+        cmd_sub = collect(spy, TwistStamped, 'cmd_vel', cmds, qos=LOCKSTEP_QOS)
         clocks: list[Clock] = []
-        collect(spy, Clock, '/clock', clocks)
+        collect(spy, Clock, '/clock', clocks, qos=LOCKSTEP_QOS)
         try:
             extra = {'tracking_controller': ['-p', 'autostart:=true'],
                      # The plant steps only once the spy listens to odom and /clock, too.
@@ -119,8 +124,25 @@ def test_three_processes_converge_and_stop_cleanly(executables: dict[str, Path],
             assert types['/clock'] == ['rosgraph_msgs/msg/Clock']
             assert types['/tracking/state'] == ['std_msgs/msg/Float64MultiArray']
             assert types['/diagnostics'] == ['diagnostic_msgs/msg/DiagnosticArray']
+            # Every step once; a step the plant re-sent (an answer later than lockstep_retry)
+            # again and identical on odom; the reference never twice.
+            steps = round(duration / 0.01) + 1
+            stamps = step_stamps(steps, 10_000_000)
+            assert stack.spin_until(
+                lambda: 'lockstep: finished' in processes.log('kinematic_plant'), 10.0)
+            resent = logged_count(processes.log('kinematic_plant'),
+                                  r'finished at step \d+ \((\d+) re-sent')
+            assert stack.spin_until(lambda: len(odom) >= steps + resent and len(clocks) >=
+                                    steps + resent and len(refs) >= steps, 10.0), \
+                (len(odom), len(clocks), len(refs), resent)
+            stack.spin_for(0.2)  # room for anything extra to show up (and fail the checks)
+            check_stream('odom', [(time_to_ns(m.header.stamp), (
+                m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.orientation.z,
+                m.pose.pose.orientation.w)) for m in odom], stamps, resent)
+            check_stream('/clock', [(time_to_ns(m.clock), ()) for m in clocks], stamps, resent)
+            check_stream('reference', [(time_to_ns(m.header.stamp), m.pose.pose.position.x)
+                                       for m in refs], stamps, 0)
             # Converged: the paper's 4.3 reaches the reference within about 4 s.
-            stack.spin_until(lambda: len(odom) == len(refs) == round(duration / 0.01) + 1, 10.0)
             last = max(odom, key=lambda m: time_to_ns(m.header.stamp))
             ref = next(r for r in refs if r.header.stamp == last.header.stamp)
             q, qr = last.pose.pose.orientation, ref.pose.pose.orientation
@@ -145,6 +167,10 @@ def test_three_processes_converge_and_stop_cleanly(executables: dict[str, Path],
             stack.spin_until(lambda: controller.poll() is not None and len(cmds) > before, 10.0)
             assert controller.wait(timeout=5.0) == 0, processes.log('tracking_controller')
             assert cmds[-1].twist.linear.x == 0.0 and cmds[-1].twist.angular.z == 0.0
+            answered = logged_count(processes.log('tracking_controller'),
+                                    r'\((\d+) re-sent steps answered again\)')
+            check_stream('cmd_vel', [(time_to_ns(m.header.stamp), (
+                m.twist.linear.x, m.twist.angular.z)) for m in cmds[:before]], stamps, answered)
             # SIGINT stops the others cleanly.
             for name in ('kinematic_plant', 'reference_generator'):
                 processes.procs[name].send_signal(signal.SIGINT)

@@ -22,6 +22,8 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 
+from lockstep_checks import check_stream, logged_count, step_stamps  # noqa: E402
+
 pytestmark = pytest.mark.ros
 
 TYPES = {
@@ -49,6 +51,22 @@ def read_bag(path: Path) -> dict[str, list[tuple[int, object]]]:
         types = {c.topic: c.msgtype for c in reader.connections}
     out['__types__'] = [(0, types)]
     return out
+
+
+def stamp_ns(stamp: object) -> int:
+    return stamp.sec * 10**9 + stamp.nanosec  # type: ignore[attr-defined]
+
+
+def _header_stamp(msg: object) -> int:
+    if hasattr(msg, 'header'):
+        return stamp_ns(msg.header.stamp)
+    return round(msg.data[0] * 1e9)  # type: ignore[attr-defined]  # tracking/state: data[0] = t
+
+
+def odom_content(msg: object) -> tuple[float, ...]:
+    p, t = msg.pose.pose, msg.twist.twist  # type: ignore[attr-defined]
+    return (p.position.x, p.position.y, p.orientation.z, p.orientation.w, t.linear.x,
+            t.angular.z)
 
 
 def children_of(pid: int) -> list[int]:
@@ -105,6 +123,9 @@ class Run:
             else []
         return bool(logs) and 'lockstep: starting' in logs[0].read_text()
 
+    def log(self, name: str) -> Path:
+        return next(self.bag_dir.glob(f'*.logs/{name}.log'))
+
     def child(self, name: str) -> int:
         for pid in children_of(self.proc.pid):
             cmdline = (Path('/proc') / str(pid) / 'cmdline').read_bytes()
@@ -142,17 +163,28 @@ def test_run_records_a_bag_that_matches_the_pure_simulator(run_factory: object) 
     types = bag.pop('__types__')[0][1]
     for topic, msgtype in TYPES.items():
         assert types.get(topic) == msgtype, topic
-    for topic in ('/odom', '/reference', '/reference/accel', '/clock', '/tracking/state',
-                  '/tracking/error'):
-        assert len(bag[topic]) == 501, topic
-    # 501 commands of the run, then the controller's zero command at exit.
+    # Every step exactly once, except the steps the plant re-sent (a peer answered later
+    # than lockstep_retry, e.g. in a stall of a loaded machine): those come again, identical,
+    # on /clock and /odom, and the controller answers each again with its cached command.
+    # The reference generator never publishes a sample twice.
+    stamps = step_stamps(501, 10_000_000)
+    resent = logged_count(run.log('kinematic_plant'), r'finished at step 500 \((\d+) re-sent')
+    answered = logged_count(run.log('tracking_controller'),
+                            r'\((\d+) re-sent steps answered again\)')
+    check_stream('/clock', [(stamp_ns(m.clock), ()) for _, m in bag['/clock']], stamps, resent)
+    check_stream('/odom', [(stamp_ns(m.header.stamp), odom_content(m)) for _, m in bag['/odom']],
+                 stamps, resent)
+    for topic in ('/reference', '/reference/accel', '/tracking/state', '/tracking/error'):
+        check_stream(topic, [(_header_stamp(m), repr(m)) for _, m in bag[topic]], stamps, 0)
+    # The run's commands, then the controller's zero command at exit.
     cmds = [m for _, m in bag['/cmd_vel']]
-    assert len(cmds) == 502
     assert cmds[-1].twist.linear.x == 0.0 and cmds[-1].twist.angular.z == 0.0
+    check_stream('/cmd_vel', [(stamp_ns(m.header.stamp), (m.twist.linear.x, m.twist.angular.z))
+                              for m in cmds[:-1]], stamps, answered)
     sc = load_scenario('straight_test1', duration=5.0)
     pure = simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
-    odom = sorted(bag['/odom'], key=lambda item: item[1].header.stamp.sec * 10**9
-                  + item[1].header.stamp.nanosec)
+    by_stamp = {stamp_ns(m.header.stamp): (t, m) for t, m in bag['/odom']}  # repeats: equal
+    odom = [by_stamp[k] for k in sorted(by_stamp)]
     x = np.array([m.pose.pose.position.x for _, m in odom])
     y = np.array([m.pose.pose.position.y for _, m in odom])
     assert np.max(np.hypot(x - pure.x, y - pure.y)) < 1e-9
@@ -176,14 +208,23 @@ def test_a_killed_node_stops_the_run_and_is_named(run_factory: object) -> None:
 def test_sigint_leaves_a_readable_bag_whose_last_command_is_zero(run_factory: object) -> None:
     run = run_factory('straight_test1', '--duration', '600')  # type: ignore[operator]
     assert wait_for(run.started, 60.0), run.output()
+    # Interrupt a run that has made progress: the bag holds a flushed chunk of steps.
+    mcap = next(run.bag().glob('*.mcap'))
+    assert wait_for(lambda: mcap.stat().st_size > 200_000, 60.0), run.output()
     time_before = time.monotonic()
     run.proc.send_signal(signal.SIGINT)
     assert run.proc.wait(timeout=60) == 130, run.output()
     assert time.monotonic() - time_before < 30
     bag = read_bag(run.bag())
     cmds = [m for _, m in bag['/cmd_vel']]
-    assert len(cmds) > 10
+    # The run's commands for steps 0..n-1 (re-sent ones again, identical), then the zero.
     assert cmds[-1].twist.linear.x == 0.0 and cmds[-1].twist.angular.z == 0.0
+    law = [(stamp_ns(m.header.stamp), (m.twist.linear.x, m.twist.angular.z)) for m in cmds[:-1]]
+    steps = len({stamp for stamp, _ in law})
+    assert steps > 10
+    answered = logged_count(run.log('tracking_controller'),
+                            r'\((\d+) re-sent steps answered again\)')
+    check_stream('/cmd_vel', law, step_stamps(steps, 10_000_000), answered)
 
 
 def test_a_killed_recorder_leaves_a_bag_that_repair_recovers(run_factory: object) -> None:
@@ -200,9 +241,10 @@ def test_a_killed_recorder_leaves_a_bag_that_repair_recovers(run_factory: object
                               capture_output=True, text=True)
     assert repaired.returncode == 0, repaired.stdout + repaired.stderr
     bag = read_bag(bag_path)
-    stamps = sorted(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-                    for _, m in bag['/odom'])
+    odom = [(stamp_ns(m.header.stamp), odom_content(m)) for _, m in bag['/odom']]
     # Every complete chunk came back: a gap-free run of steps from t = 0, at least what the
-    # file held before the kill less the open chunk (the writer flushes every 0.25 s).
-    assert stamps[0] == 0 and len(stamps) > 100
-    assert np.all(np.diff(stamps) == 10_000_000)
+    # file held before the kill less the open chunk (the writer flushes every 0.25 s). A
+    # step the plant re-sent is there again, identical.
+    steps = len({stamp for stamp, _ in odom})
+    assert steps > 100
+    check_stream('/odom', odom, step_stamps(steps, 10_000_000), len(odom) - steps)

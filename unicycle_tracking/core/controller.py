@@ -5,7 +5,10 @@ messages; everything it decides is decided here, so it is tested without rclpy.
 
 Inputs are checked in this order, and a rejected message is counted by reason and dropped:
 `non_finite` (NaN or Inf anywhere), `quaternion` (norm off 1 by more than 1e-3),
-`duplicate` (stamp equal to the last accepted one), `out_of_order` (older stamp).
+`duplicate` (stamp equal to the last accepted one, different content), `out_of_order`
+(older stamp). An odometry message identical to the last accepted one is not an input error:
+it is a re-sent lockstep step (the plant repeats a step whose answer did not come), counted
+as `resent` and answered again, never counted as dropped.
 """
 
 from __future__ import annotations
@@ -107,7 +110,9 @@ class TrackingCore:
         self.references = ReferenceBuffer(max_extrapolation=max_extrapolation)
         self.exact_alignment = exact_alignment
         self.dropped: Counter[str] = Counter()
+        self.resent = 0  # identical repeats of the last odometry (re-sent lockstep steps)
         self.odom: tuple[int, float, float, float] | None = None
+        self._odom_raw: tuple[float, ...] | None = None  # the accepted pose as received
         self.last_step: ControlStep | None = None
         # The last command sent, (stamp_ns, v, omega): the base of the rate limits.
         self.sent: tuple[int, float, float] | None = None
@@ -164,16 +169,24 @@ class TrackingCore:
 
     def accept_odometry(self, stamp_ns: int, x: float, y: float,
                         quaternion: tuple[float, float, float, float]) -> str:
-        """Take a robot pose; return '' if accepted, else the reason it was dropped."""
+        """Take a robot pose; return '' if accepted, else the reason it was dropped.
+
+        An exact repeat of the last accepted pose (same stamp, same values) returns 'resent'
+        and counts under `resent`, not as dropped: the caller answers it again.
+        """
         if not all(math.isfinite(value) for value in (x, y, *quaternion)):
             return self._reject('odom', 'non_finite')
         theta = quaternion_yaw(*quaternion)
         if theta is None:
             return self._reject('odom', 'quaternion')
         reason = self._check_order(stamp_ns, self.odom[0] if self.odom else None)
+        if reason == 'duplicate' and self._odom_raw == (x, y, *quaternion):
+            self.resent += 1
+            return 'resent'
         if reason:
             return self._reject('odom', reason)
         self.odom = (stamp_ns, x, y, theta)
+        self._odom_raw = (x, y, *quaternion)
         return ''
 
     def accept_reference_pose(self, stamp_ns: int, x: float, y: float,
@@ -284,4 +297,5 @@ class TrackingCore:
         status = self.monitor.status(stale=stale, dropped=self.dropped_total, saturated=saturated)
         status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
+        status.values['resent'] = str(self.resent)
         return status

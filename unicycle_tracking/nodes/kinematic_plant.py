@@ -6,8 +6,11 @@ child frame: REP-105).
 Lockstep mode (default): the plant owns time. At step k it publishes `/clock` and `odom` at
 t_k = k dt, waits for the command stamped t_k (any Twist, for plain Twist), holds it over
 [t_k, t_k+1) on the exact arc, and only then advances. It starts once its peers are matched
-(`wait_for_nodes` adds nodes that must listen first, such as the recorder) and re-sends
-a step after `lockstep_retry` seconds without an answer.
+(`wait_for_nodes` adds nodes that must listen first, such as the recorder). The lockstep
+QoS is transient local, so a reader that matches late still gets step 0 (ros/qos.py). A
+step without an answer after `lockstep_retry` seconds is re-sent, identical (a stalled or
+paused peer): it is logged and counted as `resent`, and an answer to a step already
+advanced past is counted as `late`, not as a rejected command.
 Realtime mode: integrates at `plant_rate` on the node clock with the last command, which it
 holds for `cmd_timeout` seconds before it stops the robot.
 """
@@ -32,6 +35,9 @@ from ..ros.qos import control_qos
 from ..ros.runner import Ticker, run_node
 
 __all__ = ['KinematicPlant', 'main']
+
+# Lockstep: how often the plant checks for a missing answer (s).
+WATCH_PERIOD = 0.05
 
 
 class KinematicPlant(Node):
@@ -60,10 +66,13 @@ class KinematicPlant(Node):
         self.odom_pub = self.create_publisher(Odometry, 'odom', qos)
         self.odom_codec = OdometryCodec(self.frame_id, self.child_frame_id)
         msg_type = TwistStamped if self.stamped else Twist
-        self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, qos, raw=True)
+        self.cmd_sub = self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, qos,
+                                                raw=True)
         self.command = (0.0, 0.0)
         self.command_received = -math.inf  # steady time of the last accepted command
         self.rejected = 0
+        self.resent = 0  # lockstep: steps published again for want of an answer
+        self.late = 0  # lockstep: answers to a step the plant had already advanced past
         self.k = 0
         self.started = False
         self.finished = False
@@ -73,7 +82,8 @@ class KinematicPlant(Node):
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
             self.clock_pub = self.create_publisher(Clock, '/clock', qos)
-            self.tickers.append(Ticker(0.05, self._lockstep_watch))
+            self.tickers.append(Ticker(WATCH_PERIOD, self._lockstep_watch))
+            self._watched_at = time.monotonic()
         else:
             self.last_ns: int | None = None
             self.tickers.append(Ticker(1.0 / float(p.get('plant_rate', 100.0)), self._on_tick))
@@ -84,14 +94,15 @@ class KinematicPlant(Node):
         """Whether the peers are there and every subscriber the graph shows is matched.
 
         The controller must subscribe to odom, the reference generator to /clock, and a
-        cmd_vel publisher must exist; each node named in wait_for_nodes (the recorder, the
-        run's own watcher) must subscribe to /clock. Then every subscription of odom and
-        /clock in the graph must be matched by this plant's publishers, so that nobody misses
-        the first step.
+        cmd_vel publisher must be matched with this plant's subscription; each node named in
+        wait_for_nodes (the recorder, the run's own watcher) must subscribe to /clock. Then
+        every subscription of odom and /clock in the graph must be matched by this plant's
+        publishers. (Not waiting would cost only re-sends: the transient-local QoS hands a
+        late reader what it missed.)
         """
         if not (self.odom_pub.get_subscription_count() >= 1
                 and self.clock_pub.get_subscription_count() >= 1
-                and self.count_publishers(self.resolve_topic_name('cmd_vel')) >= 1):
+                and self.cmd_sub.get_publisher_count() >= 1):
             return False
         clock_subs = self.get_subscriptions_info_by_topic('/clock')
         if not set(self.wait_for_nodes) <= {info.node_name for info in clock_subs}:
@@ -113,7 +124,14 @@ class KinematicPlant(Node):
         self.sent_at = time.monotonic()
 
     def _lockstep_watch(self) -> None:
+        now = time.monotonic()
+        stalled = now - self._watched_at > 4 * WATCH_PERIOD
+        self._watched_at = now
         if self.finished:
+            return
+        if stalled and self.started:
+            # This process itself was stalled (a loaded machine): an answer may be waiting
+            # in the queue. Let the executor take it before calling the step unanswered.
             return
         if not self.started:
             if self.wait_for_peers and not self.peers_ready():
@@ -121,8 +139,14 @@ class KinematicPlant(Node):
             self.started = True
             self.get_logger().info(f'lockstep: starting, {self.steps} steps of {self.dt:g} s')
             self._publish_step()
-        elif time.monotonic() - self.sent_at > self.retry:
-            self._publish_step()  # the answer was lost or the controller is not active yet
+        elif (waited := now - self.sent_at) > self.retry:
+            # The answer is late (a stalled or paused peer) or the controller is not active.
+            self.resent += 1
+            self.get_logger().warning(
+                f'lockstep: re-sent step {self.k} (t = {step_time_ns(self.k, self.dt) * 1e-9:g} '
+                f's): no answer for {waited:.2f} s ({self.resent} re-sent so far)',
+                throttle_duration_sec=1.0)
+            self._publish_step()
 
     def _apply(self, v: float, omega: float) -> bool:
         if not (math.isfinite(v) and math.isfinite(omega)):
@@ -148,13 +172,18 @@ class KinematicPlant(Node):
         if not self.started or self.finished:
             return
         if self.stamped and stamp_ns != step_time_ns(self.k, self.dt):
-            self.rejected += 1  # an answer to an earlier (re-sent) step
+            if stamp_ns < step_time_ns(self.k, self.dt):
+                self.late += 1  # the second answer to a re-sent step: already applied
+            else:
+                self.rejected += 1  # a stamp this plant never sent
             return
         if not self._apply(v, omega):
             return
         if self.k >= self.steps:
             self.finished = True
-            self.get_logger().info(f'lockstep: finished at step {self.k}')
+            self.get_logger().info(
+                f'lockstep: finished at step {self.k} ({self.resent} re-sent, {self.late} '
+                f'late answers, {self.rejected} rejected commands)')
             return
         self.x, self.y, self.theta = integrate_arc(
             self.x, self.y, self.theta, self.command[0], self.command[1], self.dt)

@@ -6,6 +6,8 @@ Publishes
 - `reference/accel` (geometry_msgs/AccelStamped): accel.linear.x = v_r', accel.angular.z =
   omega_r', with the same stamp, for the controller's analytic alpha'.
 Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time).
+A tick it has already answered (the plant re-sent a step) is skipped and counted as `resent`:
+no sample is ever published twice (the transient-local QoS already delivered it).
 Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time t = 0
 is the moment the controller (`start_with`, a lifecycle node) is active, so the robot is
 asked to follow the trajectory from when it may move; it ends after `duration`.
@@ -56,6 +58,8 @@ class ReferenceGenerator(Node):
         self.tickers: list[Ticker] = []
         self.start_ns: int | None = None
         self.published = 0
+        self.answered_ns: int | None = None  # lockstep: the last /clock stamp answered
+        self.resent = 0  # lockstep: /clock ticks skipped because they were answered already
         if self.mode == 'lockstep':
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
@@ -81,6 +85,14 @@ class ReferenceGenerator(Node):
             stamp_ns = decode_clock(data)
         except CdrError:
             return
+        if self.answered_ns is not None and stamp_ns <= self.answered_ns:
+            self.resent += 1
+            if stamp_ns < self.answered_ns:
+                self.get_logger().warning(
+                    f'/clock went back to {stamp_ns * 1e-9:.3f} s after '
+                    f'{self.answered_ns * 1e-9:.3f} s: ignored', throttle_duration_sec=1.0)
+            return
+        self.answered_ns = stamp_ns
         t = stamp_ns * 1e-9
         if t <= self.duration + 1e-9:
             self._publish(stamp_ns, t)

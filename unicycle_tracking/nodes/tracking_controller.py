@@ -81,6 +81,7 @@ class TrackingController(LifecycleNode):
         self._level_key: tuple[bool, ...] | None = None  # see _report_if_changed
         self._key_level = -1
         self.commands = 0
+        self.resent_answered = 0  # re-sent steps answered again with the cached command
         qos = control_qos(self.mode)
         self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel',
                                              qos)
@@ -119,6 +120,8 @@ class TrackingController(LifecycleNode):
         if self.anchor_to_robot:
             self.core.request_anchor()
         self.get_logger().info('activated: commanding motion')
+        if self.mode == 'lockstep':
+            self._control()  # a step that arrived before activation is answered now
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -137,7 +140,8 @@ class TrackingController(LifecycleNode):
         self.active = False
         self.send_zero()
         self.cmd_pub.wait_for_all_acked(timeout=_seconds(0.5))
-        self.get_logger().info(f'exit: zero command sent after {self.commands} commands')
+        self.get_logger().info(f'exit: zero command sent after {self.commands} commands '
+                               f'({self.resent_answered} re-sent steps answered again)')
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -153,8 +157,9 @@ class TrackingController(LifecycleNode):
                 self.core.dropped['odom:stale'] += 1
                 return
         reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw))
-        if reason == 'duplicate' and self.mode == 'lockstep':
-            self._resend(stamp_ns)  # the plant re-sent a step whose answer was lost
+        if reason == 'resent':
+            if self.mode == 'lockstep':
+                self._resend(stamp_ns)  # the plant re-sent a step: its answer was late or lost
             return
         if reason:
             self._report_if_changed()
@@ -219,9 +224,21 @@ class TrackingController(LifecycleNode):
         self._report_if_changed()
 
     def _resend(self, stamp_ns: int) -> None:
+        """Answer a re-sent step: the cached command, or the first one if none went out."""
         last = self.core.last_step
-        if self.active and last is not None and last.stamp_ns == stamp_ns:
-            self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
+        self.get_logger().info(
+            f'lockstep: step at t = {stamp_ns * 1e-9:.3f} s re-sent by the plant '
+            f'({self.core.resent} so far)', throttle_duration_sec=1.0)
+        if not self.active:
+            return
+        if last is not None and last.stamp_ns == stamp_ns:
+            # Only a stamped command can be told apart from the next step's answer; a plain
+            # Twist sent twice would be taken by the plant as the answer to the next step.
+            if self.stamped:
+                self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
+                self.resent_answered += 1
+        else:
+            self._control()  # e.g. the step came before activation: it is answered now
 
     def send_zero(self) -> None:
         """Publish a zero command, stamped now."""

@@ -1,0 +1,142 @@
+"""Fault suite: lockstep through a paused peer. Re-sent steps are identical and counted.
+
+A node stopped (SIGSTOP) for longer than `lockstep_retry` makes the plant re-send its step.
+The run must still be the pure simulation step for step, every topic must hold each step
+once plus exactly the re-sends its publisher reported, the reference generator must never
+publish a sample twice, and the controller must not report the repeats as dropped input.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+import signal
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip('rclpy')
+
+from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
+
+from lockstep_checks import check_stream, logged_count, step_stamps  # noqa: E402
+from test_run import (  # noqa: E402,F401  (run_factory is a fixture)
+    odom_content, read_bag, run_factory, stamp_ns, wait_for)
+
+pytestmark = pytest.mark.ros
+
+RETRY = 0.2
+PAUSE = 1.2
+DURATION = 10.0
+DT_NS = 10_000_000
+
+
+def scenario(tmp_path: Path) -> Path:
+    """straight_test1 with a short lockstep_retry, so that a pause forces several re-sends."""
+    source = load_scenario('straight_test1').source
+    text = Path(source).read_text()
+    assert '    dt: 0.01\n' in text
+    path = tmp_path / 'retry.yaml'
+    path.write_text(text.replace('    dt: 0.01\n', f'    dt: 0.01\n    lockstep_retry: {RETRY}\n'))
+    return path
+
+
+@pytest.mark.parametrize('paused,cmd_type', [('tracking_controller', 'twist_stamped'),
+                                             ('reference_generator', 'twist_stamped'),
+                                             ('tracking_controller', 'twist')])
+def test_a_paused_peer_forces_identical_resends_that_are_counted(
+        run_factory: object,  # noqa: F811 (the fixture imported above)
+        tmp_path: Path, paused: str, cmd_type: str) -> None:
+    path = scenario(tmp_path)
+    run = run_factory(str(path), '--duration', str(DURATION),  # type: ignore[operator]
+                      '--cmd-vel-type', cmd_type)
+    assert wait_for(run.started, 60.0), run.output()
+    pid = run.child(paused)
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(PAUSE)  # the fault itself: the peer does not answer for PAUSE seconds
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    assert run.proc.wait(timeout=120) == 0, run.output()
+    text = run.output()
+    steps = round(DURATION / 0.01) + 1
+    stamps = step_stamps(steps, DT_NS)
+    resent = logged_count(run.log('kinematic_plant'),
+                          rf'finished at step {steps - 1} \((\d+) re-sent')
+    # PAUSE / (RETRY + the plant's 0.05 s watch period) re-sends at least, less one for the
+    # step that may have been answered just before the pause.
+    assert resent >= 2, resent
+    answered = logged_count(run.log('tracking_controller'),
+                            r'\((\d+) re-sent steps answered again\)')
+    bag = read_bag(run.bag())
+    check_stream('/clock', [(stamp_ns(m.clock), ()) for _, m in bag['/clock']], stamps, resent)
+    check_stream('/odom', [(stamp_ns(m.header.stamp), odom_content(m)) for _, m in bag['/odom']],
+                 stamps, resent)
+    # The generator skipped every /clock stamp it had answered: no sample twice.
+    for topic in ('/reference', '/reference/accel', '/tracking/error'):
+        check_stream(topic, [(stamp_ns(m.header.stamp), repr(m)) for _, m in bag[topic]],
+                     stamps, 0)
+    cmds = [m for _, m in bag['/cmd_vel']]
+    if cmd_type == 'twist_stamped':
+        # The controller answered re-sent steps again with the command it had sent.
+        assert answered <= resent
+        check_stream('/cmd_vel', [(stamp_ns(m.header.stamp), (m.twist.linear.x,
+                                                               m.twist.angular.z))
+                                  for m in cmds[:-1]], stamps, answered)
+    else:
+        # A plain Twist cannot be told apart from the next step's answer: never sent twice.
+        assert answered == 0
+        assert len(cmds) == steps + 1
+    # Re-sends are not dropped input: the controller reported none, and no WARN for it.
+    for _, msg in bag['/diagnostics']:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if 'dropped' in values:
+                assert values['dropped'] == '0', values
+                assert 'dropped' not in status.message, status.message
+    assert 'controller reported 0 dropped inputs' in text, text
+    assert f'{steps} of {steps} steps recorded, 0 missed, {resent} re-sent' in text, text
+    # And the run is still the pure sampled-data simulation, step for step.
+    sc = load_scenario(path, duration=DURATION)
+    pure = simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
+    by_stamp = {stamp_ns(m.header.stamp): m for _, m in bag['/odom']}
+    x = np.array([by_stamp[k].pose.pose.position.x for k in sorted(by_stamp)])
+    y = np.array([by_stamp[k].pose.pose.position.y for k in sorted(by_stamp)])
+    assert np.max(np.hypot(x - pure.x, y - pure.y)) < 1e-9
+
+
+def test_a_step_sent_before_activation_is_answered_on_activation() -> None:
+    # In one process: the plant starts while the controller is still inactive, so step 0
+    # waits. Activation answers it at once (lockstep_retry is far longer than the test),
+    # and the run is the pure simulation with nothing dropped and nothing re-sent.
+    from rosutil import Stack, ros_context, scenario_args
+
+    from unicycle_tracking.nodes.kinematic_plant import KinematicPlant
+    from unicycle_tracking.nodes.reference_generator import ReferenceGenerator
+    from unicycle_tracking.nodes.tracking_controller import TrackingController
+
+    args = scenario_args('straight_test1', 'duration:=1.0', 'lockstep_retry:=100.0')
+    with ros_context() as ctx:
+        plant = KinematicPlant(context=ctx, cli_args=args)
+        controller = TrackingController(context=ctx, cli_args=args)
+        generator = ReferenceGenerator(context=ctx, cli_args=args)
+        stack = Stack(ctx, [generator, controller, plant])
+        try:
+            assert stack.spin_until(lambda: plant.started and controller.core.odom is not None
+                                    and len(controller.core.references) == 1, 30.0)
+            stack.spin_for(0.3)
+            assert plant.k == 0 and controller.commands == 0  # inactive: no answer yet
+            controller.trigger_configure()
+            controller.trigger_activate()
+            assert stack.spin_until(lambda: plant.finished, 30.0), plant.k
+            assert plant.resent == 0 and controller.core.resent == 0
+            assert controller.core.dropped_total == 0 and generator.resent == 0
+            sc = load_scenario('straight_test1', duration=1.0)
+            pure = simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt,
+                                    duration=sc.duration)
+            assert math.hypot(plant.x - pure.x[-1], plant.y - pure.y[-1]) < 1e-9
+        finally:
+            stack.close()
