@@ -140,3 +140,58 @@ def test_a_step_sent_before_activation_is_answered_on_activation() -> None:
             assert math.hypot(plant.x - pure.x[-1], plant.y - pure.y[-1]) < 1e-9
         finally:
             stack.close()
+
+
+STALLS = {
+    'reference_generator': 'reference_generator did not answer',
+    'tracking_controller': 'tracking_controller did not answer (not responding',
+    'kinematic_plant': 'kinematic_plant did not step on',
+}
+
+
+@pytest.mark.parametrize('hung', sorted(STALLS))
+def test_a_hung_node_stops_the_run_naming_it(
+        run_factory: object,  # noqa: F811 (the fixture imported above)
+        tmp_path: Path, hung: str) -> None:
+    # A node that stops answering (SIGSTOP: alive, silent) stalls sim time. Within the
+    # watchdog's time (5 re-send periods, at least 3 s) plus the ordered stop, run exits 1
+    # naming that node, stops every process (the stopped one too) and closes the bag.
+    run = run_factory(str(scenario(tmp_path)), '--duration', '600')  # type: ignore[operator]
+    assert wait_for(run.started, 60.0), run.output()
+    os.kill(run.child(hung), signal.SIGSTOP)
+    stopped_at = time.monotonic()
+    assert run.proc.wait(timeout=60) == 1, run.output()
+    elapsed = time.monotonic() - stopped_at
+    text = run.output()
+    assert 'error: lockstep stalled at t = ' in text, text
+    assert STALLS[hung] in text, text
+    assert 3.0 <= elapsed < 3.0 + 30.0, elapsed
+    assert (run.bag() / 'metadata.yaml').exists()  # the recorder closed the bag
+
+
+def test_a_controller_that_never_answers_stops_the_run(
+        run_factory: object,  # noqa: F811 (the fixture imported above)
+        tmp_path: Path) -> None:
+    # The controller is alive but deactivated mid-run (as `ros2 lifecycle set` would).
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+    from rosutil import Stack, ros_context
+
+    import rclpy
+
+    run = run_factory(str(scenario(tmp_path)), '--duration', '600')  # type: ignore[operator]
+    assert wait_for(run.started, 60.0), run.output()
+    with ros_context() as ctx:
+        node = rclpy.create_node('lifecycle_client', context=ctx)
+        stack = Stack(ctx, [node])
+        try:
+            client = node.create_client(ChangeState, '/tracking_controller/change_state')
+            assert stack.spin_until(client.service_is_ready, 30.0)
+            future = client.call_async(ChangeState.Request(
+                transition=Transition(id=Transition.TRANSITION_DEACTIVATE)))
+            assert stack.spin_until(future.done, 30.0) and future.result().success
+        finally:
+            stack.close()
+    assert run.proc.wait(timeout=60) == 1, run.output()
+    text = run.output()
+    assert 'tracking_controller did not answer: it is not active' in text, text

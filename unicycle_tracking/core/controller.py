@@ -298,4 +298,10 @@ class TrackingCore:
         status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
         status.values['resent'] = str(self.resent)
+        # The stamps this controller has reached (ns; -1: none yet), so that a stalled
+        # lockstep run can tell which peer did not answer (run/watcher.py).
+        status.values['odom_stamp'] = str(self.odom[0] if self.odom else -1)
+        status.values['reference_stamp'] = str(
+            -1 if self._last_ref_stamp is None else self._last_ref_stamp)
+        status.values['command_stamp'] = str(self.last_step.stamp_ns if self.last_step else -1)
         return status

@@ -9,7 +9,9 @@ The plan (run.plan) is pure data, printed first, so a user can rerun any node by
    ready: every node up and the recorder subscribed to what exists;
 3. activates the (lifecycle) controller, then starts the plant, which owns sim time and
    begins once the controller, the reference generator and the recorder are matched;
-4. shows progress until the last step (or, in realtime, the duration) has passed;
+4. shows progress until the last step (or, in realtime, the duration) has passed; in
+   lockstep, sim time that stops advancing for a few lockstep_retry periods stops the run
+   (exit 1, naming the node that did not answer; run.watcher);
 5. stops the controller first (it sends its zero command), then the plant and the reference
    generator, then the recorder, which closes the bag last; then prints a summary.
 A node that exits early stops the run (exit 1, naming it, with its last log lines); Ctrl-C
@@ -93,6 +95,8 @@ class Children:
             return None
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(proc.pid, signal.SIGCONT)  # a stopped (SIGSTOP) node takes it now
             try:
                 proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:

@@ -1,6 +1,11 @@
 """The run's own node: waits for the graph, activates the controller, follows progress.
 
 Named `watcher` to keep it apart from core.monitor (the bound monitor of the control law).
+Every wait has a steady-clock deadline. In lockstep, `follow` is also a progress watchdog:
+when sim time stops advancing for STALL_RETRIES re-send periods of the plant (at least
+STALL_MIN seconds), it names the node that did not answer the step (from the controller's
+/diagnostics, which carry the stamps it has reached) and raises RunError, so that `run`
+stops the stack and exits 1.
 """
 
 from __future__ import annotations
@@ -22,6 +27,14 @@ from .plan import RunError, RunPlan
 __all__ = ['GraphWatcher']
 
 READY_TIMEOUT = 60.0
+# Lockstep watchdog: sim time stalled for this many lockstep_retry periods, and at least
+# STALL_MIN seconds (a loaded machine can pause a healthy run for a second or two).
+STALL_RETRIES = 5
+STALL_MIN = 3.0
+# Seconds one lifecycle transition may take.
+TRANSITION_TIMEOUT = 30.0
+# The controller publishes /diagnostics at 1 Hz: older than this, it is not responding.
+DIAGNOSTICS_FRESH = 2.5
 
 
 @contextlib.contextmanager
@@ -57,6 +70,10 @@ class GraphWatcher:
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.sim_time = 0.0
+        self.clock_ns: int | None = None  # the last /clock stamp (lockstep)
+        self.advanced_at: float | None = None  # steady time sim time last advanced
+        # The latest /diagnostics status of each node (by status name), with its steady time.
+        self.statuses: dict[str, tuple[float, object]] = {}
         # Realtime: the reference's own time, from its first sample (it starts when the
         # controller is active).
         self.reference_start: int | None = None
@@ -70,10 +87,24 @@ class GraphWatcher:
         self.node.create_subscription(
             Clock, '/clock', self._on_clock,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.node.create_subscription(
+            DiagnosticArray, '/diagnostics', self._on_diagnostics,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
 
     def _on_clock(self, msg: object) -> None:
         clock = msg.clock  # type: ignore[attr-defined]
-        self.sim_time = clock.sec + clock.nanosec * 1e-9
+        stamp = clock.sec * 1_000_000_000 + clock.nanosec
+        if self.clock_ns is None or stamp > self.clock_ns:
+            self.advanced_at = time.monotonic()
+        self.clock_ns = stamp
+        self.sim_time = stamp * 1e-9
+
+    def _on_diagnostics(self, msg: object) -> None:
+        now = time.monotonic()
+        for status in msg.status:  # type: ignore[attr-defined]
+            self.statuses[status.name] = (now, status)
 
     def _on_reference(self, data: bytes) -> None:
         from ..ros.cdr import CdrError, OdometryCodec
@@ -136,14 +167,69 @@ class GraphWatcher:
             if time.monotonic() > deadline:
                 raise RunError('tracking_controller: lifecycle service not available')
             self.spin(0.05)
-        for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+        for transition, label in ((Transition.TRANSITION_CONFIGURE, 'configure'),
+                                  (Transition.TRANSITION_ACTIVATE, 'activate')):
             future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+            deadline = time.monotonic() + TRANSITION_TIMEOUT
             while not future.done():
                 check()
+                if time.monotonic() > deadline:
+                    raise RunError(f'tracking_controller: no answer to lifecycle transition '
+                                   f'{label} within {TRANSITION_TIMEOUT:g} s')
                 self.spin(0.05)
-            if not future.result().success:
-                raise RunError(f'tracking_controller refused lifecycle transition {transition}')
+            result = future.result()
+            if result is None or not result.success:
+                raise RunError(f'tracking_controller refused lifecycle transition {label}')
         self.node.destroy_client(client)
+
+    @property
+    def stall_timeout(self) -> float:
+        """Seconds without a new step after which a lockstep run is stalled."""
+        return max(STALL_RETRIES * self.plan.lockstep_retry, STALL_MIN)
+
+    def _controller_status(self) -> tuple[float, dict[str, str], str] | None:
+        """Return the controller's latest bound-monitor status: (age s, values, message)."""
+        for name, (seen, status) in self.statuses.items():
+            if name.startswith('tracking_controller'):
+                values = {kv.key: kv.value for kv in status.values}  # type: ignore[attr-defined]
+                return time.monotonic() - seen, values, status.message  # type: ignore
+        return None
+
+    def stall_reason(self) -> str:
+        """Name the node that did not answer the current lockstep step, and why if known."""
+        k = self.clock_ns if self.clock_ns is not None else 0
+        stalled = time.monotonic() - (self.advanced_at or time.monotonic())
+        head = f'lockstep stalled at t = {k * 1e-9:.3f} s (no new step for {stalled:.1f} s): '
+        found = self._controller_status()
+        if found is None:
+            return head + 'tracking_controller did not answer and published no /diagnostics'
+        age, values, message = found
+        reasons = ', '.join(f'{key[len("dropped_"):]} {n}' for key, n in values.items()
+                            if key.startswith('dropped_') and n != '0')
+        if reasons:
+            message += f'; dropped: {reasons}'
+        if age > DIAGNOSTICS_FRESH:
+            return head + (f'tracking_controller did not answer (not responding: no '
+                           f'/diagnostics for {age:.1f} s)')
+
+        def stamp(key: str) -> int:
+            try:
+                return int(values.get(key, '-1'))
+            except ValueError:
+                return -1
+
+        if stamp('command_stamp') >= k:
+            return head + ('kinematic_plant did not step on: the controller answered this '
+                           'step')
+        if stamp('reference_stamp') < k:
+            return head + ('reference_generator did not answer (the controller has no '
+                           'reference sample for this step)')
+        if values.get('active') == 'False':
+            return head + 'tracking_controller did not answer: it is not active'
+        if stamp('odom_stamp') < k:
+            return head + (f'tracking_controller did not answer: it accepted no odometry for '
+                           f'this step (its status: {message})')
+        return head + f'tracking_controller did not answer (its status: {message})'
 
     def follow(self, check: Callable[[], None], out: IO[str]) -> None:
         """Show progress until the run's duration has passed.
@@ -165,8 +251,16 @@ class GraphWatcher:
         while True:
             check()
             self.spin(0.1)
-            wall = time.monotonic() - start
+            now = time.monotonic()
+            wall = now - start
             if not self.plan.realtime:
+                if self.advanced_at is None and wall > READY_TIMEOUT:
+                    raise RunError(f'kinematic_plant published no step within '
+                                   f'{READY_TIMEOUT:g} s (it waits until the controller, the '
+                                   'reference generator and the recorder are matched)')
+                if self.advanced_at is not None and now - self.advanced_at > \
+                        self.stall_timeout and self.sim_time < duration - 1e-9:
+                    raise RunError(self.stall_reason())
                 t = self.sim_time
             elif self.reference_start is not None or wall > READY_TIMEOUT:
                 t = self.reference_time if self.reference_start is not None else wall
