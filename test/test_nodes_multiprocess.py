@@ -27,7 +27,7 @@ from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa:
 from unicycle_tracking.ros.conversions import time_to_ns  # noqa: E402
 from unicycle_tracking.ros.qos import LOCKSTEP_QOS  # noqa: E402
 
-from lockstep_checks import check_stream, logged_count, step_stamps  # noqa: E402
+from stream_checks import check_stream, logged_count, step_stamps  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

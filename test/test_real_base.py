@@ -14,10 +14,15 @@ import pytest
 
 pytest.importorskip('rclpy')
 
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
 from unicycle_tracking.analysis.reader import TopicNames  # noqa: E402
 from unicycle_tracking.core.scenario import resolve_scenario_path  # noqa: E402
 from unicycle_tracking.analysis.inspect import inspect_bag  # noqa: E402
 from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
+
+from stream_checks import first_reference_has_odometry  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -59,6 +64,15 @@ def test_run_without_plant_drives_a_diff_drive_base(tmp_path: Path) -> None:
         assert r.t[-1] > 11.0
         # Commands stayed stamped TwistStamped and finite.
         assert np.all(np.isfinite(r.v)) and np.all(np.isfinite(r.omega))
+        # run waited for the base's odometry before it activated the controller: odometry
+        # flowed before the reference started and at its first sample (50 Hz odometry).
+        stamps: dict[str, list[int]] = {ODOM: [], '/reference': []}
+        with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            conns = [c for c in reader.connections if c.topic in stamps]
+            for conn, _, raw in reader.messages(connections=conns):
+                header = reader.deserialize(raw, conn.msgtype).header
+                stamps[conn.topic].append(header.stamp.sec * 10**9 + header.stamp.nanosec)
+        first_reference_has_odometry(stamps[ODOM], stamps['/reference'], 20_000_000)
     finally:
         base.send_signal(signal.SIGINT)
         base.wait(timeout=10)

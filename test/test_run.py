@@ -22,7 +22,7 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 
-from lockstep_checks import check_stream, logged_count, step_stamps  # noqa: E402
+from stream_checks import check_stream, logged_count, step_stamps  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

@@ -22,7 +22,7 @@ pytest.importorskip('rclpy')
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 
-from lockstep_checks import check_stream, logged_count, step_stamps  # noqa: E402
+from stream_checks import check_stream, logged_count, step_stamps  # noqa: E402
 from test_run import (  # noqa: E402,F401  (run_factory is a fixture)
     odom_content, read_bag, run_factory, stamp_ns, wait_for)
 

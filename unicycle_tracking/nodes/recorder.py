@@ -7,6 +7,7 @@ import importlib
 import sys
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 import rclpy.logging
@@ -48,6 +49,11 @@ QOS_DEPTH = 1000
 DISCOVERY_PERIOD = 0.1
 # Seconds between graph checks when recording every topic.
 ALL_DISCOVERY_PERIOD = 0.5
+# Seconds between the recorder's own status messages on `~/status` (diagnostic_msgs/
+# DiagnosticArray; also sent as soon as a topic has its first message, checked with the flush
+# timer): what it has recorded, so that `run` knows it hears a topic before the trajectory
+# starts. Not /diagnostics, which it records: it would record itself.
+STATUS_PERIOD = 1.0
 
 
 class RecorderError(CoreError):
@@ -97,6 +103,8 @@ class Recorder(Node):
     finishes the bag; until then it is flushed every ``flush_interval`` seconds, so a killed
     recorder's bag can be repaired with little loss.
 
+    The recorder reports what it has recorded on ``~/status`` (see :data:`STATUS_PERIOD`).
+
     Parameters (read-only): ``topics`` (string array, default :data:`DEFAULT_TOPICS`;
     ``['all']`` records every topic), ``bag_path`` (string, required: a new or empty
     directory), ``flush_interval`` (double, seconds).
@@ -123,8 +131,14 @@ class Recorder(Node):
         self._wanted = set() if self._record_all else {self._resolve(t) for t in topics}
         self._bag = BagWriter(self._bag_path, flush_interval=self._flush_interval)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._status_pub = self.create_publisher(
+            DiagnosticArray, '~/status',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self._heard: set[str] = set()  # topics with a message, as last reported
         self._flush_timer = self.create_timer(
-            max(0.02, min(self._flush_interval, 1.0) / 2), self._bag.maybe_flush, clock=steady)
+            max(0.02, min(self._flush_interval, 1.0) / 2), self._on_flush_timer, clock=steady)
+        self._status_timer = self.create_timer(STATUS_PERIOD, self.publish_status,
+                                               clock=steady)
         self._discovery_timer = self.create_timer(
             ALL_DISCOVERY_PERIOD if self._record_all else DISCOVERY_PERIOD, self._discover,
             clock=steady)
@@ -250,6 +264,29 @@ class Recorder(Node):
 
         return record
 
+    # --- status ---
+
+    def _on_flush_timer(self) -> None:
+        self.bag.maybe_flush()
+        if len(self._heard) < len(self._subscriptions_by_topic) and any(
+                n > 0 and t not in self._heard for t, n in self.bag.counts.items()):
+            self.publish_status()
+
+    def publish_status(self) -> None:
+        """Publish what has been recorded so far: `count <topic>` = messages, per topic."""
+        if self._closed:
+            return
+        counts = self.bag.counts
+        self._heard = {topic for topic, n in counts.items() if n > 0}
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=f'{self.get_name()}: bag',
+            message=f'recording to {self.bag.path}', hardware_id='unicycle_tracking',
+            values=[KeyValue(key=f'count {topic}', value=str(n))
+                    for topic, n in sorted(counts.items())])]
+        self._status_pub.publish(msg)
+
     # --- closing ---
 
     def close(self) -> None:
@@ -260,7 +297,8 @@ class Recorder(Node):
         for subscription in self._subscriptions_by_topic.values():
             self.destroy_subscription(subscription)
         for timer in (getattr(self, '_flush_timer', None),
-                      getattr(self, '_discovery_timer', None)):
+                      getattr(self, '_discovery_timer', None),
+                      getattr(self, '_status_timer', None)):
             if timer is not None:
                 self.destroy_timer(timer)
         if self._bag is None:

@@ -7,8 +7,11 @@ The plan (run.plan) is pure data, printed first, so a user can rerun any node by
 2. starts the recorder, the reference generator and the controller in one process group
    (each child also gets SIGTERM if this process dies), then waits until the graph is
    ready: every node up and the recorder subscribed to what exists;
-3. activates the (lifecycle) controller, then starts the plant, which owns sim time and
-   begins once the controller, the reference generator and the recorder are matched;
+3. lockstep: activates the (lifecycle) controller, then starts the plant, which owns sim
+   time and begins once the controller, the reference generator and the recorder are
+   matched; realtime: starts the plant (or, with --plant none, waits for the base), waits
+   until the odometry reaches the controller and the recorder, then activates the
+   controller, which starts the reference: its first sample has odometry;
 4. shows progress until the last step (or, in realtime, the duration) has passed; in
    lockstep, sim time that stops advancing for a few lockstep_retry periods stops the run
    (exit 1, naming the node that did not answer; run.watcher);
@@ -162,10 +165,21 @@ def execute(plan: RunPlan, *, out: IO[str] = sys.stdout, summary: bool = True) -
             if gone:
                 raise RunError(gone[0])
 
-        watcher.wait_ready([n for n in by_name if n != 'kinematic_plant'], check)
-        watcher.activate_controller(check)
-        if 'kinematic_plant' in by_name:
-            children.start(by_name['kinematic_plant'])
+        names = [n for n in by_name if n != 'kinematic_plant']
+        watcher.wait_ready(names, check)
+        if plan.realtime:
+            # The reference starts when the controller is active: first the odometry must
+            # flow (the plant, or the robot's base with --plant none) and reach the
+            # controller and the recorder.
+            if 'kinematic_plant' in by_name:
+                children.start(by_name['kinematic_plant'])
+            watcher.wait_odometry(names, check)
+            watcher.activate_controller(check)
+        else:
+            # Lockstep: the plant owns time and steps once the controller is active.
+            watcher.activate_controller(check)
+            if 'kinematic_plant' in by_name:
+                children.start(by_name['kinematic_plant'])
         watcher.follow(check, out)
     except _Interrupted as exc:
         print(f'\n{exc}: stopping the run in order', file=out)

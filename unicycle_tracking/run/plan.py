@@ -61,6 +61,7 @@ class RunPlan:
     env: dict[str, str]
     lockstep_retry: float = 1.0  # the plant's re-send period; the watcher's stall unit
     cmd_vel_topic: str = '/cmd_vel'
+    odom_topic: str = '/odom'
 
 
 def _param(name: str, value: Any) -> list[str]:
@@ -115,8 +116,11 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
     env = {'ROS_DOMAIN_ID': str(domain_id)}
     if not options.network:
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    cmd_vel = options.cmd_vel_topic
+    def absolute(topic: str) -> str:
+        return topic if topic.startswith('/') else '/' + topic
+
     return RunPlan(nodes=nodes, bag_path=bag_path, log_dir=log_dir,
                    duration=scenario.duration, realtime=realtime, env=env,
                    lockstep_retry=float(scenario.params.get('lockstep_retry', 1.0)),
-                   cmd_vel_topic=cmd_vel if cmd_vel.startswith('/') else '/' + cmd_vel)
+                   cmd_vel_topic=absolute(options.cmd_vel_topic),
+                   odom_topic=absolute(options.odom_topic))

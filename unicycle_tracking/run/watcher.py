@@ -56,6 +56,14 @@ def _environment(values: Mapping[str, str]) -> Iterator[None]:
                 os.environ[key] = value
 
 
+def _int(text: str | None) -> int:
+    """Return the integer in a diagnostics value, or -1."""
+    try:
+        return int(text) if text is not None else -1
+    except ValueError:
+        return -1
+
+
 class GraphWatcher:
     """A small rclpy node of the run itself, on its own context and EventsExecutor."""
 
@@ -182,6 +190,56 @@ class GraphWatcher:
                 raise RunError(f'tracking_controller refused lifecycle transition {label}')
         self.node.destroy_client(client)
 
+    def wait_odometry(self, names: list[str], check: Callable[[], None]) -> None:
+        """Realtime: wait until odometry flows and the controller and the recorder hear it.
+
+        Then the reference, which starts when the controller is active, has odometry from
+        its first sample on. The controller shows it in its /diagnostics (odom_stamp), the
+        recorder in its ~/status (the count of the odometry topic).
+        """
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+
+        topic = self.plan.odom_topic
+        heard: list[bool] = []
+        odom_sub = self.node.create_subscription(
+            Odometry, topic, lambda _: heard.append(True) if not heard else None,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+        status_sub = self.node.create_subscription(
+            DiagnosticArray, '/recorder/status', self._on_diagnostics,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        deadline = time.monotonic() + READY_TIMEOUT
+        try:
+            while True:
+                check()
+                missing = []
+                if not heard:
+                    missing.append(f'odometry on {topic}')
+                controller = self._controller_status()
+                if controller is None or _int(controller[1].get('odom_stamp')) < 0:
+                    missing.append(f'tracking_controller to receive {topic}')
+                if 'recorder' in names and self._recorded(topic) <= 0:
+                    missing.append(f'the recorder to record {topic}')
+                if not missing:
+                    return
+                if time.monotonic() > deadline:
+                    raise RunError(f'no odometry start-up within {READY_TIMEOUT:g} s: waited '
+                                   f'for {", ".join(missing)}')
+                self.spin(0.05)
+        finally:
+            self.node.destroy_subscription(odom_sub)
+            self.node.destroy_subscription(status_sub)
+
+    def _recorded(self, topic: str) -> int:
+        """Return how many `topic` messages the recorder reported recorded (-1: no status)."""
+        for name, (_, status) in self.statuses.items():
+            if name.startswith('recorder'):
+                for kv in status.values:  # type: ignore[attr-defined]
+                    if kv.key == f'count {topic}':
+                        return _int(kv.value)
+                return 0
+        return -1
+
     @property
     def stall_timeout(self) -> float:
         """Seconds without a new step after which a lockstep run is stalled."""
@@ -213,10 +271,7 @@ class GraphWatcher:
                            f'/diagnostics for {age:.1f} s)')
 
         def stamp(key: str) -> int:
-            try:
-                return int(values.get(key, '-1'))
-            except ValueError:
-                return -1
+            return _int(values.get(key))
 
         if stamp('command_stamp') >= k:
             return head + ('kinematic_plant did not step on: the controller answered this '

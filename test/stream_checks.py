@@ -1,9 +1,10 @@
-"""What a lockstep stream must be: every step once, re-sent steps identical, nothing else.
+"""What the recorded streams of a run must be (shared by the run and fault tests).
 
-A lockstep step can be re-sent (the plant repeats a step whose answer is late), so a
-recorded topic may hold a stamp more than once. What matters is that the distinct stamps
-are exactly the run's steps, that each repeat is identical to the first copy, and that the
-count is the steps plus the re-sends the node itself reported.
+Lockstep: every step once, re-sent steps identical, nothing else. A lockstep step can be
+re-sent (the plant repeats a step whose answer is late), so a recorded topic may hold a
+stamp more than once. What matters is that the distinct stamps are exactly the run's steps,
+that each repeat is identical to the first copy, and that the count is the steps plus the
+re-sends the node itself reported. Realtime: odometry flows when the reference starts.
 """
 
 from __future__ import annotations
@@ -12,7 +13,13 @@ import re
 from collections.abc import Hashable, Sequence
 from pathlib import Path
 
-__all__ = ['check_stream', 'logged_count', 'step_stamps']
+__all__ = ['JITTER_PERIODS', 'check_stream', 'first_reference_has_odometry', 'logged_count',
+           'step_stamps']
+
+# Realtime: one odometry period is 10-20 ms; on this shared 2-core machine the odometry
+# ticks are late by up to tens of ms under load, so the bound is 10 periods. The fault it
+# guards against is seconds without odometry after the reference started.
+JITTER_PERIODS = 10
 
 
 def step_stamps(steps: int, dt_ns: int, first: int = 0) -> list[int]:
@@ -48,3 +55,20 @@ def logged_count(log: str | Path, pattern: str) -> int:
     found = re.findall(pattern, text)
     assert found, f'{pattern!r} not in the log:\n{text[-2000:]}'
     return int(found[-1])
+
+
+def first_reference_has_odometry(odom: Sequence[int], refs: Sequence[int],
+                                 period_ns: int) -> int:
+    """Assert that odometry flowed before the reference started and at its first sample.
+
+    `odom` and `refs` are header stamps (ns). Return the age of the last odometry stamped
+    at or before the first reference sample.
+    """
+    r0 = min(refs)
+    before = [s for s in odom if s <= r0]
+    assert len(before) >= 10, f'{len(before)} odometry samples before the reference started'
+    assert any(s > r0 for s in odom), 'no odometry after the reference started'
+    age = r0 - max(before)
+    assert age <= JITTER_PERIODS * period_ns, \
+        f'odometry {age * 1e-6:.1f} ms old at the first reference sample'
+    return age
