@@ -222,18 +222,28 @@ def test_main_closes_the_bag_on_sigterm(context: Context, tmp_path: Path) -> Non
            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
            'PYTHONPATH': str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', '')}
     code = 'import sys; from unicycle_tracking.nodes.recorder import main; sys.exit(main())'
+    name = f'recorder_sigterm_{os.getpid()}'
     err = tmp_path / 'recorder.err'
     with err.open('w') as stderr:
         child = subprocess.Popen(
-            [sys.executable, '-c', code, '--ros-args', '-p', f'bag_path:={bag}',
-             '-p', 'flush_interval:=0.1'], stdout=subprocess.DEVNULL, stderr=stderr, env=env)
+            [sys.executable, '-c', code, '--ros-args', '-r', f'__node:={name}',
+             '-p', f'bag_path:={bag}', '-p', 'flush_interval:=0.1'],
+            stdout=subprocess.DEVNULL, stderr=stderr, env=env)
     talker = Node('diagnostics_talker', context=context)
     publisher = talker.create_publisher(DiagnosticArray, '/diagnostics', 100)
     executor = EventsExecutor(context=context)
     executor.add_node(talker)
+
+    def child_listens() -> bool:
+        # This child's own subscription: a recorder of an earlier run in this domain can
+        # linger in discovery for seconds after it was killed, and match the publisher.
+        infos = talker.get_subscriptions_info_by_topic('/diagnostics')
+        return any(info.node_name == name for info in infos) \
+            and publisher.get_subscription_count() >= 1
+
     try:
-        assert spin_until(executor, lambda: publisher.get_subscription_count() >= 1
-                          or child.poll() is not None, 20.0), err.read_text()
+        assert spin_until(executor, lambda: child_listens() or child.poll() is not None,
+                          20.0), err.read_text()
         assert child.poll() is None, err.read_text()
         for i in range(50):
             publisher.publish(make_diagnostics(i))

@@ -43,8 +43,12 @@ DEFAULT_TOPICS: tuple[str, ...] = (
 )
 # ``topics: ['all']`` records every (non-hidden) topic, re-checking the graph periodically.
 ALL_TOPICS = 'all'
-# Subscription queue depth: deep enough that bursts after a stall drop nothing.
-QOS_DEPTH = 1000
+# Subscription queue depth. The reader's queue is all that holds messages while the
+# recorder's executor is busy (a flush, a stall of this process, or a publisher sharing its
+# thread in a test): a keep-last queue that fills drops its oldest message. 5000 (seconds of
+# backlog at the stack's rates) is the most Fast DDS keeps without a resource-limits
+# profile: its default max_samples is 5000, and a deeper keep-last queue still stops there.
+QOS_DEPTH = 5000
 # Seconds between graph checks while listed topics still lack a publisher.
 DISCOVERY_PERIOD = 0.1
 # Seconds between graph checks when recording every topic.
