@@ -35,6 +35,8 @@ pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[1]
 RATE_HZ = 1000
 DURATION_S = 10.0
+# Most messages per topic the talker may run ahead of the recorder (< its history depth).
+BACKLOG = 500
 
 
 def stamp(i: int) -> Time:
@@ -110,28 +112,33 @@ def test_records_every_message_of_four_topics_at_1khz(context: Context, tmp_path
         start = time.monotonic()
         wall_start = time.time_ns()
 
+        resolved = {name: rec.resolve_topic_name(name) for name in STREAMS}
+        total = int(DURATION_S * RATE_HZ)
+
         def publish_due() -> None:
-            # Catch up on what is due, so a stalled VM changes the burst size, not the rate.
+            # Catch up on what is due, so a stalled VM changes the burst size, not the rate;
+            # but never run more than BACKLOG ahead of what the recorder has taken: the
+            # publisher's own keep-last history (depth 1000) would otherwise overwrite
+            # unacknowledged messages on a machine too loaded to keep up, and the test would
+            # measure its own publisher instead of the recorder.
             due = int(min(time.monotonic() - start, DURATION_S) * RATE_HZ)
             for name, publisher in publishers.items():
                 make = STREAMS[name][1]
-                while sent[name] < due:
+                limit = min(due, rec.counts.get(resolved[name], 0) + BACKLOG)
+                while sent[name] < limit:
                     publisher.publish(make(sent[name]))
                     sent[name] += 1
 
         talker.create_timer(0.005, publish_due, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        spin_until(executor, lambda: time.monotonic() - start > DURATION_S + 0.02,
-                   DURATION_S + 5.0)
-        publish_due()
-        resolved = {name: rec.resolve_topic_name(name) for name in STREAMS}
         assert spin_until(executor, lambda: all(
-            rec.counts.get(resolved[n], 0) >= sent[n] for n in STREAMS), 10.0), rec.counts
+            rec.counts.get(resolved[n], 0) >= total for n in STREAMS), DURATION_S + 60.0), \
+            (rec.counts, sent)
         wall_end = time.time_ns()
     finally:
         rec.destroy_node()  # closes the bag
         talker.destroy_node()
     expected = {resolved[name]: count for name, count in sent.items()}
-    assert all(count >= RATE_HZ * DURATION_S * 0.99 for count in sent.values()), sent
+    assert all(count == total for count in sent.values()), sent
     assert rec.counts == expected
     assert read_counts(bag) == expected
     info = read_metadata(bag)
