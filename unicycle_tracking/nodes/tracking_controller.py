@@ -24,6 +24,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
+from lifecycle_msgs.srv import ChangeState
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
@@ -57,6 +59,10 @@ class TrackingController(LifecycleNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('tracking_controller', **kwargs)
+        # rclpy raises RCLError out of the spin loop for a transition that is invalid in the
+        # current state (activate while active, ...), which would end the node: refuse it.
+        self._serve_change_state = self._service_change_state.callback
+        self._service_change_state.callback = self._on_change_state
         declare_parameters(self, self.PARAMETERS)
         params = parameter_values(self, self.PARAMETERS)
         scenario = scenario_from_params(params, source=f'node {self.get_name()}')
@@ -110,6 +116,28 @@ class TrackingController(LifecycleNode):
             self.trigger_activate()
 
     # -- lifecycle -------------------------------------------------------------------------
+
+    def _on_change_state(self, request: ChangeState.Request, response: ChangeState.Response
+                         ) -> ChangeState.Response:
+        """Serve change_state: a transition invalid in the current state is refused, logged."""
+        transition = request.transition
+        available = [(tid, label) for tid, label, *_ in self._state_machine.available_transitions]
+        valid = any(label == transition.label if transition.label else tid == transition.id
+                    for tid, label in available)
+        if valid:
+            try:
+                return self._serve_change_state(request, response)
+            except _rclpy.RCLError as exc:  # not expected once checked; never let it end the node
+                reason = ' '.join(str(exc).split())
+        else:
+            reason = 'valid now: ' + (', '.join(f'{label} ({tid})' for tid, label in available)
+                                      or 'none')
+        state = self._state_machine.current_state[1]
+        asked = transition.label or f'id {transition.id}'
+        self.get_logger().warning(f'refused lifecycle transition {asked} in state {state}: '
+                                  f'{reason}')
+        response.success = False
+        return response
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True

@@ -6,10 +6,11 @@ import math
 from typing import Any, Iterable
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ..core.errors import ScenarioError
 from ..core.scenario import PARAMETERS, ParamSpec, check_value
 
 __all__ = ['declare_parameters', 'parameter_values', 'profile_parameter_names']
@@ -52,12 +53,22 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
 def declare_parameters(node: Node, names: Iterable[str]) -> None:
     """Declare each named schema parameter with its type, default and descriptor.
 
-    Parameters without a default (term arrays) are declared statically typed and unset.
+    Parameters without a default (term arrays) are declared statically typed and unset. An
+    override that rclpy refuses (wrong type, outside the descriptor's range) raises
+    ScenarioError naming the node and the parameter, in the schema's words.
     """
     for name in names:
         spec = PARAMETERS[name]
         value: Any = _TYPES[spec.type] if spec.default is None else spec.default
-        node.declare_parameter(name, value, descriptor(spec))
+        try:
+            node.declare_parameter(name, value, descriptor(spec))
+        except ParameterException as exc:
+            where = f'node {node.get_name()}'
+            override = node._parameter_overrides.get(name)
+            if override is not None:
+                check_value(spec, override.value, where)  # raises with the schema's reason
+            reason = ' '.join(str(exc).split())
+            raise ScenarioError(f'{where}: {name}: {reason}') from None
 
 
 def parameter_values(node: Node, names: Iterable[str]) -> dict[str, Any]:

@@ -115,8 +115,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         spin_until(executor, [node], lambda: not rclpy.ok())
     except KeyboardInterrupt:
         pass
-    except (CoreError, BagError, ParameterException) as exc:
-        print(f'error: {exc}', file=sys.stderr)
+    except (CoreError, BagError, *ParameterException) as exc:
+        print(f'error: {_one_line(exc)}', file=sys.stderr)
         status = 1
     finally:
         if node is not None:
@@ -126,6 +126,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def _one_line(exc: BaseException) -> str:
+    """Return an exception's message on one line (rclpy's may span several)."""
+    return ' '.join(str(exc).split())
 
 
 @contextlib.contextmanager
