@@ -68,17 +68,19 @@ class RunProcess:
 
     def output(self) -> str:
         """Return everything the run printed so far."""
-        self._out.flush()
+        if not self._out.closed:
+            self._out.flush()
         return self.out_path.read_text(errors='replace')
 
     def child(self, name: str) -> int | None:
-        """Return the pid of the run's child whose command line names `name`, if any."""
+        """Return the pid of the run's child that runs the executable `name`, if any."""
         for pid in children_of(self.proc.pid):
             try:
-                cmdline = (Path('/proc') / str(pid) / 'cmdline').read_bytes()
+                argv = (Path('/proc') / str(pid) / 'cmdline').read_bytes().split(b'\0')
             except OSError:
                 continue
-            if name in cmdline.decode(errors='replace'):
+            # The executable, or its script after the interpreter, or `ros2 run pkg name`.
+            if name.encode() in [arg.rsplit(b'/', 1)[-1] for arg in argv[:4]]:
                 return pid
         return None
 

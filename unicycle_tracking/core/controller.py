@@ -5,7 +5,11 @@ messages; everything it decides is decided here, so it is tested without rclpy.
 
 Inputs are checked in this order, and a rejected message is counted by reason and dropped:
 `non_finite` (NaN or Inf anywhere), `quaternion` (norm off 1 by more than 1e-3),
-`duplicate` (stamp equal to the last accepted one), `out_of_order` (older stamp).
+`future` (stamped more than `stamp_tolerance` ahead of the node clock; otherwise one message
+stamped far ahead would make every later one out of order), `stale` (odometry stamped more
+than `stamp_tolerance` behind it), `duplicate` (stamp equal to the last accepted one),
+`out_of_order` (older stamp). The clock checks apply when the caller passes `now_ns` (the
+node does in realtime; in lockstep the stamps are the sim time itself).
 """
 
 from __future__ import annotations
@@ -100,8 +104,11 @@ class TrackingCore:
         limits: CommandLimits | None = None,
         exact_alignment: bool = False,
         max_extrapolation: float = 0.1,
+        stamp_tolerance: float = math.inf,
     ) -> None:
         self.gains = gains
+        # Seconds a stamp may lie ahead of (or, for odometry, behind) the clock passed in.
+        self.stamp_tolerance = stamp_tolerance
         self.limits = limits or CommandLimits()
         self.monitor = BoundMonitor(gains, envelope, q1_factor=q1_factor)
         self.references = ReferenceBuffer(max_extrapolation=max_extrapolation)
@@ -158,19 +165,29 @@ class TrackingCore:
             return ''
         return 'duplicate' if stamp_ns == last else 'out_of_order'
 
+    def _check_clock(self, stamp_ns: int, now_ns: int | None, *, stale: bool) -> str:
+        if now_ns is None:
+            return ''
+        ahead = (stamp_ns - now_ns) * 1e-9
+        if ahead > self.stamp_tolerance:
+            return 'future'
+        return 'stale' if stale and -ahead > self.stamp_tolerance else ''
+
     def _reject(self, kind: str, reason: str) -> str:
         self.dropped[f'{kind}:{reason}'] += 1
         return reason
 
     def accept_odometry(self, stamp_ns: int, x: float, y: float,
-                        quaternion: tuple[float, float, float, float]) -> str:
+                        quaternion: tuple[float, float, float, float], *,
+                        now_ns: int | None = None) -> str:
         """Take a robot pose; return '' if accepted, else the reason it was dropped."""
         if not all(math.isfinite(value) for value in (x, y, *quaternion)):
             return self._reject('odom', 'non_finite')
         theta = quaternion_yaw(*quaternion)
         if theta is None:
             return self._reject('odom', 'quaternion')
-        reason = self._check_order(stamp_ns, self.odom[0] if self.odom else None)
+        reason = (self._check_clock(stamp_ns, now_ns, stale=True)
+                  or self._check_order(stamp_ns, self.odom[0] if self.odom else None))
         if reason:
             return self._reject('odom', reason)
         self.odom = (stamp_ns, x, y, theta)
@@ -178,14 +195,15 @@ class TrackingCore:
 
     def accept_reference_pose(self, stamp_ns: int, x: float, y: float,
                               quaternion: tuple[float, float, float, float],
-                              v: float, omega: float) -> str:
+                              v: float, omega: float, *, now_ns: int | None = None) -> str:
         """Take a reference pose and twist; it joins the buffer with its accelerations."""
         if not all(math.isfinite(value) for value in (x, y, v, omega, *quaternion)):
             return self._reject('reference', 'non_finite')
         theta = quaternion_yaw(*quaternion)
         if theta is None:
             return self._reject('reference', 'quaternion')
-        reason = self._check_order(stamp_ns, self._last_ref_stamp)
+        reason = (self._check_clock(stamp_ns, now_ns, stale=False)
+                  or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
             return self._reject('reference', reason)
         anchored = self._anchored(x, y, theta)
@@ -196,11 +214,13 @@ class TrackingCore:
         self._assemble(stamp_ns)
         return ''
 
-    def accept_reference_accel(self, stamp_ns: int, dv: float, domega: float) -> str:
+    def accept_reference_accel(self, stamp_ns: int, dv: float, domega: float, *,
+                               now_ns: int | None = None) -> str:
         """Take the reference's (v_r', omega_r') for a stamp."""
         if not (math.isfinite(dv) and math.isfinite(domega)):
             return self._reject('reference_accel', 'non_finite')
-        reason = self._check_order(stamp_ns, self._last_ref_stamp)
+        reason = (self._check_clock(stamp_ns, now_ns, stale=False)
+                  or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
             return self._reject('reference_accel', reason)
         self._pending_accel[stamp_ns] = (dv, domega)

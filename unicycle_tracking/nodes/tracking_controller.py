@@ -23,8 +23,8 @@ from typing import Any, Sequence
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import SetParametersResult
 from lifecycle_msgs.srv import ChangeState
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -77,7 +77,7 @@ class TrackingController(LifecycleNode):
             q1_factor=float(params.get('monitor.q1_factor', 1.0)),
             limits=CommandLimits(*(float(params.get(f'limits.{n}', float('inf')))
                                    for n in ('v_max', 'omega_max', 'accel_max', 'alpha_max'))),
-            exact_alignment=self.mode == 'lockstep')
+            exact_alignment=self.mode == 'lockstep', stamp_tolerance=self.odom_timeout)
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
         self.active = False
@@ -175,16 +175,13 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['odom:malformed'] += 1
             return
-        if self.mode != 'lockstep':
-            age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
-            if age > self.odom_timeout:
-                self.core.dropped['odom:stale'] += 1
-                return
-        reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw))
+        # Realtime: odometry more than odom_timeout behind or ahead of the clock is dropped.
+        reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw), now_ns=self._now())
         if reason == 'duplicate' and self.mode == 'lockstep':
             self._resend(stamp_ns)  # the plant re-sent a step whose answer was lost
             return
         if reason:
+            self._warn_future('odom', reason, stamp_ns)
             self._report_if_changed()
             return
         self.odom_received = time.monotonic()
@@ -200,7 +197,9 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['reference:malformed'] += 1
             return
-        self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega)
+        reason = self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega,
+                                                 now_ns=self._now())
+        self._warn_future('reference', reason, stamp_ns)
         if self.mode == 'lockstep':
             self._control()
 
@@ -210,9 +209,21 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['reference_accel:malformed'] += 1
             return
-        self.core.accept_reference_accel(stamp_ns, dv, domega)
+        reason = self.core.accept_reference_accel(stamp_ns, dv, domega, now_ns=self._now())
+        self._warn_future('reference/accel', reason, stamp_ns)
         if self.mode == 'lockstep':
             self._control()
+
+    def _now(self) -> int | None:
+        """Return the node clock for the stamp checks: realtime only (lockstep stamps are time)."""
+        return None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
+
+    def _warn_future(self, topic: str, reason: str, stamp_ns: int) -> None:
+        if reason == 'future':
+            ahead = (stamp_ns - self.get_clock().now().nanoseconds) * 1e-9
+            self.get_logger().warning(
+                f'{topic} stamped {ahead:.3f} s ahead of the node clock (> odom_timeout = '
+                f'{self.odom_timeout:g} s): dropped', throttle_duration_sec=1.0)
 
     # -- control ---------------------------------------------------------------------------
 
@@ -294,7 +305,7 @@ class TrackingController(LifecycleNode):
                                    f'bounds recomputed (s = {self.core.monitor.bounds.s:.3f})')
         for param in params:
             if param.name == 'odom_timeout':
-                self.odom_timeout = float(param.value)
+                self.odom_timeout = self.core.stamp_tolerance = float(param.value)
         return SetParametersResult(successful=True)
 
     # -- diagnostics -----------------------------------------------------------------------

@@ -50,11 +50,12 @@ def _die_with_parent() -> None:
 def child_environment(plan: RunPlan, base: dict[str, str] | None = None) -> dict[str, str]:
     """Return the environment of the run's processes: `base` (os.environ) with plan.env.
 
-    Without a discovery range in the plan (--network), the user's own setting is dropped.
+    The variables in plan.unset are removed: ROS_STATIC_PEERS on this host only (the
+    default), the user's discovery range with --network.
     """
     env = {**(os.environ if base is None else base), **plan.env}
-    if 'ROS_AUTOMATIC_DISCOVERY_RANGE' not in plan.env:
-        env.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
+    for name in plan.unset:
+        env.pop(name, None)
     return env
 
 
@@ -119,10 +120,13 @@ def print_plan(plan: RunPlan, out: IO[str]) -> None:
     """Print the launcher and each node's exact command."""
     launcher = plan.nodes[0].launcher if plan.nodes else '-'
     env = ' '.join(f'{k}={v}' for k, v in plan.env.items())
+    unset = [name for name in plan.unset if name in os.environ]
     print(f'launcher: {launcher}' + (' (ros2 CLI on PATH)' if launcher == 'ros2 run' else
                                      ' (no ros2 CLI: lib/unicycle_tracking/<exe> from the '
                                      'ament index, as ros2 run does)'), file=out)
-    print(f'environment: {env}', file=out)
+    print(f'environment: {env}' + (f'; unset: {" ".join(unset)}' if unset else ''), file=out)
+    if unset:
+        env = shlex.join(['env', *(a for name in unset for a in ('-u', name))]) + ' ' + env
     for node in plan.nodes:
         print(f'  {node.name}: {env} {shlex.join(node.argv)}', file=out)
     if plan.bag_path:

@@ -59,6 +59,8 @@ class RunPlan:
     duration: float
     realtime: bool
     env: dict[str, str]
+    # Variables removed from the environment of the children and of the run's own watcher.
+    unset: tuple[str, ...] = ()
 
 
 def _param(name: str, value: Any) -> list[str]:
@@ -111,7 +113,11 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
         launcher, argv = node_command(exe, args, use_ros2_cli=options.use_ros2_cli)
         nodes.append(NodeSpec(exe, launcher, argv))
     env = {'ROS_DOMAIN_ID': str(domain_id)}
-    if not options.network:
+    if options.network:
+        unset: tuple[str, ...] = ('ROS_AUTOMATIC_DISCOVERY_RANGE',)  # the user's LOCALHOST
+    else:
+        # On this host only: no discovery beyond it, and no RTPS to the user's static peers.
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        unset = ('ROS_STATIC_PEERS',)
     return RunPlan(nodes=nodes, bag_path=bag_path, log_dir=log_dir,
-                   duration=scenario.duration, realtime=realtime, env=env)
+                   duration=scenario.duration, realtime=realtime, env=env, unset=unset)

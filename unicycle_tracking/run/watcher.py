@@ -25,14 +25,16 @@ READY_TIMEOUT = 60.0
 
 
 @contextlib.contextmanager
-def _environment(values: Mapping[str, str]) -> Iterator[None]:
-    """Set `values` in os.environ for the duration, then restore it exactly.
+def _environment(values: Mapping[str, str], unset: tuple[str, ...] = ()) -> Iterator[None]:
+    """Set `values` in os.environ and remove `unset` for the duration, then restore it exactly.
 
-    rcl reads the discovery settings (ROS_AUTOMATIC_DISCOVERY_RANGE, ...) from the
-    environment when a context is initialised, and rclpy offers no argument for them.
+    rcl reads the discovery settings (ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_STATIC_PEERS) from
+    the environment when a context is initialised, and rclpy offers no argument for them.
     """
-    saved = {key: os.environ.get(key) for key in values}
+    saved = {key: os.environ.get(key) for key in (*values, *unset)}
     os.environ.update(values)
+    for key in unset:
+        os.environ.pop(key, None)
     try:
         yield
     finally:
@@ -51,7 +53,7 @@ class GraphWatcher:
 
         self.plan = plan
         self.context = Context()
-        with _environment(plan.env):
+        with _environment(plan.env, plan.unset):
             rclpy.init(context=self.context, domain_id=int(plan.env['ROS_DOMAIN_ID']))
         self.node = Node('unicycle_tracking_run', context=self.context)
         self.executor = EventsExecutor(context=self.context)
