@@ -211,9 +211,12 @@ def _salvaged_copy(bag: Path, workdir: Path) -> tuple[Path, str]:
         report = repair_bag(copy)
     except BagError as exc:
         raise InspectError(f'{bag}: cannot salvage the bag: {exc}') from None
-    return copy, (f'the bag is unfinished: inspected a repaired temporary copy '
-                  f'({report.message_count} messages recovered, {report.bytes_discarded} '
-                  f'bytes discarded); run `unicycle-tracking bag repair {bag}` to fix it')
+    lost = sum(f.messages_lost for f in report.files)
+    return copy, (f'the bag is unfinished or damaged: inspected a repaired temporary copy '
+                  f'({report.message_count} messages recovered, '
+                  + (f'{lost} lost in corrupt chunks, ' if lost else '')
+                  + f'{report.bytes_discarded} bytes discarded); '
+                  f'run `unicycle-tracking bag repair {bag}` to fix it')
 
 
 # ---------------------------------------------------------------------------------------
@@ -584,14 +587,20 @@ def inspect_bag(
                     + REPAIR_HINT.format(bag=folder))
             target, warning = _salvaged_copy(folder, Path(tmp))
             warnings.append(warning)
-        try:
-            run = load_run(target, source.gains, names=names)
-            health = _health_pass(target, names)
-        except BagReadError as exc:
-            raise InspectError(str(exc).replace(str(target), str(folder))) from None
-        except Exception as exc:  # rosbags raises many types for damaged data
-            raise InspectError(f'{folder}: cannot read the bag: {exc}; '
-                               + REPAIR_HINT.format(bag=folder)) from None
+        while True:
+            try:
+                run = load_run(target, source.gains, names=names)
+                health = _health_pass(target, names)
+                break
+            except BagReadError as exc:
+                error = str(exc).replace(str(target), str(folder))
+            except Exception as exc:  # rosbags raises many types for damaged data
+                error = f'{folder}: cannot read the bag: {exc}; ' + REPAIR_HINT.format(bag=folder)
+            if not salvage or target != folder:
+                raise InspectError(error)
+            # A finished bag with damaged data (a chunk's CRC): inspect a repaired copy.
+            target, warning = _salvaged_copy(folder, Path(tmp))
+            warnings.append(warning)
     return _measure(Path(bag), target, source, names, run, health, warnings)
 
 

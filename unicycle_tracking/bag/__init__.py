@@ -5,6 +5,7 @@ from __future__ import annotations
 from .errors import (
     BagError,
     BagExistsError,
+    BagLockedError,
     BagNotFoundError,
     BagRepairError,
     BagWriterClosedError,
@@ -34,6 +35,7 @@ __all__ = [
     'DEFAULT_FLUSH_INTERVAL',
     'BagError',
     'BagExistsError',
+    'BagLockedError',
     'BagNotFoundError',
     'BagRepairError',
     'BagWriter',

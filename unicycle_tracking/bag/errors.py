@@ -5,6 +5,7 @@ from __future__ import annotations
 __all__ = [
     'BagError',
     'BagExistsError',
+    'BagLockedError',
     'BagNotFoundError',
     'BagRepairError',
     'BagWriterClosedError',
@@ -48,6 +49,10 @@ class InvalidTopicError(BagError, ValueError):
 
 class InvalidQosError(BagError, ValueError):
     """A QoS profile has an unknown policy value or a malformed field."""
+
+
+class BagLockedError(BagError):
+    """The bag is still being written: its writer holds a lock on the file."""
 
 
 class BagNotFoundError(BagError, FileNotFoundError):

@@ -2,24 +2,27 @@
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
+import fcntl
 from io import BytesIO
 import os
 from pathlib import Path
 import struct
-from typing import BinaryIO
+from typing import BinaryIO, Iterator
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Attachment, Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import breakup_chunk
+from mcap.records import Attachment, Channel, Chunk, Message, MessageIndex, Metadata, Schema
+from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
 from mcap.summary import Summary
 import yaml
 
 from .errors import (
     BagError,
+    BagLockedError,
     BagNotFoundError,
     BagRepairError,
     EmptyBagError,
@@ -58,6 +61,8 @@ class FileRepair:
     bytes_discarded: int = 0
     # Complete chunks dropped because they failed to decompress or their CRC did not match.
     chunks_discarded: int = 0
+    # Messages in those chunks (from the message indexes that follow them), lost with them.
+    messages_lost: int = 0
     # Where the original was kept (``*.mcap.broken``); None if untouched.
     backup_path: Path | None = None
 
@@ -110,7 +115,11 @@ class RepairReport:
             return f'{self.bag}: the MCAP data is intact ({counts}); {verb} metadata.yaml'
         verb = 'would recover' if self.dry_run else 'recovered'
         kept = ', '.join(f.backup_path.name for f in self.files if f.backup_path is not None)
-        return (f'{self.bag}: {verb} {counts}; {self.bytes_discarded} bytes discarded'
+        chunks = sum(f.chunks_discarded for f in self.files)
+        lost = sum(f.messages_lost for f in self.files)
+        return (f'{self.bag}: {verb} {counts}; '
+                + (f'{chunks} corrupt chunk(s) dropped, {lost} messages lost; ' if chunks else '')
+                + f'{self.bytes_discarded} bytes discarded'
                 + (f'; original kept as {kept}' if kept else ''))
 
 
@@ -118,8 +127,10 @@ def repair_bag(path: str | os.PathLike[str], *, dry_run: bool = False) -> Repair
     """Repair a bag whose writer died: rebuild each unfinished .mcap and metadata.yaml.
 
     ``path`` is a bag directory (every ``*.mcap`` in it is checked) or one .mcap file. A file
-    without a valid summary and footer is read record by record up to its first incomplete
-    record; every complete message (chunks whose CRC checks) is written to a new, valid MCAP
+    still being written (its recorder holds a flock on it) is refused. A file without a valid
+    summary and footer, or with a chunk whose CRC does not match, is read record by record up
+    to its first incomplete record; a corrupt chunk is dropped (its messages counted as lost),
+    and every complete message (chunks whose CRC checks) is written to a new, valid MCAP
     file with summary, indexes and statistics, and the original is renamed to
     ``*.mcap.broken``: nothing is deleted. metadata.yaml is then rewritten from what the files
     hold (a previous one is kept as ``metadata.yaml.broken``). A bag that is already fine is
@@ -129,21 +140,29 @@ def repair_bag(path: str | os.PathLike[str], *, dry_run: bool = False) -> Repair
         BagNotFoundError: ``path`` does not exist.
         EmptyBagError: No .mcap file, or an empty one.
         NotAnMcapError: A file does not start with the MCAP magic.
+        BagLockedError: A file is still being written.
         BagRepairError: The repaired files could not be written.
 
     """
     bag, files = _locate(Path(path))
     for file in files:
         _check_magic(file)
+    with contextlib.ExitStack() as locks:
+        for file in files:
+            locks.enter_context(_locked(file))
+        return _repair(bag, files, dry_run=dry_run)
+
+
+def _repair(bag: Path, files: list[Path], *, dry_run: bool) -> RepairReport:
     repairs: list[FileRepair] = []
     infos: list[tuple[list[TopicInfo], FileInfo]] = []
     for file in files:
-        summary = _intact_summary(file)
-        if summary is not None:
+        summary, crc_ok = _read_summary(file)
+        if summary is not None and crc_ok:
             topics, info = _describe(file, summary)
             repairs.append(FileRepair(file, True, {t.name: t.message_count for t in topics}))
         else:
-            repair, topics, info = _salvage(file, dry_run=dry_run)
+            repair, topics, info = _salvage(file, dry_run=dry_run, summary=summary)
             repairs.append(repair)
         infos.append((topics, info))
     metadata_path = bag / 'metadata.yaml'
@@ -192,23 +211,75 @@ def _check_magic(file: Path) -> None:
         raise NotAnMcapError(f'{file}: not an MCAP file (it does not start with the MCAP magic)')
 
 
-def _intact_summary(file: Path) -> Summary | None:
-    """Return the file's summary if it has a valid footer and statistics, else None."""
+@contextlib.contextmanager
+def _locked(file: Path) -> Iterator[None]:
+    """Hold an exclusive flock on `file`; BagLockedError if a writer holds one."""
+    try:
+        handle = file.open('rb')
+    except OSError as exc:
+        raise BagRepairError(f'{file}: cannot read: {exc.strerror}') from None
+    with handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _lock_holder(file)
+            raise BagLockedError(
+                f'{file}: the bag is still being written ({holder or "locked by its writer"}); '
+                'repair it after its recorder has stopped') from None
+        yield
+
+
+def _lock_holder(file: Path) -> str:
+    """Name the process that holds a flock on `file`, from /proc/locks ('' if unknown)."""
+    try:
+        inode = file.stat().st_ino
+        lines = Path('/proc/locks').read_text().splitlines()
+    except OSError:
+        return ''
+    for line in lines:
+        fields = line.split()
+        if len(fields) > 5 and fields[1] == 'FLOCK' and fields[5].endswith(f':{inode}'):
+            pid = fields[4]
+            with contextlib.suppress(OSError):
+                name = Path(f'/proc/{pid}/comm').read_text().strip()
+                return f'pid {pid}, {name}'
+            return f'pid {pid}'
+    return ''
+
+
+_READ_ERRORS = (McapError, OSError, ValueError, EOFError, struct.error, UnicodeDecodeError)
+
+
+def _read_summary(file: Path) -> tuple[Summary | None, bool]:
+    """Return (summary, chunks ok) of a file; summary None without footer and statistics.
+
+    chunks ok is whether every indexed chunk's CRC matches.
+    """
     try:
         with file.open('rb') as stream:
             stream.seek(0, os.SEEK_END)
             if stream.tell() < 2 * len(MAGIC) + 29:
-                return None
+                return None, False
             stream.seek(-len(MAGIC), os.SEEK_END)
             if stream.read(len(MAGIC)) != MAGIC:
-                return None
+                return None, False
             stream.seek(0)
             summary = make_reader(stream).get_summary()
-    except (McapError, OSError, ValueError, EOFError, struct.error, UnicodeDecodeError):
-        return None
-    if summary is None or summary.statistics is None:
-        return None
-    return summary
+            if summary is None or summary.statistics is None:
+                return None, False
+            try:
+                for index in summary.chunk_indexes:
+                    stream.seek(index.chunk_start_offset)
+                    opcode, length = _RECORD_HEADER.unpack(stream.read(_RECORD_HEADER.size))
+                    chunk = Chunk.read(ReadDataStream(BytesIO(stream.read(length))))
+                    if opcode != Opcode.CHUNK:
+                        return summary, False
+                    get_chunk_data_stream(chunk, validate_crc=True)  # raises on a mismatch
+            except _READ_ERRORS:
+                return summary, False
+    except _READ_ERRORS:
+        return None, False
+    return summary, True
 
 
 def _metadata_ok(path: Path, files: list[Path]) -> bool:
@@ -356,15 +427,19 @@ class _Salvager:
         return FileInfo(name, self.start_ns, self.end_ns - self.start_ns, count)
 
 
-def _read_records(stream: BinaryIO, size: int, salvager: _Salvager) -> tuple[int, int, int]:
-    """Feed every complete record to ``salvager``; return (good end, bad bytes, bad chunks).
+def _read_records(stream: BinaryIO, size: int, salvager: _Salvager
+                  ) -> tuple[int, int, int, int]:
+    """Feed every complete record to ``salvager``.
 
-    The good end is the offset after the last complete data record, or the file size if the
-    data section ended properly (then only the summary, which is rebuilt, was unreadable).
+    Returns (good end, bad bytes, bad chunks, messages lost). The good end is the offset after
+    the last complete data record, or the file size if the data section ended properly (then
+    only the summary, which is rebuilt, was unreadable). The messages of a bad chunk are
+    counted from the message index records that follow it.
     """
     stream.seek(len(MAGIC))
     good_end = min(len(MAGIC), size)
-    bad_bytes = bad_chunks = 0
+    bad_bytes = bad_chunks = lost = 0
+    after_bad_chunk = False
     while True:
         head = stream.read(_RECORD_HEADER.size)
         if len(head) < _RECORD_HEADER.size:
@@ -379,11 +454,18 @@ def _read_records(stream: BinaryIO, size: int, salvager: _Salvager) -> tuple[int
         if opcode in (Opcode.DATA_END, Opcode.FOOTER):
             good_end = size
             break
-        if not _handle(opcode, body, salvager, record_size):
+        if opcode == Opcode.MESSAGE_INDEX:
+            if after_bad_chunk:
+                with contextlib.suppress(McapError, ValueError, EOFError, struct.error):
+                    lost += len(MessageIndex.read(ReadDataStream(BytesIO(body))).records)
+        elif not _handle(opcode, body, salvager, record_size):
             bad_bytes += record_size
             bad_chunks += opcode == Opcode.CHUNK
+            after_bad_chunk = opcode == Opcode.CHUNK
+        else:
+            after_bad_chunk = False
         good_end = stream.tell()
-    return good_end, bad_bytes, bad_chunks
+    return good_end, bad_bytes, bad_chunks, lost
 
 
 def _handle(opcode: int, body: bytes, salvager: _Salvager, record_size: int) -> bool:
@@ -417,19 +499,28 @@ def _handle(opcode: int, body: bytes, salvager: _Salvager, record_size: int) -> 
     return True
 
 
-def _salvage(file: Path, *, dry_run: bool) -> tuple[FileRepair, list[TopicInfo], FileInfo]:
+def _salvage(file: Path, *, dry_run: bool, summary: Summary | None = None
+             ) -> tuple[FileRepair, list[TopicInfo], FileInfo]:
     tmp = file.with_name(file.name + '.repairing')
     if not dry_run and tmp.exists():
         tmp.unlink()  # our own leftover from an interrupted repair, never original data
     salvager = _Salvager(None if dry_run else tmp)
+    if summary is not None:
+        # A finished file: its summary lists every schema and channel, so the messages of
+        # good chunks survive even when the chunk that defined their channel is corrupt.
+        for schema in summary.schemas.values():
+            salvager.schema(schema)
+        for channel in summary.channels.values():
+            salvager.channel(channel)
     size = file.stat().st_size
     try:
         with file.open('rb') as stream:
-            good_end, bad_bytes, bad_chunks = _read_records(stream, size, salvager)
+            good_end, bad_bytes, bad_chunks, lost = _read_records(stream, size, salvager)
         info = salvager.file_info(file.name)
         topics = list(salvager.topics.values())
         repair = FileRepair(file, False, dict(salvager.counts),
-                            size - good_end + bad_bytes + salvager.orphan_bytes, bad_chunks)
+                            size - good_end + bad_bytes + salvager.orphan_bytes, bad_chunks,
+                            lost)
         if dry_run:
             return repair, topics, info
         sink = salvager.sink

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+import fcntl
 from importlib.metadata import PackageNotFoundError, version
 import math
 import operator
@@ -177,6 +178,9 @@ class _McapFile:
         self.message_count = 0
         self._schemas: dict[str, int] = {}
         self._stream: BinaryIO = path.open('xb')
+        # Held while the file is written (the kernel drops it when the writer dies, however):
+        # repair_bag refuses a locked file.
+        fcntl.flock(self._stream, fcntl.LOCK_EX | fcntl.LOCK_NB)
         try:
             self._writer = McapWriter(self._stream, chunk_size=chunk_size,
                                       compression=_COMPRESSION[compression])

@@ -278,15 +278,30 @@ class Recorder(Node):
             f'{self._bag.path}' + (f' ({detail})' if detail else '')
             + (f'; never published: {", ".join(missing)}' if missing else ''))
 
+    def quiet(self) -> bool:
+        """Return whether no subscribed topic has a publisher any more."""
+        return all(sub.get_publisher_count() == 0
+                   for sub in self._subscriptions_by_topic.values())
+
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node."""
         self.close()
         super().destroy_node()
 
 
+# Seconds the recorder keeps recording at most after its `run` died: the other nodes got
+# SIGTERM at the same moment, and the controller sends its zero command on the way out. It
+# stops sooner once no recorded topic has a publisher left (see Recorder.quiet).
+PARENT_GRACE = 3.0
+
+
 def main(args: list[str] | None = None) -> int:
-    """Run the recorder until SIGINT or SIGTERM, then finish the bag; return the exit status."""
-    return run_node(Recorder, args)
+    """Run the recorder until SIGINT or SIGTERM, then finish the bag; return the exit status.
+
+    If `unicycle-tracking run` dies, the recorder goes on recording (the controller's zero
+    command) until its publishers are gone, PARENT_GRACE seconds at most, then finishes.
+    """
+    return run_node(Recorder, args, linger=PARENT_GRACE)
 
 
 if __name__ == '__main__':

@@ -33,12 +33,16 @@ from rclpy.signals import SignalHandlerOptions
 from ..bag.errors import BagError
 from ..core.errors import CoreError
 
-__all__ = ['NodeStack', 'Ticker', 'private_context', 'run_node', 'spin_until']
+__all__ = ['PARENT_GONE', 'NodeStack', 'Ticker', 'private_context', 'run_node', 'spin_until']
 
 # Raised by rclpy when an override does not fit a declared parameter's type or range.
 ParameterException = (InvalidParameterTypeException, InvalidParameterValueException)
 
 IDLE_WAKE = 0.1
+# `unicycle-tracking run` has the kernel send this to the nodes that should outlive it by a
+# grace (the recorder, to record the controller's zero command) if it dies, even by SIGKILL.
+PARENT_GONE = signal.SIGUSR1
+LINGER_DRAIN = 0.2
 
 
 @dataclass
@@ -100,19 +104,44 @@ def _request_stop(signum: int, frame: FrameType | None) -> None:
     _Stop.requested = signal.Signals(signum).name
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Create the node, spin it until SIGINT/SIGTERM, shut down in order; return the status."""
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
+             linger: float = 0.0) -> int:
+    """Create the node, spin it until SIGINT/SIGTERM, shut down in order; return the status.
+
+    With `linger` > 0 the node also stops `linger` seconds after PARENT_GONE arrives, or
+    sooner: LINGER_DRAIN seconds after its `quiet()` (if it has one) first returns True.
+    """
     rclpy.init(args=list(sys.argv if args is None else args),
                signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _request_stop)
     signal.signal(signal.SIGTERM, _request_stop)
+    stop_at = [float('inf')]
+    gone_at = [float('inf')]
+    if linger > 0.0:
+        def parent_gone(signum: int, frame: FrameType | None) -> None:
+            gone_at[0] = min(gone_at[0], time.monotonic())
+            stop_at[0] = min(stop_at[0], gone_at[0] + linger)
+
+        signal.signal(PARENT_GONE, parent_gone)
     node: Node | None = None
     status = 0
     try:
         node = factory()
         executor = EventsExecutor()
         executor.add_node(node)
-        spin_until(executor, [node], lambda: not rclpy.ok())
+        quiet = getattr(node, 'quiet', None)
+
+        def done() -> bool:
+            now = time.monotonic()
+            if stop_at[0] > now + LINGER_DRAIN and stop_at[0] < float('inf') \
+                    and callable(quiet) and quiet():
+                stop_at[0] = now + LINGER_DRAIN  # take what is still queued, then stop
+            return not rclpy.ok() or now >= stop_at[0]
+
+        spin_until(executor, [node], done)
+        if gone_at[0] < float('inf'):
+            node.get_logger().info(f'parent process gone: stopped '
+                                   f'{time.monotonic() - gone_at[0]:.2f} s after it')
     except KeyboardInterrupt:
         pass
     except (CoreError, BagError, *ParameterException) as exc:

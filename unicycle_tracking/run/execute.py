@@ -20,6 +20,9 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import dataclasses
+from dataclasses import dataclass
+import functools
 import json
 import os
 from pathlib import Path
@@ -27,24 +30,24 @@ import shlex
 import signal
 import subprocess
 import sys
-from dataclasses import dataclass
+import tempfile
 from typing import IO, Any
 
 from ..core.scenario import Scenario
 from .domain import domain_lease
-from .plan import NodeSpec, RunError, RunOptions, RunPlan, plan_run
+from .plan import NodeSpec, RunError, RunOptions, RunPlan, default_bag_name, plan_run
 
 __all__ = ['EXIT_INTERRUPTED', 'RunOutcome', 'child_environment', 'execute', 'print_plan',
-           'run_scenario', 'write_run_info']
+           'reserve_bag', 'run_scenario', 'write_run_info']
 
 EXIT_INTERRUPTED = 130
 STOP_TIMEOUT = 10.0
 
 
-def _die_with_parent() -> None:
-    """In the child: get SIGTERM when the parent dies (Linux prctl PR_SET_PDEATHSIG)."""
+def _die_with_parent(signum: int = signal.SIGTERM) -> None:
+    """In the child: get `signum` when the parent dies (Linux prctl PR_SET_PDEATHSIG)."""
     with contextlib.suppress(Exception):
-        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signum)
 
 
 def child_environment(plan: RunPlan, base: dict[str, str] | None = None) -> dict[str, str]:
@@ -70,12 +73,17 @@ class Children:
         self.pgid: int | None = None
 
     def start(self, spec: NodeSpec) -> None:
+        from ..ros.runner import PARENT_GONE
+
         log = (self.log_dir / f'{spec.name}.log').open('wb')
         self.logs[spec.name] = log
+        # If this process dies (even by SIGKILL), the nodes get SIGTERM, but the recorder gets
+        # PARENT_GONE: it records the controller's zero command for a grace, then closes.
         proc = subprocess.Popen(
             spec.argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env=self.env, process_group=0 if self.pgid is None else self.pgid,
-            preexec_fn=_die_with_parent)
+            preexec_fn=functools.partial(
+                _die_with_parent, PARENT_GONE if spec.name == 'recorder' else signal.SIGTERM))
         if self.pgid is None:
             self.pgid = proc.pid
         self.procs[spec.name] = proc
@@ -135,11 +143,21 @@ def print_plan(plan: RunPlan, out: IO[str]) -> None:
 
 
 def execute(plan: RunPlan, *, out: IO[str] = sys.stdout, summary: bool = True) -> int:
-    """Run the plan; return the exit status (0 ok, 1 a node failed, 130 interrupted)."""
+    """Run the plan; return the exit status (0 ok, 1 a node failed, 130 interrupted).
+
+    Node logs go to plan.log_dir, or (no bag) to a temporary directory removed at the end.
+    """
+    if plan.log_dir is not None:
+        plan.log_dir.mkdir(parents=True, exist_ok=True)
+        return _execute(plan, plan.log_dir, out)
+    with tempfile.TemporaryDirectory(prefix='unicycle_tracking-', suffix='.logs') as tmp:
+        return _execute(plan, Path(tmp), out)
+
+
+def _execute(plan: RunPlan, log_dir: Path, out: IO[str]) -> int:
     from .watcher import GraphWatcher
 
-    plan.log_dir.mkdir(parents=True, exist_ok=True)
-    children = Children(plan.log_dir, child_environment(plan))
+    children = Children(log_dir, child_environment(plan))
     interrupted = {'signal': ''}
 
     def on_signal(signum: int, frame: Any) -> None:
@@ -209,7 +227,7 @@ def _absolute(topic: str) -> str:
 
 def write_run_info(plan: RunPlan, options: RunOptions, scenario: Scenario) -> None:
     """Keep the scenario and the plan beside the bag, so that inspect knows the gains."""
-    if plan.bag_path is None:
+    if plan.bag_path is None or plan.log_dir is None:
         return
     info = {
         'scenario': scenario.name, 'scenario_file': str(options.scenario_path.resolve()),
@@ -227,6 +245,41 @@ def write_run_info(plan: RunPlan, options: RunOptions, scenario: Scenario) -> No
     plan.log_dir.mkdir(parents=True, exist_ok=True)
     (plan.log_dir / 'run.json').write_text(json.dumps(info, indent=2) + '\n')
 
+
+
+def reserve_bag(options: RunOptions, scenario: Scenario) -> RunOptions:
+    """Create the run's bag folder and its logs folder exclusively; return the options with it.
+
+    The name is the bag name (or a timestamped one), with -2, -3, ... appended while it is
+    taken, so two runs in the same second and --bag-dir never share a bag or logs. Raises
+    RunError in one line for a --bag-dir that cannot hold a bag.
+    """
+    if not options.record:
+        return options
+    folder = options.bag_dir
+    base = options.bag_name or default_bag_name(scenario)
+    try:
+        if folder.exists() and not folder.is_dir():
+            raise NotADirectoryError
+        folder.mkdir(parents=True, exist_ok=True)
+        for number in range(1, 1000):
+            name = base if number == 1 else f'{base}-{number}'
+            try:
+                (folder / name).mkdir()
+            except FileExistsError:
+                continue
+            try:
+                (folder / f'{name}.logs').mkdir()
+            except FileExistsError:
+                (folder / name).rmdir()
+                continue
+            return dataclasses.replace(options, bag_name=name)
+    except NotADirectoryError:
+        raise RunError(f'--bag-dir {folder}: not a directory') from None
+    except OSError as exc:
+        raise RunError(f'--bag-dir {folder}: cannot create a bag there: '
+                       f'{exc.strerror or exc}') from None
+    raise RunError(f'--bag-dir {folder}: 999 bags named {base}[-N] already exist')
 
 
 @dataclass(frozen=True)
@@ -247,6 +300,7 @@ def run_scenario(options: RunOptions, scenario: Scenario, *, out: IO[str] | None
     """
     out = sys.stdout if out is None else out
     with domain_lease(domain) as leased:
+        options = reserve_bag(options, scenario)
         plan = plan_run(options, scenario, domain_id=leased)
         print(f'{scenario.name}: {scenario.duration:g} s at dt = {scenario.dt:g} s, '
               f"{'realtime' if plan.realtime else 'lockstep sim time'}, "

@@ -14,7 +14,7 @@ from typing import Any
 from ..core.scenario import Scenario
 from .launch import node_command
 
-__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'plan_run']
+__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'default_bag_name', 'plan_run']
 
 
 class RunError(RuntimeError):
@@ -55,7 +55,8 @@ class RunPlan:
 
     nodes: list[NodeSpec]
     bag_path: Path | None
-    log_dir: Path
+    # Beside the bag; None without a bag: execute() then uses a temporary one, removed after.
+    log_dir: Path | None
     duration: float
     realtime: bool
     env: dict[str, str]
@@ -73,12 +74,16 @@ def _param(name: str, value: Any) -> list[str]:
     return ['-p', f'{name}:={text}']
 
 
+def default_bag_name(scenario: Scenario) -> str:
+    """Return the bag name of a run started now (execute.reserve_bag makes it unique)."""
+    return f"{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{scenario.name}"
+
+
 def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunPlan:
     """Build the processes and their arguments for a run (no side effects)."""
-    stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
-    name = options.bag_name or f'{stamp}-{scenario.name}'
+    name = options.bag_name or default_bag_name(scenario)
     bag_path = (options.bag_dir / name).resolve() if options.record else None
-    log_dir = (bag_path.parent / f'{name}.logs') if bag_path else Path(f'/tmp/{name}.logs')
+    log_dir = (bag_path.parent / f'{name}.logs') if bag_path else None
     realtime = options.realtime or options.plant == 'none'
     common = ['--params-file', str(options.scenario_path.resolve())]
     for key, value in options.overrides.items():
