@@ -23,7 +23,9 @@ from typing import Any, Sequence
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
+from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
@@ -55,6 +57,10 @@ class TrackingController(LifecycleNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('tracking_controller', **kwargs)
+        # rclpy raises RCLError out of the spin loop for a transition that is invalid in the
+        # current state (activate while active, ...), which would end the node: refuse it.
+        self._serve_change_state = self._service_change_state.callback
+        self._service_change_state.callback = self._on_change_state
         declare_parameters(self, self.PARAMETERS)
         params = parameter_values(self, self.PARAMETERS)
         where = f'node {self.get_name()}'
@@ -68,7 +74,8 @@ class TrackingController(LifecycleNode):
         self.anchor_to_robot = config.anchor_to_robot
         self.core = TrackingCore(
             scenario.gains, scenario.envelope, q1_factor=config.q1_factor,
-            limits=config.limits, exact_alignment=self.mode == 'lockstep')
+            limits=config.limits, exact_alignment=self.mode == 'lockstep',
+            stamp_tolerance=self.odom_timeout)
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
         self.active = False
@@ -106,6 +113,28 @@ class TrackingController(LifecycleNode):
             self.trigger_activate()
 
     # -- lifecycle -------------------------------------------------------------------------
+
+    def _on_change_state(self, request: ChangeState.Request, response: ChangeState.Response
+                         ) -> ChangeState.Response:
+        """Serve change_state: a transition invalid in the current state is refused, logged."""
+        transition = request.transition
+        available = [(tid, label) for tid, label, *_ in self._state_machine.available_transitions]
+        valid = any(label == transition.label if transition.label else tid == transition.id
+                    for tid, label in available)
+        if valid:
+            try:
+                return self._serve_change_state(request, response)
+            except _rclpy.RCLError as exc:  # not expected once checked; never let it end the node
+                reason = ' '.join(str(exc).split())
+        else:
+            reason = 'valid now: ' + (', '.join(f'{label} ({tid})' for tid, label in available)
+                                      or 'none')
+        state = self._state_machine.current_state[1]
+        asked = transition.label or f'id {transition.id}'
+        self.get_logger().warning(f'refused lifecycle transition {asked} in state {state}: '
+                                  f'{reason}')
+        response.success = False
+        return response
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
@@ -146,17 +175,14 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['odom:malformed'] += 1
             return
-        if self.mode != 'lockstep':
-            age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
-            if age > self.odom_timeout:
-                self.core.dropped['odom:stale'] += 1
-                return
-        reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw))
+        # Realtime: odometry more than odom_timeout behind or ahead of the clock is dropped.
+        reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw), now_ns=self._now())
         if reason == 'resent':
             if self.mode == 'lockstep':
                 self._resend(stamp_ns)  # the plant re-sent a step: its answer was late or lost
             return
         if reason:
+            self._warn_future('odom', reason, stamp_ns)
             self._report_if_changed()
             return
         self.odom_received = time.monotonic()
@@ -172,7 +198,9 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['reference:malformed'] += 1
             return
-        self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega)
+        reason = self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega,
+                                                 now_ns=self._now())
+        self._warn_future('reference', reason, stamp_ns)
         if self.mode == 'lockstep':
             self._control()
 
@@ -182,9 +210,21 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['reference_accel:malformed'] += 1
             return
-        self.core.accept_reference_accel(stamp_ns, dv, domega)
+        reason = self.core.accept_reference_accel(stamp_ns, dv, domega, now_ns=self._now())
+        self._warn_future('reference/accel', reason, stamp_ns)
         if self.mode == 'lockstep':
             self._control()
+
+    def _now(self) -> int | None:
+        """Return the node clock for the stamp checks: realtime only (lockstep stamps are time)."""
+        return None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
+
+    def _warn_future(self, topic: str, reason: str, stamp_ns: int) -> None:
+        if reason == 'future':
+            ahead = (stamp_ns - self.get_clock().now().nanoseconds) * 1e-9
+            self.get_logger().warning(
+                f'{topic} stamped {ahead:.3f} s ahead of the node clock (> odom_timeout = '
+                f'{self.odom_timeout:g} s): dropped', throttle_duration_sec=1.0)
 
     # -- control ---------------------------------------------------------------------------
 
@@ -278,7 +318,7 @@ class TrackingController(LifecycleNode):
                                    f'bounds recomputed (s = {self.core.monitor.bounds.s:.3f})')
         for param in params:
             if param.name == 'odom_timeout':
-                self.odom_timeout = float(param.value)
+                self.odom_timeout = self.core.stamp_tolerance = float(param.value)
         return SetParametersResult(successful=True)
 
     # -- diagnostics -----------------------------------------------------------------------
