@@ -4,8 +4,7 @@
    repetition's loops divided by the loop count; repetitions give the range.
 2. simulate_sampled on the curvilinear scenario (20 s at dt = 0.01: 2000 steps), a fresh
    profile each time: closed-loop steps per second. Also TermsProfile.sample alone at the
-   same 2001 stamps, in order, as the generator samples it (its quadrature is incremental):
-   microseconds per sample.
+   same 2001 stamps, in order, as the generator samples it: microseconds per sample.
 3. core.batch.simulate_batch over N starts (uniform within 0.5 m and 0.5 rad of the paper's
    start), float64 and float32 interleaved, the reference sampled once beforehand (its cost
    is reported apart): N x steps / wall time.

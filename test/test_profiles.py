@@ -92,8 +92,8 @@ def test_terms_pose_matches_independent_integration(make, twist, heading, start)
 @pytest.mark.parametrize(('make', 'twist', 'heading', 'start'), TERMS_CASES)
 def test_terms_stepwise_pose_matches_independent_integration(make, twist, heading,
                                                              start) -> None:
-    # As the simulator and the generator sample it: every t_k = k dt, in order (each sample
-    # integrates from the previous one), over 20 s at dt = 0.01.
+    # As the simulator and the generator sample it: every t_k = k dt, in order, over 20 s at
+    # dt = 0.01.
     profile = make()
     times = [k * 0.01 for k in range(2001)]
     expected = integrate_unicycle(twist, start, times)
@@ -104,22 +104,18 @@ def test_terms_stepwise_pose_matches_independent_integration(make, twist, headin
             assert ref.y == pytest.approx(expected[1, k], abs=1e-9)
 
 
-def test_terms_samples_after_going_back_agree() -> None:
-    # Back in time (as DOP853 does after a rejected step) the integral restarts from a
-    # panel boundary; going on from there agrees with a profile that never went back.
+def test_terms_samples_are_the_same_bits_in_any_order() -> None:
+    # Each sample integrates from the panel boundary below it, whatever came before (say,
+    # DOP853 going back after a rejected step): the same t gives the same sample, bit for bit.
     straight, jumpy = curvilinear(), curvilinear()
     forward = [straight.sample(k * 0.01) for k in range(601)]
     for t in (3.0, 6.0, 2.537, 4.2, 1.0e-3):
         jumpy.sample(t)
-    for k in range(1, 601):
-        a, b = forward[k], jumpy.sample(k * 0.01)
-        assert a.x == pytest.approx(b.x, abs=1e-13)
-        assert a.y == pytest.approx(b.y, abs=1e-13)
+    assert [jumpy.sample(k * 0.01) for k in range(601)] == forward
 
 
 def test_terms_samples_do_not_depend_on_query_order() -> None:
-    # Neither the incremental rule nor the panel cache changes the answer: late-first and
-    # early-first agree.
+    # The panel cache does not change the answer: late-first and early-first agree.
     forward, backward = curvilinear(), curvilinear()
     times = [0.37, 3.1, 9.05, 15.5]
     first = [forward.sample(t) for t in times]

@@ -2,8 +2,9 @@
 
 Every profile gives, at any t >= 0, the sample (x_r, y_r, theta_r, v_r, omega_r, v_r',
 omega_r'). Poses are exact where a closed form exists (constant twist, figure-eight) and
-otherwise come from composite 8-point Gauss-Legendre quadrature of the closed-form twist,
-accurate to ~1e-14 m: the reference is never integrated by holding its twist per step.
+otherwise come from a composite quadrature of the closed-form twist (a derivative-corrected
+Lobatto rule from cached 50 ms panel boundaries, exact to degree 7), accurate to ~1e-14 m:
+the reference is never integrated by holding its twist per step.
 A profile's envelope (Assumption 1) is a certified bound of its twist over [0, duration],
 computed without a grid that grows with the duration (envelope_range).
 """
@@ -540,9 +541,16 @@ def _sine_range(u0: float, u1: float) -> tuple[float, float]:
             1.0 if reaches(0.5 * math.pi) else max(ends))
 
 
-@dataclass
-class _Walk:
-    """Where the position integral was last taken: time, integral, integrand and its rate."""
+# The rule for one step [a, b] of the position integral (h = b - a, m the midpoint):
+#     h (37/270 (g(a) + g(b)) + 49/135 (g(m - u) + g(m + u))) + h^2/180 (g'(a) - g'(b)),
+# u = h / (2 sqrt 7): Lobatto's idea with the end derivatives as well (Hermite), exact for
+# polynomials of degree 7, the error ~1e-9 h^9 |g^(8)|.
+_INNER = 0.5 / math.sqrt(7.0)
+_W_END, _W_INNER, _W_RATE = 37.0 / 270.0, 49.0 / 135.0, 1.0 / 180.0
+
+
+class _Anchor(NamedTuple):
+    """The position integral at time t, with the integrand g there and its rate g'."""
 
     t: float
     x: float
@@ -554,18 +562,13 @@ class _Walk:
 class TermsProfile(Profile):
     """v_r(t) and omega_r(t) given as TimeSeries; theta_r in closed form, x_r, y_r by quadrature.
 
-    The position integral of g = v_r (cos, sin) theta_r is taken incrementally, from the
-    previous sample to this one, in steps of at most `panel` seconds, each by Simpson's rule
-    corrected with the end derivatives (exact for polynomials of degree 5):
-
-        int_a^b g = h (7 (g(a) + g(b)) / 30 + 8 g(m) / 15) + h^2 (g'(a) - g'(b)) / 60,
-
-    with m the midpoint and g' = v_r' (cos, sin) - v_r omega_r (sin, -cos). A sample already
-    needs v_r, omega_r, v_r' and theta_r at its own time, so the next control step costs one
-    new evaluation of the twist (at m); the error is ~1e-6 h^7 |g| a step, ~1e-20 m at
-    h = 0.01 s. A sample before the previous one starts again from the integral cached at
-    panel boundaries (every `panel` seconds), so results agree whatever the order of the
-    queries, to rounding.
+    The position integral of g = v_r (cos, sin) theta_r is kept at panel boundaries (every
+    `panel` seconds, each from the one before); a sample integrates from the boundary below
+    it by the rule above, which uses g and g' = v_r' (cos, sin) - v_r omega_r (sin, -cos) at
+    both ends: the boundary's are cached, and the sample's own are what the sample computes
+    anyway (v_r, v_r', omega_r, theta_r). So a sample costs two new evaluations of the twist
+    (8 before, with 8-point Gauss-Legendre), and its value does not depend on which samples
+    came before: the same t gives the same bits, in any order.
     """
 
     v_r: TimeSeries
@@ -574,8 +577,7 @@ class TermsProfile(Profile):
     y0: float = 0.0
     theta0: float = 0.0
     panel: float = 0.05
-    _cache: list[_Walk] = field(default_factory=list, init=False, repr=False, compare=False)
-    _walk: list[_Walk] = field(default_factory=list, init=False, repr=False, compare=False)
+    _cache: list[_Anchor] = field(default_factory=list, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _require_finite(self, ('x0', 'y0', 'theta0'))
@@ -584,63 +586,48 @@ class TermsProfile(Profile):
                 f'v_r must be > 0 (Assumption 1) but v_r(0) = {self.v_r.value(0.0):.6g} m/s')
         if not (isinstance(self.panel, float) and 0.0 < self.panel <= 1.0):
             raise ProfileError(f'TermsProfile.panel must be in (0, 1] s, got {self.panel!r}')
-        start = _Walk(0.0, 0.0, 0.0, self._integrand(0.0))
-        self._cache.append(start)
-        self._walk.append(start)
+        self._cache.append(_Anchor(0.0, 0.0, 0.0, self._integrand(0.0)))
 
     def _theta(self, t: float) -> float:
         return self.theta0 + self.omega_r.integral(t)
 
-    def _integrand(self, t: float, speed: float | None = None, theta: float | None = None,
-                   omega: float | None = None, dv: float | None = None,
-                   ) -> tuple[float, float, float, float]:
-        """Return g = v_r (cos, sin) theta_r at t and g' (the given values are not recomputed)."""
-        speed = self.v_r.value(t) if speed is None else speed
-        theta = self._theta(t) if theta is None else theta
-        omega = self.omega_r.value(t) if omega is None else omega
-        dv = self.v_r.derivative(t) if dv is None else dv
-        c, s = math.cos(theta), math.sin(theta)
-        turn = speed * omega
-        return speed * c, speed * s, dv * c - turn * s, dv * s + turn * c
+    def _integrand(self, t: float) -> tuple[float, float, float, float]:
+        """Return g = v_r (cos, sin) theta_r at t and its rate g'."""
+        return _rates(self.v_r.value(t), self._theta(t), self.omega_r.value(t),
+                      self.v_r.derivative(t))
 
-    def _advance(self, start: _Walk, t: float, g: tuple[float, float, float, float]) -> _Walk:
-        """Integrate from start to t (where the integrand is g) in steps of at most a panel."""
-        steps = max(1, math.ceil((t - start.t) / self.panel - 1e-9))
-        a, ga = start.t, start.g
-        x, y = start.x, start.y
-        for i in range(1, steps + 1):
-            b = t if i == steps else start.t + (t - start.t) * i / steps
-            gb = g if i == steps else self._integrand(b)
-            h = b - a
-            m = a + 0.5 * h
-            speed, theta = self.v_r.value(m), self._theta(m)
-            x += h * (7.0 / 30.0 * (ga[0] + gb[0]) + 8.0 / 15.0 * speed * math.cos(theta)
-                      + h / 60.0 * (ga[2] - gb[2]))
-            y += h * (7.0 / 30.0 * (ga[1] + gb[1]) + 8.0 / 15.0 * speed * math.sin(theta)
-                      + h / 60.0 * (ga[3] - gb[3]))
-            a, ga = b, gb
-        return _Walk(t, x, y, g)
+    def _step(self, start: _Anchor, t: float,
+              g: tuple[float, float, float, float]) -> tuple[float, float]:
+        """Return the integral at t (where the integrand is g) from start, by the rule above."""
+        a, x, y, ga = start
+        h = t - a
+        mid, off = a + 0.5 * h, _INNER * h
+        value, integral, theta0 = self.v_r.value, self.omega_r.integral, self.theta0
+        s1, s2 = value(mid - off), value(mid + off)
+        th1, th2 = theta0 + integral(mid - off), theta0 + integral(mid + off)
+        sx = (_W_END * (ga[0] + g[0]) + _W_RATE * h * (ga[2] - g[2])
+              + _W_INNER * (s1 * math.cos(th1) + s2 * math.cos(th2)))
+        sy = (_W_END * (ga[1] + g[1]) + _W_RATE * h * (ga[3] - g[3])
+              + _W_INNER * (s1 * math.sin(th1) + s2 * math.sin(th2)))
+        return x + h * sx, y + h * sy
 
     def _position(self, t: float, g: tuple[float, float, float, float]) -> tuple[float, float]:
-        walk = self._walk[0]
-        if t != walk.t:
-            if t < walk.t:  # backwards: from the panel boundary below t
-                k = int(t // self.panel)
-                cache = self._cache
-                while len(cache) <= k:
-                    end = len(cache) * self.panel
-                    cache.append(self._advance(cache[-1], end, self._integrand(end)))
-                walk = cache[k]
-            if t != walk.t:
-                walk = self._walk[0] = self._advance(walk, t, g)
-        return self.x0 + walk.x, self.y0 + walk.y
+        k = int(t // self.panel)
+        cache = self._cache
+        while len(cache) <= k:
+            end = len(cache) * self.panel
+            g_end = self._integrand(end)
+            cache.append(_Anchor(end, *self._step(cache[-1], end, g_end), g_end))
+        anchor = cache[k]
+        x, y = self._step(anchor, t, g) if t > anchor.t else (anchor.x, anchor.y)
+        return self.x0 + x, self.y0 + y
 
     def sample(self, t: float) -> ReferenceSample:
         if t < 0.0:
             raise ProfileError(f'a profile starts at t = 0; got t = {t}')
         speed, theta = self.v_r.value(t), self._theta(t)
         omega, dv = self.omega_r.value(t), self.v_r.derivative(t)
-        x, y = self._position(t, self._integrand(t, speed, theta, omega, dv))
+        x, y = self._position(t, _rates(speed, theta, omega, dv))
         return ReferenceSample(t, x, y, theta, speed, omega, dv, self.omega_r.derivative(t))
 
     def twist(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -900,6 +887,14 @@ class TrajectoryFile(Profile):
 
     def envelope_horizon(self, duration: float) -> float:
         return min(duration, self.t_end)
+
+
+def _rates(speed: float, theta: float, omega: float,
+           dv: float) -> tuple[float, float, float, float]:
+    """Return g = v (cos, sin) theta and g' = v' (cos, sin) theta + v omega (-sin, cos) theta."""
+    c, s = math.cos(theta), math.sin(theta)
+    turn = speed * omega
+    return speed * c, speed * s, dv * c - turn * s, dv * s + turn * c
 
 
 def _planar_twist(
