@@ -89,8 +89,33 @@ def test_terms_pose_matches_independent_integration(make, twist, heading, start)
         assert ref.omega == pytest.approx(w, abs=1e-14)
 
 
+@pytest.mark.parametrize(('make', 'twist', 'heading', 'start'), TERMS_CASES)
+def test_terms_stepwise_pose_matches_independent_integration(make, twist, heading,
+                                                             start) -> None:
+    # As the simulator and the generator sample it: every t_k = k dt, in order, over 20 s at
+    # dt = 0.01.
+    profile = make()
+    times = [k * 0.01 for k in range(2001)]
+    expected = integrate_unicycle(twist, start, times)
+    for k, t in enumerate(times):
+        ref = profile.sample(t)
+        if k % 97 == 0 or k == 2000:
+            assert ref.x == pytest.approx(expected[0, k], abs=1e-9)
+            assert ref.y == pytest.approx(expected[1, k], abs=1e-9)
+
+
+def test_terms_samples_are_the_same_bits_in_any_order() -> None:
+    # Each sample integrates from the panel boundary below it, whatever came before (say,
+    # DOP853 going back after a rejected step): the same t gives the same sample, bit for bit.
+    straight, jumpy = curvilinear(), curvilinear()
+    forward = [straight.sample(k * 0.01) for k in range(601)]
+    for t in (3.0, 6.0, 2.537, 4.2, 1.0e-3):
+        jumpy.sample(t)
+    assert [jumpy.sample(k * 0.01) for k in range(601)] == forward
+
+
 def test_terms_samples_do_not_depend_on_query_order() -> None:
-    # The panel cache must not change the answer: late-first and early-first agree.
+    # The panel cache does not change the answer: late-first and early-first agree.
     forward, backward = curvilinear(), curvilinear()
     times = [0.37, 3.1, 9.05, 15.5]
     first = [forward.sample(t) for t in times]
@@ -359,7 +384,7 @@ def test_error_envelope_speed_crosses_zero() -> None:
     assert envelope.v_r_max == pytest.approx(1.5, abs=1e-4)
     with pytest.raises(ProfileError, match=r'v_r must be > 0') as info:
         profile.envelope(10.0)
-    # the reported time is the grid point (spacing 5 ms) nearest the minimum at 3 pi / 2
+    # the reported time and value are those of the minimum at 3 pi / 2
     found = re.search(r'v_r\(([0-9.]+) s\) = (-?[0-9.]+) m/s', str(info.value))
     assert found is not None
     assert float(found.group(1)) == pytest.approx(1.5 * math.pi, abs=0.005)
@@ -404,12 +429,12 @@ def test_error_twist_columns_inconsistent_with_path(tmp_path: Path) -> None:
 
 def test_envelope_of_curvilinear() -> None:
     # v_r = 1.6 - 0.1 sin t spans [1.5, 1.7] and |omega_r| = |0.5 sin(t/4)| reaches 0.5
-    # within 20 s (t = 2 pi); the grid must catch the extrema to 1e-4.
+    # within 20 s (t = 2 pi); the envelope bounds them, tight up to rounding.
     envelope = curvilinear().envelope(20.0)
-    assert envelope.v_r_min == pytest.approx(1.5, abs=1e-4)
-    assert envelope.v_r_max == pytest.approx(1.7, abs=1e-4)
-    assert envelope.omega_r_max == pytest.approx(0.5, abs=1e-4)
-    assert 1.5 <= envelope.v_r_min and envelope.v_r_max <= 1.7
+    assert envelope.v_r_min == pytest.approx(1.5, abs=1e-12)
+    assert envelope.v_r_max == pytest.approx(1.7, abs=1e-12)
+    assert envelope.omega_r_max == pytest.approx(0.5, abs=1e-12)
+    assert envelope.v_r_min <= 1.5 and envelope.v_r_max >= 1.7 and envelope.omega_r_max >= 0.5
 
 
 def test_envelope_of_spiral_is_its_endpoints() -> None:

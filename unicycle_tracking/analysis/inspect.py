@@ -27,8 +27,8 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
 - bounds: {s (51) or null, within_s: ||e|| < s held (null without s), d_positive: D > 0
   held, first_violation: {condition, t, value} or null, start: {e0_norm, mu0, e_theta0 of
   the first sample, q1_factor: the default reading (1.0, q1 = v_r_max, as the bound monitor
-  and the paper's printed numbers), ok: that reading's verdict, readings: {factor2 (q1 =
-  v_r_max), formula (q1 = 2 v_r_max): {q1_factor, e0_bound, mu0_bound, e_theta0_bound,
+  and the paper's printed numbers), ok: that reading's verdict, readings: {printed (q1 =
+  v_r_max), proof (q1 = 2 v_r_max): {q1_factor, e0_bound, mu0_bound, e_theta0_bound,
   alpha_max, e0_ok, mu0_ok, e_theta0_ok, ok}}} or null without an envelope}
 - health: {
     topics: {name: {type, count, rate_hz, max_gap_s, gaps}}: from receipt (log) times, i.e.
@@ -64,7 +64,7 @@ import numpy as np
 from .reader import (
     GAP_FACTOR, BagReadError, ControllerReport, RunData, TopicNames, TopicStats, load_run)
 from ..bag.writer import MCAP_MAGIC
-from ..core.bounds import BoundReport, check_start, compute_bounds
+from ..core.bounds import DEFAULT_Q1_FACTOR, READINGS, BoundReport, check_start, compute_bounds
 from ..core.errors import CoreError
 from ..core.law import Gains
 from ..core.metrics import TrackingMetrics, tracking_metrics
@@ -89,8 +89,6 @@ __all__ = [
 ]
 
 SCHEMA_VERSION = 1
-DEFAULT_Q1_FACTOR = 1.0
-READINGS = {'factor2': 1.0, 'formula': 2.0}
 REPAIR_HINT = 'run `unicycle-tracking bag repair {bag}` (or inspect it with --salvage)'
 
 
@@ -214,9 +212,12 @@ def _salvaged_copy(bag: Path, workdir: Path) -> tuple[Path, str]:
         report = repair_bag(copy)
     except BagError as exc:
         raise InspectError(f'{bag}: cannot salvage the bag: {exc}') from None
-    return copy, (f'the bag is unfinished: inspected a repaired temporary copy '
-                  f'({report.message_count} messages recovered, {report.bytes_discarded} '
-                  f'bytes discarded); run `unicycle-tracking bag repair {bag}` to fix it')
+    lost = sum(f.messages_lost for f in report.files)
+    return copy, (f'the bag is unfinished or damaged: inspected a repaired temporary copy '
+                  f'({report.message_count} messages recovered, '
+                  + (f'{lost} lost in corrupt chunks, ' if lost else '')
+                  + f'{report.bytes_discarded} bytes discarded); '
+                  f'run `unicycle-tracking bag repair {bag}` to fix it')
 
 
 # ---------------------------------------------------------------------------------------
@@ -401,7 +402,7 @@ class Inspection:
         """Return 'lockstep', 'realtime' or None (unknown)."""
         return _mode(self.source, self.run)
 
-    def start_check(self, reading: str = 'factor2') -> dict[str, Any] | None:
+    def start_check(self, reading: str = 'printed') -> dict[str, Any] | None:
         """Return the start check of one reading as plain data (None without bounds)."""
         report = self.bounds.get(reading)
         if report is None:
@@ -483,7 +484,7 @@ class Inspection:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InspectError(f'{folder}: cannot create the folder: {exc.strerror}') from None
-        mu_bound = self.bounds.get('factor2')
+        mu_bound = self.bounds.get('printed')
         try:
             written = plot_run(self.run.result, folder, title=self.title, s=self.metrics.s,
                                mu_bound=mu_bound.mu0_bound if mu_bound else None,
@@ -541,15 +542,21 @@ def inspect_bag(
                     + REPAIR_HINT.format(bag=folder))
             target, warning = _salvaged_copy(folder, Path(tmp))
             warnings.append(warning)
-        try:
-            run = load_run(target, source.gains, names=names)
-        except BagReadError as exc:
-            raise InspectError(str(exc).replace(str(target), str(folder))) from None
-        except ImportError:
-            raise  # a broken install, not a damaged bag: say so with the traceback
-        except Exception as exc:  # rosbags raises many types for damaged data
-            raise InspectError(f'{folder}: cannot read the bag: {exc}; '
-                               + REPAIR_HINT.format(bag=folder)) from None
+        while True:
+            try:
+                run = load_run(target, source.gains, names=names)
+                break
+            except BagReadError as exc:
+                error = str(exc).replace(str(target), str(folder))
+            except ImportError:
+                raise  # a broken install, not a damaged bag: say so with the traceback
+            except Exception as exc:  # rosbags raises many types for damaged data
+                error = f'{folder}: cannot read the bag: {exc}; ' + REPAIR_HINT.format(bag=folder)
+            if not salvage or target != folder:
+                raise InspectError(error) from None
+            # A finished bag with damaged data (a chunk's CRC): inspect a repaired copy.
+            target, warning = _salvaged_copy(folder, Path(tmp))
+            warnings.append(warning)
     return _measure(Path(bag), target, source, names, run, warnings)
 
 
@@ -577,7 +584,7 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     if envelope is not None:
         bounds = {name: compute_bounds(source.gains, envelope, q1_factor=f)
                   for name, f in READINGS.items()}
-    s = bounds['factor2'].s if bounds else None
+    s = bounds['printed'].s if bounds else None
     metrics = tracking_metrics(r.t, r.e_x, r.e_y, r.e_theta, r.mu, r.D, r.v, r.omega, s=s)
     samples = len(r.t)
     mode = _mode(source, run)
@@ -672,8 +679,8 @@ def format_table(data: dict[str, Any]) -> str:
         lines.append(f"  start: ||e(t0)|| {start['e0_norm']:.3f} m, |mu(t0)| "
                      f"{abs(start['mu0']):.3f} rad, |e_theta(t0)| {abs(start['e_theta0']):.3f} "
                      f'rad (envelope from {data["envelope_source"]})')
-        for name, label in (('factor2', 'q1 = v_r,max (default)'),
-                            ('formula', 'q1 = 2 v_r,max (formula)')):
+        for name, label in (('printed', 'q1 = v_r,max (default)'),
+                            ('proof', 'q1 = 2 v_r,max (the proof)')):
             r = start['readings'][name]
             lines.append(
                 f"    {label:<26} (54) < {r['e0_bound']:.3f} {_n(r['e0_ok'])}, "

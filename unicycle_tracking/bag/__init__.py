@@ -5,6 +5,7 @@ from __future__ import annotations
 from .errors import (
     BagError,
     BagExistsError,
+    BagLockedError,
     BagNotFoundError,
     BagRepairError,
     BagWriterClosedError,
@@ -36,6 +37,7 @@ __all__ = [
     'MCAP_MAGIC',
     'BagError',
     'BagExistsError',
+    'BagLockedError',
     'BagNotFoundError',
     'BagRepairError',
     'BagWriter',

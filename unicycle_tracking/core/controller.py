@@ -5,7 +5,14 @@ messages; everything it decides is decided here, so it is tested without rclpy.
 
 Inputs are checked in this order, and a rejected message is counted by reason and dropped:
 `non_finite` (NaN or Inf anywhere), `quaternion` (norm off 1 by more than 1e-3),
-`duplicate` (stamp equal to the last accepted one), `out_of_order` (older stamp).
+`future` (stamped more than `stamp_tolerance` ahead of the node clock; otherwise one message
+stamped far ahead would make every later one out of order), `stale` (odometry stamped more
+than `stamp_tolerance` behind it), `duplicate` (stamp equal to the last accepted one,
+different content), `out_of_order` (older stamp). The clock checks apply when the caller
+passes `now_ns` (the node does in realtime; in lockstep the stamps are the sim time itself).
+An odometry message identical to the last accepted one is not an input error: it is a
+re-sent lockstep step (the plant repeats a step whose answer did not come), counted as
+`resent` and answered again, never counted as dropped.
 """
 
 from __future__ import annotations
@@ -15,7 +22,8 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from .alignment import ReferenceBuffer
+from .alignment import MAX_EXTRAPOLATION, ReferenceBuffer
+from .bounds import DEFAULT_Q1_FACTOR
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
 from .monitor import BoundMonitor, MonitorStatus
@@ -96,18 +104,23 @@ class TrackingCore:
         gains: Gains,
         envelope: Envelope,
         *,
-        q1_factor: float = 1.0,
+        q1_factor: float = DEFAULT_Q1_FACTOR,
         limits: CommandLimits | None = None,
         exact_alignment: bool = False,
-        max_extrapolation: float = 0.1,
+        max_extrapolation: float = MAX_EXTRAPOLATION,
+        stamp_tolerance: float = math.inf,
     ) -> None:
         self.gains = gains
+        # Seconds a stamp may lie ahead of (or, for odometry, behind) the clock passed in.
+        self.stamp_tolerance = stamp_tolerance
         self.limits = limits or CommandLimits()
         self.monitor = BoundMonitor(gains, envelope, q1_factor=q1_factor)
         self.references = ReferenceBuffer(max_extrapolation=max_extrapolation)
         self.exact_alignment = exact_alignment
         self.dropped: Counter[str] = Counter()
+        self.resent = 0  # identical repeats of the last odometry (re-sent lockstep steps)
         self.odom: tuple[int, float, float, float] | None = None
+        self._odom_raw: tuple[float, ...] | None = None  # the accepted pose as received
         self.last_step: ControlStep | None = None
         # The last command sent, (stamp_ns, v, omega): the base of the rate limits.
         self.sent: tuple[int, float, float] | None = None
@@ -158,34 +171,53 @@ class TrackingCore:
             return ''
         return 'duplicate' if stamp_ns == last else 'out_of_order'
 
+    def _check_clock(self, stamp_ns: int, now_ns: int | None, *, stale: bool) -> str:
+        if now_ns is None:
+            return ''
+        ahead = (stamp_ns - now_ns) * 1e-9
+        if ahead > self.stamp_tolerance:
+            return 'future'
+        return 'stale' if stale and -ahead > self.stamp_tolerance else ''
+
     def _reject(self, kind: str, reason: str) -> str:
         self.dropped[f'{kind}:{reason}'] += 1
         return reason
 
     def accept_odometry(self, stamp_ns: int, x: float, y: float,
-                        quaternion: tuple[float, float, float, float]) -> str:
-        """Take a robot pose; return '' if accepted, else the reason it was dropped."""
+                        quaternion: tuple[float, float, float, float], *,
+                        now_ns: int | None = None) -> str:
+        """Take a robot pose; return '' if accepted, else the reason it was dropped.
+
+        An exact repeat of the last accepted pose (same stamp, same values) returns 'resent'
+        and counts under `resent`, not as dropped: the caller answers it again.
+        """
         if not all(math.isfinite(value) for value in (x, y, *quaternion)):
             return self._reject('odom', 'non_finite')
         theta = quaternion_yaw(*quaternion)
         if theta is None:
             return self._reject('odom', 'quaternion')
-        reason = self._check_order(stamp_ns, self.odom[0] if self.odom else None)
+        reason = (self._check_clock(stamp_ns, now_ns, stale=True)
+                  or self._check_order(stamp_ns, self.odom[0] if self.odom else None))
+        if reason == 'duplicate' and self._odom_raw == (x, y, *quaternion):
+            self.resent += 1
+            return 'resent'
         if reason:
             return self._reject('odom', reason)
         self.odom = (stamp_ns, x, y, theta)
+        self._odom_raw = (x, y, *quaternion)
         return ''
 
     def accept_reference_pose(self, stamp_ns: int, x: float, y: float,
                               quaternion: tuple[float, float, float, float],
-                              v: float, omega: float) -> str:
+                              v: float, omega: float, *, now_ns: int | None = None) -> str:
         """Take a reference pose and twist; it joins the buffer with its accelerations."""
         if not all(math.isfinite(value) for value in (x, y, v, omega, *quaternion)):
             return self._reject('reference', 'non_finite')
         theta = quaternion_yaw(*quaternion)
         if theta is None:
             return self._reject('reference', 'quaternion')
-        reason = self._check_order(stamp_ns, self._last_ref_stamp)
+        reason = (self._check_clock(stamp_ns, now_ns, stale=False)
+                  or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
             return self._reject('reference', reason)
         anchored = self._anchored(x, y, theta)
@@ -196,11 +228,13 @@ class TrackingCore:
         self._assemble(stamp_ns)
         return ''
 
-    def accept_reference_accel(self, stamp_ns: int, dv: float, domega: float) -> str:
+    def accept_reference_accel(self, stamp_ns: int, dv: float, domega: float, *,
+                               now_ns: int | None = None) -> str:
         """Take the reference's (v_r', omega_r') for a stamp."""
         if not (math.isfinite(dv) and math.isfinite(domega)):
             return self._reject('reference_accel', 'non_finite')
-        reason = self._check_order(stamp_ns, self._last_ref_stamp)
+        reason = (self._check_clock(stamp_ns, now_ns, stale=False)
+                  or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
             return self._reject('reference_accel', reason)
         self._pending_accel[stamp_ns] = (dv, domega)
@@ -284,4 +318,11 @@ class TrackingCore:
         status = self.monitor.status(stale=stale, dropped=self.dropped_total, saturated=saturated)
         status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
+        status.values['resent'] = str(self.resent)
+        # The stamps this controller has reached (ns; -1: none yet), so that a stalled
+        # lockstep run can tell which peer did not answer (run/watcher.py).
+        status.values['odom_stamp'] = str(self.odom[0] if self.odom else -1)
+        status.values['reference_stamp'] = str(
+            -1 if self._last_ref_stamp is None else self._last_ref_stamp)
+        status.values['command_stamp'] = str(self.last_step.stamp_ns if self.last_step else -1)
         return status

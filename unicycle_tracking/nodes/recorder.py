@@ -7,6 +7,7 @@ import importlib
 import sys
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 import rclpy.logging
@@ -21,31 +22,36 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from ..bag import (
-    DEFAULT_FLUSH_INTERVAL,
     BagWriter,
     InvalidQosError,
     UnknownMessageTypeError,
     qos_profile,
 )
 from ..bag.schemas import schema_for
-from ..core.errors import CoreError
+from ..core.config import ALL_TOPICS, RECORDER_TOPICS, RecorderConfig
+from ..core.errors import ConfigError, CoreError
 from ..ros.runner import TickingNode, run_node
 
 __all__ = ['ALL_TOPICS', 'DEFAULT_TOPICS', 'Recorder', 'RecorderError', 'main']
 
 # The stack's topics, recorded by default (relative names resolve in the node's namespace).
-DEFAULT_TOPICS: tuple[str, ...] = (
-    'reference', 'reference/accel', 'odom', 'cmd_vel', '/clock', '/diagnostics',
-    'tracking/state', 'tracking/error',
-)
+DEFAULT_TOPICS = RECORDER_TOPICS
 # ``topics: ['all']`` records every (non-hidden) topic, re-checking the graph periodically.
-ALL_TOPICS = 'all'
-# Subscription queue depth: deep enough that bursts after a stall drop nothing.
-QOS_DEPTH = 1000
+# Subscription queue depth. The reader's queue is all that holds messages while the
+# recorder's executor is busy (a flush, a stall of this process, or a publisher sharing its
+# thread in a test): a keep-last queue that fills drops its oldest message. 5000 (seconds of
+# backlog at the stack's rates) is the most Fast DDS keeps without a resource-limits
+# profile: its default max_samples is 5000, and a deeper keep-last queue still stops there.
+QOS_DEPTH = 5000
 # Seconds between graph checks while listed topics still lack a publisher.
 DISCOVERY_PERIOD = 0.1
 # Seconds between graph checks when recording every topic.
 ALL_DISCOVERY_PERIOD = 0.5
+# Seconds between the recorder's own status messages on `~/status` (diagnostic_msgs/
+# DiagnosticArray; also sent as soon as a topic has its first message, checked with the flush
+# ticker): what it has recorded, so that `run` knows it hears a topic before the trajectory
+# starts. Not /diagnostics, which it records: it would record itself.
+STATUS_PERIOD = 1.0
 
 
 class RecorderError(CoreError):
@@ -95,6 +101,8 @@ class Recorder(TickingNode):
     finishes the bag; until then it is flushed every ``flush_interval`` seconds, so a killed
     recorder's bag can be repaired with little loss.
 
+    The recorder reports what it has recorded on ``~/status`` (see :data:`STATUS_PERIOD`).
+
     Parameters (read-only): ``topics`` (string array, default :data:`DEFAULT_TOPICS`;
     ``['all']`` records every topic), ``bag_path`` (string, required: a new or empty
     directory), ``flush_interval`` (double, seconds).
@@ -116,12 +124,20 @@ class Recorder(TickingNode):
             raise
 
     def _start(self) -> None:
-        topics = self._declare_and_read()
-        self._record_all = topics == [ALL_TOPICS]
-        self._wanted = set() if self._record_all else {self._resolve(t) for t in topics}
+        self.config = self._declare_and_read()
+        self._bag_path = self.config.bag_path
+        self._flush_interval = self.config.flush_interval
+        self._record_all = self.config.record_all
+        self._wanted = set() if self._record_all else {
+            self._resolve(t) for t in self.config.topics}
         self._bag = BagWriter(self._bag_path, flush_interval=self._flush_interval)
+        self._status_pub = self.create_publisher(
+            DiagnosticArray, '~/status',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self._heard: set[str] = set()  # topics with a message, as last reported
         self._flush_ticker = self.add_ticker(
-            max(0.02, min(self._flush_interval, 1.0) / 2), self._bag.maybe_flush)
+            max(0.02, min(self._flush_interval, 1.0) / 2), self._on_flush_tick)
+        self._status_ticker = self.add_ticker(STATUS_PERIOD, self.publish_status)
         self._discovery_ticker = self.add_ticker(
             ALL_DISCOVERY_PERIOD if self._record_all else DISCOVERY_PERIOD, self._discover)
         what = 'every topic' if self._record_all else ', '.join(sorted(self._wanted))
@@ -130,36 +146,25 @@ class Recorder(TickingNode):
 
     # --- parameters ---
 
-    def _declare_and_read(self) -> list[str]:
-        self.declare_parameter('topics', list(DEFAULT_TOPICS), ParameterDescriptor(
+    def _declare_and_read(self) -> RecorderConfig:
+        self.declare_parameter('topics', list(RecorderConfig.topics), ParameterDescriptor(
             description="Topics to record; ['all'] records every topic (graph re-checked).",
             read_only=True))
         self.declare_parameter('bag_path', '', ParameterDescriptor(
             description='Bag directory to create (required; must not exist or be empty).',
             read_only=True))
-        self.declare_parameter('flush_interval', DEFAULT_FLUSH_INTERVAL, ParameterDescriptor(
-            description='Seconds between flushes to disk: the most a killed recorder loses.',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)],
-            read_only=True))
-        topics = self.get_parameter('topics').value
-        if not isinstance(topics, (list, tuple)) or not topics \
-                or not all(isinstance(t, str) and t for t in topics):
-            raise RecorderError(
-                f'parameter topics must be a non-empty list of topic names, got {topics!r}')
-        topics = list(topics)
-        if ALL_TOPICS in topics and topics != [ALL_TOPICS]:
-            raise RecorderError(f"parameter topics: use ['{ALL_TOPICS}'] alone, got {topics!r}")
-        bag_path = self.get_parameter('bag_path').value
-        if not isinstance(bag_path, str) or not bag_path.strip():
-            raise RecorderError('parameter bag_path is required (a new or empty directory)')
-        self._bag_path = bag_path
-        flush = self.get_parameter('flush_interval').value
-        if isinstance(flush, int) and not isinstance(flush, bool):
-            flush = float(flush)
-        if not isinstance(flush, float) or not 0.0 <= flush <= 60.0:
-            raise RecorderError(f'parameter flush_interval must be in [0, 60] s, got {flush!r}')
-        self._flush_interval = flush
-        return topics
+        self.declare_parameter(
+            'flush_interval', RecorderConfig.flush_interval, ParameterDescriptor(
+                description='Seconds between flushes to disk: the most a killed recorder loses.',
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)],
+                read_only=True))
+        try:
+            return RecorderConfig(
+                topics=self.get_parameter('topics').value,
+                bag_path=self.get_parameter('bag_path').value,
+                flush_interval=self.get_parameter('flush_interval').value)
+        except ConfigError as exc:
+            raise RecorderError(str(exc)) from None
 
     def _resolve(self, topic: str) -> str:
         try:
@@ -246,6 +251,29 @@ class Recorder(TickingNode):
 
         return record
 
+    # --- status ---
+
+    def _on_flush_tick(self) -> None:
+        self.bag.maybe_flush()
+        if len(self._heard) < len(self._subscriptions_by_topic) and any(
+                n > 0 and t not in self._heard for t, n in self.bag.counts.items()):
+            self.publish_status()
+
+    def publish_status(self) -> None:
+        """Publish what has been recorded so far: `count <topic>` = messages, per topic."""
+        if self._closed:
+            return
+        counts = self.bag.counts
+        self._heard = {topic for topic, n in counts.items() if n > 0}
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=f'{self.get_name()}: bag',
+            message=f'recording to {self.bag.path}', hardware_id='unicycle_tracking',
+            values=[KeyValue(key=f'count {topic}', value=str(n))
+                    for topic, n in sorted(counts.items())])]
+        self._status_pub.publish(msg)
+
     # --- closing ---
 
     def close(self) -> None:
@@ -272,15 +300,30 @@ class Recorder(TickingNode):
             f'{self._bag.path}' + (f' ({detail})' if detail else '')
             + (f'; never published: {", ".join(missing)}' if missing else ''))
 
+    def quiet(self) -> bool:
+        """Return whether no subscribed topic has a publisher any more."""
+        return all(sub.get_publisher_count() == 0
+                   for sub in self._subscriptions_by_topic.values())
+
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node."""
         self.close()
         super().destroy_node()
 
 
+# Seconds the recorder keeps recording at most after its `run` died: the other nodes got
+# SIGTERM at the same moment, and the controller sends its zero command on the way out. It
+# stops sooner once no recorded topic has a publisher left (see Recorder.quiet).
+PARENT_GRACE = 3.0
+
+
 def main(args: list[str] | None = None) -> int:
-    """Run the recorder until SIGINT or SIGTERM, then finish the bag; return the exit status."""
-    return run_node(Recorder, args)
+    """Run the recorder until SIGINT or SIGTERM, then finish the bag; return the exit status.
+
+    If `unicycle-tracking run` dies, the recorder goes on recording (the controller's zero
+    command) until its publishers are gone, PARENT_GRACE seconds at most, then finishes.
+    """
+    return run_node(Recorder, args, linger=PARENT_GRACE)
 
 
 if __name__ == '__main__':

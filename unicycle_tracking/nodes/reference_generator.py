@@ -6,6 +6,8 @@ Publishes
 - `reference/accel` (geometry_msgs/AccelStamped): accel.linear.x = v_r', accel.angular.z =
   omega_r', with the same stamp, for the controller's analytic alpha'.
 Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time).
+A tick it has already answered (the plant re-sent a step) is skipped and counted as `resent`:
+no sample is ever published twice (the transient-local QoS already delivered it).
 Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time t = 0
 is the moment the controller (`start_with`, a lifecycle node) is active, so the robot is
 asked to follow the trajectory from when it may move; it ends after `duration`.
@@ -24,6 +26,7 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
+from ..core.config import ReferenceConfig
 from ..core.scenario import profile_from_params
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
@@ -36,17 +39,19 @@ __all__ = ['ReferenceGenerator', 'main']
 class ReferenceGenerator(TickingNode):
     """Samples the profile and publishes each sample with its accelerations."""
 
-    PARAMETERS = (*profile_parameter_names(), 'mode', 'reference_rate', 'odom_frame_id',
-                  'start_with')
+    PARAMETERS = tuple(dict.fromkeys((*profile_parameter_names(),
+                                      *ReferenceConfig.parameter_names())))
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_generator', **kwargs)
         declare_parameters(self, self.PARAMETERS)
         params = parameter_values(self, self.PARAMETERS)
-        self.profile = profile_from_params(params, where=f'node {self.get_name()}')
-        self.mode = params.get('mode', 'lockstep')
-        self.duration = float(params.get('duration', 20.0))
-        self.frame_id = params.get('odom_frame_id', 'odom')
+        where = f'node {self.get_name()}'
+        self.profile = profile_from_params(params, where=where)
+        self.config = config = ReferenceConfig.from_params(params, where=where)
+        self.mode = config.mode
+        self.duration = config.duration
+        self.frame_id = config.odom_frame_id
         qos = control_qos(self.mode)
         self.reference_pub = self.create_publisher(Odometry, 'reference', qos)
         self.accel_pub = self.create_publisher(AccelStamped, 'reference/accel', qos)
@@ -55,14 +60,15 @@ class ReferenceGenerator(TickingNode):
         self.tickers: list[Ticker] = []
         self.start_ns: int | None = None
         self.published = 0
+        self.answered_ns: int | None = None  # lockstep: the last /clock stamp answered
+        self.resent = 0  # lockstep: /clock ticks skipped because they were answered already
         if self.mode == 'lockstep':
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
             self.create_subscription(Clock, '/clock', self._on_clock, qos, raw=True)
         else:
-            rate = float(params.get('reference_rate', 100.0))
-            self.tickers.append(Ticker(1.0 / rate, self._on_tick))
-            start_with = str(params.get('start_with', 'tracking_controller'))
+            self.tickers.append(Ticker(1.0 / config.reference_rate, self._on_tick))
+            start_with = config.start_with
             self.state_client = self.create_client(
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None
@@ -80,6 +86,14 @@ class ReferenceGenerator(TickingNode):
             stamp_ns = decode_clock(data)
         except CdrError:
             return
+        if self.answered_ns is not None and stamp_ns <= self.answered_ns:
+            self.resent += 1
+            if stamp_ns < self.answered_ns:
+                self.get_logger().warning(
+                    f'/clock went back to {stamp_ns * 1e-9:.3f} s after '
+                    f'{self.answered_ns * 1e-9:.3f} s: ignored', throttle_duration_sec=1.0)
+            return
+        self.answered_ns = stamp_ns
         t = stamp_ns * 1e-9
         if t <= self.duration + 1e-9:
             self._publish(stamp_ns, t)

@@ -44,13 +44,17 @@ from rclpy.signals import SignalHandlerOptions
 from ..bag.errors import BagError
 from ..core.errors import CoreError
 
-__all__ = ['NodeStack', 'Ticker', 'TickerError', 'TickingNode', 'private_context', 'run_node',
-           'spin_until', 'ticking_executor']
+__all__ = ['PARENT_GONE', 'NodeStack', 'Ticker', 'TickerError', 'TickingNode', 'private_context',
+           'run_node', 'spin_until', 'ticking_executor']
 
 # Raised by rclpy when an override does not fit a declared parameter's type or range.
 ParameterException = (InvalidParameterTypeException, InvalidParameterValueException)
 
 IDLE_WAKE = 0.1
+# `unicycle-tracking run` has the kernel send this to the nodes that should outlive it by a
+# grace (the recorder, to record the controller's zero command) if it dies, even by SIGKILL.
+PARENT_GONE = signal.SIGUSR1
+LINGER_DRAIN = 0.2
 
 
 @dataclass
@@ -168,15 +172,27 @@ def spin_until(
 
 
 class _SignalStop:
-    """SIGINT/SIGTERM handlers of one run_node: they only record the signal's name."""
+    """Signal handlers of one run_node: SIGINT/SIGTERM only record the signal's name.
 
-    def __init__(self) -> None:
+    With `linger` > 0, PARENT_GONE sets the time to stop: `linger` seconds after it arrives.
+    """
+
+    def __init__(self, linger: float = 0.0) -> None:
         self.requested = ''
-        self._previous = {signum: signal.signal(signum, self._handle)
-                          for signum in (signal.SIGINT, signal.SIGTERM)}
+        self.stop_at = math.inf
+        self.gone_at = math.inf
+        self._linger = linger
+        signums = [signal.SIGINT, signal.SIGTERM]
+        self._previous = {signum: signal.signal(signum, self._handle) for signum in signums}
+        if linger > 0.0:
+            self._previous[PARENT_GONE] = signal.signal(PARENT_GONE, self._parent_gone)
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         self.requested = signal.Signals(signum).name
+
+    def _parent_gone(self, signum: int, frame: FrameType | None) -> None:
+        self.gone_at = min(self.gone_at, time.monotonic())
+        self.stop_at = min(self.stop_at, self.gone_at + self._linger)
 
     def restore(self) -> None:
         """Put back the handlers that were there before."""
@@ -184,22 +200,39 @@ class _SignalStop:
             signal.signal(signum, handler)
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Create the node, spin it until SIGINT/SIGTERM, shut down in order; return the status."""
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
+             linger: float = 0.0) -> int:
+    """Create the node, spin it until SIGINT/SIGTERM, shut down in order; return the status.
+
+    With `linger` > 0 the node also stops `linger` seconds after PARENT_GONE arrives, or
+    sooner: LINGER_DRAIN seconds after its `quiet()` (if it has one) first returns True.
+    """
     rclpy.init(args=list(sys.argv if args is None else args),
                signal_handler_options=SignalHandlerOptions.NO)
-    stop = _SignalStop()
+    stop = _SignalStop(linger)
     node: Node | None = None
     status = 0
     try:
         node = factory()
         executor = ticking_executor()
         executor.add_node(node)
-        spin_until(executor, [node], lambda: bool(stop.requested) or not rclpy.ok())
+        quiet = getattr(node, 'quiet', None)
+
+        def done() -> bool:
+            now = time.monotonic()
+            if stop.stop_at > now + LINGER_DRAIN and stop.stop_at < math.inf \
+                    and callable(quiet) and quiet():
+                stop.stop_at = now + LINGER_DRAIN  # take what is still queued, then stop
+            return bool(stop.requested) or not rclpy.ok() or now >= stop.stop_at
+
+        spin_until(executor, [node], done)
+        if stop.gone_at < math.inf:
+            node.get_logger().info(f'parent process gone: stopped '
+                                   f'{time.monotonic() - stop.gone_at:.2f} s after it')
     except KeyboardInterrupt:
         pass
-    except (CoreError, BagError, ParameterException) as exc:
-        print(f'error: {exc}', file=sys.stderr)
+    except (CoreError, BagError, *ParameterException) as exc:
+        print(f'error: {_one_line(exc)}', file=sys.stderr)
         status = 1
     finally:
         if node is not None:
@@ -210,6 +243,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         rclpy.try_shutdown()
         stop.restore()
     return status
+
+
+def _one_line(exc: BaseException) -> str:
+    """Return an exception's message on one line (rclpy's may span several)."""
+    return ' '.join(str(exc).split())
 
 
 @contextlib.contextmanager
