@@ -318,7 +318,7 @@ def test_json_schema(full_bag: Path, capsys: pytest.CaptureFixture[str]) -> None
     assert set(data['bounds']['start']['readings']) == {'factor2', 'formula'}
     assert set(data['health']) == {
         'topics', 'gap_factor', 'lockstep', 'odom_non_finite', 'missing_reference',
-        'cmd_vel_unmatched', 'latency_s', 'latency_clock', 'controller'}
+        'cmd_vel_unmatched', 'latency_s', 'latency_clock', 'controller', 'node_warnings'}
     assert set(data['health']['controller']) == {'dropped', 'non_finite', 'dropped_by_reason',
                                                  'source'}
     assert data['scenario'] == SCENARIO and data['mode'] == 'lockstep'

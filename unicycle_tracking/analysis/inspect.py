@@ -44,7 +44,9 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
     latency_clock: 'sim' (lockstep: the recorder's sim clock, so usually 0), 'wall' or
       'unknown';
     controller: {dropped, non_finite, dropped_by_reason, source} as the controller reported
-      them on /tracking/state and /diagnostics (nulls when it did not)}
+      them on /tracking/state and /diagnostics (nulls when it did not);
+    node_warnings: {status name: message} of the last WARN or ERROR of each /diagnostics
+      status other than the controller's bound monitor (e.g. a second cmd_vel publisher)}
 - warnings: [str]
 - outputs: {csv, plots: {name: path}} (only when written)
 """
@@ -325,6 +327,7 @@ def _health_pass(bag: Path, names: TopicNames) -> dict[str, Any]:
     non_finite = 0
     state_dropped: int | None = None
     diag: dict[str, int] = {}
+    node_warnings: dict[str, str] = {}
     msg: Any
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         for conn in reader.connections:
@@ -356,6 +359,9 @@ def _health_pass(bag: Path, names: TopicNames) -> dict[str, Any]:
                         if (kv.key == 'dropped' or kv.key.startswith('dropped_')) \
                                 and kv.value.isdigit():
                             diag[kv.key] = max(diag.get(kv.key, 0), int(kv.value))
+                    if not status.name.endswith('bound monitor') \
+                            and _level(status.level) >= 1:
+                        node_warnings[status.name] = status.message
     topics = {}
     for topic in sorted(receipts):
         arr = np.asarray(receipts[topic], dtype=np.int64)
@@ -385,7 +391,14 @@ def _health_pass(bag: Path, names: TopicNames) -> dict[str, Any]:
         or None,
     }
     return {'topics': topics, 'odom_stamps': odom_stamps, 'odom_non_finite': non_finite,
-            'controller': controller}
+            'controller': controller, 'node_warnings': node_warnings}
+
+
+def _level(level: Any) -> int:
+    """Return a DiagnosticStatus level as an int (rosbags gives bytes or an int)."""
+    if isinstance(level, (bytes, bytearray)):
+        return level[0] if level else 0
+    return int(level)
 
 
 def _state_index(msg: Any, name: str) -> int | None:
@@ -649,6 +662,8 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     if run.missing_reference:
         warnings.append(f'{run.missing_reference} odometry samples had no reference at their '
                         'stamp and were skipped')
+    for name, message in health['node_warnings'].items():
+        warnings.append(f'{name}: {message}')
     if health['odom_non_finite']:
         warnings.append(f"{health['odom_non_finite']} odometry poses were not finite and were "
                         'skipped')

@@ -13,6 +13,9 @@ paused peer): it is logged and counted as `resent`, and an answer to a step alre
 advanced past is counted as `late`, not as a rejected command.
 Realtime mode: integrates at `plant_rate` on the node clock with the last command, which it
 holds for `cmd_timeout` seconds before it stops the robot.
+Both modes: it reports on /diagnostics (`kinematic_plant: cmd_vel`, at 1 Hz and at the start
+and end of a lockstep run) its counters and the publishers of its cmd_vel; more than one
+is a WARN naming them (only the controller should command the plant).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import math
 import time
 from typing import Any, Sequence
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -31,7 +35,7 @@ from ..core.kinematics import integrate_arc
 from ..core.simulator import step_count, step_time_ns
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
 from ..ros.parameters import declare_parameters, parameter_values
-from ..ros.qos import control_qos
+from ..ros.qos import STATE_QOS, control_qos
 from ..ros.runner import Ticker, run_node
 
 __all__ = ['KinematicPlant', 'main']
@@ -77,7 +81,9 @@ class KinematicPlant(Node):
         self.started = False
         self.finished = False
         self.sent_at = 0.0
-        self.tickers: list[Ticker] = []
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', STATE_QOS)
+        self.cmd_publishers: list[str] = []  # the nodes publishing cmd_vel, as last seen
+        self.tickers: list[Ticker] = [Ticker(1.0, self.report)]
         if self.mode == 'lockstep':
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
@@ -108,8 +114,10 @@ class KinematicPlant(Node):
         if not set(self.wait_for_nodes) <= {info.node_name for info in clock_subs}:
             return False
         odom_subs = self.get_subscriptions_info_by_topic(self.odom_pub.topic_name)
+        diag_subs = self.get_subscriptions_info_by_topic(self.diag_pub.topic_name)
         return (self.odom_pub.get_subscription_count() >= len(odom_subs)
-                and self.clock_pub.get_subscription_count() >= len(clock_subs))
+                and self.clock_pub.get_subscription_count() >= len(clock_subs)
+                and self.diag_pub.get_subscription_count() >= len(diag_subs))
 
     def _publish_odom(self, stamp_ns: int) -> None:
         half = 0.5 * self.theta
@@ -138,6 +146,7 @@ class KinematicPlant(Node):
                 return
             self.started = True
             self.get_logger().info(f'lockstep: starting, {self.steps} steps of {self.dt:g} s')
+            self.report()
             self._publish_step()
         elif (waited := now - self.sent_at) > self.retry:
             # The answer is late (a stalled or paused peer) or the controller is not active.
@@ -184,11 +193,38 @@ class KinematicPlant(Node):
             self.get_logger().info(
                 f'lockstep: finished at step {self.k} ({self.resent} re-sent, {self.late} '
                 f'late answers, {self.rejected} rejected commands)')
+            self.report()
             return
         self.x, self.y, self.theta = integrate_arc(
             self.x, self.y, self.theta, self.command[0], self.command[1], self.dt)
         self.k += 1
         self._publish_step()
+
+    # -- diagnostics -----------------------------------------------------------------------
+
+    def report(self) -> None:
+        """Publish the plant's status: WARN when cmd_vel has more than one publisher."""
+        topic = self.cmd_sub.topic_name
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                       for i in self.get_publishers_info_by_topic(topic))
+        if names != self.cmd_publishers and len(names) > 1:
+            self.get_logger().warning(f'{len(names)} publishers on {topic}: {", ".join(names)}; '
+                                      'only the controller should command the plant')
+        self.cmd_publishers = names
+        level, message = DiagnosticStatus.OK, f'{len(names)} publisher(s) on {topic}'
+        if len(names) > 1:
+            level, message = DiagnosticStatus.WARN, \
+                f'{len(names)} publishers on {topic}: {", ".join(names)}'
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        values = {'cmd_vel_publishers': ','.join(names), 'rejected': str(self.rejected)}
+        if self.mode == 'lockstep':
+            values.update(step=str(self.k), resent=str(self.resent), late=str(self.late))
+        msg.status = [DiagnosticStatus(
+            level=level, name=f'{self.get_name()}: cmd_vel', message=message,
+            hardware_id='unicycle_tracking',
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])]
+        self.diag_pub.publish(msg)
 
     # -- realtime --------------------------------------------------------------------------
 

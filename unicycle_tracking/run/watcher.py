@@ -100,6 +100,13 @@ class GraphWatcher:
         self.node.create_subscription(
             DiagnosticArray, '/diagnostics', self._on_diagnostics,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        # With --plant none no plant of ours reports a second cmd_vel publisher: the run does.
+        self.own_plant = any(n.name == 'kinematic_plant' for n in plan.nodes)
+        self.diag_pub = None if self.own_plant else self.node.create_publisher(
+            DiagnosticArray, '/diagnostics',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.cmd_publishers: list[str] = []
+        self.cmd_checked = 0.0
 
     def _on_clock(self, msg: object) -> None:
         clock = msg.clock  # type: ignore[attr-defined]
@@ -240,6 +247,29 @@ class GraphWatcher:
                 return 0
         return -1
 
+    def check_cmd_vel(self, out: IO[str]) -> None:
+        """Warn (once per change) when cmd_vel has more than the controller as publisher."""
+        topic = self.plan.cmd_vel_topic
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                       for i in self.node.get_publishers_info_by_topic(topic))
+        if len(names) > 1 and names != self.cmd_publishers:
+            print(f'warning: {len(names)} publishers on {topic}: {", ".join(names)} (only '
+                  'the controller should command the robot)', file=out, flush=True)
+        self.cmd_publishers = names
+        if self.diag_pub is not None:
+            from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+            level = DiagnosticStatus.WARN if len(names) > 1 else DiagnosticStatus.OK
+            msg = DiagnosticArray()
+            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.status = [DiagnosticStatus(
+                level=level, name=f'{self.node.get_name()}: cmd_vel',
+                message=f'{len(names)} publisher(s) on {topic}'
+                + (f': {", ".join(names)}' if len(names) > 1 else ''),
+                hardware_id='unicycle_tracking',
+                values=[KeyValue(key='cmd_vel_publishers', value=','.join(names))])]
+            self.diag_pub.publish(msg)
+
     @property
     def stall_timeout(self) -> float:
         """Seconds without a new step after which a lockstep run is stalled."""
@@ -308,6 +338,9 @@ class GraphWatcher:
             self.spin(0.1)
             now = time.monotonic()
             wall = now - start
+            if now - self.cmd_checked >= 1.0:
+                self.cmd_checked = now
+                self.check_cmd_vel(out)
             if not self.plan.realtime:
                 if self.advanced_at is None and wall > READY_TIMEOUT:
                     raise RunError(f'kinematic_plant published no step within '
@@ -335,6 +368,7 @@ class GraphWatcher:
                 break  # realtime: the reference has ended (its last sample is just before)
         if bar is not None:
             bar.close()
+        self.check_cmd_vel(out)
         # Let the last command and the last messages reach the recorder.
         self.spin(0.3)
         print(f'  done: t = {duration:g} s in {time.monotonic() - start:.2f} s wall',
