@@ -18,13 +18,20 @@ ENV = . $(BIN)/activate && . install/setup.sh && \
 	export AMENT_PREFIX_PATH="$$AMENT_PREFIX_PATH:$(ROOT)/$(VENV)/share" && \
 	export ROS_AUTOMATIC_DISCOVERY_RANGE="$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" &&
 
-.PHONY: run test setup bench bench-quick clean
+.PHONY: run test stress setup bench bench-quick clean
 
 run: setup
 	$(ENV) unicycle-tracking run $(SCENARIO) --plots
 
 test: setup $(VENV)/.stamp-test
 	$(ENV) python -m pytest $(PYTEST_ARGS) $(TESTS)
+
+# The multi-process and fault tests STRESS_RUNS times in a row, every other run beside a
+# CPU hog (test/stress.py); all must pass. STRESS_TESTS overrides the test paths.
+STRESS_RUNS ?= 8
+STRESS_TESTS ?= test/test_run.py test/test_nodes_multiprocess.py test/test_real_base.py test/faults
+stress: setup $(VENV)/.stamp-test
+	$(ENV) python test/stress.py --runs $(STRESS_RUNS) $(PYTEST_ARGS) $(STRESS_TESTS)
 
 bench: setup $(VENV)/.stamp-test
 	$(ENV) python bench/run.py

@@ -165,7 +165,8 @@ def test_a_hung_node_stops_the_run_naming_it(
     text = run.output()
     assert 'error: lockstep stalled at t = ' in text, text
     assert STALLS[hung] in text, text
-    assert 3.0 <= elapsed < 3.0 + 30.0, elapsed
+    # The watchdog counts from the last step, a few ms before the SIGSTOP at most.
+    assert 2.5 <= elapsed < 3.0 + 30.0, elapsed
     assert (run.bag() / 'metadata.yaml').exists()  # the recorder closed the bag
 
 

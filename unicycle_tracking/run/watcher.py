@@ -296,6 +296,8 @@ class GraphWatcher:
                             if key.startswith('dropped_') and n != '0')
         if reasons:
             message += f'; dropped: {reasons}'
+        odom_dropped = any(key.startswith('dropped_odom:') and n != '0'
+                           for key, n in values.items())
         if age > DIAGNOSTICS_FRESH:
             return head + (f'tracking_controller did not answer (not responding: no '
                            f'/diagnostics for {age:.1f} s)')
@@ -312,6 +314,9 @@ class GraphWatcher:
         if values.get('active') == 'False':
             return head + 'tracking_controller did not answer: it is not active'
         if stamp('odom_stamp') < k:
+            if not odom_dropped:
+                return head + ('kinematic_plant did not step on: no odometry for this step '
+                               'reached the controller')
             return head + (f'tracking_controller did not answer: it accepted no odometry for '
                            f'this step (its status: {message})')
         return head + f'tracking_controller did not answer (its status: {message})'
