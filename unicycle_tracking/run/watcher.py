@@ -14,7 +14,7 @@ import contextlib
 import os
 import sys
 import time
-from typing import IO, Callable, Iterator, Mapping
+from typing import IO, Any, Callable, Iterator, Mapping
 
 import rclpy
 from rclpy.context import Context
@@ -33,6 +33,8 @@ STALL_RETRIES = 5
 STALL_MIN = 3.0
 # Seconds one lifecycle transition may take.
 TRANSITION_TIMEOUT = 30.0
+# Seconds without an answer before a transition is checked with get_state and sent again.
+TRANSITION_RETRY = 3.0
 # The controller publishes /diagnostics at 1 Hz: older than this, it is not responding.
 DIAGNOSTICS_FRESH = 2.5
 
@@ -173,31 +175,64 @@ class GraphWatcher:
         return True
 
     def activate_controller(self, check: Callable[[], None]) -> None:
-        """Configure and activate /tracking_controller through its lifecycle service."""
-        from lifecycle_msgs.msg import Transition
-        from lifecycle_msgs.srv import ChangeState
+        """Configure and activate /tracking_controller through its lifecycle services.
+
+        A service request or its response can be lost while DDS is still matching the
+        client's endpoints (a loaded machine), so a transition unanswered for
+        TRANSITION_RETRY seconds is checked with get_state and, if the node is not yet in
+        the transition's goal state, sent again; TRANSITION_TIMEOUT bounds it all.
+        """
+        from lifecycle_msgs.msg import State, Transition
+        from lifecycle_msgs.srv import ChangeState, GetState
 
         client = self.node.create_client(ChangeState, '/tracking_controller/change_state')
+        state_client = self.node.create_client(GetState, '/tracking_controller/get_state')
         deadline = time.monotonic() + READY_TIMEOUT
-        while not client.service_is_ready():
+        while not (client.service_is_ready() and state_client.service_is_ready()):
             check()
             if time.monotonic() > deadline:
                 raise RunError('tracking_controller: lifecycle service not available')
             self.spin(0.05)
-        for transition, label in ((Transition.TRANSITION_CONFIGURE, 'configure'),
-                                  (Transition.TRANSITION_ACTIVATE, 'activate')):
-            future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
-            deadline = time.monotonic() + TRANSITION_TIMEOUT
-            while not future.done():
-                check()
-                if time.monotonic() > deadline:
-                    raise RunError(f'tracking_controller: no answer to lifecycle transition '
-                                   f'{label} within {TRANSITION_TIMEOUT:g} s')
-                self.spin(0.05)
-            result = future.result()
-            if result is None or not result.success:
+        try:
+            for transition, label, goal in (
+                    (Transition.TRANSITION_CONFIGURE, 'configure', State.PRIMARY_STATE_INACTIVE),
+                    (Transition.TRANSITION_ACTIVATE, 'activate', State.PRIMARY_STATE_ACTIVE)):
+                self._transition(client, state_client, transition, label, goal, check)
+        finally:
+            self.node.destroy_client(client)
+            self.node.destroy_client(state_client)
+
+    def _call(self, client: Any, request: Any, timeout: float,
+              check: Callable[[], None]) -> Any:
+        """Call a service; return its response, or None when none came within timeout."""
+        future = client.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done():
+            check()
+            if time.monotonic() > deadline:
+                client.remove_pending_request(future)
+                return None
+            self.spin(0.05)
+        return future.result()
+
+    def _transition(self, client: Any, state_client: Any, transition: int, label: str,
+                    goal: int, check: Callable[[], None]) -> None:
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState, GetState
+
+        deadline = time.monotonic() + TRANSITION_TIMEOUT
+        while time.monotonic() < deadline:
+            result = self._call(client, ChangeState.Request(transition=Transition(id=transition)),
+                                TRANSITION_RETRY, check)
+            if result is not None and result.success:
+                return
+            state = self._call(state_client, GetState.Request(), TRANSITION_RETRY, check)
+            if state is not None and state.current_state.id == goal:
+                return  # done, but its answer was lost (or this was a repeat)
+            if result is not None:
                 raise RunError(f'tracking_controller refused lifecycle transition {label}')
-        self.node.destroy_client(client)
+        raise RunError(f'tracking_controller: no answer to lifecycle transition {label} '
+                       f'within {TRANSITION_TIMEOUT:g} s')
 
     def wait_odometry(self, names: list[str], check: Callable[[], None]) -> None:
         """Realtime: wait until odometry flows and the controller and the recorder hear it.
