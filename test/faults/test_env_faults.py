@@ -21,6 +21,7 @@ import pytest
 from faultrun import RunProcess, wait_for
 
 from unicycle_tracking.core.scenario import load_scenario, resolve_scenario_path
+from unicycle_tracking.run.domain import DomainLease
 from unicycle_tracking.run.execute import child_environment
 from unicycle_tracking.run.plan import RunOptions, plan_run
 
@@ -107,10 +108,13 @@ def environ(pid: int) -> dict[str, str]:
 @pytest.mark.ros
 def test_a_localhost_run_sends_no_rtps_to_a_static_peer(tmp_path: Path) -> None:
     pytest.importorskip('rclpy')
-    domain = int(os.environ['ROS_DOMAIN_ID'])  # this test process's lease, handed down
-    listener = Listener(domain)
+    # A domain of its own, not this test process's: a participant an earlier test of this
+    # process left in that domain would hold the ports the listener binds.
+    lease = DomainLease.take(None)
+    listener = Listener(lease.domain)
     try:
         env = {**os.environ, **USER_ENV}
+        lease.export(env)
         run = RunProcess(tmp_path / 'run.out', ['curvilinear', '--duration', '10',
                                                 '--bag-dir', str(tmp_path / 'bags')], env)
         seen: dict[str, dict[str, str]] = {}
@@ -150,3 +154,4 @@ def test_a_localhost_run_sends_no_rtps_to_a_static_peer(tmp_path: Path) -> None:
             control.wait()
     finally:
         listener.close()
+        lease.release()
