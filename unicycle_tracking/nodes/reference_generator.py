@@ -16,6 +16,7 @@ asked to follow the trajectory from when it may move; it ends after `duration`.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any, Sequence
 
 from geometry_msgs.msg import AccelStamped
@@ -35,6 +36,9 @@ from ..ros.qos import control_qos
 from ..ros.runner import Ticker, run_node
 
 __all__ = ['ReferenceGenerator', 'main']
+
+# Seconds a get_state request to start_with may go unanswered before it is sent again.
+STATE_RETRY = 1.0
 
 
 class ReferenceGenerator(Node):
@@ -73,6 +77,7 @@ class ReferenceGenerator(Node):
             self.state_client = self.create_client(
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None
+            self.state_asked = 0.0
 
     def _publish(self, stamp_ns: int, t: float) -> None:
         ref = self.profile.sample(t)
@@ -111,8 +116,14 @@ class ReferenceGenerator(Node):
             result = future.result()
             if result is not None and result.current_state.id == State.PRIMARY_STATE_ACTIVE:
                 return True
+        if future is not None and not future.done() and \
+                time.monotonic() - self.state_asked > STATE_RETRY:
+            # A request or its response can be lost while DDS matches the endpoints: ask again.
+            self.state_client.remove_pending_request(future)
+            self.state_future = None
         if self.state_future is None and self.state_client.service_is_ready():
             self.state_future = self.state_client.call_async(GetState.Request())
+            self.state_asked = time.monotonic()
         return False
 
     def _on_tick(self) -> None:
