@@ -16,6 +16,7 @@ import math
 from typing import NamedTuple
 
 from .alignment import ReferenceBuffer
+from .alpha_rate import AlphaDotConfig, MeasuredAlphaRate
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
 from .monitor import BoundMonitor, MonitorStatus
@@ -100,6 +101,8 @@ class TrackingCore:
         limits: CommandLimits | None = None,
         exact_alignment: bool = False,
         max_extrapolation: float = 0.1,
+        alpha_dot: AlphaDotConfig | None = None,
+        omega_scale: float = 1.0,
     ) -> None:
         self.gains = gains
         self.limits = limits or CommandLimits()
@@ -118,6 +121,12 @@ class TrackingCore:
         self._last_ref_stamp: int | None = None
         self._anchor_pending = False
         self.anchor: tuple[float, float, float, float, float] | None = None
+        # alpha_dot: measured replaces the analytic alpha' (core.alpha_rate); None: analytic.
+        self.alpha_rate = MeasuredAlphaRate(alpha_dot) if alpha_dot is not None and \
+            alpha_dot.mode == 'measured' else None
+        if not (math.isfinite(omega_scale) and omega_scale > 0.0):
+            raise ConfigError(f'omega_scale must be finite and > 0, got {omega_scale!r}')
+        self.omega_scale = float(omega_scale)  # command = law's omega x omega_scale
 
     # -- configuration -------------------------------------------------------------------
 
@@ -131,6 +140,8 @@ class TrackingCore:
         self._anchor_pending = True
         self.anchor = None
         self.references.clear()
+        if self.alpha_rate is not None:
+            self.alpha_rate.reset()
 
     def _anchored(self, x: float, y: float, theta: float) -> tuple[float, float, float] | None:
         if self._anchor_pending:
@@ -150,6 +161,8 @@ class TrackingCore:
         """Switch to new gains; the bounds are recomputed."""
         self.gains = gains
         self.monitor.set_gains(gains)
+        if self.alpha_rate is not None:
+            self.alpha_rate.reset()  # alpha steps with k_e: not motion
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -245,9 +258,11 @@ class TrackingCore:
         e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
         out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
                           self.gains.k_e, self.gains.k_mu)
+        if self.alpha_rate is not None:
+            out = self.alpha_rate.apply(odom_stamp, out, ref.omega, self.gains.k_mu)
         self.monitor.update(ref.t, out)
         command_stamp = odom_stamp if stamp_ns is None else stamp_ns
-        v, omega, saturated = out.v, out.omega, ''
+        v, omega, saturated = out.v, out.omega * self.omega_scale, ''
         if not (math.isfinite(v) and math.isfinite(omega)):
             self.dropped['output:non_finite'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'

@@ -32,6 +32,36 @@ distance is off by at most one tick length delta = r * 2 pi / ticks, which gives
 accumulate: the heading telescopes) and
 ||p_odom - p|| <= delta (1 + Theta) + (delta / b) L, with L the path length and Theta the
 total absolute turning so far (summation by parts of the per-step increment errors).
+(The bound is for the ideal base: skid adds errors that encoders cannot see.)
+
+Skid steering (off by default: the ideal differential drive above). A 4-wheel skid-steer
+base has two sides of two wheels each; `wheel_targets` then gives the two side speeds, and the
+same curvature-preserving saturation scales both sides, as skid-steer motor drivers (mixing
+controllers) do. The tyres scrub when it turns, which the model takes as two kinematic
+effects on the true motion (step 3):
+- `yaw_efficiency` eta in (0, 1]: the body turns at eta r (w_R - w_L) / b, less than the
+  wheels ask (an effective track b / eta; eta = 2/3 is the "1.5 x the geometric track" of
+  many skid-steer bases);
+- `lateral_slip` c (m): base_link slides sideways at v_y = -c omega (body frame, omega the
+  true yaw rate), that is out of the turn for c > 0, as a skid-steer base driving forward
+  does: its instantaneous centre of rotation lies c ahead of base_link (Mandow et al. 2007,
+  "Experimental kinematics for wheeled skid-steer mobile robots"). The point
+  P = base_link + c (cos theta, sin theta) then has no lateral velocity: P moves on the
+  exact unicycle arc with (ds/h, dtheta/h), and base_link is carried with it, so the
+  sub-step is still exact.
+Wheel encoders see neither effect; `odom_source: ground_truth` publishes the true pose and
+twist instead (an odometry that sees the slip: a simulator's odometry plugin, motion capture
+or a fused localisation), `encoders` (the default) dead-reckons as above.
+
+Command path (diff_drive_controller's speed limiter, off by default): before the wheel
+targets, the command (v, omega) is limited, in its order, in rate (|dv/dt| <=
+`linear_accel_max`, |domega/dt| <= `angular_accel_max`, relative to the last limited command,
+per sub-step) and then in size (|v| <= `linear_speed_max`, |omega| <= `angular_speed_max`).
+A zero command after the timeout therefore brakes at the acceleration limit.
+
+`OdomSchedule` gives the odometry's publishing instants: intervals of 1 / rate, spread
+uniformly by +-`jitter`, and, at `gap_rate` gaps per second on average, an interval drawn
+uniformly up to `gap_max` instead (a loop that misses its deadlines now and then).
 
 Covariances (`pose_covariance_diagonal`, `twist_covariance_diagonal`; the order of
 nav_msgs/Odometry: x, y, z, roll, pitch, yaw) are constant diagonals, as diff_drive_controller
@@ -46,6 +76,7 @@ from collections import deque
 from dataclasses import dataclass
 import math
 import random
+from typing import Iterator
 
 from .errors import ConfigError
 from .kinematics import integrate_arc
@@ -55,10 +86,13 @@ __all__ = [
     'DEFAULT_TWIST_COVARIANCE',
     'DiffDriveConfig',
     'DiffDriveModel',
+    'ODOM_SOURCES',
+    'OdomSchedule',
     'covariance_matrix',
     'quantisation_bound',
 ]
 
+ODOM_SOURCES = ('encoders', 'ground_truth')
 UNKNOWN = 1e6
 DEFAULT_POSE_COVARIANCE = (1e-3, 1e-3, UNKNOWN, UNKNOWN, UNKNOWN, 1e-2)
 DEFAULT_TWIST_COVARIANCE = (1e-3, 1e-3, UNKNOWN, UNKNOWN, UNKNOWN, 1e-2)
@@ -77,6 +111,13 @@ def _non_negative(name: str, value: float) -> None:
         raise ConfigError(f'{name} must be a number, got {type(value).__name__} {value!r}')
     if not (math.isfinite(value) and value >= 0.0):
         raise ConfigError(f'{name} must be finite and >= 0, got {value!r}')
+
+
+def _finite(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f'{name} must be a number, got {type(value).__name__} {value!r}')
+    if not math.isfinite(value):
+        raise ConfigError(f'{name} must be finite, got {value!r}')
 
 
 def _integer(name: str, value: int, low: int) -> None:
@@ -105,6 +146,9 @@ class DiffDriveConfig:
     encoder_noise: std (rad) of each wheel's measurement error increment per sub-step;
     seed of the noise generator; velocity_window: sub-steps in the odometry's rolling mean;
     pose/twist covariance diagonals (x, y, z, roll, pitch, yaw), published as they are.
+    Skid steering: yaw_efficiency eta in (0, 1] and lateral_slip c (m; v_y = -c omega);
+    odom_source 'encoders' or 'ground_truth'. Command path: linear/angular speed and
+    acceleration limits (m/s, rad/s, m/s^2, rad/s^2; inf for none).
     """
 
     wheel_radius: float = 0.05
@@ -117,6 +161,13 @@ class DiffDriveConfig:
     velocity_window: int = 10
     pose_covariance_diagonal: tuple[float, ...] = DEFAULT_POSE_COVARIANCE
     twist_covariance_diagonal: tuple[float, ...] = DEFAULT_TWIST_COVARIANCE
+    yaw_efficiency: float = 1.0
+    lateral_slip: float = 0.0
+    odom_source: str = 'encoders'
+    linear_speed_max: float = math.inf
+    angular_speed_max: float = math.inf
+    linear_accel_max: float = math.inf
+    angular_accel_max: float = math.inf
 
     def __post_init__(self) -> None:
         _positive('wheel_radius', self.wheel_radius)
@@ -133,6 +184,38 @@ class DiffDriveConfig:
                            tuple(self.twist_covariance_diagonal))
         _covariance('pose_covariance_diagonal', self.pose_covariance_diagonal)
         _covariance('twist_covariance_diagonal', self.twist_covariance_diagonal)
+        _positive('yaw_efficiency', self.yaw_efficiency)
+        if self.yaw_efficiency > 1.0:
+            raise ConfigError(f'yaw_efficiency must be <= 1 (a base turns at most as its '
+                              f'wheels ask), got {self.yaw_efficiency!r}')
+        _finite('lateral_slip', self.lateral_slip)
+        if self.odom_source not in ODOM_SOURCES:
+            raise ConfigError(f'odom_source must be one of {", ".join(ODOM_SOURCES)}, '
+                              f'got {self.odom_source!r}')
+        for name in ('linear_speed_max', 'angular_speed_max', 'linear_accel_max',
+                     'angular_accel_max'):
+            _positive(name, getattr(self, name), allow_inf=True)
+
+    @property
+    def limits_command(self) -> bool:
+        """Whether any limit of the command path is finite."""
+        return any(math.isfinite(value) for value in (
+            self.linear_speed_max, self.angular_speed_max, self.linear_accel_max,
+            self.angular_accel_max))
+
+    def limit_command(self, v: float, omega: float, previous: tuple[float, float], dt: float
+                      ) -> tuple[float, float]:
+        """Return (v, omega) through the speed limiter, dt (s) after the `previous` output.
+
+        As diff_drive_controller's SpeedLimiter: the rate first (relative to the previous
+        limited command), then the size.
+        """
+        dv, dw = self.linear_accel_max * dt, self.angular_accel_max * dt
+        v = min(max(v, previous[0] - dv), previous[0] + dv)
+        omega = min(max(omega, previous[1] - dw), previous[1] + dw)
+        v = min(max(v, -self.linear_speed_max), self.linear_speed_max)
+        omega = min(max(omega, -self.angular_speed_max), self.angular_speed_max)
+        return v, omega
 
     @property
     def tick(self) -> float:
@@ -163,6 +246,57 @@ def covariance_matrix(diagonal: tuple[float, ...]) -> list[float]:
     for i, value in enumerate(diagonal):
         matrix[7 * i] = float(value)
     return matrix
+
+
+@dataclass(frozen=True)
+class OdomSchedule:
+    """When a base publishes odometry: a nominal rate (Hz), jitter (s) and gaps.
+
+    Each interval is 1 / rate + U(-jitter, +jitter); with probability gap_rate / rate (that
+    is, gap_rate gaps per second on average) it is U(1 / rate + jitter, gap_max) instead.
+    Seeded, so a run is reproducible. jitter = gap_rate = 0 is a steady clock.
+    """
+
+    rate: float = 50.0
+    jitter: float = 0.0
+    gap_rate: float = 0.0
+    gap_max: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _positive('odom_rate', self.rate)
+        _non_negative('odom_jitter', self.jitter)
+        _non_negative('odom_gap_rate', self.gap_rate)
+        _non_negative('odom_gap_max', self.gap_max)
+        _integer('seed', self.seed, 0)
+        if not self.jitter < self.period:
+            raise ConfigError(f'odom_jitter must be < 1 / odom_rate = {self.period:g} s, '
+                              f'got {self.jitter!r}')
+        if self.gap_rate > self.rate:
+            raise ConfigError(f'odom_gap_rate must be <= odom_rate ({self.rate:g}), '
+                              f'got {self.gap_rate!r}')
+        if self.gap_rate > 0.0 and not self.gap_max > self.period + self.jitter:
+            raise ConfigError(f'odom_gap_max must be > 1 / odom_rate + odom_jitter = '
+                              f'{self.period + self.jitter:g} s when odom_gap_rate > 0, '
+                              f'got {self.gap_max!r}')
+
+    @property
+    def period(self) -> float:
+        """The nominal interval 1 / rate (s)."""
+        return 1.0 / self.rate
+
+    def intervals(self) -> Iterator[float]:
+        """Yield the intervals (s) between successive odometry messages, forever."""
+        rng = random.Random(self.seed)
+        period, jitter = self.period, self.jitter
+        gap_chance = self.gap_rate / self.rate
+        while True:
+            if gap_chance > 0.0 and rng.random() < gap_chance:
+                yield rng.uniform(period + jitter, self.gap_max)
+            elif jitter > 0.0:
+                yield period + rng.uniform(-jitter, jitter)
+            else:
+                yield period
 
 
 def quantisation_bound(config: DiffDriveConfig, path_length: float, turning: float
@@ -200,9 +334,12 @@ class DiffDriveModel:
         self.measured_angle = [0.0, 0.0]
         self.reading = [0.0, 0.0]
         self.target = (0.0, 0.0)
-        # True pose and twist, odometry pose and velocity estimate.
+        self.applied = (0.0, 0.0)  # the command after the speed limiter
+        # True pose and twist (v forward, v_lateral sideways, both in the body frame),
+        # odometry pose and velocity estimate.
         self.x, self.y, self.theta = float(x), float(y), float(theta)
         self.v = 0.0
+        self.v_lateral = 0.0
         self.omega = 0.0
         self.odom_x, self.odom_y, self.odom_theta = float(x), float(y), float(theta)
         self._window: deque[tuple[float, float, float]] = deque(
@@ -219,17 +356,24 @@ class DiffDriveModel:
 
     @property
     def true_twist(self) -> tuple[float, float]:
-        """Return the true body twist (v, omega) from the actual wheel speeds."""
+        """Return the true body twist (v, omega) from the actual wheel speeds.
+
+        With lateral slip the body also moves sideways at v_lateral = c omega.
+        """
         return self.v, self.omega
 
     @property
     def odom_pose(self) -> tuple[float, float, float]:
-        """Return the dead-reckoned (x, y, theta)."""
+        """Return the odometry's (x, y, theta): dead-reckoned, or the truth (odom_source)."""
+        if self.config.odom_source == 'ground_truth':
+            return self.x, self.y, self.theta
         return self.odom_x, self.odom_y, self.odom_theta
 
     @property
     def odom_twist(self) -> tuple[float, float]:
-        """Return the odometry's velocity estimate (v, omega), a rolling mean."""
+        """Return the odometry's (v, omega): a rolling mean of the readings, or the truth."""
+        if self.config.odom_source == 'ground_truth':
+            return self.v, self.omega
         total = sum(h for h, _, _ in self._window)
         if total <= 0.0:
             return 0.0, 0.0
@@ -250,6 +394,8 @@ class DiffDriveModel:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ConfigError(f'a step must be finite and > 0, got dt = {dt!r}')
         cfg = self.config
+        if cfg.limits_command:
+            v, omega = self.applied = cfg.limit_command(v, omega, self.applied, dt)
         self.target = cfg.wheel_targets(v, omega)
         tau = cfg.motor_time_constant
         decay = math.exp(-dt / tau) if tau > 0.0 else 0.0
@@ -260,13 +406,24 @@ class DiffDriveModel:
             increments[i] = target * dt + gap * tau * (1.0 - decay)
             self.wheel_speed[i] = target + gap * decay
             self.wheel_angle[i] += increments[i]
-        # True motion: the exact arc of the sub-step's mean body twist.
+        # True motion: the exact arc of the sub-step's mean body twist; with skid, the body
+        # turns eta times the wheels' rate and P = base_link - c (cos, sin) moves on the arc.
         ds, dth = self._body(increments[0], increments[1])
-        self.x, self.y, self.theta = integrate_arc(self.x, self.y, self.theta, ds / dt,
-                                                   dth / dt, dt)
+        eta, slip = cfg.yaw_efficiency, cfg.lateral_slip
+        dth *= eta
+        if slip:
+            px, py, self.theta = integrate_arc(
+                self.x + slip * math.cos(self.theta), self.y + slip * math.sin(self.theta),
+                self.theta, ds / dt, dth / dt, dt)
+            self.x, self.y = px - slip * math.cos(self.theta), py - slip * math.sin(self.theta)
+        else:
+            self.x, self.y, self.theta = integrate_arc(self.x, self.y, self.theta, ds / dt,
+                                                       dth / dt, dt)
         self.path_length += abs(ds)
         self.turning += abs(dth)
         self.v, self.omega = self._body(self.wheel_speed[0], self.wheel_speed[1])
+        self.omega *= eta
+        self.v_lateral = -slip * self.omega
         # Encoders: measured angle (with its noise walk), quantised reading.
         tick = cfg.tick
         deltas = [0.0, 0.0]

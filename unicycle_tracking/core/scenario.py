@@ -19,7 +19,8 @@ from typing import Any, Callable, Mapping
 import yaml
 
 from .bounds import BoundReport, compute_bounds
-from .errors import CoreError, ScenarioError
+from .diffdrive import DiffDriveConfig, OdomSchedule
+from .errors import ConfigError, CoreError, ScenarioError
 from .law import Gains
 from .profiles import (
     ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
@@ -32,6 +33,7 @@ __all__ = [
     'ParamSpec',
     'SHIPPED_SCENARIOS',
     'Scenario',
+    'base_from_params',
     'load_parameter_file',
     'load_scenario',
     'resolve_scenario_path',
@@ -163,6 +165,20 @@ _SPECS = [
     ParamSpec('limits.accel_max', 'double', INF, 'limit on |dv/dt| (m/s^2; inf = none)', 0.0, INF),
     ParamSpec('limits.alpha_max', 'double', INF, 'limit on |domega/dt| (rad/s^2; inf = none)',
               0.0, INF),
+    ParamSpec('alpha_dot', 'string', 'analytic',
+              "alpha' in (23): analytic (the paper's, along the no-slip unicycle) or measured "
+              '(a filtered derivative of alpha over the odometry stamps)', read_only=True,
+              choices=('analytic', 'measured')),
+    ParamSpec('alpha_dot_time_constant', 'double', 0.04,
+              "alpha_dot measured: time constant of the derivative's low-pass (s; 0 = plain "
+              'finite difference)', 0.0, 10.0, read_only=True),
+    ParamSpec('alpha_dot_max_gap', 'double', 0.1,
+              'alpha_dot measured: a longer odometry stamp interval (s) restarts the filter '
+              "at the analytic alpha'", 1e-3, 10.0, read_only=True),
+    ParamSpec('omega_scale', 'double', 1.0,
+              "commanded omega = the law's omega x omega_scale, before the limits: for a base "
+              'that turns at 1 / omega_scale of its command (skid steer: effective track / '
+              'the track its driver uses)', 0.1, 10.0, read_only=True),
     # --- diff_drive_base: the realistic base (core/diffdrive.py; realtime only) ---------------
     ParamSpec('base.wheel_radius', 'double', 0.05, 'base: wheel radius r (m)', 1e-4, 10.0,
               read_only=True),
@@ -205,6 +221,36 @@ _SPECS = [
               'base: publish odom (set false at run time to cut the odometry)'),
     ParamSpec('base.publish_ground_truth', 'bool', True,
               'base: publish the true pose and twist on base/ground_truth'),
+    ParamSpec('base.yaw_efficiency', 'double', 1.0,
+              "base, skid steer: the body turns at this fraction of the wheels' yaw rate "
+              '(geometric / effective track; 1 = no scrub)', 1e-3, 1.0, read_only=True),
+    ParamSpec('base.lateral_slip', 'double', 0.0,
+              'base, skid steer: base_link slides sideways at -lateral_slip x omega (m; > 0: '
+              'out of the turn, the centre of rotation this far ahead)', -10.0, 10.0,
+              read_only=True),
+    ParamSpec('base.odom_source', 'string', 'encoders',
+              'base: odom dead-reckoned from the encoders, or the true pose and twist (an '
+              'odometry that sees slip)', read_only=True, choices=('encoders', 'ground_truth')),
+    ParamSpec('base.linear_speed_max', 'double', INF,
+              'base: command path limit on |v| (m/s; inf = none), as diff_drive_controller',
+              1e-3, INF, read_only=True),
+    ParamSpec('base.angular_speed_max', 'double', INF,
+              'base: command path limit on |omega| (rad/s; inf = none)', 1e-3, INF,
+              read_only=True),
+    ParamSpec('base.linear_accel_max', 'double', INF,
+              'base: command path limit on |dv/dt| (m/s^2; inf = none)', 1e-3, INF,
+              read_only=True),
+    ParamSpec('base.angular_accel_max', 'double', INF,
+              'base: command path limit on |domega/dt| (rad/s^2; inf = none)', 1e-3, INF,
+              read_only=True),
+    ParamSpec('base.odom_jitter', 'double', 0.0,
+              'base: each odom interval is 1 / odom_rate +- up to this (s, uniform)', 0.0, 10.0,
+              read_only=True),
+    ParamSpec('base.odom_gap_rate', 'double', 0.0,
+              'base: odometry gaps per second, on average (each up to odom_gap_max)', 0.0,
+              10000.0, read_only=True),
+    ParamSpec('base.odom_gap_max', 'double', 0.0, 'base: the longest odometry gap (s)', 0.0,
+              100.0, read_only=True),
     # --- end of diff_drive_base ---------------------------------------------------------------
 ]
 
@@ -526,3 +572,28 @@ def scenario_from_params(
     return Scenario(
         name=g('scenario'), dt=dt, duration=duration, profile=profile, start=start,
         gains=gains, envelope=envelope, source=source, params=dict(params))
+
+
+def base_from_params(params: Mapping[str, Any], *, where: str = '<parameters>'
+                     ) -> tuple[DiffDriveConfig, OdomSchedule]:
+    """Build diff_drive_base's model configuration and odometry clock from flat parameters."""
+    def p(name: str) -> Any:
+        return _get(params, f'base.{name}')
+
+    try:
+        config = DiffDriveConfig(
+            wheel_radius=p('wheel_radius'), wheel_separation=p('wheel_separation'),
+            wheel_speed_max=p('wheel_speed_max'), motor_time_constant=p('motor_time_constant'),
+            ticks_per_rev=p('encoder_ticks'), encoder_noise=p('encoder_noise'),
+            seed=p('seed'), velocity_window=p('velocity_window'),
+            pose_covariance_diagonal=tuple(p('pose_covariance_diagonal')),
+            twist_covariance_diagonal=tuple(p('twist_covariance_diagonal')),
+            yaw_efficiency=p('yaw_efficiency'), lateral_slip=p('lateral_slip'),
+            odom_source=p('odom_source'), linear_speed_max=p('linear_speed_max'),
+            angular_speed_max=p('angular_speed_max'), linear_accel_max=p('linear_accel_max'),
+            angular_accel_max=p('angular_accel_max'))
+        schedule = OdomSchedule(p('odom_rate'), p('odom_jitter'), p('odom_gap_rate'),
+                                p('odom_gap_max'), p('seed'))
+    except ConfigError as exc:
+        raise ScenarioError(f'{where}: base.{exc}') from None
+    return config, schedule

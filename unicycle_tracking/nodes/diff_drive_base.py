@@ -3,7 +3,12 @@
 The realistic sibling of kinematic_plant, in real time only (the node clock). The physics is
 core.diffdrive: wheel-speed limit, first-order motor lag, exact arcs of the true pose,
 quantised (and optionally noisy) encoders, and odometry dead-reckoned from them, so the
-odometry drifts from the true pose.
+odometry drifts from the true pose. Optionally (all off by default): a skid-steer base's
+yaw efficiency and lateral slip (`base.yaw_efficiency`, `base.lateral_slip`), an odometry
+that sees them (`base.odom_source: ground_truth`), diff_drive_controller's speed and
+acceleration limits on the command path (`base.linear_speed_max`, ...), and an uneven
+odometry clock (`base.odom_jitter`, `base.odom_gap_rate`, `base.odom_gap_max`).
+config/skid_steer.yaml emulates a 4-wheel skid-steer base with all of them.
 
 Subscribes `cmd_vel`: geometry_msgs/TwistStamped (default) or Twist (`cmd_vel_type: twist`).
 As in ros2_control's diff_drive_controller (Jazzy), a command holds until `base.cmd_timeout`
@@ -18,7 +23,10 @@ Publishes, at `base.odom_rate`:
   `base.twist_covariance_diagonal`; unless `base.publish_odom` is false (settable at run
   time, to cut the odometry);
 - `base/ground_truth` (nav_msgs/Odometry, same frames, zero covariance): the true pose and
-  the true twist from the actual wheel speeds, unless `base.publish_ground_truth` is false.
+  the true twist from the actual wheel speeds (linear.y: the lateral slip), unless
+  `base.publish_ground_truth` is false.
+Odometry instants follow core.diffdrive.OdomSchedule (steady at `base.odom_rate` unless
+jitter or gaps are set); each message is stamped with the time it is published.
 The model is advanced lazily to each event (command arrival, odometry tick) in sub-steps of
 at most 1 / `base.physics_rate`, so each command is held over exactly the time it was the
 latest one, and the command timeout cuts in at its exact instant.
@@ -36,9 +44,9 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..core.diffdrive import DiffDriveConfig, DiffDriveModel, covariance_matrix
+from ..core.diffdrive import DiffDriveModel, covariance_matrix
 from ..core.errors import ConfigError, ScenarioError
-from ..core.scenario import PARAMETERS
+from ..core.scenario import PARAMETERS, base_from_params
 from ..ros.conversions import odometry_msg, time_to_ns
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import CONTROL_QOS
@@ -67,21 +75,12 @@ class DiffDriveBase(Node):
         def p(name: str) -> Any:
             return given.get(name, PARAMETERS[name].default)
 
+        self.config, self.schedule = base_from_params(given, where=f'node {self.get_name()}')
         try:
-            self.config = DiffDriveConfig(
-                wheel_radius=p('base.wheel_radius'),
-                wheel_separation=p('base.wheel_separation'),
-                wheel_speed_max=p('base.wheel_speed_max'),
-                motor_time_constant=p('base.motor_time_constant'),
-                ticks_per_rev=p('base.encoder_ticks'), encoder_noise=p('base.encoder_noise'),
-                seed=p('base.seed'), velocity_window=p('base.velocity_window'),
-                pose_covariance_diagonal=tuple(p('base.pose_covariance_diagonal')),
-                twist_covariance_diagonal=tuple(p('base.twist_covariance_diagonal')))
             self.model = DiffDriveModel(self.config, p('start.x'), p('start.y'),
                                         p('start.theta'))
         except ConfigError as exc:
-            prefix = '' if str(exc).startswith('start') else 'base.'
-            raise ScenarioError(f'node {self.get_name()}: {prefix}{exc}') from None
+            raise ScenarioError(f'node {self.get_name()}: {exc}') from None
         self.max_step = 1.0 / p('base.physics_rate')
         self.cmd_timeout_ns = round(p('base.cmd_timeout') * 1e9)
         self.stamped = p('cmd_vel_type') == 'twist_stamped'
@@ -107,13 +106,18 @@ class DiffDriveBase(Node):
         self.create_subscription(TwistStamped if self.stamped else Twist, 'cmd_vel',
                                  self._on_cmd, CONTROL_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.tickers = [Ticker(1.0 / p('base.odom_rate'), self._on_odom_tick)]
+        self.intervals = self.schedule.intervals()
+        self.odom_ticker = Ticker(next(self.intervals), self._on_odom_tick)
+        self.tickers = [self.odom_ticker]
+        cfg = self.config
+        skid = (f', skid: yaw efficiency {cfg.yaw_efficiency:g}, lateral slip '
+                f'{cfg.lateral_slip:g} m' if cfg.yaw_efficiency < 1.0 or cfg.lateral_slip
+                else '')
         self.get_logger().info(
-            f'diff_drive_base: r = {self.config.wheel_radius:g} m, '
-            f'b = {self.config.wheel_separation:g} m, '
-            f'|wheel| <= {self.config.wheel_speed_max:g} rad/s, '
-            f'tau = {self.config.motor_time_constant:g} s, '
-            f'{self.config.ticks_per_rev} ticks/rev, odom at {p("base.odom_rate"):g} Hz')
+            f'diff_drive_base: r = {cfg.wheel_radius:g} m, b = {cfg.wheel_separation:g} m, '
+            f'|wheel| <= {cfg.wheel_speed_max:g} rad/s, tau = {cfg.motor_time_constant:g} s, '
+            f'{cfg.ticks_per_rev} ticks/rev, odom ({cfg.odom_source}) at '
+            f'{p("base.odom_rate"):g} Hz +- {p("base.odom_jitter"):g} s{skid}')
 
     # -- physics -------------------------------------------------------------------------
 
@@ -179,15 +183,20 @@ class DiffDriveBase(Node):
     # -- outputs -------------------------------------------------------------------------
 
     def _on_odom_tick(self) -> None:
+        self.odom_ticker.period = next(self.intervals)  # the interval to the next message
         now_ns = self._now_ns()
         self.advance_to(now_ns)
         model = self.model
         if self.publish_ground_truth:
-            self.truth_pub.publish(odometry_msg(now_ns, *model.true_pose, *model.true_twist,
-                                                self.frame_id, self.child_frame_id))
+            truth = odometry_msg(now_ns, *model.true_pose, *model.true_twist, self.frame_id,
+                                 self.child_frame_id)
+            truth.twist.twist.linear.y = model.v_lateral
+            self.truth_pub.publish(truth)
         if self.publish_odom:
             msg = odometry_msg(now_ns, *model.odom_pose, *model.odom_twist, self.frame_id,
                                self.child_frame_id)
+            if self.config.odom_source == 'ground_truth':
+                msg.twist.twist.linear.y = model.v_lateral
             msg.pose.covariance = self.pose_covariance
             msg.twist.covariance = self.twist_covariance
             self.odom_pub.publish(msg)

@@ -28,6 +28,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
+from ..core.alpha_rate import AlphaDotConfig
 from ..core.controller import CommandLimits, ControlStep, TrackingCore
 from ..core.errors import CoreError
 from ..core.law import Gains
@@ -47,7 +48,8 @@ _OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
         'envelope.v_r_max', 'envelope.omega_r_max', 'monitor.q1_factor', 'mode',
         'cmd_vel_type', 'base_frame_id', 'control_trigger', 'control_rate', 'odom_timeout',
         'autostart', 'anchor_to_robot', 'publish_state', 'limits.v_max', 'limits.omega_max',
-        'limits.accel_max', 'limits.alpha_max')
+        'limits.accel_max', 'limits.alpha_max', 'alpha_dot', 'alpha_dot_time_constant',
+        'alpha_dot_max_gap', 'omega_scale')
 
 
 class TrackingController(LifecycleNode):
@@ -71,7 +73,11 @@ class TrackingController(LifecycleNode):
             q1_factor=float(params.get('monitor.q1_factor', 1.0)),
             limits=CommandLimits(*(float(params.get(f'limits.{n}', float('inf')))
                                    for n in ('v_max', 'omega_max', 'accel_max', 'alpha_max'))),
-            exact_alignment=self.mode == 'lockstep')
+            exact_alignment=self.mode == 'lockstep',
+            alpha_dot=AlphaDotConfig(str(params.get('alpha_dot', 'analytic')),
+                                     float(params.get('alpha_dot_time_constant', 0.04)),
+                                     float(params.get('alpha_dot_max_gap', 0.1))),
+            omega_scale=float(params.get('omega_scale', 1.0)))
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
         self.active = False
