@@ -1,0 +1,385 @@
+"""Issue 11, section 5: the alpha' options on the emulated skid-steer base and the ideal plant.
+
+    python bench/skid_steer.py            # core lockstep + node stack in lockstep and real time
+    python bench/skid_steer.py --quick    # the core lockstep table only (seconds)
+    python bench/skid_steer.py --repeat 3 --json bench/skid_steer.json
+
+Run in the environment `make` gives (the venv, install/setup.sh, the executables on PATH).
+Scenario: the slowed Sec. 4.1 of config/skid_steer.yaml (v_r = 0.8 - 0.05 sin t,
+omega_r = 0.25 sin(0.25 t), e0 = (0.4, 0.4, 0.2), k_e = 0.5, k_mu = 3.3, 25 s). The figure
+is ||(e_x, e_y)|| of the ground truth against the reference, max and mean over t >= 15 s;
+"omega roughness" is the RMS of successive omega commands' differences over the same window
+(how much odometry noise the alpha' option passes on to the motors).
+
+Controllers:
+- analytic: the paper's law (alpha_dot: analytic), the default;
+- measured: alpha_dot: measured (the filtered derivative over the odometry stamps);
+- simple: issue 11's "simple implementation", the law with alpha' = (alpha_k - alpha_k-1) /
+  (t_k - t_k-1) of the measured alpha. In the core table it is written here from
+  cascade_law (no code shared with `measured`; alpha' = 0 at the first sample); in the
+  node runs it is the controller node with alpha_dot: measured, alpha_dot_time_constant: 0
+  and alpha_dot_max_gap: 10 (a plain difference that never restarts; the first sample
+  takes the analytic alpha' instead of a spike);
+- "+ scale": the same with omega_scale: 1.5 (the base's effective / geometric track).
+
+Plants:
+- ideal: the unicycle (core: DiffDriveModel without lag, quantisation or limits, 50 Hz;
+  nodes: kinematic_plant, lockstep at dt = 0.02 s, or real time at plant_rate 50 Hz, whose
+  odometry is the ground truth); "noisy odometry": the same, with the controller fed poses
+  with white noise of 1 mm and 1 mrad (std), as from a localiser;
+- skid: config/skid_steer.yaml's diff_drive_base (core: core.basesim with the same
+  DiffDriveConfig and odometry clock; nodes: `unicycle-tracking run FILE --plant none
+  --odom-topic /diff_drive_controller/odom --cmd-vel-topic /diff_drive_controller/cmd_vel`
+  with a `diff_drive_base` process beside it, the README's real-base command).
+
+Core lockstep means core.basesim: the controller core at each odometry stamp with the
+exact reference, the command held until the next stamp (no latency). The node runs read
+the ground truth (`base/ground_truth`, or the kinematic plant's `odom`) and `reference` in
+this process, on a ROS domain of their own in 101-149.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import fcntl
+import json
+import math
+import os
+from pathlib import Path
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any, Callable, Iterator
+
+import yaml
+
+from unicycle_tracking.core.alpha_rate import AlphaDotConfig
+from unicycle_tracking.core.basesim import Controller, core_controller, simulate_on_base
+from unicycle_tracking.core.controller import TrackingCore
+from unicycle_tracking.core.diffdrive import DiffDriveConfig, OdomSchedule
+from unicycle_tracking.core.kinematics import wrap_angle
+from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.profiles import ReferenceSample
+from unicycle_tracking.core.scenario import (
+    Scenario, base_from_params, load_parameter_file, load_scenario, merge_sections,
+    resolve_scenario_path)
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO_FILE = resolve_scenario_path('skid_steer')
+WINDOW = 15.0
+ODOM = '/diff_drive_controller/odom'
+CMD = '/diff_drive_controller/cmd_vel'
+IDEAL = DiffDriveConfig(motor_time_constant=0.0, ticks_per_rev=0, wheel_speed_max=math.inf)
+
+# name -> controller parameters (tracking_controller section of the scenario file).
+CONTROLLERS: dict[str, dict[str, Any]] = {
+    'analytic': {'alpha_dot': 'analytic', 'omega_scale': 1.0},
+    'measured': {'alpha_dot': 'measured', 'omega_scale': 1.0},
+    'simple': {'alpha_dot': 'measured', 'alpha_dot_time_constant': 0.0,
+               'alpha_dot_max_gap': 10.0, 'omega_scale': 1.0},
+    'analytic + scale': {'alpha_dot': 'analytic', 'omega_scale': 1.5},
+    'measured + scale': {'alpha_dot': 'measured', 'omega_scale': 1.5},
+    'simple + scale': {'alpha_dot': 'measured', 'alpha_dot_time_constant': 0.0,
+                       'alpha_dot_max_gap': 10.0, 'omega_scale': 1.5},
+}
+
+
+def simple_controller(gains: Gains, omega_scale: float) -> Controller:
+    """Return issue 11's simple implementation: alpha' a plain difference of measured alpha."""
+    last: list[tuple[int, float]] = []
+
+    def control(stamp_ns: int, pose: tuple[float, float, float], ref: ReferenceSample
+                ) -> tuple[float, float]:
+        e = tracking_error(*pose, ref.x, ref.y, ref.theta)
+        out = cascade_law(*e, ref.v, ref.omega, ref.dv, ref.domega, gains.k_e, gains.k_mu)
+        alpha_dot = 0.0
+        if last:
+            alpha_dot = wrap_angle(out.alpha - last[0][1]) / ((stamp_ns - last[0][0]) * 1e-9)
+        last[:] = [(stamp_ns, out.alpha)]
+        return out.v, (ref.omega + alpha_dot - 2.0 * gains.k_mu * out.mu) * omega_scale
+
+    return control
+
+
+def skid_base() -> tuple[DiffDriveConfig, OdomSchedule]:
+    """Return the emulated base of config/skid_steer.yaml."""
+    params = merge_sections(load_parameter_file(SCENARIO_FILE), str(SCENARIO_FILE))
+    return base_from_params(params, where=str(SCENARIO_FILE))
+
+
+def roughness(omega: Any) -> float:
+    """Return the RMS of successive omega command differences (rad/s): command noise."""
+    steps = [b - a for a, b in zip(omega, omega[1:])]
+    return math.sqrt(sum(d * d for d in steps) / len(steps)) if steps else math.nan
+
+
+def noisy(controller: Controller, position: float, heading: float, seed: int = 0
+          ) -> Controller:
+    """Return the controller fed a pose with white Gaussian noise (std in m and rad)."""
+    rng = random.Random(seed)
+
+    def control(stamp_ns: int, pose: tuple[float, float, float], ref: ReferenceSample
+                ) -> tuple[float, float]:
+        x, y, theta = pose
+        return controller(stamp_ns, (x + rng.gauss(0.0, position), y + rng.gauss(0.0, position),
+                                     theta + rng.gauss(0.0, heading)), ref)
+
+    return control
+
+
+def core_table(scenario: Scenario) -> list[dict[str, Any]]:
+    """Run every controller on each plant through core.basesim."""
+    rows = []
+    skid, schedule = skid_base()
+    steady = OdomSchedule(1.0 / scenario.dt)
+    plants = {'ideal': (IDEAL, steady, 0.0), 'ideal, noisy odometry': (IDEAL, steady, 1e-3),
+              'skid': (skid, schedule, 0.0)}
+    for plant, (config, clock, noise) in plants.items():
+        for name, params in CONTROLLERS.items():
+            scale = float(params['omega_scale'])
+            if name.startswith('simple'):
+                controller = simple_controller(scenario.gains, scale)
+            else:
+                controller = core_controller(TrackingCore(
+                    scenario.gains, scenario.envelope, exact_alignment=True, omega_scale=scale,
+                    alpha_dot=AlphaDotConfig(str(params['alpha_dot']))))
+            if noise:
+                controller = noisy(controller, noise, noise)
+            run = simulate_on_base(scenario.profile, scenario.gains, scenario.start,
+                                   duration=scenario.duration, config=config,
+                                   schedule=clock, controller=controller)
+            e_max, e_mean = run.after(WINDOW)
+            rows.append({'plant': plant, 'controller': name, 'how': 'core lockstep',
+                         'max': e_max, 'mean': e_mean,
+                         'roughness': roughness(run.command[run.t >= WINDOW, 1])})
+    return rows
+
+
+# -- node runs --------------------------------------------------------------------------------
+
+@contextlib.contextmanager
+def domain() -> Iterator[int]:
+    """Hold a ROS domain in 101-149 that no other run of this script holds."""
+    folder = Path(tempfile.gettempdir()) / 'unicycle_tracking-skid-domains'
+    folder.mkdir(parents=True, exist_ok=True)
+    candidates = list(range(101, 150))
+    random.SystemRandom().shuffle(candidates)
+    for candidate in candidates:
+        with (folder / f'{candidate}.lock').open('w') as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                continue
+            yield candidate
+            return
+    raise RuntimeError('no free ROS domain in 101-149')
+
+
+def scenario_file(folder: Path, controller: dict[str, Any]) -> Path:
+    """Write config/skid_steer.yaml with these controller settings (and a 50 Hz plant)."""
+    tree = yaml.safe_load(SCENARIO_FILE.read_text(encoding='utf-8'))
+    params = tree['tracking_controller']['ros__parameters']
+    for key in ('alpha_dot', 'alpha_dot_time_constant', 'alpha_dot_max_gap', 'omega_scale'):
+        params.pop(key, None)
+    params.update(controller)
+    tree['kinematic_plant'] = {'ros__parameters': {'plant_rate': 50.0}}
+    path = folder / 'skid_steer.yaml'
+    path.write_text(yaml.safe_dump(tree), encoding='utf-8')
+    return path
+
+
+def cli() -> list[str]:
+    """Return the command that starts unicycle-tracking."""
+    return ['unicycle-tracking'] if any(
+        (Path(p) / 'unicycle-tracking').exists() for p in os.environ['PATH'].split(os.pathsep)
+    ) else [sys.executable, '-m', 'unicycle_tracking.cli']
+
+
+def node_run(scenario: Scenario, plant: str, realtime: bool, controller: dict[str, Any],
+             folder: Path) -> dict[str, float]:
+    """Run the node stack once; return max/mean ||e|| after WINDOW on the ground truth."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from nav_msgs.msg import Odometry
+
+    path = scenario_file(folder, controller)
+    with domain() as domain_id:
+        env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id),
+               'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=domain_id)
+        node = rclpy.create_node('skid_steer_bench', context=ctx)
+        truth: list[Odometry] = []
+        truth_topic = '/base/ground_truth' if plant == 'skid' else '/odom'
+        node.create_subscription(Odometry, truth_topic, truth.append, 5000)
+        executor = EventsExecutor(context=ctx)
+        executor.add_node(node)
+        base = None
+        bags = Path(tempfile.mkdtemp(prefix='bags-', dir=folder))
+        command = [*cli(), 'run', str(path), '--bag-dir', str(bags)]
+        if plant == 'skid':
+            command += ['--plant', 'none', '--odom-topic', ODOM, '--cmd-vel-topic', CMD]
+            base = subprocess.Popen(
+                ['diff_drive_base', '--ros-args', '--params-file', str(path),
+                 '-r', f'odom:={ODOM}', '-r', f'cmd_vel:={CMD}'],
+                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+                start_new_session=True)
+        elif realtime:
+            command.append('--realtime')
+        try:
+            deadline = time.monotonic() + 20.0
+            while time.monotonic() < deadline and node.count_publishers(truth_topic) == 0 \
+                    and base is not None:
+                executor.spin_once(timeout_sec=0.1)
+            for _ in range(10):
+                executor.spin_once(timeout_sec=0.1)  # let discovery settle before the run
+            truth.clear()
+            run = subprocess.Popen(command, env=env, stdout=subprocess.PIPE,
+                                   stderr=subprocess.STDOUT, text=True)
+            deadline = time.monotonic() + scenario.duration * (1.0 if realtime else 0.2) + 120
+            while run.poll() is None and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+            if run.poll() is None:
+                run.send_signal(signal.SIGINT)
+            output = run.communicate(timeout=30)[0]
+            for _ in range(5):
+                executor.spin_once(timeout_sec=0.05)
+            if run.returncode != 0:
+                raise RuntimeError(f'run exited {run.returncode}:\n{output}')
+        finally:
+            if base is not None:
+                base.send_signal(signal.SIGINT)
+                base.wait(timeout=15)
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+    bag = next(p for p in bags.iterdir() if p.is_dir() and not p.name.endswith('.logs'))
+    start_ns, omega = read_bag(bag, CMD if plant == 'skid' else '/cmd_vel')
+    result = errors_after(scenario, truth, start_ns)
+    result['roughness'] = roughness([w for stamp, w in sorted(omega)
+                                     if stamp >= start_ns + WINDOW * 1e9])
+    return result
+
+
+def _ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def read_bag(bag: Path, cmd_topic: str) -> tuple[int, list[tuple[int, float]]]:
+    """Return the stamp of the first reference sample (t = 0) and the (stamp, omega) sent.
+
+    `run` starts the reference only once the recorder listens, so the bag has t = 0; a
+    subscriber of this process might not be matched yet at that moment.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    start_ns = None
+    omega: list[tuple[int, float]] = []
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.topic in ('/reference', cmd_topic)]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == cmd_topic:
+                omega.append((_ns(msg), msg.twist.angular.z))
+            elif start_ns is None:
+                p = msg.pose.pose.position
+                if math.hypot(p.x, p.y) > 1e-9:
+                    raise RuntimeError(f'{bag}: the first reference sample is not at t = 0')
+                start_ns = _ns(msg)
+    if start_ns is None:
+        raise RuntimeError(f'{bag}: no reference')
+    return start_ns, omega
+
+
+def errors_after(scenario: Scenario, truth: list[Any], start_ns: int) -> dict[str, float]:
+    """Return max/mean ||e|| of the truth against the profile, t from the reference start."""
+    values = []
+    for msg in truth:
+        t = (_ns(msg) - start_ns) * 1e-9
+        if WINDOW <= t <= scenario.duration:
+            q = msg.pose.pose.orientation
+            r = scenario.profile.sample(t)
+            e_x, e_y, _ = tracking_error(msg.pose.pose.position.x, msg.pose.pose.position.y,
+                                         2.0 * math.atan2(q.z, q.w), r.x, r.y, r.theta)
+            values.append(math.hypot(e_x, e_y))
+    if len(values) < 100:
+        raise RuntimeError(f'only {len(values)} ground-truth samples after {WINDOW:g} s')
+    return {'max': max(values), 'mean': sum(values) / len(values), 'samples': len(values)}
+
+
+def node_table(scenario: Scenario, repeat: int, log: Callable[[str], None]
+               ) -> list[dict[str, Any]]:
+    """Run the node stack for each plant, time mode and controller."""
+    cases = [('ideal', False, name) for name in ('analytic', 'measured', 'simple')]
+    cases += [('ideal', True, name) for name in ('analytic', 'measured', 'simple')]
+    cases += [('skid', True, name) for name in CONTROLLERS]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix='skid-bench-') as tmp:
+        for plant, realtime, name in cases:
+            how = 'nodes real time' if realtime else 'nodes lockstep'
+            runs = [node_run(scenario, plant, realtime, CONTROLLERS[name], Path(tmp))
+                    for _ in range(repeat if realtime else 1)]
+            row = {'plant': plant, 'controller': name, 'how': how, 'runs': runs,
+                   **{key: statistics_median([r[key] for r in runs])
+                      for key in ('max', 'mean', 'roughness')}}
+            log(f'{plant:5s} {how:15s} {name:17s} max {row["max"] * 1e3:7.2f} mm, '
+                f'mean {row["mean"] * 1e3:7.2f} mm')
+            rows.append(row)
+    return rows
+
+
+def statistics_median(values: list[float]) -> float:
+    """Return the median."""
+    data = sorted(values)
+    mid = len(data) // 2
+    return data[mid] if len(data) % 2 else 0.5 * (data[mid - 1] + data[mid])
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """Return the results as a markdown table (mm)."""
+    lines = ['| plant | how | controller | max ‖e‖ after 15 s | mean ‖e‖ after 15 s | '
+             'ω roughness |', '|---|---|---|---|---|---|']
+    for row in rows:
+        spread = ''
+        if len(row.get('runs', [])) > 1:
+            spread = ' ({:.1f}–{:.1f})'.format(*(1e3 * f(r['max'] for r in row['runs'])
+                                                 for f in (min, max)))
+        lines.append(f'| {row["plant"]} | {row["how"]} | {row["controller"]} | '
+                     f'{row["max"] * 1e3:.1f} mm{spread} | {row["mean"] * 1e3:.1f} mm | '
+                     f'{row["roughness"]:.4f} rad/s |')
+    return '\n'.join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Measure; print the table; optionally write JSON."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='the core lockstep table only')
+    parser.add_argument('--repeat', type=int, default=1, help='real-time runs per case')
+    parser.add_argument('--json', type=Path, help='write the results here')
+    options = parser.parse_args(argv)
+    if options.repeat < 1:
+        parser.error('--repeat must be >= 1')
+    scenario = load_scenario(SCENARIO_FILE)
+    started = time.monotonic()
+    rows = core_table(scenario)
+    if not options.quick:
+        rows += node_table(scenario, options.repeat,
+                           lambda text: print(text, file=sys.stderr, flush=True))
+    print(markdown(rows))
+    print(f'\n({time.monotonic() - started:.0f} s; scenario {SCENARIO_FILE.name}, '
+          f'window t >= {WINDOW:g} s, ground truth)')
+    if options.json:
+        options.json.write_text(json.dumps(
+            {'scenario': str(SCENARIO_FILE.relative_to(ROOT)), 'window_s': WINDOW,
+             'rows': rows}, indent=1), encoding='utf-8')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
