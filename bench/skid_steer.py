@@ -33,9 +33,10 @@ Plants:
   with a `diff_drive_base` process beside it, the README's real-base command).
 
 Core lockstep means core.basesim: the controller core at each odometry stamp with the
-exact reference, the command held until the next stamp (no latency). The node runs read
-the ground truth (`base/ground_truth`, or the kinematic plant's `odom`) and `reference` in
-this process, on a ROS domain of their own in 101-149.
+exact reference, the command held until the next stamp (no latency). The node runs take
+the kinematic plant's `odom` (its ground truth), the commands and the reference from the
+run's bag, and the skid base's `base/ground_truth` (not recorded by `run`) in this
+process; each run has a ROS domain of its own in 101-149.
 """
 
 from __future__ import annotations
@@ -215,7 +216,7 @@ def node_run(scenario: Scenario, plant: str, realtime: bool, controller: dict[st
         rclpy.init(context=ctx, domain_id=domain_id)
         node = rclpy.create_node('skid_steer_bench', context=ctx)
         truth: list[Odometry] = []
-        truth_topic = '/base/ground_truth' if plant == 'skid' else '/odom'
+        truth_topic = '/base/ground_truth'  # the kinematic plant's odom is in the bag
         node.create_subscription(Odometry, truth_topic, truth.append, 5000)
         executor = EventsExecutor(context=ctx)
         executor.add_node(node)
@@ -259,8 +260,10 @@ def node_run(scenario: Scenario, plant: str, realtime: bool, controller: dict[st
             node.destroy_node()
             rclpy.try_shutdown(context=ctx)
     bag = next(p for p in bags.iterdir() if p.is_dir() and not p.name.endswith('.logs'))
-    start_ns, omega = read_bag(bag, CMD if plant == 'skid' else '/cmd_vel')
-    result = errors_after(scenario, truth, start_ns)
+    start_ns, omega, recorded = read_bag(bag, scenario, CMD if plant == 'skid' else '/cmd_vel',
+                                         None if plant == 'skid' else '/odom')
+    result = errors_after(scenario, [_pose(m) for m in truth] if plant == 'skid' else recorded,
+                          start_ns)
     result['roughness'] = roughness([w for stamp, w in sorted(omega)
                                      if stamp >= start_ns + WINDOW * 1e9])
     return result
@@ -270,47 +273,79 @@ def _ns(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
-def read_bag(bag: Path, cmd_topic: str) -> tuple[int, list[tuple[int, float]]]:
-    """Return the stamp of the first reference sample (t = 0) and the (stamp, omega) sent.
+def read_bag(bag: Path, scenario: Scenario, cmd_topic: str, truth_topic: str | None
+             ) -> tuple[int, list[tuple[int, float]], list[tuple[int, float, float, float]]]:
+    """Return the reference's t = 0 stamp, the (stamp, omega) sent and the truth poses.
 
-    `run` starts the reference only once the recorder listens, so the bag has t = 0; a
-    subscriber of this process might not be matched yet at that moment.
+    t = 0 is found from the first recorded reference sample, whose profile time is solved
+    from its position (that sample may be later than t = 0: the recorder can match the
+    generator a moment after it started).
     """
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    start_ns = None
+    first: tuple[int, float, float] | None = None
     omega: list[tuple[int, float]] = []
+    truth: list[tuple[int, float, float, float]] = []
+    topics = ('/reference', cmd_topic, truth_topic)
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        conns = [c for c in reader.connections if c.topic in ('/reference', cmd_topic)]
+        conns = [c for c in reader.connections if c.topic in topics]
         for conn, _, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == cmd_topic:
                 omega.append((_ns(msg), msg.twist.angular.z))
-            elif start_ns is None:
-                p = msg.pose.pose.position
-                if math.hypot(p.x, p.y) > 1e-9:
-                    raise RuntimeError(f'{bag}: the first reference sample is not at t = 0')
-                start_ns = _ns(msg)
-    if start_ns is None:
+            elif conn.topic == truth_topic:
+                truth.append(_pose(msg))
+            elif first is None or _ns(msg) < first[0]:
+                first = (_ns(msg), msg.pose.pose.position.x, msg.pose.pose.position.y)
+    if first is None:
         raise RuntimeError(f'{bag}: no reference')
-    return start_ns, omega
+    return first[0] - round(profile_time(scenario, first[1], first[2]) * 1e9), omega, truth
 
 
-def errors_after(scenario: Scenario, truth: list[Any], start_ns: int) -> dict[str, float]:
+def profile_time(scenario: Scenario, x: float, y: float, horizon: float = 2.0) -> float:
+    """Return the profile time in [0, horizon] whose reference position is (x, y)."""
+    def miss(t: float) -> float:
+        r = scenario.profile.sample(t)
+        return math.hypot(r.x - x, r.y - y)
+
+    grid = [k * 1e-3 for k in range(round(horizon / 1e-3) + 1)]
+    best = min(grid, key=miss)
+    low, high = max(0.0, best - 1e-3), min(horizon, best + 1e-3)
+    for _ in range(60):  # golden section on the bracket around the grid's best
+        a, b = high - 0.618 * (high - low), low + 0.618 * (high - low)
+        if miss(a) < miss(b):
+            high = b
+        else:
+            low = a
+    t = 0.5 * (low + high)
+    if miss(t) > 1e-6:
+        raise RuntimeError(f'no profile time within {horizon:g} s is at ({x:g}, {y:g})')
+    return t
+
+
+def _pose(msg: Any) -> tuple[int, float, float, float]:
+    q = msg.pose.pose.orientation
+    return (_ns(msg), msg.pose.pose.position.x, msg.pose.pose.position.y,
+            2.0 * math.atan2(q.z, q.w))
+
+
+def errors_after(scenario: Scenario, truth: list[tuple[int, float, float, float]],
+                 start_ns: int) -> dict[str, float]:
     """Return max/mean ||e|| of the truth against the profile, t from the reference start."""
     values = []
-    for msg in truth:
-        t = (_ns(msg) - start_ns) * 1e-9
+    for stamp, x, y, theta in truth:
+        t = (stamp - start_ns) * 1e-9
         if WINDOW <= t <= scenario.duration:
-            q = msg.pose.pose.orientation
             r = scenario.profile.sample(t)
-            e_x, e_y, _ = tracking_error(msg.pose.pose.position.x, msg.pose.pose.position.y,
-                                         2.0 * math.atan2(q.z, q.w), r.x, r.y, r.theta)
+            e_x, e_y, _ = tracking_error(x, y, theta, r.x, r.y, r.theta)
             values.append(math.hypot(e_x, e_y))
     if len(values) < 100:
         raise RuntimeError(f'only {len(values)} ground-truth samples after {WINDOW:g} s')
-    return {'max': max(values), 'mean': sum(values) / len(values), 'samples': len(values)}
+    stamps = sorted(stamp for stamp, *_ in truth if stamp >= start_ns)
+    gap = max((b - a) * 1e-9 for a, b in zip(stamps, stamps[1:]))
+    return {'max': max(values), 'mean': sum(values) / len(values), 'samples': len(values),
+            'max_odom_gap': gap}
 
 
 def node_table(scenario: Scenario, repeat: int, log: Callable[[str], None]
@@ -327,9 +362,11 @@ def node_table(scenario: Scenario, repeat: int, log: Callable[[str], None]
                     for _ in range(repeat if realtime else 1)]
             row = {'plant': plant, 'controller': name, 'how': how, 'runs': runs,
                    **{key: statistics_median([r[key] for r in runs])
-                      for key in ('max', 'mean', 'roughness')}}
+                      for key in ('max', 'mean', 'roughness')},
+                   'max_odom_gap': max(r['max_odom_gap'] for r in runs)}
             log(f'{plant:5s} {how:15s} {name:17s} max {row["max"] * 1e3:7.2f} mm, '
-                f'mean {row["mean"] * 1e3:7.2f} mm')
+                f'mean {row["mean"] * 1e3:7.2f} mm, longest odometry gap '
+                f'{row["max_odom_gap"] * 1e3:.0f} ms, load {os.getloadavg()[0]:.1f}')
             rows.append(row)
     return rows
 
@@ -367,17 +404,20 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('--repeat must be >= 1')
     scenario = load_scenario(SCENARIO_FILE)
     started = time.monotonic()
+    load_before = os.getloadavg()[0]
     rows = core_table(scenario)
     if not options.quick:
         rows += node_table(scenario, options.repeat,
                            lambda text: print(text, file=sys.stderr, flush=True))
     print(markdown(rows))
+    load = (load_before, os.getloadavg()[0])
     print(f'\n({time.monotonic() - started:.0f} s; scenario {SCENARIO_FILE.name}, '
-          f'window t >= {WINDOW:g} s, ground truth)')
+          f'window t >= {WINDOW:g} s, ground truth; load average {load[0]:.1f} before, '
+          f'{load[1]:.1f} after, {os.cpu_count()} cores)')
     if options.json:
         options.json.write_text(json.dumps(
             {'scenario': str(SCENARIO_FILE.relative_to(ROOT)), 'window_s': WINDOW,
-             'rows': rows}, indent=1), encoding='utf-8')
+             'load_average': load, 'rows': rows}, indent=1), encoding='utf-8')
     return 0
 
 

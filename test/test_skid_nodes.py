@@ -6,6 +6,7 @@ parameters.
 
 from __future__ import annotations
 
+import math
 import statistics
 from typing import Any
 
@@ -18,7 +19,13 @@ import rclpy  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 
+from unicycle_tracking.core.alpha_rate import AlphaDotConfig  # noqa: E402
+from unicycle_tracking.core.basesim import simulate_on_base  # noqa: E402
+from unicycle_tracking.core.diffdrive import DiffDriveConfig, OdomSchedule  # noqa: E402
 from unicycle_tracking.core.errors import ScenarioError  # noqa: E402
+from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
+from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
 from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase  # noqa: E402
 from unicycle_tracking.nodes.tracking_controller import TrackingController  # noqa: E402
 from unicycle_tracking.ros.conversions import ns_to_time, time_to_ns  # noqa: E402
@@ -92,3 +99,33 @@ def test_controller_takes_the_alpha_dot_parameters_and_refuses_bad_ones() -> Non
         with pytest.raises(ScenarioError, match="alpha_dot: 'finite' is not one of analytic"):
             TrackingController(context=ctx, cli_args=scenario_args(
                 'curvilinear', 'alpha_dot:=finite'))
+
+
+def test_lockstep_with_measured_alpha_dot_equals_the_core_loop() -> None:
+    # The node stack in lockstep (kinematic plant) against core.basesim on the exact base:
+    # the measured alpha' and omega_scale are decided in the core, so they agree to rounding.
+    duration = 4.0
+    args = scenario_args('curvilinear', f'duration:={duration}', 'alpha_dot:=measured',
+                         'alpha_dot_time_constant:=0.03', 'omega_scale:=1.2')
+    with ros_context() as ctx:
+        plant = KinematicPlant(context=ctx, cli_args=args)
+        controller = TrackingController(context=ctx, cli_args=args + ['-p', 'autostart:=true'])
+        stack = Stack(ctx, [ReferenceGenerator(context=ctx, cli_args=args), controller, plant])
+        spy = stack.add(rclpy.create_node('spy', context=ctx))
+        cmds: list[TwistStamped] = []
+        collect(spy, TwistStamped, 'cmd_vel', cmds)
+        try:
+            assert stack.spin_until(lambda: plant.finished, timeout=60.0), 'lockstep stalled'
+            stack.spin_until(lambda: len(cmds) >= plant.steps + 1, timeout=5.0)
+        finally:
+            stack.close()
+    sc = load_scenario('curvilinear', duration=duration)
+    exact = DiffDriveConfig(motor_time_constant=0.0, ticks_per_rev=0, wheel_speed_max=math.inf)
+    core = simulate_on_base(sc.profile, sc.gains, sc.start, duration=duration, config=exact,
+                            schedule=OdomSchedule(1.0 / sc.dt), omega_scale=1.2,
+                            alpha_dot=AlphaDotConfig('measured', time_constant=0.03))
+    sent = sorted(((stamp_ns(c), c.twist.linear.x, c.twist.angular.z) for c in cmds))
+    assert len(sent) >= len(core.t) == 401
+    for k, (stamp, v, omega) in enumerate(sent[:len(core.t)]):
+        assert stamp == round(core.t[k] * 1e9)
+        assert (v, omega) == pytest.approx(tuple(core.command[k]), abs=1e-9)
