@@ -213,7 +213,8 @@ def test_the_named_configuration_is_the_held_out_base() -> None:
     assert schedule.gap_max == 0.2
     mean = statistics.fmean(take(schedule, 20000))
     assert 1.0 / mean == pytest.approx(50.0, abs=2.5)  # about 50 Hz with the gaps
-    with pytest.raises(ScenarioError, match=r'here: base.yaw_efficiency must be <= 1'):
+    with pytest.raises(ScenarioError,
+                       match=r'^here: base\.yaw_efficiency: 1\.5 is outside \[0\.001, 1\]$'):
         base_from_params({**skid_params(), 'base.yaw_efficiency': 1.5}, where='here')
 
 

@@ -5,6 +5,9 @@ for every node), so the same file is handed to each node with `--params-file`. N
 flatten to dotted parameter names (`profile: {type: terms}` is `profile.type`). Every key is
 declared once, in PARAMETERS, with its type, default, range and description: the nodes build
 their ROS parameter descriptors from this table, and the loader validates files against it.
+The loader types values as ROS's parameter parser does (core.paramfile: `1e9` is a double,
+`1` an integer), so a file means the same to `simulate` as to the nodes; a key given twice
+is an error.
 """
 
 from __future__ import annotations
@@ -16,12 +19,11 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-import yaml
-
-from .bounds import BoundReport, compute_bounds
+from .bounds import DEFAULT_Q1_FACTOR, BoundReport, compute_bounds
 from .diffdrive import DiffDriveConfig, OdomSchedule
 from .errors import ConfigError, CoreError, ScenarioError
 from .law import Gains
+from .paramfile import Located, parse_parameter_yaml
 from .profiles import (
     ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
     TimeSeries, TrajectoryFile)
@@ -43,14 +45,18 @@ __all__ = [
 NODE_NAMES = (
     'reference_generator', 'kinematic_plant', 'tracking_controller', 'recorder',
     'diff_drive_base')
-SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative')
+SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative',
+                     'real_base', 'skid_steer')
 PROFILE_TYPES = ('constant_twist', 'terms', 'figure_eight', 'file')
 INF = math.inf
 
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: name, type ('double', 'integer', 'bool', 'string', 'double_array')."""
+    """One parameter: name, type ('double', 'integer', 'bool', 'string', 'double_array').
+
+    A double is finite unless `unlimited`: then inf means "no limit" (limits.*).
+    """
 
     name: str
     type: str
@@ -60,6 +66,7 @@ class ParamSpec:
     high: float = INF
     read_only: bool = False
     choices: tuple[str, ...] = ()
+    unlimited: bool = False
 
 
 def _terms(prefix: str, what: str) -> list[ParamSpec]:
@@ -156,15 +163,17 @@ _SPECS = [
               'on activation, move the reference so that it starts at the robot pose '
               '(otherwise absolute coordinates in odom)', read_only=True),
     ParamSpec('publish_state', 'bool', True, 'publish tracking/error and tracking/state'),
-    ParamSpec('monitor.q1_factor', 'double', 1.0,
+    ParamSpec('monitor.q1_factor', 'double', DEFAULT_Q1_FACTOR,
               'q1 = q1_factor v_r_max in (55): 1 reproduces the printed bounds, 2 the proof',
               0.1, 10.0, read_only=True),
     ParamSpec('limits.v_max', 'double', INF, 'limit on |v| after the law (m/s; inf = none)',
-              0.0, INF),
-    ParamSpec('limits.omega_max', 'double', INF, 'limit on |omega| (rad/s; inf = none)', 0.0, INF),
-    ParamSpec('limits.accel_max', 'double', INF, 'limit on |dv/dt| (m/s^2; inf = none)', 0.0, INF),
+              0.0, INF, unlimited=True),
+    ParamSpec('limits.omega_max', 'double', INF, 'limit on |omega| (rad/s; inf = none)', 0.0, INF,
+              unlimited=True),
+    ParamSpec('limits.accel_max', 'double', INF, 'limit on |dv/dt| (m/s^2; inf = none)', 0.0, INF,
+              unlimited=True),
     ParamSpec('limits.alpha_max', 'double', INF, 'limit on |domega/dt| (rad/s^2; inf = none)',
-              0.0, INF),
+              0.0, INF, unlimited=True),
     ParamSpec('alpha_dot', 'string', 'analytic',
               "alpha' in (23): analytic (the paper's, along the no-slip unicycle) or measured "
               '(a filtered derivative of alpha over the odometry stamps)', read_only=True,
@@ -187,7 +196,7 @@ _SPECS = [
               read_only=True),
     ParamSpec('base.wheel_speed_max', 'double', 50.0,
               'base: limit on each |wheel speed| (rad/s; inf = none); both wheels are scaled '
-              'together, keeping the curvature', 1e-3, INF, read_only=True),
+              'together, keeping the curvature', 1e-3, INF, read_only=True, unlimited=True),
     ParamSpec('base.motor_time_constant', 'double', 0.05,
               'base: first-order lag tau of each wheel speed (s; 0 = ideal motor)', 0.0, 10.0,
               read_only=True),
@@ -233,16 +242,16 @@ _SPECS = [
               'odometry that sees slip)', read_only=True, choices=('encoders', 'ground_truth')),
     ParamSpec('base.linear_speed_max', 'double', INF,
               'base: command path limit on |v| (m/s; inf = none), as diff_drive_controller',
-              1e-3, INF, read_only=True),
+              1e-3, INF, read_only=True, unlimited=True),
     ParamSpec('base.angular_speed_max', 'double', INF,
               'base: command path limit on |omega| (rad/s; inf = none)', 1e-3, INF,
-              read_only=True),
+              read_only=True, unlimited=True),
     ParamSpec('base.linear_accel_max', 'double', INF,
               'base: command path limit on |dv/dt| (m/s^2; inf = none)', 1e-3, INF,
-              read_only=True),
+              read_only=True, unlimited=True),
     ParamSpec('base.angular_accel_max', 'double', INF,
               'base: command path limit on |domega/dt| (rad/s^2; inf = none)', 1e-3, INF,
-              read_only=True),
+              read_only=True, unlimited=True),
     ParamSpec('base.odom_jitter', 'double', 0.0,
               'base: each odom interval is 1 / odom_rate +- up to this (s, uniform)', 0.0, 10.0,
               read_only=True),
@@ -273,8 +282,13 @@ class Scenario:
     source: str = '<parameters>'
     params: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
-    def bounds(self, *, q1_factor: float = 2.0) -> BoundReport:
-        """Return the Sec. 3.2.4 bounds for this scenario's gains and envelope."""
+    def bounds(self, *, q1_factor: float | None = None) -> BoundReport:
+        """Return the Sec. 3.2.4 bounds for this scenario's gains and envelope.
+
+        q1_factor defaults to the scenario's monitor.q1_factor (the reading its monitor uses).
+        """
+        if q1_factor is None:
+            q1_factor = float(self.params.get('monitor.q1_factor') or DEFAULT_Q1_FACTOR)
         return compute_bounds(self.gains, self.envelope, q1_factor=q1_factor)
 
 
@@ -291,8 +305,10 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
             hint = f' (write {value}.0: ROS 2 parameters are typed)' \
                 if isinstance(value, int) and not isinstance(value, bool) else ''
             raise fail(f'expected a float, got {type(value).__name__} {value!r}{hint}')
-        if math.isnan(value) or (math.isinf(value) and spec.high != INF):
-            raise fail(f'must be finite, got {value!r}')
+        if math.isnan(value):
+            raise fail('must be finite, got nan')
+        if math.isinf(value) and not spec.unlimited:
+            raise fail(f'must be finite, got {value!r} (inf, for "none", is only for limits)')
         if not spec.low <= value <= spec.high:
             raise fail(f'{value!r} is outside [{spec.low:g}, {spec.high:g}]')
     elif spec.type == 'integer':
@@ -327,17 +343,28 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
 # ---------------------------------------------------------------------------------------
 # Parameter files.
 
-def _flatten(tree: Mapping[str, Any], prefix: str, where: str) -> dict[str, Any]:
-    flat: dict[str, Any] = {}
+def _flatten(tree: Mapping[str, Any], prefix: str, where: str,
+             flat: dict[str, Any] | None = None, lines: dict[str, int] | None = None,
+             ) -> dict[str, Any]:
+    """Flatten nested keys to dotted names; a name given twice (say, a.b and a: {b}) fails."""
+    flat = {} if flat is None else flat
+    lines = {} if lines is None else lines
+    known = tree.lines if isinstance(tree, Located) else {}
     for key, value in tree.items():
         if not isinstance(key, str):
             raise ScenarioError(f'{where}: key {key!r} under {prefix or "ros__parameters"} '
                                 'is not a string')
         name = f'{prefix}.{key}' if prefix else key
         if isinstance(value, Mapping):
-            flat.update(_flatten(value, name, where))
-        else:
-            flat[name] = value
+            _flatten(value, name, where, flat, lines)
+            continue
+        line = known.get(key, 0)
+        if name in flat:
+            raise ScenarioError(
+                f'{where}: duplicate key {name!r} at line {line} (first at line '
+                f'{lines.get(name, 0)}); give each key once')
+        flat[name] = value
+        lines[name] = line
     return flat
 
 
@@ -348,13 +375,11 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
         text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise ScenarioError(f'{path}: cannot read the scenario file: {exc.strerror}') from exc
-    try:
-        tree = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        at = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
-        problem = getattr(exc, 'problem', None) or str(exc)
-        raise ScenarioError(f'{path}: not valid YAML{at}: {problem}') from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f'{path}: not a UTF-8 text file (byte 0x{exc.object[exc.start]:02x} at offset '
+            f'{exc.start}); a scenario is a YAML parameter file') from None
+    tree = parse_parameter_yaml(text, str(path))
     if not isinstance(tree, Mapping) or not tree:
         raise ScenarioError(
             f'{path}: a scenario is a ROS 2 parameter file: a mapping of node names '
@@ -364,6 +389,10 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
         if section != '/**' and str(section).lstrip('/') not in NODE_NAMES:
             raise ScenarioError(
                 f'{path}: unknown section {section!r}; use /** or one of {", ".join(NODE_NAMES)}')
+        key = str(section).lstrip('/') if section != '/**' else '/**'
+        if key in sections:
+            raise ScenarioError(f'{path}: section {section!r} is given twice (as {key} and '
+                                f'/{key}); give each node once')
         if not isinstance(body, Mapping) or set(body) != {'ros__parameters'}:
             raise ScenarioError(f'{path}: section {section!r} must hold exactly ros__parameters')
         params = body['ros__parameters']
@@ -378,7 +407,7 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
             if spec is None:
                 raise ScenarioError(f'{where}: unknown key {name!r}' + _suggest(name))
             flat[name] = check_value(spec, value, where)
-        sections[str(section).lstrip('/') if section != '/**' else '/**'] = flat
+        sections[key] = flat
     return sections
 
 
@@ -553,6 +582,7 @@ def scenario_from_params(
         raise ScenarioError(f'{source}: dt ({dt}) is longer than duration ({duration})')
     try:
         gains = Gains(g('gains.k_e'), g('gains.k_mu'))
+        start = StartPose(g('start.x'), g('start.y'), g('start.theta'))
         if g('envelope.from_profile'):
             horizon = duration
             if isinstance(profile, TrajectoryFile):
@@ -568,7 +598,6 @@ def scenario_from_params(
         raise
     except CoreError as exc:
         raise ScenarioError(f'{source}: {exc}') from None
-    start = StartPose(g('start.x'), g('start.y'), g('start.theta'))
     return Scenario(
         name=g('scenario'), dt=dt, duration=duration, profile=profile, start=start,
         gains=gains, envelope=envelope, source=source, params=dict(params))
@@ -576,24 +605,15 @@ def scenario_from_params(
 
 def base_from_params(params: Mapping[str, Any], *, where: str = '<parameters>'
                      ) -> tuple[DiffDriveConfig, OdomSchedule]:
-    """Build diff_drive_base's model configuration and odometry clock from flat parameters."""
-    def p(name: str) -> Any:
-        return _get(params, f'base.{name}')
+    """Build diff_drive_base's model configuration and odometry clock from flat parameters.
 
+    Through core.config.BaseConfig (the schema's defaults for what is not given); raises
+    ScenarioError naming where and the parameter.
+    """
+    from .config import BaseConfig  # core.config builds on this module's schema
+
+    config = BaseConfig.from_params(params, where=where)
     try:
-        config = DiffDriveConfig(
-            wheel_radius=p('wheel_radius'), wheel_separation=p('wheel_separation'),
-            wheel_speed_max=p('wheel_speed_max'), motor_time_constant=p('motor_time_constant'),
-            ticks_per_rev=p('encoder_ticks'), encoder_noise=p('encoder_noise'),
-            seed=p('seed'), velocity_window=p('velocity_window'),
-            pose_covariance_diagonal=tuple(p('pose_covariance_diagonal')),
-            twist_covariance_diagonal=tuple(p('twist_covariance_diagonal')),
-            yaw_efficiency=p('yaw_efficiency'), lateral_slip=p('lateral_slip'),
-            odom_source=p('odom_source'), linear_speed_max=p('linear_speed_max'),
-            angular_speed_max=p('angular_speed_max'), linear_accel_max=p('linear_accel_max'),
-            angular_accel_max=p('angular_accel_max'))
-        schedule = OdomSchedule(p('odom_rate'), p('odom_jitter'), p('odom_gap_rate'),
-                                p('odom_gap_max'), p('seed'))
+        return config.model(), config.schedule()
     except ConfigError as exc:
         raise ScenarioError(f'{where}: base.{exc}') from None
-    return config, schedule

@@ -44,9 +44,9 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ..core.config import BaseConfig
 from ..core.diffdrive import DiffDriveModel, covariance_matrix
 from ..core.errors import ConfigError, ScenarioError
-from ..core.scenario import PARAMETERS, base_from_params
 from ..ros.conversions import odometry_msg, time_to_ns
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import CONTROL_QOS
@@ -58,42 +58,36 @@ __all__ = ['DiffDriveBase', 'main']
 # suspended process, a clock jump) the base resumes from where it was instead.
 MAX_CATCH_UP = 1.0
 
-_BASE = tuple(name for name in PARAMETERS if name.startswith('base.'))
-
-
 class DiffDriveBase(Node):
     """Drives core.diffdrive.DiffDriveModel in real time from cmd_vel; publishes odom."""
 
-    PARAMETERS = ('start.x', 'start.y', 'start.theta', 'mode', 'cmd_vel_type',
-                  'odom_frame_id', 'base_frame_id', *_BASE)
+    PARAMETERS = BaseConfig.parameter_names()
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('diff_drive_base', **kwargs)
         declare_parameters(self, self.PARAMETERS)
-        given = parameter_values(self, self.PARAMETERS)
-
-        def p(name: str) -> Any:
-            return given.get(name, PARAMETERS[name].default)
-
-        self.config, self.schedule = base_from_params(given, where=f'node {self.get_name()}')
+        self.config = config = BaseConfig.from_params(
+            parameter_values(self, self.PARAMETERS), where=f'node {self.get_name()}')
         try:
-            self.model = DiffDriveModel(self.config, p('start.x'), p('start.y'),
-                                        p('start.theta'))
+            self.schedule = config.schedule()
+            self.model = DiffDriveModel(config.model(), config.start_x, config.start_y,
+                                        config.start_theta)
         except ConfigError as exc:
-            raise ScenarioError(f'node {self.get_name()}: {exc}') from None
-        self.max_step = 1.0 / p('base.physics_rate')
-        self.cmd_timeout_ns = round(p('base.cmd_timeout') * 1e9)
-        self.stamped = p('cmd_vel_type') == 'twist_stamped'
-        self.frame_id = p('odom_frame_id')
-        self.child_frame_id = p('base_frame_id')
-        self.publish_odom = bool(p('base.publish_odom'))
-        self.publish_ground_truth = bool(p('base.publish_ground_truth'))
-        self.pose_covariance = covariance_matrix(self.config.pose_covariance_diagonal)
-        self.twist_covariance = covariance_matrix(self.config.twist_covariance_diagonal)
-        if p('mode') != 'realtime':
+            prefix = '' if str(exc).startswith('start') else 'base.'
+            raise ScenarioError(f'node {self.get_name()}: {prefix}{exc}') from None
+        self.max_step = 1.0 / config.physics_rate
+        self.cmd_timeout_ns = round(config.cmd_timeout * 1e9)
+        self.stamped = config.stamped
+        self.frame_id = config.odom_frame_id
+        self.child_frame_id = config.base_frame_id
+        self.publish_odom = config.publish_odom
+        self.publish_ground_truth = config.publish_ground_truth
+        self.pose_covariance = covariance_matrix(config.pose_covariance_diagonal)
+        self.twist_covariance = covariance_matrix(config.twist_covariance_diagonal)
+        if config.mode != 'realtime':
             self.get_logger().warning(
-                f'mode is {p("mode")!r}, but diff_drive_base runs in real time only; run the '
-                'controller and the reference generator with mode:=realtime')
+                f'mode is {config.mode!r}, but diff_drive_base runs in real time only; run '
+                'the controller and the reference generator with mode:=realtime')
         self.command = (0.0, 0.0)
         self.command_ns: int | None = None  # when the command's hold started (stamp)
         self.commands = 0
@@ -109,15 +103,16 @@ class DiffDriveBase(Node):
         self.intervals = self.schedule.intervals()
         self.odom_ticker = Ticker(next(self.intervals), self._on_odom_tick)
         self.tickers = [self.odom_ticker]
-        cfg = self.config
-        skid = (f', skid: yaw efficiency {cfg.yaw_efficiency:g}, lateral slip '
-                f'{cfg.lateral_slip:g} m' if cfg.yaw_efficiency < 1.0 or cfg.lateral_slip
-                else '')
+        skid = (f', skid: yaw efficiency {config.yaw_efficiency:g}, lateral slip '
+                f'{config.lateral_slip:g} m' if config.yaw_efficiency < 1.0
+                or config.lateral_slip else '')
         self.get_logger().info(
-            f'diff_drive_base: r = {cfg.wheel_radius:g} m, b = {cfg.wheel_separation:g} m, '
-            f'|wheel| <= {cfg.wheel_speed_max:g} rad/s, tau = {cfg.motor_time_constant:g} s, '
-            f'{cfg.ticks_per_rev} ticks/rev, odom ({cfg.odom_source}) at '
-            f'{p("base.odom_rate"):g} Hz +- {p("base.odom_jitter"):g} s{skid}')
+            f'diff_drive_base: r = {config.wheel_radius:g} m, '
+            f'b = {config.wheel_separation:g} m, '
+            f'|wheel| <= {config.wheel_speed_max:g} rad/s, '
+            f'tau = {config.motor_time_constant:g} s, '
+            f'{config.ticks_per_rev} ticks/rev, odom ({config.odom_source}) at '
+            f'{config.odom_rate:g} Hz +- {config.odom_jitter:g} s{skid}')
 
     # -- physics -------------------------------------------------------------------------
 

@@ -6,10 +6,16 @@ child frame: REP-105).
 Lockstep mode (default): the plant owns time. At step k it publishes `/clock` and `odom` at
 t_k = k dt, waits for the command stamped t_k (any Twist, for plain Twist), holds it over
 [t_k, t_k+1) on the exact arc, and only then advances. It starts once its peers are matched
-(`wait_for_nodes` adds nodes that must listen first, such as the recorder) and re-sends
-a step after `lockstep_retry` seconds without an answer.
+(`wait_for_nodes` adds nodes that must listen first, such as the recorder). The lockstep
+QoS is transient local, so a reader that matches late still gets step 0 (ros/qos.py). A
+step without an answer after `lockstep_retry` seconds is re-sent, identical (a stalled or
+paused peer): it is logged and counted as `resent`, and an answer to a step already
+advanced past is counted as `late`, not as a rejected command.
 Realtime mode: integrates at `plant_rate` on the node clock with the last command, which it
 holds for `cmd_timeout` seconds before it stops the robot.
+Both modes: it reports on /diagnostics (`kinematic_plant: cmd_vel`, at 1 Hz and at the start
+and end of a lockstep run) its counters and the publishers of its cmd_vel; more than one
+is a WARN naming them (only the controller should command the plant).
 """
 
 from __future__ import annotations
@@ -18,65 +24,75 @@ import math
 import time
 from typing import Any, Sequence
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
+from ..core.config import PlantConfig
 from ..core.kinematics import integrate_arc
 from ..core.simulator import step_count, step_time_ns
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
 from ..ros.parameters import declare_parameters, parameter_values
-from ..ros.qos import control_qos
+from ..ros.qos import STATE_QOS, control_qos
 from ..ros.runner import Ticker, run_node
 
 __all__ = ['KinematicPlant', 'main']
+
+# Lockstep: how often the plant checks for a missing answer (s).
+WATCH_PERIOD = 0.05
 
 
 class KinematicPlant(Node):
     """Integrates the unicycle from cmd_vel and publishes odometry (and /clock in lockstep)."""
 
-    PARAMETERS = ('dt', 'duration', 'start.x', 'start.y', 'start.theta', 'mode', 'plant_rate',
-                  'cmd_timeout', 'cmd_vel_type', 'odom_frame_id', 'base_frame_id',
-                  'lockstep_retry', 'wait_for_peers', 'wait_for_nodes')
+    PARAMETERS = PlantConfig.parameter_names()
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('kinematic_plant', **kwargs)
         declare_parameters(self, self.PARAMETERS)
-        p = parameter_values(self, self.PARAMETERS)
-        self.dt = float(p.get('dt', 0.01))
-        self.steps = step_count(float(p.get('duration', 20.0)), self.dt)
-        self.x, self.y, self.theta = (float(p.get(f'start.{k}', 0.0)) for k in 'x y theta'.split())
-        self.mode = p.get('mode', 'lockstep')
-        self.stamped = p.get('cmd_vel_type', 'twist_stamped') == 'twist_stamped'
-        self.frame_id = p.get('odom_frame_id', 'odom')
-        self.child_frame_id = p.get('base_frame_id', 'base_link')
-        self.cmd_timeout = float(p.get('cmd_timeout', 0.5))
-        self.retry = float(p.get('lockstep_retry', 1.0))
-        self.wait_for_peers = bool(p.get('wait_for_peers', True))
-        self.wait_for_nodes = list(p.get('wait_for_nodes', []))
+        self.config = config = PlantConfig.from_params(
+            parameter_values(self, self.PARAMETERS), where=f'node {self.get_name()}')
+        self.dt = config.dt
+        self.steps = step_count(config.duration, self.dt)
+        self.x, self.y, self.theta = config.start_x, config.start_y, config.start_theta
+        self.mode = config.mode
+        self.stamped = config.stamped
+        self.frame_id = config.odom_frame_id
+        self.child_frame_id = config.base_frame_id
+        self.cmd_timeout = config.cmd_timeout
+        self.retry = config.lockstep_retry
+        self.wait_for_peers = config.wait_for_peers
+        self.wait_for_nodes = list(config.wait_for_nodes)
         qos = control_qos(self.mode)
         self.odom_pub = self.create_publisher(Odometry, 'odom', qos)
         self.odom_codec = OdometryCodec(self.frame_id, self.child_frame_id)
         msg_type = TwistStamped if self.stamped else Twist
-        self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, qos, raw=True)
+        self.cmd_sub = self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, qos,
+                                                raw=True)
         self.command = (0.0, 0.0)
         self.command_received = -math.inf  # steady time of the last accepted command
         self.rejected = 0
+        self.resent = 0  # lockstep: steps published again for want of an answer
+        self.late = 0  # lockstep: answers to a step the plant had already advanced past
         self.k = 0
         self.started = False
         self.finished = False
         self.sent_at = 0.0
-        self.tickers: list[Ticker] = []
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', STATE_QOS)
+        self.cmd_publishers: list[str] = []  # the nodes publishing cmd_vel, as last seen
+        self.tickers: list[Ticker] = [Ticker(1.0, self.report)]
         if self.mode == 'lockstep':
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
             self.clock_pub = self.create_publisher(Clock, '/clock', qos)
-            self.tickers.append(Ticker(0.05, self._lockstep_watch))
+            self.tickers.append(Ticker(WATCH_PERIOD, self._lockstep_watch))
+            self._watched_at = time.monotonic()
         else:
             self.last_ns: int | None = None
-            self.tickers.append(Ticker(1.0 / float(p.get('plant_rate', 100.0)), self._on_tick))
+            self.tickers.append(Ticker(1.0 / config.plant_rate, self._on_tick))
 
     # -- lockstep --------------------------------------------------------------------------
 
@@ -84,21 +100,24 @@ class KinematicPlant(Node):
         """Whether the peers are there and every subscriber the graph shows is matched.
 
         The controller must subscribe to odom, the reference generator to /clock, and a
-        cmd_vel publisher must exist; each node named in wait_for_nodes (the recorder, the
-        run's own watcher) must subscribe to /clock. Then every subscription of odom and
-        /clock in the graph must be matched by this plant's publishers, so that nobody misses
-        the first step.
+        cmd_vel publisher must be matched with this plant's subscription; each node named in
+        wait_for_nodes (the recorder, the run's own watcher) must subscribe to /clock. Then
+        every subscription of odom and /clock in the graph must be matched by this plant's
+        publishers. (Not waiting would cost only re-sends: the transient-local QoS hands a
+        late reader what it missed.)
         """
         if not (self.odom_pub.get_subscription_count() >= 1
                 and self.clock_pub.get_subscription_count() >= 1
-                and self.count_publishers(self.resolve_topic_name('cmd_vel')) >= 1):
+                and self.cmd_sub.get_publisher_count() >= 1):
             return False
         clock_subs = self.get_subscriptions_info_by_topic('/clock')
         if not set(self.wait_for_nodes) <= {info.node_name for info in clock_subs}:
             return False
         odom_subs = self.get_subscriptions_info_by_topic(self.odom_pub.topic_name)
+        diag_subs = self.get_subscriptions_info_by_topic(self.diag_pub.topic_name)
         return (self.odom_pub.get_subscription_count() >= len(odom_subs)
-                and self.clock_pub.get_subscription_count() >= len(clock_subs))
+                and self.clock_pub.get_subscription_count() >= len(clock_subs)
+                and self.diag_pub.get_subscription_count() >= len(diag_subs))
 
     def _publish_odom(self, stamp_ns: int) -> None:
         half = 0.5 * self.theta
@@ -113,16 +132,30 @@ class KinematicPlant(Node):
         self.sent_at = time.monotonic()
 
     def _lockstep_watch(self) -> None:
+        now = time.monotonic()
+        stalled = now - self._watched_at > 4 * WATCH_PERIOD
+        self._watched_at = now
         if self.finished:
+            return
+        if stalled and self.started:
+            # This process itself was stalled (a loaded machine): an answer may be waiting
+            # in the queue. Let the executor take it before calling the step unanswered.
             return
         if not self.started:
             if self.wait_for_peers and not self.peers_ready():
                 return
             self.started = True
             self.get_logger().info(f'lockstep: starting, {self.steps} steps of {self.dt:g} s')
+            self.report()
             self._publish_step()
-        elif time.monotonic() - self.sent_at > self.retry:
-            self._publish_step()  # the answer was lost or the controller is not active yet
+        elif (waited := now - self.sent_at) > self.retry:
+            # The answer is late (a stalled or paused peer) or the controller is not active.
+            self.resent += 1
+            self.get_logger().warning(
+                f'lockstep: re-sent step {self.k} (t = {step_time_ns(self.k, self.dt) * 1e-9:g} '
+                f's): no answer for {waited:.2f} s ({self.resent} re-sent so far)',
+                throttle_duration_sec=1.0)
+            self._publish_step()
 
     def _apply(self, v: float, omega: float) -> bool:
         if not (math.isfinite(v) and math.isfinite(omega)):
@@ -148,18 +181,50 @@ class KinematicPlant(Node):
         if not self.started or self.finished:
             return
         if self.stamped and stamp_ns != step_time_ns(self.k, self.dt):
-            self.rejected += 1  # an answer to an earlier (re-sent) step
+            if stamp_ns < step_time_ns(self.k, self.dt):
+                self.late += 1  # the second answer to a re-sent step: already applied
+            else:
+                self.rejected += 1  # a stamp this plant never sent
             return
         if not self._apply(v, omega):
             return
         if self.k >= self.steps:
             self.finished = True
-            self.get_logger().info(f'lockstep: finished at step {self.k}')
+            self.get_logger().info(
+                f'lockstep: finished at step {self.k} ({self.resent} re-sent, {self.late} '
+                f'late answers, {self.rejected} rejected commands)')
+            self.report()
             return
         self.x, self.y, self.theta = integrate_arc(
             self.x, self.y, self.theta, self.command[0], self.command[1], self.dt)
         self.k += 1
         self._publish_step()
+
+    # -- diagnostics -----------------------------------------------------------------------
+
+    def report(self) -> None:
+        """Publish the plant's status: WARN when cmd_vel has more than one publisher."""
+        topic = self.cmd_sub.topic_name
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                       for i in self.get_publishers_info_by_topic(topic))
+        if names != self.cmd_publishers and len(names) > 1:
+            self.get_logger().warning(f'{len(names)} publishers on {topic}: {", ".join(names)}; '
+                                      'only the controller should command the plant')
+        self.cmd_publishers = names
+        level, message = DiagnosticStatus.OK, f'{len(names)} publisher(s) on {topic}'
+        if len(names) > 1:
+            level, message = DiagnosticStatus.WARN, \
+                f'{len(names)} publishers on {topic}: {", ".join(names)}'
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        values = {'cmd_vel_publishers': ','.join(names), 'rejected': str(self.rejected)}
+        if self.mode == 'lockstep':
+            values.update(step=str(self.k), resent=str(self.resent), late=str(self.late))
+        msg.status = [DiagnosticStatus(
+            level=level, name=f'{self.get_name()}: cmd_vel', message=message,
+            hardware_id='unicycle_tracking',
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])]
+        self.diag_pub.publish(msg)
 
     # -- realtime --------------------------------------------------------------------------
 

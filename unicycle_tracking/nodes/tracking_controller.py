@@ -23,13 +23,15 @@ from typing import Any, Sequence
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
+from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
-from ..core.alpha_rate import AlphaDotConfig
-from ..core.controller import CommandLimits, ControlStep, TrackingCore
+from ..core.config import ControllerConfig
+from ..core.controller import ControlStep, TrackingCore
 from ..core.errors import CoreError
 from ..core.law import Gains
 from ..core.monitor import ERROR, MonitorStatus
@@ -45,11 +47,7 @@ from ..ros.runner import Ticker, run_node
 __all__ = ['TrackingController', 'main']
 
 _OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
-        'envelope.v_r_max', 'envelope.omega_r_max', 'monitor.q1_factor', 'mode',
-        'cmd_vel_type', 'base_frame_id', 'control_trigger', 'control_rate', 'odom_timeout',
-        'autostart', 'anchor_to_robot', 'publish_state', 'limits.v_max', 'limits.omega_max',
-        'limits.accel_max', 'limits.alpha_max', 'alpha_dot', 'alpha_dot_time_constant',
-        'alpha_dot_max_gap', 'omega_scale')
+        'envelope.v_r_max', 'envelope.omega_r_max', *ControllerConfig.parameter_names())
 
 
 class TrackingController(LifecycleNode):
@@ -59,25 +57,26 @@ class TrackingController(LifecycleNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('tracking_controller', **kwargs)
+        # rclpy raises RCLError out of the spin loop for a transition that is invalid in the
+        # current state (activate while active, ...), which would end the node: refuse it.
+        self._serve_change_state = self._service_change_state.callback
+        self._service_change_state.callback = self._on_change_state
         declare_parameters(self, self.PARAMETERS)
         params = parameter_values(self, self.PARAMETERS)
-        scenario = scenario_from_params(params, source=f'node {self.get_name()}')
-        self.mode = params.get('mode', 'lockstep')
-        self.stamped = params.get('cmd_vel_type', 'twist_stamped') == 'twist_stamped'
-        self.base_frame = params.get('base_frame_id', 'base_link')
-        self.odom_timeout = float(params.get('odom_timeout', 0.5))
-        self.publish_state = bool(params.get('publish_state', True))
-        self.anchor_to_robot = bool(params.get('anchor_to_robot', False))
+        where = f'node {self.get_name()}'
+        scenario = scenario_from_params(params, source=where)
+        self.config = config = ControllerConfig.from_params(params, where=where)
+        self.mode = config.mode
+        self.stamped = config.stamped
+        self.base_frame = config.base_frame_id
+        self.odom_timeout = config.odom_timeout
+        self.publish_state = config.publish_state
+        self.anchor_to_robot = config.anchor_to_robot
         self.core = TrackingCore(
-            scenario.gains, scenario.envelope,
-            q1_factor=float(params.get('monitor.q1_factor', 1.0)),
-            limits=CommandLimits(*(float(params.get(f'limits.{n}', float('inf')))
-                                   for n in ('v_max', 'omega_max', 'accel_max', 'alpha_max'))),
-            exact_alignment=self.mode == 'lockstep',
-            alpha_dot=AlphaDotConfig(str(params.get('alpha_dot', 'analytic')),
-                                     float(params.get('alpha_dot_time_constant', 0.04)),
-                                     float(params.get('alpha_dot_max_gap', 0.1))),
-            omega_scale=float(params.get('omega_scale', 1.0)))
+            scenario.gains, scenario.envelope, q1_factor=config.q1_factor,
+            limits=config.limits, exact_alignment=self.mode == 'lockstep',
+            stamp_tolerance=self.odom_timeout, alpha_dot=config.alpha_dot_config,
+            omega_scale=config.omega_scale)
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
         self.active = False
@@ -87,6 +86,7 @@ class TrackingController(LifecycleNode):
         self._level_key: tuple[bool, ...] | None = None  # see _report_if_changed
         self._key_level = -1
         self.commands = 0
+        self.resent_answered = 0  # re-sent steps answered again with the cached command
         qos = control_qos(self.mode)
         self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel',
                                              qos)
@@ -106,16 +106,36 @@ class TrackingController(LifecycleNode):
         self.tickers = [Ticker(1.0, self._publish_diagnostics)]
         if self.mode != 'lockstep':
             self.tickers.append(Ticker(0.05, self._watchdog))
-            if params.get('control_trigger', 'odom') == 'timer':
-                self.tickers.append(Ticker(1.0 / float(params.get('control_rate', 50.0)),
-                                           self._control))
-        self.trigger_on_odom = self.mode == 'lockstep' or \
-            params.get('control_trigger', 'odom') == 'odom'
-        if params.get('autostart', False):
+            if config.control_trigger == 'timer':
+                self.tickers.append(Ticker(1.0 / config.control_rate, self._control))
+        self.trigger_on_odom = self.mode == 'lockstep' or config.control_trigger == 'odom'
+        if config.autostart:
             self.trigger_configure()
             self.trigger_activate()
 
     # -- lifecycle -------------------------------------------------------------------------
+
+    def _on_change_state(self, request: ChangeState.Request, response: ChangeState.Response
+                         ) -> ChangeState.Response:
+        """Serve change_state: a transition invalid in the current state is refused, logged."""
+        transition = request.transition
+        available = [(tid, label) for tid, label, *_ in self._state_machine.available_transitions]
+        valid = any(label == transition.label if transition.label else tid == transition.id
+                    for tid, label in available)
+        if valid:
+            try:
+                return self._serve_change_state(request, response)
+            except _rclpy.RCLError as exc:  # not expected once checked; never let it end the node
+                reason = ' '.join(str(exc).split())
+        else:
+            reason = 'valid now: ' + (', '.join(f'{label} ({tid})' for tid, label in available)
+                                      or 'none')
+        state = self._state_machine.current_state[1]
+        asked = transition.label or f'id {transition.id}'
+        self.get_logger().warning(f'refused lifecycle transition {asked} in state {state}: '
+                                  f'{reason}')
+        response.success = False
+        return response
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
@@ -125,6 +145,8 @@ class TrackingController(LifecycleNode):
         if self.anchor_to_robot:
             self.core.request_anchor()
         self.get_logger().info('activated: commanding motion')
+        if self.mode == 'lockstep':
+            self._control()  # a step that arrived before activation is answered now
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -143,7 +165,8 @@ class TrackingController(LifecycleNode):
         self.active = False
         self.send_zero()
         self.cmd_pub.wait_for_all_acked(timeout=_seconds(0.5))
-        self.get_logger().info(f'exit: zero command sent after {self.commands} commands')
+        self.get_logger().info(f'exit: zero command sent after {self.commands} commands '
+                               f'({self.resent_answered} re-sent steps answered again)')
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -153,16 +176,14 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['odom:malformed'] += 1
             return
-        if self.mode != 'lockstep':
-            age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
-            if age > self.odom_timeout:
-                self.core.dropped['odom:stale'] += 1
-                return
-        reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw))
-        if reason == 'duplicate' and self.mode == 'lockstep':
-            self._resend(stamp_ns)  # the plant re-sent a step whose answer was lost
+        # Realtime: odometry more than odom_timeout behind or ahead of the clock is dropped.
+        reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw), now_ns=self._now())
+        if reason == 'resent':
+            if self.mode == 'lockstep':
+                self._resend(stamp_ns)  # the plant re-sent a step: its answer was late or lost
             return
         if reason:
+            self._warn_future('odom', reason, stamp_ns)
             self._report_if_changed()
             return
         self.odom_received = time.monotonic()
@@ -178,7 +199,9 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['reference:malformed'] += 1
             return
-        self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega)
+        reason = self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega,
+                                                 now_ns=self._now())
+        self._warn_future('reference', reason, stamp_ns)
         if self.mode == 'lockstep':
             self._control()
 
@@ -188,9 +211,21 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['reference_accel:malformed'] += 1
             return
-        self.core.accept_reference_accel(stamp_ns, dv, domega)
+        reason = self.core.accept_reference_accel(stamp_ns, dv, domega, now_ns=self._now())
+        self._warn_future('reference/accel', reason, stamp_ns)
         if self.mode == 'lockstep':
             self._control()
+
+    def _now(self) -> int | None:
+        """Return the node clock for the stamp checks: realtime only (lockstep stamps are time)."""
+        return None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
+
+    def _warn_future(self, topic: str, reason: str, stamp_ns: int) -> None:
+        if reason == 'future':
+            ahead = (stamp_ns - self.get_clock().now().nanoseconds) * 1e-9
+            self.get_logger().warning(
+                f'{topic} stamped {ahead:.3f} s ahead of the node clock (> odom_timeout = '
+                f'{self.odom_timeout:g} s): dropped', throttle_duration_sec=1.0)
 
     # -- control ---------------------------------------------------------------------------
 
@@ -225,9 +260,21 @@ class TrackingController(LifecycleNode):
         self._report_if_changed()
 
     def _resend(self, stamp_ns: int) -> None:
+        """Answer a re-sent step: the cached command, or the first one if none went out."""
         last = self.core.last_step
-        if self.active and last is not None and last.stamp_ns == stamp_ns:
-            self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
+        self.get_logger().info(
+            f'lockstep: step at t = {stamp_ns * 1e-9:.3f} s re-sent by the plant '
+            f'({self.core.resent} so far)', throttle_duration_sec=1.0)
+        if not self.active:
+            return
+        if last is not None and last.stamp_ns == stamp_ns:
+            # Only a stamped command can be told apart from the next step's answer; a plain
+            # Twist sent twice would be taken by the plant as the answer to the next step.
+            if self.stamped:
+                self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
+                self.resent_answered += 1
+        else:
+            self._control()  # e.g. the step came before activation: it is answered now
 
     def send_zero(self) -> None:
         """Publish a zero command, stamped now."""
@@ -272,7 +319,7 @@ class TrackingController(LifecycleNode):
                                    f'bounds recomputed (s = {self.core.monitor.bounds.s:.3f})')
         for param in params:
             if param.name == 'odom_timeout':
-                self.odom_timeout = float(param.value)
+                self.odom_timeout = self.core.stamp_tolerance = float(param.value)
         return SetParametersResult(successful=True)
 
     # -- diagnostics -----------------------------------------------------------------------

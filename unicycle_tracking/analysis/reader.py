@@ -16,12 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from .core.alignment import ReferenceBuffer
-from .core.controller import quaternion_yaw
-from .core.errors import CoreError
-from .core.law import Gains, cascade_law, tracking_error
-from .core.profiles import ReferenceSample
-from .core.simulator import SimResult
+from ..core.alignment import ReferenceBuffer
+from ..core.controller import quaternion_yaw
+from ..core.errors import CoreError
+from ..core.law import Gains, cascade_law, tracking_error
+from ..core.profiles import ReferenceSample
+from ..core.simulator import SimResult
 
 __all__ = ['BagReadError', 'RunData', 'TopicNames', 'load_run']
 
@@ -130,7 +130,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     if not odom or not refs:
         raise BagReadError(f'{path}: {names.odom} or {names.reference} has no messages')
     odom.sort()
-    buffer = ReferenceBuffer(capacity=len(refs) + 2, max_extrapolation=0.05)
+    buffer = ReferenceBuffer(capacity=len(refs) + 2)  # MAX_EXTRAPOLATION, as the controller
     for stamp in sorted(refs):
         x, y, th, v, w = refs[stamp]
         dv, dw = accels.get(stamp, (0.0, 0.0))

@@ -1,0 +1,388 @@
+"""The run's own node: waits for the graph, activates the controller, follows progress.
+
+Named `watcher` to keep it apart from core.monitor (the bound monitor of the control law).
+Every wait has a steady-clock deadline. In lockstep, `follow` is also a progress watchdog:
+when sim time stops advancing for STALL_RETRIES re-send periods of the plant (at least
+STALL_MIN seconds), it names the node that did not answer the step (from the controller's
+/diagnostics, which carry the stamps it has reached) and raises RunError, so that `run`
+stops the stack and exits 1.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+from typing import IO, Callable, Iterator, Mapping
+
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from .plan import RunError, RunPlan
+
+__all__ = ['GraphWatcher']
+
+READY_TIMEOUT = 60.0
+# Lockstep watchdog: sim time stalled for this many lockstep_retry periods, and at least
+# STALL_MIN seconds (a loaded machine can pause a healthy run for a second or two).
+STALL_RETRIES = 5
+STALL_MIN = 3.0
+# Seconds one lifecycle transition may take.
+TRANSITION_TIMEOUT = 30.0
+# The controller publishes /diagnostics at 1 Hz: older than this, it is not responding.
+DIAGNOSTICS_FRESH = 2.5
+
+
+@contextlib.contextmanager
+def _environment(values: Mapping[str, str], unset: tuple[str, ...] = ()) -> Iterator[None]:
+    """Set `values` in os.environ and remove `unset` for the duration, then restore it exactly.
+
+    rcl reads the discovery settings (ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_STATIC_PEERS) from
+    the environment when a context is initialised, and rclpy offers no argument for them.
+    """
+    saved = {key: os.environ.get(key) for key in (*values, *unset)}
+    os.environ.update(values)
+    for key in unset:
+        os.environ.pop(key, None)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def _int(text: str | None) -> int:
+    """Return the integer in a diagnostics value, or -1."""
+    try:
+        return int(text) if text is not None else -1
+    except ValueError:
+        return -1
+
+
+class GraphWatcher:
+    """A small rclpy node of the run itself, on its own context and EventsExecutor."""
+
+    def __init__(self, plan: RunPlan) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        self.plan = plan
+        self.context = Context()
+        with _environment(plan.env, plan.unset):
+            rclpy.init(context=self.context, domain_id=int(plan.env['ROS_DOMAIN_ID']))
+        self.node = Node('unicycle_tracking_run', context=self.context)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.sim_time = 0.0
+        self.clock_ns: int | None = None  # the last /clock stamp (lockstep)
+        self.advanced_at: float | None = None  # steady time sim time last advanced
+        # The latest /diagnostics status of each node (by status name), with its steady time.
+        self.statuses: dict[str, tuple[float, object]] = {}
+        # Realtime: the reference's own time, from its first sample (it starts when the
+        # controller is active).
+        self.reference_start: int | None = None
+        self.reference_time = 0.0
+        self.reference_seen = 0.0
+        if plan.realtime:
+            from nav_msgs.msg import Odometry
+
+            self.node.create_subscription(Odometry, '/reference', self._on_reference,
+                                          QoSProfile(depth=10), raw=True)
+        self.node.create_subscription(
+            Clock, '/clock', self._on_clock,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.node.create_subscription(
+            DiagnosticArray, '/diagnostics', self._on_diagnostics,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        # With --plant none no plant of ours reports a second cmd_vel publisher: the run does.
+        self.own_plant = any(n.name == 'kinematic_plant' for n in plan.nodes)
+        self.diag_pub = None if self.own_plant else self.node.create_publisher(
+            DiagnosticArray, '/diagnostics',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.cmd_publishers: list[str] = []
+        self.cmd_checked = 0.0
+
+    def _on_clock(self, msg: object) -> None:
+        clock = msg.clock  # type: ignore[attr-defined]
+        stamp = clock.sec * 1_000_000_000 + clock.nanosec
+        if self.clock_ns is None or stamp > self.clock_ns:
+            self.advanced_at = time.monotonic()
+        self.clock_ns = stamp
+        self.sim_time = stamp * 1e-9
+
+    def _on_diagnostics(self, msg: object) -> None:
+        now = time.monotonic()
+        for status in msg.status:  # type: ignore[attr-defined]
+            self.statuses[status.name] = (now, status)
+
+    def _on_reference(self, data: bytes) -> None:
+        from ..ros.cdr import CdrError, OdometryCodec
+
+        try:
+            stamp = OdometryCodec.decode(data)[0]
+        except CdrError:
+            return
+        if self.reference_start is None:
+            self.reference_start = stamp
+        self.reference_time = (stamp - self.reference_start) * 1e-9
+        self.reference_seen = time.monotonic()
+
+    def spin(self, seconds: float) -> None:
+        """Process events for up to `seconds`."""
+        deadline = time.monotonic() + seconds
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            self.executor.spin_once(timeout_sec=min(left, 0.05))
+
+    def wait_ready(self, names: list[str], check: Callable[[], None]) -> None:
+        """Wait until every named node is in the graph and the recorder has subscribed."""
+        deadline = time.monotonic() + READY_TIMEOUT
+        while True:
+            check()
+            present = set(self.node.get_node_names())
+            missing = [n for n in names if n not in present]
+            if not missing and self._recorder_ready(names):
+                return
+            if time.monotonic() > deadline:
+                raise RunError(f'nodes not up after {READY_TIMEOUT:g} s: {", ".join(missing)}')
+            self.spin(0.05)
+
+    def _recorder_ready(self, names: list[str]) -> bool:
+        """Whether the recorder subscribes to every topic our running nodes publish."""
+        if 'recorder' not in names:
+            return True
+        ours = {'reference_generator', 'tracking_controller'}
+        for topic, _ in self.node.get_topic_names_and_types():
+            if topic in ('/rosout', '/parameter_events') or topic.endswith('transition_event'):
+                continue
+            publishers = {i.node_name for i in self.node.get_publishers_info_by_topic(topic)}
+            if publishers & ours:
+                subs = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
+                if 'recorder' not in subs:
+                    return False
+        return True
+
+    def activate_controller(self, check: Callable[[], None]) -> None:
+        """Configure and activate /tracking_controller through its lifecycle service."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        client = self.node.create_client(ChangeState, '/tracking_controller/change_state')
+        deadline = time.monotonic() + READY_TIMEOUT
+        while not client.service_is_ready():
+            check()
+            if time.monotonic() > deadline:
+                raise RunError('tracking_controller: lifecycle service not available')
+            self.spin(0.05)
+        for transition, label in ((Transition.TRANSITION_CONFIGURE, 'configure'),
+                                  (Transition.TRANSITION_ACTIVATE, 'activate')):
+            future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+            deadline = time.monotonic() + TRANSITION_TIMEOUT
+            while not future.done():
+                check()
+                if time.monotonic() > deadline:
+                    raise RunError(f'tracking_controller: no answer to lifecycle transition '
+                                   f'{label} within {TRANSITION_TIMEOUT:g} s')
+                self.spin(0.05)
+            result = future.result()
+            if result is None or not result.success:
+                raise RunError(f'tracking_controller refused lifecycle transition {label}')
+        self.node.destroy_client(client)
+
+    def wait_odometry(self, names: list[str], check: Callable[[], None]) -> None:
+        """Realtime: wait until odometry flows and the controller and the recorder hear it.
+
+        Then the reference, which starts when the controller is active, has odometry from
+        its first sample on. The controller shows it in its /diagnostics (odom_stamp), the
+        recorder in its ~/status (the count of the odometry topic).
+        """
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+
+        topic = self.plan.odom_topic
+        heard: list[bool] = []
+        odom_sub = self.node.create_subscription(
+            Odometry, topic, lambda _: heard.append(True) if not heard else None,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+        status_sub = self.node.create_subscription(
+            DiagnosticArray, '/recorder/status', self._on_diagnostics,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        deadline = time.monotonic() + READY_TIMEOUT
+        try:
+            while True:
+                check()
+                missing = []
+                if not heard:
+                    missing.append(f'odometry on {topic}')
+                controller = self._controller_status()
+                if controller is None or _int(controller[1].get('odom_stamp')) < 0:
+                    missing.append(f'tracking_controller to receive {topic}')
+                if 'recorder' in names and self._recorded(topic) <= 0:
+                    missing.append(f'the recorder to record {topic}')
+                if not missing:
+                    return
+                if time.monotonic() > deadline:
+                    raise RunError(f'no odometry start-up within {READY_TIMEOUT:g} s: waited '
+                                   f'for {", ".join(missing)}')
+                self.spin(0.05)
+        finally:
+            self.node.destroy_subscription(odom_sub)
+            self.node.destroy_subscription(status_sub)
+
+    def _recorded(self, topic: str) -> int:
+        """Return how many `topic` messages the recorder reported recorded (-1: no status)."""
+        for name, (_, status) in self.statuses.items():
+            if name.startswith('recorder'):
+                for kv in status.values:  # type: ignore[attr-defined]
+                    if kv.key == f'count {topic}':
+                        return _int(kv.value)
+                return 0
+        return -1
+
+    def check_cmd_vel(self, out: IO[str]) -> None:
+        """Warn (once per change) when cmd_vel has more than the controller as publisher."""
+        topic = self.plan.cmd_vel_topic
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                       for i in self.node.get_publishers_info_by_topic(topic))
+        if len(names) > 1 and names != self.cmd_publishers:
+            print(f'warning: {len(names)} publishers on {topic}: {", ".join(names)} (only '
+                  'the controller should command the robot)', file=out, flush=True)
+        self.cmd_publishers = names
+        if self.diag_pub is not None:
+            from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+            level = DiagnosticStatus.WARN if len(names) > 1 else DiagnosticStatus.OK
+            msg = DiagnosticArray()
+            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.status = [DiagnosticStatus(
+                level=level, name=f'{self.node.get_name()}: cmd_vel',
+                message=f'{len(names)} publisher(s) on {topic}'
+                + (f': {", ".join(names)}' if len(names) > 1 else ''),
+                hardware_id='unicycle_tracking',
+                values=[KeyValue(key='cmd_vel_publishers', value=','.join(names))])]
+            self.diag_pub.publish(msg)
+
+    @property
+    def stall_timeout(self) -> float:
+        """Seconds without a new step after which a lockstep run is stalled."""
+        return max(STALL_RETRIES * self.plan.lockstep_retry, STALL_MIN)
+
+    def _controller_status(self) -> tuple[float, dict[str, str], str] | None:
+        """Return the controller's latest bound-monitor status: (age s, values, message)."""
+        for name, (seen, status) in self.statuses.items():
+            if name.startswith('tracking_controller'):
+                values = {kv.key: kv.value for kv in status.values}  # type: ignore[attr-defined]
+                return time.monotonic() - seen, values, status.message  # type: ignore
+        return None
+
+    def stall_reason(self) -> str:
+        """Name the node that did not answer the current lockstep step, and why if known."""
+        k = self.clock_ns if self.clock_ns is not None else 0
+        stalled = time.monotonic() - (self.advanced_at or time.monotonic())
+        head = f'lockstep stalled at t = {k * 1e-9:.3f} s (no new step for {stalled:.1f} s): '
+        found = self._controller_status()
+        if found is None:
+            return head + 'tracking_controller did not answer and published no /diagnostics'
+        age, values, message = found
+        reasons = ', '.join(f'{key[len("dropped_"):]} {n}' for key, n in values.items()
+                            if key.startswith('dropped_') and n != '0')
+        if reasons:
+            message += f'; dropped: {reasons}'
+        odom_dropped = any(key.startswith('dropped_odom:') and n != '0'
+                           for key, n in values.items())
+        if age > DIAGNOSTICS_FRESH:
+            return head + (f'tracking_controller did not answer (not responding: no '
+                           f'/diagnostics for {age:.1f} s)')
+
+        def stamp(key: str) -> int:
+            return _int(values.get(key))
+
+        if stamp('command_stamp') >= k:
+            return head + ('kinematic_plant did not step on: the controller answered this '
+                           'step')
+        if stamp('reference_stamp') < k:
+            return head + ('reference_generator did not answer (the controller has no '
+                           'reference sample for this step)')
+        if values.get('active') == 'False':
+            return head + 'tracking_controller did not answer: it is not active'
+        if stamp('odom_stamp') < k:
+            if not odom_dropped:
+                return head + ('kinematic_plant did not step on: no odometry for this step '
+                               'reached the controller')
+            return head + (f'tracking_controller did not answer: it accepted no odometry for '
+                           f'this step (its status: {message})')
+        return head + f'tracking_controller did not answer (its status: {message})'
+
+    def follow(self, check: Callable[[], None], out: IO[str]) -> None:
+        """Show progress until the run's duration has passed.
+
+        Lockstep: sim time from /clock. Realtime: the reference's time since its first sample;
+        if no reference comes, wall time after a grace of READY_TIMEOUT.
+        """
+        duration = self.plan.duration
+        start = time.monotonic()
+        bar = None
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            bar = tqdm(total=duration, unit='s', unit_scale=False,
+                       desc='reference time' if self.plan.realtime else 'sim time',
+                       bar_format='{desc}: {n:.2f}/{total:.2f} s |{bar}| {postfix}')
+        marks = [0.25, 0.5, 0.75]
+        last = 0.0
+        while True:
+            check()
+            self.spin(0.1)
+            now = time.monotonic()
+            wall = now - start
+            if now - self.cmd_checked >= 1.0:
+                self.cmd_checked = now
+                self.check_cmd_vel(out)
+            if not self.plan.realtime:
+                if self.advanced_at is None and wall > READY_TIMEOUT:
+                    raise RunError(f'kinematic_plant published no step within '
+                                   f'{READY_TIMEOUT:g} s (it waits until the controller, the '
+                                   'reference generator and the recorder are matched)')
+                if self.advanced_at is not None and now - self.advanced_at > \
+                        self.stall_timeout and self.sim_time < duration - 1e-9:
+                    raise RunError(self.stall_reason())
+                t = self.sim_time
+            elif self.reference_start is not None or wall > READY_TIMEOUT:
+                t = self.reference_time if self.reference_start is not None else wall
+            else:
+                t = 0.0
+            if bar is not None:
+                bar.update(max(0.0, min(t, duration) - last))
+                bar.set_postfix_str(f'real-time factor {t / wall:.1f}' if wall > 0 else '')
+            elif marks and t >= marks[0] * duration:
+                print(f'  t = {t:.2f} s of {duration:g} s (real-time factor '
+                      f'{t / wall:.1f})', file=out, flush=True)
+                marks.pop(0)
+            last = max(last, min(t, duration))
+            if t >= duration - 1e-9:
+                break
+            if self.reference_start is not None and time.monotonic() - self.reference_seen > 1.0:
+                break  # realtime: the reference has ended (its last sample is just before)
+        if bar is not None:
+            bar.close()
+        self.check_cmd_vel(out)
+        # Let the last command and the last messages reach the recorder.
+        self.spin(0.3)
+        print(f'  done: t = {duration:g} s in {time.monotonic() - start:.2f} s wall',
+              file=out, flush=True)
+
+    def close(self) -> None:
+        """Destroy the node and shut its context down."""
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)
