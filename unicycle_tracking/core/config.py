@@ -17,8 +17,9 @@ from dataclasses import dataclass, field, fields
 import math
 from typing import Any, Mapping, Self
 
+from .alpha_rate import AlphaDotConfig
 from .controller import CommandLimits
-from .diffdrive import DiffDriveConfig
+from .diffdrive import DiffDriveConfig, OdomSchedule
 from .errors import ConfigError
 from .scenario import PARAMETERS, check_value
 from .simulator import StartPose
@@ -147,6 +148,10 @@ class ControllerConfig(NodeConfig):
     omega_max: float = param('limits.omega_max')
     accel_max: float = param('limits.accel_max')
     alpha_max: float = param('limits.alpha_max')
+    alpha_dot: str = param('alpha_dot')
+    alpha_dot_time_constant: float = param('alpha_dot_time_constant')
+    alpha_dot_max_gap: float = param('alpha_dot_max_gap')
+    omega_scale: float = param('omega_scale')
 
     @property
     def stamped(self) -> bool:
@@ -157,6 +162,12 @@ class ControllerConfig(NodeConfig):
     def limits(self) -> CommandLimits:
         """The command limits applied after the law."""
         return CommandLimits(self.v_max, self.omega_max, self.accel_max, self.alpha_max)
+
+    @property
+    def alpha_dot_config(self) -> AlphaDotConfig:
+        """How the controller takes alpha' (analytic or measured, and the filter's settings)."""
+        return AlphaDotConfig(self.alpha_dot, self.alpha_dot_time_constant,
+                              self.alpha_dot_max_gap)
 
 
 @dataclass(frozen=True)
@@ -185,6 +196,16 @@ class BaseConfig(NodeConfig):
     cmd_timeout: float = param('base.cmd_timeout')
     publish_odom: bool = param('base.publish_odom')
     publish_ground_truth: bool = param('base.publish_ground_truth')
+    yaw_efficiency: float = param('base.yaw_efficiency')
+    lateral_slip: float = param('base.lateral_slip')
+    odom_source: str = param('base.odom_source')
+    linear_speed_max: float = param('base.linear_speed_max')
+    angular_speed_max: float = param('base.angular_speed_max')
+    linear_accel_max: float = param('base.linear_accel_max')
+    angular_accel_max: float = param('base.angular_accel_max')
+    odom_jitter: float = param('base.odom_jitter')
+    odom_gap_rate: float = param('base.odom_gap_rate')
+    odom_gap_max: float = param('base.odom_gap_max')
 
     @property
     def stamped(self) -> bool:
@@ -199,7 +220,16 @@ class BaseConfig(NodeConfig):
             ticks_per_rev=self.ticks_per_rev, encoder_noise=self.encoder_noise, seed=self.seed,
             velocity_window=self.velocity_window,
             pose_covariance_diagonal=self.pose_covariance_diagonal,
-            twist_covariance_diagonal=self.twist_covariance_diagonal)
+            twist_covariance_diagonal=self.twist_covariance_diagonal,
+            yaw_efficiency=self.yaw_efficiency, lateral_slip=self.lateral_slip,
+            odom_source=self.odom_source, linear_speed_max=self.linear_speed_max,
+            angular_speed_max=self.angular_speed_max, linear_accel_max=self.linear_accel_max,
+            angular_accel_max=self.angular_accel_max)
+
+    def schedule(self) -> OdomSchedule:
+        """Return the odometry clock: odom_rate, jitter and gaps, seeded (raises ConfigError)."""
+        return OdomSchedule(self.odom_rate, self.odom_jitter, self.odom_gap_rate,
+                            self.odom_gap_max, self.seed)
 
 
 # The stack's topics, recorded by default (relative names resolve in the node's namespace).

@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from .bounds import DEFAULT_Q1_FACTOR, BoundReport, compute_bounds
-from .errors import CoreError, ScenarioError
+from .diffdrive import DiffDriveConfig, OdomSchedule
+from .errors import ConfigError, CoreError, ScenarioError
 from .law import Gains
 from .paramfile import Located, parse_parameter_yaml
 from .profiles import (
@@ -34,6 +35,7 @@ __all__ = [
     'ParamSpec',
     'SHIPPED_SCENARIOS',
     'Scenario',
+    'base_from_params',
     'load_parameter_file',
     'load_scenario',
     'resolve_scenario_path',
@@ -44,7 +46,7 @@ NODE_NAMES = (
     'reference_generator', 'kinematic_plant', 'tracking_controller', 'recorder',
     'diff_drive_base')
 SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative',
-                     'real_base')
+                     'real_base', 'skid_steer')
 PROFILE_TYPES = ('constant_twist', 'terms', 'figure_eight', 'file')
 INF = math.inf
 
@@ -172,6 +174,20 @@ _SPECS = [
               unlimited=True),
     ParamSpec('limits.alpha_max', 'double', INF, 'limit on |domega/dt| (rad/s^2; inf = none)',
               0.0, INF, unlimited=True),
+    ParamSpec('alpha_dot', 'string', 'analytic',
+              "alpha' in (23): analytic (the paper's, along the no-slip unicycle) or measured "
+              '(a filtered derivative of alpha over the odometry stamps)', read_only=True,
+              choices=('analytic', 'measured')),
+    ParamSpec('alpha_dot_time_constant', 'double', 0.04,
+              "alpha_dot measured: time constant of the derivative's low-pass (s; 0 = plain "
+              'finite difference)', 0.0, 10.0, read_only=True),
+    ParamSpec('alpha_dot_max_gap', 'double', 0.1,
+              'alpha_dot measured: a longer odometry stamp interval (s) restarts the filter '
+              "at the analytic alpha'", 1e-3, 10.0, read_only=True),
+    ParamSpec('omega_scale', 'double', 1.0,
+              "commanded omega = the law's omega x omega_scale, before the limits: for a base "
+              'that turns at 1 / omega_scale of its command (skid steer: effective track / '
+              'the track its driver uses)', 0.1, 10.0, read_only=True),
     # --- diff_drive_base: the realistic base (core/diffdrive.py; realtime only) ---------------
     ParamSpec('base.wheel_radius', 'double', 0.05, 'base: wheel radius r (m)', 1e-4, 10.0,
               read_only=True),
@@ -214,6 +230,36 @@ _SPECS = [
               'base: publish odom (set false at run time to cut the odometry)'),
     ParamSpec('base.publish_ground_truth', 'bool', True,
               'base: publish the true pose and twist on base/ground_truth'),
+    ParamSpec('base.yaw_efficiency', 'double', 1.0,
+              "base, skid steer: the body turns at this fraction of the wheels' yaw rate "
+              '(geometric / effective track; 1 = no scrub)', 1e-3, 1.0, read_only=True),
+    ParamSpec('base.lateral_slip', 'double', 0.0,
+              'base, skid steer: base_link slides sideways at -lateral_slip x omega (m; > 0: '
+              'out of the turn, the centre of rotation this far ahead)', -10.0, 10.0,
+              read_only=True),
+    ParamSpec('base.odom_source', 'string', 'encoders',
+              'base: odom dead-reckoned from the encoders, or the true pose and twist (an '
+              'odometry that sees slip)', read_only=True, choices=('encoders', 'ground_truth')),
+    ParamSpec('base.linear_speed_max', 'double', INF,
+              'base: command path limit on |v| (m/s; inf = none), as diff_drive_controller',
+              1e-3, INF, read_only=True, unlimited=True),
+    ParamSpec('base.angular_speed_max', 'double', INF,
+              'base: command path limit on |omega| (rad/s; inf = none)', 1e-3, INF,
+              read_only=True, unlimited=True),
+    ParamSpec('base.linear_accel_max', 'double', INF,
+              'base: command path limit on |dv/dt| (m/s^2; inf = none)', 1e-3, INF,
+              read_only=True, unlimited=True),
+    ParamSpec('base.angular_accel_max', 'double', INF,
+              'base: command path limit on |domega/dt| (rad/s^2; inf = none)', 1e-3, INF,
+              read_only=True, unlimited=True),
+    ParamSpec('base.odom_jitter', 'double', 0.0,
+              'base: each odom interval is 1 / odom_rate +- up to this (s, uniform)', 0.0, 10.0,
+              read_only=True),
+    ParamSpec('base.odom_gap_rate', 'double', 0.0,
+              'base: odometry gaps per second, on average (each up to odom_gap_max)', 0.0,
+              10000.0, read_only=True),
+    ParamSpec('base.odom_gap_max', 'double', 0.0, 'base: the longest odometry gap (s)', 0.0,
+              100.0, read_only=True),
     # --- end of diff_drive_base ---------------------------------------------------------------
 ]
 
@@ -555,3 +601,19 @@ def scenario_from_params(
     return Scenario(
         name=g('scenario'), dt=dt, duration=duration, profile=profile, start=start,
         gains=gains, envelope=envelope, source=source, params=dict(params))
+
+
+def base_from_params(params: Mapping[str, Any], *, where: str = '<parameters>'
+                     ) -> tuple[DiffDriveConfig, OdomSchedule]:
+    """Build diff_drive_base's model configuration and odometry clock from flat parameters.
+
+    Through core.config.BaseConfig (the schema's defaults for what is not given); raises
+    ScenarioError naming where and the parameter.
+    """
+    from .config import BaseConfig  # core.config builds on this module's schema
+
+    config = BaseConfig.from_params(params, where=where)
+    try:
+        return config.model(), config.schedule()
+    except ConfigError as exc:
+        raise ScenarioError(f'{where}: base.{exc}') from None

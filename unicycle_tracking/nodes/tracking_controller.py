@@ -75,7 +75,8 @@ class TrackingController(LifecycleNode):
         self.core = TrackingCore(
             scenario.gains, scenario.envelope, q1_factor=config.q1_factor,
             limits=config.limits, exact_alignment=self.mode == 'lockstep',
-            stamp_tolerance=self.odom_timeout)
+            stamp_tolerance=self.odom_timeout, alpha_dot=config.alpha_dot_config,
+            omega_scale=config.omega_scale)
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
         self.active = False
