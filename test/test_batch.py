@@ -18,6 +18,7 @@ import pytest
 from unicycle_tracking.core.batch import (
     BatchReference, BatchResult, SERIES_LIMIT, simulate_batch)
 from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.laws import matched_gains
 from unicycle_tracking.core.metrics import TrackingMetrics, tracking_metrics
 from unicycle_tracking.core.profiles import ConstantTwist, Profile
 from unicycle_tracking.core.scenario import Scenario, load_scenario
@@ -54,13 +55,16 @@ def pure(profile: Profile, gains: Gains, start: np.ndarray, dt: float, duration:
 
 
 def assert_matches(batch: BatchResult, i: int, r: SimResult, m: TrackingMetrics,
-                   tol: float, settle_tol: float) -> None:
+                   tol: float, settle_tol: float, *, cascade: bool = True) -> None:
     got = {'x': batch.x[i], 'y': batch.y[i], 'theta': batch.theta[i], 'e_x': batch.e_x[i],
            'e_y': batch.e_y[i], 'e_theta': batch.e_theta[i], 'mu': batch.mu[i],
            'max_e': batch.max_e[i], 'min_D': batch.min_D[i]}
     want = {'x': r.x[-1], 'y': r.y[-1], 'theta': r.theta[-1], 'e_x': r.e_x[-1],
             'e_y': r.e_y[-1], 'e_theta': r.e_theta[-1], 'mu': r.mu[-1], 'max_e': m.max_e,
             'min_D': m.min_D}
+    if not cascade:  # mu and D are the cascade law's: NaN for the baselines, in both
+        for key in ('mu', 'min_D'):
+            assert math.isnan(got.pop(key)) and math.isnan(want.pop(key)), key
     for key in got:
         assert abs(float(got[key]) - float(want[key])) <= tol, (key, i, got[key], want[key])
     settle = float(batch.settle_time[i])
@@ -80,6 +84,32 @@ def test_float64_equals_the_pure_simulator(name: str) -> None:
     for i, start in enumerate(starts):
         r, m = pure(sc.profile, sc.gains, start, sc.dt, sc.duration)
         assert_matches(batch, i, r, m, F64_TOL, 0.0)
+
+
+@pytest.mark.parametrize('law', ['kanayama', 'linear_cascade'])
+@pytest.mark.parametrize('name', SCENARIOS)
+def test_every_law_equals_the_pure_simulator(name: str, law: str) -> None:
+    sc = scenario(name)
+    gains = matched_gains(sc.gains, sc.envelope)[law]
+    starts = starts_for(sc)
+    for dtype, tol, settle_tol in ((np.float64, F64_TOL, 0.0), (np.float32, F32_TOL, 2 * sc.dt)):
+        batch = simulate_batch(sc.profile, gains, starts, dt=sc.dt, duration=sc.duration,
+                               dtype=dtype)
+        for i, start in enumerate(starts):
+            r, m = pure(sc.profile, gains, start, sc.dt, sc.duration)
+            assert_matches(batch, i, r, m, tol, settle_tol, cascade=False)
+
+
+@pytest.mark.parametrize('law', ['kanayama', 'linear_cascade'])
+def test_every_law_at_large_turns_and_heading_pi(law: str) -> None:
+    # dt = 0.3 s (|omega| dt past the series' range) and e_theta = pi exactly at t = 0.
+    sc = scenario('straight_test1', 3.0)
+    gains = matched_gains(sc.gains, sc.envelope)[law]
+    starts = np.array([[-0.5, 0.4, 2.5], [0.3, -0.2, -2.8], [0.2, 0.1, math.pi]])
+    batch = simulate_batch(sc.profile, gains, starts, dt=0.3, duration=3.0)
+    for i, start in enumerate(starts):
+        r, m = pure(sc.profile, gains, start, 0.3, 3.0)
+        assert_matches(batch, i, r, m, F64_TOL, 0.0, cascade=False)
 
 
 @pytest.mark.parametrize('name', SCENARIOS)

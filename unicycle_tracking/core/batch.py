@@ -33,6 +33,11 @@ use). States are processed in chunks of `chunk` robots, which keeps the working 
 cache; chunks are independent, so they run one after the other.
 
 At the law's singular point (v < V_SINGULAR) the law sets alpha' = 0, as cascade_law does.
+
+The baselines of core/baselines.py run through the same loop (the gains' law is used): their
+robot-frame errors are x_e + i y_e = -conj(E) e, cos theta_e = Re E and sin theta_e = -Im E,
+so Kanayama's law needs no transcendental function at all and the linear cascaded law one
+atan2 for theta_e. For them mu and min_D, which only the cascade law defines, are NaN.
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .law import Gains, V_SINGULAR
+from .laws import LawGains
 from .profiles import Profile
 from .simulator import step_count, step_time_ns
 
@@ -166,15 +172,16 @@ class _Schedule:
     rot: list[complex]      # exp(-i theta_r)
     v_r: list[float]
     omega_r: list[float]
-    minus_k: list[complex]  # -K = -(k_e - i omega_r)
+    minus_k: list[complex]  # -K = -(k_e - i omega_r)   (cascade law only)
     g: list[complex]        # i (omega_r' + omega_r K)
     h0: list[complex]       # v_r' + K v_r
     t: list[float]
     theta_r_last: float
 
     @classmethod
-    def build(cls, ref: BatchReference, gains: Gains) -> _Schedule:
-        k_law = gains.k_e - 1j * ref.omega
+    def build(cls, ref: BatchReference, gains: LawGains) -> _Schedule:
+        k_e = gains.k_e if isinstance(gains, Gains) else 0.0
+        k_law = k_e - 1j * ref.omega
         return cls(
             p_r=(ref.x + 1j * ref.y).tolist(),
             rot=np.exp(-1j * ref.theta).tolist(),
@@ -209,8 +216,8 @@ class _Chunk:
         self.last_above = np.empty(size, dtype=np.int64)
         self.block = np.empty((BLOCK, size), dtype=real)
 
-    def run(self, sched: _Schedule, k_mu: float, dt: float, x0: FloatArray, y0: FloatArray,
-            theta0: FloatArray, settle2: float) -> dict[str, FloatArray]:
+    def run(self, sched: _Schedule, gains: LawGains, dt: float, x0: FloatArray,
+            y0: FloatArray, theta0: FloatArray, settle2: float) -> dict[str, FloatArray]:
         """Simulate the robots of this chunk over every step; return their metrics."""
         n = len(sched.t) - 1
         size = len(x0)
@@ -231,45 +238,35 @@ class _Chunk:
         last_above.fill(-1)
         limits = self.limits
         v_singular2 = V_SINGULAR * V_SINGULAR
-        minus_kmu = -k_mu
+        law = gains.law
+        cascade = law == 'cascade'
+        kanayama = law == 'kanayama'
+        g1, g2, g3 = (*gains.values(), 0.0, 0.0)[:3]
+        minus_kmu = -g2
+        if not cascade:
+            min_d.fill(np.nan)
+            phi.fill(np.nan)
         re, im = np.real, np.imag
-        mul, add, sub, div = np.multiply, np.add, np.subtract, np.divide
+        mul, add, sub = np.multiply, np.add, np.subtract
         row = 0
         for k in range(n + 1):
-            # The error (17) and the law (19)-(23) at sample k.
+            # The error (17), E = exp(i e_theta) and the law at sample k.
             rot = sched.rot[k]
             sub(p, sched.p_r[k], out=e)
             mul(e, rot, out=e)
             mul(rot_p, rot, out=big_e)
-            mul(e, sched.minus_k[k], out=z)
-            add(z, sched.v_r[k], out=z)
-            zr, zi = re(z), im(z)
-            mul(zr, zr, out=vsq)
-            mul(zi, zi, out=tmp)
-            add(vsq, tmp, out=vsq)
-            np.sqrt(vsq, out=v)
-            mul(e, sched.g[k], out=zd)
-            add(zd, sched.h0[k], out=zd)
-            mul(big_e, sched.minus_k[k], out=u)
-            mul(u, v, out=u)
-            add(zd, u, out=zd)
-            np.conjugate(z, out=zc)
-            mul(zd, zc, out=w)
-            div(im(w), vsq, out=ad)
-            mul(big_e, zc, out=w)
-            np.arctan2(im(w), re(w), out=phi)
-            if vsq.min() < v_singular2:
-                self._singular(vsq < v_singular2, ad, phi, big_e, z)
-            mul(phi, minus_kmu, out=omega)
-            add(omega, ad, out=omega)
-            add(omega, sched.omega_r[k], out=omega)
-            # Metrics: ||e||^2 into the block, D into its minimum.
+            if cascade:
+                self._cascade(k, sched, minus_kmu, v_singular2, e, big_e, z, zd, zc, u, w,
+                              vsq, v, ad, phi, omega, tmp, min_d)
+            else:
+                self._baseline(kanayama, g1, g2, g3, sched.v_r[k], sched.omega_r[k], e, big_e,
+                               w, v, omega, tmp)
+            # Metrics: ||e||^2 into the block (D into its minimum was the cascade's).
             er, ei = re(e), im(e)
             e2 = block[row]
             mul(er, er, out=e2)
             mul(ei, ei, out=tmp)
             add(e2, tmp, out=e2)
-            np.minimum(min_d, zr, out=min_d)
             row += 1
             if row == BLOCK or k == n:
                 self._reduce(block[:row], k + 1 - row, max_e2, last_above, settle2)
@@ -305,6 +302,75 @@ class _Chunk:
             'mu': (0.5 * phi).astype(self.real_dtype),
             'max_e': np.sqrt(max_e2), 'settle_time': settle, 'min_D': min_d.copy(),
         }
+
+    @staticmethod
+    def _baseline(kanayama: bool, g1: float, g2: float, g3: float, v_r: float, omega_r: float,
+                  e: ComplexArray, big_e: ComplexArray, w: ComplexArray, v: FloatArray,
+                  omega: FloatArray, tmp: FloatArray) -> None:
+        """Evaluate Kanayama's or the linear cascaded law: (v, omega) from e, E = exp(i e_theta).
+
+        w = conj(E) e = -(x_e + i y_e); cos theta_e = Re E, sin theta_e = -Im E.
+        """
+        re, im = np.real, np.imag
+        mul, add = np.multiply, np.add
+        np.conjugate(big_e, out=w)
+        mul(w, e, out=w)
+        if kanayama:
+            # v = v_r cos theta_e + k_x x_e = v_r Re E - k_x Re w
+            mul(re(big_e), v_r, out=v)
+            mul(re(w), -g1, out=tmp)
+            add(v, tmp, out=v)
+            # omega = omega_r + v_r (k_y y_e + k_theta sin theta_e)
+            #       = omega_r - v_r k_y Im w - v_r k_theta Im E
+            mul(im(w), -v_r * g2, out=omega)
+            mul(im(big_e), -v_r * g3, out=tmp)
+            add(omega, tmp, out=omega)
+            add(omega, omega_r, out=omega)
+            return
+        # theta_e = wrap(-e_theta) = -atan2(Im E, Re E), with -pi mapped to pi.
+        np.arctan2(im(big_e), re(big_e), out=tmp)
+        np.negative(tmp, out=tmp)
+        tmp[tmp == -math.pi] = math.pi
+        # omega = omega_r + c1 theta_e
+        mul(tmp, g1, out=omega)
+        add(omega, omega_r, out=omega)
+        # v = v_r + c2 x_e - c3 omega_r y_e = v_r - c2 Re w + c3 omega_r Im w
+        mul(re(w), -g2, out=v)
+        mul(im(w), g3 * omega_r, out=tmp)
+        add(v, tmp, out=v)
+        add(v, v_r, out=v)
+
+    def _cascade(self, k: int, sched: _Schedule, minus_kmu: float, v_singular2: float,
+                 e: ComplexArray, big_e: ComplexArray, z: ComplexArray, zd: ComplexArray,
+                 zc: ComplexArray, u: ComplexArray, w: ComplexArray, vsq: FloatArray,
+                 v: FloatArray, ad: FloatArray, phi: FloatArray, omega: FloatArray,
+                 tmp: FloatArray, min_d: FloatArray) -> None:
+        """Evaluate the cascade law (19)-(23) at sample k: (v, omega), 2 mu, D into min_d."""
+        re, im = np.real, np.imag
+        mul, add, div = np.multiply, np.add, np.divide
+        mul(e, sched.minus_k[k], out=z)
+        add(z, sched.v_r[k], out=z)
+        zr, zi = re(z), im(z)
+        mul(zr, zr, out=vsq)
+        mul(zi, zi, out=tmp)
+        add(vsq, tmp, out=vsq)
+        np.sqrt(vsq, out=v)
+        mul(e, sched.g[k], out=zd)
+        add(zd, sched.h0[k], out=zd)
+        mul(big_e, sched.minus_k[k], out=u)
+        mul(u, v, out=u)
+        add(zd, u, out=zd)
+        np.conjugate(z, out=zc)
+        mul(zd, zc, out=w)
+        div(im(w), vsq, out=ad)
+        mul(big_e, zc, out=w)
+        np.arctan2(im(w), re(w), out=phi)
+        if vsq.min() < v_singular2:
+            self._singular(vsq < v_singular2, ad, phi, big_e, z)
+        mul(phi, minus_kmu, out=omega)
+        add(omega, ad, out=omega)
+        add(omega, sched.omega_r[k], out=omega)
+        np.minimum(min_d, zr, out=min_d)
 
     @staticmethod
     def _chord(h: FloatArray, h2: FloatArray, h_max: float, limits: tuple[float, ...],
@@ -357,7 +423,7 @@ class _Chunk:
 
 def simulate_batch(
     reference: Profile | BatchReference,
-    gains: Gains,
+    gains: LawGains,
     starts: npt.ArrayLike,
     *,
     dt: float | None = None,
@@ -370,7 +436,8 @@ def simulate_batch(
 
     reference: a Profile (then dt and duration are required and it is sampled here) or a
     BatchReference sampled once and reused. starts: (N, 3) poses (x, y, theta) at t = 0, or
-    a single (3,) pose. dtype: float64 or float32, kept throughout.
+    a single (3,) pose. dtype: float64 or float32, kept throughout. The law is the one the
+    gains belong to (Gains: the cascade law; KanayamaGains, LinearCascadeGains: baselines).
     """
     real = np.dtype(dtype)
     if real not in _LIMITS:
@@ -402,7 +469,7 @@ def simulate_batch(
     with np.errstate(all='ignore'):
         for start in range(0, count, chunk):
             part = poses[start:start + chunk].astype(real)
-            result = work.run(sched, gains.k_mu, ref.dt, part[:, 0], part[:, 1], part[:, 2],
+            result = work.run(sched, gains, ref.dt, part[:, 0], part[:, 1], part[:, 2],
                               settle2)
             for name in names:
                 out[name][start:start + len(part)] = result[name]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 from .errors import ConfigError
 from .kinematics import wrap_angle
@@ -37,6 +37,9 @@ V_SINGULAR = 1e-6
 class Gains:
     """Gains of the cascade law: k_e (1/s) on the position error, k_mu (1/s) on mu."""
 
+    law: ClassVar[str] = 'cascade'
+    names: ClassVar[tuple[str, ...]] = ('k_e', 'k_mu')
+
     k_e: float
     k_mu: float
 
@@ -47,6 +50,10 @@ class Gains:
                 raise ConfigError(f'{name} must be a number, got {value!r}')
             if not math.isfinite(value) or value <= 0.0:
                 raise ConfigError(f'{name} must be finite and > 0, got {value!r}')
+
+    def values(self) -> tuple[float, ...]:
+        """Return (k_e, k_mu), cascade_law's trailing arguments."""
+        return (self.k_e, self.k_mu)
 
     @property
     def satisfies_design_condition(self) -> bool:

@@ -4,19 +4,25 @@ Sampled: at t_k = k dt the law sees the exact reference sample and the robot pos
 (v, omega) is held over [t_k, t_k+1) while the robot moves on the exact arc. This is what
 the lockstep node stack computes, step for step. Continuous: the same law inside the ODE,
 integrated by DOP853 at tight tolerances, for checking identities such as mu' = -k_mu mu.
+
+The law is the one the gains belong to (core/laws.py): Gains for the cascade law,
+KanayamaGains, LinearCascadeGains. The sampled loop optionally applies CommandLimits after
+the law, as the controller does (the first command has no previous one to rate-limit from).
 """
 
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from pathlib import Path
 
 import numpy as np
 
+from .controller import CommandLimits
 from .kinematics import integrate_arc
-from .law import Gains, LawOutput, cascade_law, tracking_error
+from .law import LawOutput, tracking_error
+from .laws import LawGains, evaluate_law
 from .profiles import Profile, ReferenceSample
 
 __all__ = [
@@ -60,6 +66,8 @@ class SimResult:
     D: np.ndarray
     N: np.ndarray
     alpha_dot: np.ndarray
+    # Per sample: whether a command limit changed the law's (v, omega); empty when unknown.
+    saturated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     @property
     def e_norm(self) -> np.ndarray:
@@ -80,9 +88,18 @@ class SimResult:
                 writer.writerow([repr(float(value)) for value in row])
         return path
 
+    @property
+    def saturated_time(self) -> float:
+        """Return the time (s) during which a limit was active: dt per limited sample."""
+        if len(self.saturated) != len(self.t) or len(self.t) < 2:
+            return 0.0
+        held = np.diff(self.t)
+        return float(np.sum(held[self.saturated[:-1]]))
+
     @classmethod
     def from_rows(
-        cls, rows: list[tuple[float, float, float, float, ReferenceSample, LawOutput]]
+        cls, rows: list[tuple[float, float, float, float, ReferenceSample, LawOutput]],
+        saturated: list[bool] | None = None,
     ) -> SimResult:
         """Build a result from (t, x, y, theta, reference, law output) rows."""
         def col(values: list[float]) -> np.ndarray:
@@ -98,7 +115,9 @@ class SimResult:
             e_y=col([r[5].e_y for r in rows]), e_theta=col([r[5].e_theta for r in rows]),
             mu=col([r[5].mu for r in rows]), alpha=col([r[5].alpha for r in rows]),
             D=col([r[5].D for r in rows]), N=col([r[5].N for r in rows]),
-            alpha_dot=col([r[5].alpha_dot for r in rows]))
+            alpha_dot=col([r[5].alpha_dot for r in rows]),
+            saturated=np.asarray(saturated if saturated is not None else [False] * len(rows),
+                                 dtype=bool))
 
 
 def step_time_ns(k: int, dt: float) -> int:
@@ -115,34 +134,46 @@ def step_count(duration: float, dt: float) -> int:
     return int(round(duration / dt))
 
 
-def control(profile: Profile, gains: Gains, t: float, x: float, y: float, theta: float
+def control(profile: Profile, gains: LawGains, t: float, x: float, y: float, theta: float
             ) -> tuple[ReferenceSample, LawOutput]:
-    """Evaluate the reference at t and the law at the robot pose (x, y, theta)."""
+    """Evaluate the reference at t and the gains' law at the robot pose (x, y, theta)."""
     ref = profile.sample(t)
     e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
-    out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
-                      gains.k_e, gains.k_mu)
+    out = evaluate_law(gains, e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega)
     return ref, out
 
 
 def simulate_sampled(
-    profile: Profile, gains: Gains, start: StartPose, *, dt: float, duration: float
+    profile: Profile, gains: LawGains, start: StartPose, *, dt: float, duration: float,
+    limits: CommandLimits | None = None,
 ) -> SimResult:
-    """Run the sampled-data loop: samples at t_k = k dt for k = 0..round(duration / dt)."""
+    """Run the sampled-data loop: samples at t_k = k dt for k = 0..round(duration / dt).
+
+    With limits (and any of them finite), (v, omega) in the result are the limited commands
+    that the robot was driven with, and `saturated` marks the samples where a limit acted.
+    """
     x, y, theta = start.x, start.y, start.theta
     rows = []
+    active = limits if limits is not None and limits.active else None
+    saturated: list[bool] = []
+    previous: tuple[float, float] | None = None
     n = step_count(duration, dt)
     for k in range(n + 1):
         t = step_time_ns(k, dt) * 1e-9
         ref, out = control(profile, gains, t, x, y, theta)
+        if active is not None:
+            v, omega, hit = active.apply(out.v, out.omega, previous, dt)
+            saturated.append(bool(hit))
+            previous = (v, omega)
+            out = out._replace(v=v, omega=omega)
         rows.append((t, x, y, theta, ref, out))
         x, y, theta = integrate_arc(x, y, theta, out.v, out.omega, dt)
-    return SimResult.from_rows(rows)
+    return SimResult.from_rows(rows, saturated if active is not None else None)
 
 
 def simulate_continuous(
     profile: Profile,
-    gains: Gains,
+    gains: LawGains,
     start: StartPose,
     *,
     duration: float,
