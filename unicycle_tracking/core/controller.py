@@ -6,6 +6,9 @@ messages; everything it decides is decided here, so it is tested without rclpy.
 Inputs are checked in this order, and a rejected message is counted by reason and dropped:
 `non_finite` (NaN or Inf anywhere), `quaternion` (norm off 1 by more than 1e-3),
 `duplicate` (stamp equal to the last accepted one), `out_of_order` (older stamp).
+
+The law is the one the gains belong to (core/laws.py): the cascade law is called directly
+(the hot path), a baseline through the registry; the bound monitor covers the cascade only.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from typing import NamedTuple
 from .alignment import ReferenceBuffer
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
+from .laws import LawGains, evaluate_law
 from .monitor import BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
 
@@ -93,7 +97,7 @@ class TrackingCore:
 
     def __init__(
         self,
-        gains: Gains,
+        gains: LawGains,
         envelope: Envelope,
         *,
         q1_factor: float = 1.0,
@@ -146,8 +150,11 @@ class TrackingCore:
         return (robot_x + c * (x - x0) - s * (y - y0), robot_y + s * (x - x0) + c * (y - y0),
                 theta + turn)
 
-    def set_gains(self, gains: Gains) -> None:
-        """Switch to new gains; the bounds are recomputed."""
+    def set_gains(self, gains: LawGains) -> None:
+        """Switch to new gains of the same law; the bounds are recomputed."""
+        if gains.law != self.gains.law:
+            raise ConfigError(f'the controller runs {self.gains.law}; it cannot switch to '
+                              f'{gains.law} gains')
         self.gains = gains
         self.monitor.set_gains(gains)
 
@@ -243,8 +250,13 @@ class TrackingCore:
         if ref is None:
             return None
         e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
-        out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
-                          self.gains.k_e, self.gains.k_mu)
+        gains = self.gains
+        if isinstance(gains, Gains):
+            out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
+                              gains.k_e, gains.k_mu)
+        else:
+            out = evaluate_law(gains, e_x, e_y, e_theta, ref.v, ref.omega, ref.dv,
+                               ref.domega)
         self.monitor.update(ref.t, out)
         command_stamp = odom_stamp if stamp_ns is None else stamp_ns
         v, omega, saturated = out.v, out.omega, ''

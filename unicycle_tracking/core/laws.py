@@ -109,13 +109,15 @@ def matched_gains(cascade: Gains, envelope: Envelope) -> dict[str, LawGains]:
       persistent-excitation limitation), so the match is made on a turning reference with
       |omega_r| = omega_r,max = w: theta_e decays at c1, and (x_e, y_e) obey
       s^2 + c2 s + (1 + c3) w^2 = 0. c1 = k_mu (the rate of the cascade's mu), c2 = 2 k_e
-      and c3 = max(0, k_e^2 / w^2 - 1) (0 when w = 0) put the slowest pole's real part at
-      -k_e for |omega_r| = w.
+      and c3 = max(0, k_e^2 / w^2 - 1) (0 when w = 0, and below 1e-6) put the slowest
+      pole's real part at -k_e for |omega_r| = w.
     """
     k_e = cascade.k_e
     v_max = envelope.v_r_max
     w = envelope.omega_r_max
     c3 = max(0.0, k_e * k_e / (w * w) - 1.0) if w > 0.0 else 0.0
+    if c3 < 1e-6:  # the envelope is sampled: |omega_r|max = k_e shows as k_e (1 - 1e-8)
+        c3 = 0.0
     return {
         'cascade': cascade,
         'kanayama': KanayamaGains(k_x=k_e, k_y=k_e * k_e / (v_max * v_max),

@@ -7,6 +7,10 @@ Levels follow diagnostic_msgs/DiagnosticStatus: OK = 0, WARN = 1, ERROR = 2.
   limit is active, and when input messages were dropped;
 - OK otherwise.
 The first violation of each run-time condition is kept with its time and value.
+
+The bounds are the cascade law's. For another law (gains of core/baselines.py) the monitor
+evaluates none of them: `applies` is False, `bounds` is None, and the status says that the
+paper's bounds do not apply (stale inputs, limits and dropped messages are still reported).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import math
 
 from .bounds import BoundReport, StartCheck, check_start, compute_bounds, d_positive, within_s
 from .law import Gains, LawOutput
+from .laws import LawGains
 from .profiles import Envelope
 
 __all__ = ['ERROR', 'OK', 'WARN', 'BoundMonitor', 'MonitorStatus']
@@ -36,12 +41,17 @@ class MonitorStatus:
 class BoundMonitor:
     """Tracks the paper's conditions along a run; cheap enough to call every step."""
 
-    def __init__(self, gains: Gains, envelope: Envelope, *, q1_factor: float = 1.0) -> None:
+    def __init__(self, gains: LawGains, envelope: Envelope, *, q1_factor: float = 1.0) -> None:
         self._envelope = envelope
         self._q1_factor = q1_factor
-        self.bounds: BoundReport = compute_bounds(gains, envelope, q1_factor=q1_factor)
+        self.law = gains.law
+        self.applies = isinstance(gains, Gains)
+        self.bounds: BoundReport | None = (
+            compute_bounds(gains, envelope, q1_factor=q1_factor) if isinstance(gains, Gains)
+            else None)
         self.start: StartCheck | None = None
-        self._start_bounds: BoundReport = self.bounds  # the bounds the start was checked against
+        # The bounds the start was checked against.
+        self._start_bounds: BoundReport | None = self.bounds
         self.first_d_violation: tuple[float, float] | None = None
         self.first_s_violation: tuple[float, float] | None = None
         self.d_ok = True
@@ -51,13 +61,20 @@ class BoundMonitor:
         self.last_e = math.nan
         self.last_d = math.nan
 
-    def set_gains(self, gains: Gains) -> None:
-        """Recompute the bounds for new gains (the start check is kept as evaluated)."""
-        self.bounds = compute_bounds(gains, self._envelope, q1_factor=self._q1_factor)
+    def set_gains(self, gains: LawGains) -> None:
+        """Recompute the bounds for new gains of the same law (the start check is kept)."""
+        if gains.law != self.law:
+            raise ValueError(f'the monitor was built for {self.law}, not {gains.law}')
+        if isinstance(gains, Gains):
+            self.bounds = compute_bounds(gains, self._envelope, q1_factor=self._q1_factor)
 
     def update(self, t: float, out: LawOutput) -> None:
         """Record one law evaluation at time t (s)."""
         e = math.hypot(out.e_x, out.e_y)
+        if self.bounds is None:
+            self.samples += 1
+            self.last_t, self.last_e, self.last_d = t, e, out.D
+            return
         if self.start is None:
             self.start = check_start(self.bounds, out.e_x, out.e_y, out.e_theta, out.mu)
             self._start_bounds = self.bounds
@@ -73,6 +90,8 @@ class BoundMonitor:
     def status(self, *, stale: str = '', dropped: int = 0, saturated: str = '') -> MonitorStatus:
         """Combine the conditions into one status; the worst condition names the message."""
         b = self.bounds
+        if b is None:
+            return self._status_without_bounds(stale, dropped, saturated)
         values = {
             's': f'{b.s:.4f}', 'e0_bound': f'{b.e0_bound:.4f}', 'mu0_bound': f'{b.mu0_bound:.4f}',
             'e_theta0_bound': f'{b.e_theta0_bound:.4f}', 'q1_factor': f'{self._q1_factor:g}',
@@ -87,7 +106,7 @@ class BoundMonitor:
             problems.append((WARN, f'||e|| = {self.last_e:.3f} >= s = {b.s:.3f} at '
                                    f't = {self.last_t:.2f} s'))
         if self.start is not None:
-            st, sb = self.start, self._start_bounds
+            st, sb = self.start, self._start_bounds or b
             values.update(e0=f'{st.e0_norm:.4f}', mu0=f'{st.mu0:.4f}',
                           e_theta0=f'{st.e_theta0:.4f}')
             failed = []
@@ -115,9 +134,34 @@ class BoundMonitor:
             if not self.samples:
                 return MonitorStatus(OK, 'waiting for the first sample', values)
             return MonitorStatus(OK, f'D > 0 and ||e|| < s = {b.s:.3f} hold', values)
-        level = max(level for level, _ in problems)
-        message = '; '.join(text for lvl, text in problems if lvl == level)
-        others = [text for lvl, text in problems if lvl != level]
-        if others:
-            values['also'] = '; '.join(others)
-        return MonitorStatus(level, message, values)
+        return _combine(problems, values)
+
+    def _status_without_bounds(self, stale: str, dropped: int, saturated: str
+                               ) -> MonitorStatus:
+        """Return the status of a law that the paper's bounds do not cover."""
+        note = f"law {self.law}: the paper's bounds (51), (54), (55) do not apply"
+        values = {'law': self.law, 'bounds': 'do not apply', 'samples': str(self.samples),
+                  'dropped': str(dropped)}
+        problems: list[tuple[int, str]] = []
+        if stale:
+            problems.append((ERROR, stale))
+        if saturated:
+            problems.append((WARN, f'command limited ({saturated})'))
+        if dropped:
+            problems.append((WARN, f'{dropped} input message(s) dropped'))
+        if not problems:
+            if not self.samples:
+                return MonitorStatus(OK, f'waiting for the first sample; {note}', values)
+            return MonitorStatus(OK, note, values)
+        values['note'] = note
+        return _combine(problems, values)
+
+
+def _combine(problems: list[tuple[int, str]], values: dict[str, str]) -> MonitorStatus:
+    """Return the status of the worst problems, the others under `also`."""
+    level = max(level for level, _ in problems)
+    message = '; '.join(text for lvl, text in problems if lvl == level)
+    others = [text for lvl, text in problems if lvl != level]
+    if others:
+        values['also'] = '; '.join(others)
+    return MonitorStatus(level, message, values)

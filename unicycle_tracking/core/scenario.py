@@ -21,6 +21,7 @@ import yaml
 from .bounds import BoundReport, compute_bounds
 from .errors import CoreError, ScenarioError
 from .law import Gains
+from .laws import LAW_NAMES, LAWS, LawGains, make_gains, matched_gains
 from .profiles import (
     ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
     TimeSeries, TrajectoryFile)
@@ -103,8 +104,25 @@ _SPECS = [
     ParamSpec('start.x', 'double', 0.0, 'robot x at t = 0 (m), odom frame', read_only=True),
     ParamSpec('start.y', 'double', 0.0, 'robot y at t = 0 (m), odom frame', read_only=True),
     ParamSpec('start.theta', 'double', 0.0, 'robot heading at t = 0 (rad)', read_only=True),
+    ParamSpec('law', 'string', 'cascade',
+              'tracking law: cascade (the paper), kanayama (Kanayama et al. 1990) or '
+              'linear_cascade (Panteley et al. 1998); the bounds apply to cascade only',
+              read_only=True, choices=LAW_NAMES),
     ParamSpec('gains.k_e', 'double', 0.5, 'position-error gain k_e (1/s), > 0', 0.0, INF),
     ParamSpec('gains.k_mu', 'double', 3.3, 'orientation gain k_mu (1/s), > 0', 0.0, INF),
+    ParamSpec('gains.k_x', 'double', None,
+              'kanayama: k_x (1/s), > 0; unset: matched to k_e (k_x = k_e)', 0.0, INF),
+    ParamSpec('gains.k_y', 'double', None,
+              'kanayama: k_y (1/m^2), > 0; unset: matched (k_e^2 / v_r,max^2)', 0.0, INF),
+    ParamSpec('gains.k_theta', 'double', None,
+              'kanayama: k_theta (1/m), > 0; unset: matched (2 k_e / v_r,max)', 0.0, INF),
+    ParamSpec('gains.c1', 'double', None,
+              'linear_cascade: c1 (1/s), > 0; unset: matched (c1 = k_mu)', 0.0, INF),
+    ParamSpec('gains.c2', 'double', None,
+              'linear_cascade: c2 (1/s), > 0; unset: matched (c2 = 2 k_e)', 0.0, INF),
+    ParamSpec('gains.c3', 'double', None,
+              'linear_cascade: c3, > -1; unset: matched (max(0, k_e^2 / omega_r,max^2 - 1))',
+              -1.0, INF),
     ParamSpec('envelope.from_profile', 'bool', True,
               'take (v_r_min, v_r_max, omega_r_max) from the profile over the duration'),
     ParamSpec('envelope.v_r_min', 'double', 1.0, 'envelope override: v_r_min (m/s)', 0.0, INF),
@@ -226,10 +244,37 @@ class Scenario:
     envelope: Envelope
     source: str = '<parameters>'
     params: Mapping[str, Any] = field(default_factory=dict, repr=False)
+    law: str = 'cascade'
 
     def bounds(self, *, q1_factor: float = 2.0) -> BoundReport:
-        """Return the Sec. 3.2.4 bounds for this scenario's gains and envelope."""
+        """Return the Sec. 3.2.4 bounds for this scenario's (cascade) gains and envelope."""
         return compute_bounds(self.gains, self.envelope, q1_factor=q1_factor)
+
+    def gains_for(self, law: str) -> LawGains:
+        """Return the gains of `law`: the scenario's gains.* values over the matched ones.
+
+        The cascade's are `gains`. A baseline gain that the scenario does not set is matched
+        to the cascade's k_e (laws.matched_gains, BASELINES.md "Comparing fairly").
+        """
+        return _law_gains(law, self.gains, self.envelope, self.params)
+
+    @property
+    def law_gains(self) -> LawGains:
+        """Return the gains of the scenario's own law."""
+        return self.gains_for(self.law)
+
+
+def _law_gains(law: str, cascade: Gains, envelope: Envelope, params: Mapping[str, Any]
+               ) -> LawGains:
+    if law == 'cascade':
+        return cascade
+    matched = matched_gains(cascade, envelope)[law]
+    values = dict(zip(LAWS[law].gain_names, matched.values()))
+    for name in LAWS[law].gain_names:
+        given = params.get(f'gains.{name}')
+        if given is not None:
+            values[name] = given
+    return make_gains(law, values)
 
 
 # ---------------------------------------------------------------------------------------
@@ -523,6 +568,14 @@ def scenario_from_params(
     except CoreError as exc:
         raise ScenarioError(f'{source}: {exc}') from None
     start = StartPose(g('start.x'), g('start.y'), g('start.theta'))
+    law = g('law')
+    for name in LAW_NAMES:  # every law whose gains are given, and the scenario's own
+        given = any(params.get(f'gains.{gain}') is not None for gain in LAWS[name].gain_names)
+        if name == law or given:
+            try:
+                _law_gains(name, gains, envelope, params)
+            except CoreError as exc:
+                raise ScenarioError(f'{source}: gains: {exc}') from None
     return Scenario(
         name=g('scenario'), dt=dt, duration=duration, profile=profile, start=start,
-        gains=gains, envelope=envelope, source=source, params=dict(params))
+        gains=gains, envelope=envelope, source=source, params=dict(params), law=law)

@@ -1,5 +1,11 @@
 """tracking_controller: the cascade law (19)-(23) with its bound monitor, as a lifecycle node.
 
+`law: cascade | kanayama | linear_cascade` (read-only, default cascade) picks the law; each
+law's gains are `gains.*` parameters (k_e, k_mu; k_x, k_y, k_theta; c1, c2, c3), the active
+law's settable at run time and validated. A baseline's unset gains are matched to k_e
+(core.laws.matched_gains). The bound monitor evaluates the paper's bounds for cascade only;
+for a baseline it reports that they do not apply.
+
 Subscribes `odom` (nav_msgs/Odometry), `reference` (nav_msgs/Odometry) and `reference/accel`
 (geometry_msgs/AccelStamped); publishes `cmd_vel` (TwistStamped, or Twist with cmd_vel_type:
 twist), `tracking/error` (geometry_msgs/Vector3Stamped: e_x, e_y, e_theta), `tracking/state`
@@ -30,7 +36,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ..core.controller import CommandLimits, ControlStep, TrackingCore
 from ..core.errors import CoreError
-from ..core.law import Gains
+from ..core.laws import LAWS, make_gains
 from ..core.monitor import ERROR, MonitorStatus
 from ..core.scenario import scenario_from_params
 from ..ros.cdr import (
@@ -43,7 +49,8 @@ from ..ros.runner import Ticker, run_node
 
 __all__ = ['TrackingController', 'main']
 
-_OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
+_GAIN_PARAMETERS = tuple(f'gains.{gain}' for spec in LAWS.values() for gain in spec.gain_names)
+_OWN = ('law', *_GAIN_PARAMETERS, 'envelope.from_profile', 'envelope.v_r_min',
         'envelope.v_r_max', 'envelope.omega_r_max', 'monitor.q1_factor', 'mode',
         'cmd_vel_type', 'base_frame_id', 'control_trigger', 'control_rate', 'odom_timeout',
         'autostart', 'anchor_to_robot', 'publish_state', 'limits.v_max', 'limits.omega_max',
@@ -66,8 +73,10 @@ class TrackingController(LifecycleNode):
         self.odom_timeout = float(params.get('odom_timeout', 0.5))
         self.publish_state = bool(params.get('publish_state', True))
         self.anchor_to_robot = bool(params.get('anchor_to_robot', False))
+        self.law = scenario.law
+        gains = scenario.law_gains
         self.core = TrackingCore(
-            scenario.gains, scenario.envelope,
+            gains, scenario.envelope,
             q1_factor=float(params.get('monitor.q1_factor', 1.0)),
             limits=CommandLimits(*(float(params.get(f'limits.{n}', float('inf')))
                                    for n in ('v_max', 'omega_max', 'accel_max', 'alpha_max'))),
@@ -105,6 +114,9 @@ class TrackingController(LifecycleNode):
                                            self._control))
         self.trigger_on_odom = self.mode == 'lockstep' or \
             params.get('control_trigger', 'odom') == 'odom'
+        named = ', '.join(f'{n} = {v:g}' for n, v in zip(type(gains).names, gains.values()))
+        bounds = '' if self.core.monitor.applies else "; the paper's bounds do not apply"
+        self.get_logger().info(f'law {self.law} ({LAWS[self.law].title}): {named}{bounds}')
         if params.get('autostart', False):
             self.trigger_configure()
             self.trigger_activate()
@@ -211,10 +223,13 @@ class TrackingController(LifecycleNode):
                                                            law.e_theta))
             bounds = self.core.monitor.bounds
             e_norm = math.hypot(law.e_x, law.e_y)
+            # Without bounds (a baseline law) the margins are NaN, as mu, alpha and D are.
+            s_margin = bounds.s - e_norm if bounds else math.nan
+            mu_margin = bounds.mu0_bound - abs(law.mu) if bounds else math.nan
             self.state_pub.publish(self.state_codec.encode([
                 odom_stamp * 1e-9, law.e_x, law.e_y, law.e_theta, law.mu, law.alpha, law.D,
-                law.N, step.v, step.omega, law.alpha_dot, e_norm, bounds.s - e_norm,
-                bounds.mu0_bound - abs(law.mu), float(max(self.last_level, 0)),
+                law.N, step.v, step.omega, law.alpha_dot, e_norm, s_margin, mu_margin,
+                float(max(self.last_level, 0)),
                 1.0 if step.saturated else 0.0, float(self.core.dropped_total)]))
         self._report_if_changed()
 
@@ -245,25 +260,33 @@ class TrackingController(LifecycleNode):
     # -- parameters ------------------------------------------------------------------------
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        gains = {'gains.k_e': self.core.gains.k_e, 'gains.k_mu': self.core.gains.k_mu}
+        current = self.core.gains
+        gains = {f'gains.{n}': v for n, v in zip(type(current).names, current.values())}
         for param in params:
             if param.name in gains:
                 if param.type_ != Parameter.Type.DOUBLE:
                     return SetParametersResult(
                         successful=False, reason=f'{param.name} must be a double')
                 gains[param.name] = param.value
+            elif param.name in _GAIN_PARAMETERS:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'{param.name} is not a gain of the running law {self.law}')
             elif param.name == 'odom_timeout':
                 if not (isinstance(param.value, float) and param.value > 0):
                     return SetParametersResult(successful=False,
                                                reason='odom_timeout must be a double > 0')
         try:
-            new = Gains(gains['gains.k_e'], gains['gains.k_mu'])
+            new = make_gains(self.law, {k.removeprefix('gains.'): v for k, v in gains.items()})
         except CoreError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         if new != self.core.gains:
             self.core.set_gains(new)
-            self.get_logger().info(f'gains changed to k_e = {new.k_e:g}, k_mu = {new.k_mu:g}; '
-                                   f'bounds recomputed (s = {self.core.monitor.bounds.s:.3f})')
+            named = ', '.join(f'{n} = {v:g}' for n, v in zip(type(new).names, new.values()))
+            bounds = self.core.monitor.bounds
+            self.get_logger().info(
+                f'gains changed to {named}; ' + (f'bounds recomputed (s = {bounds.s:.3f})'
+                                                  if bounds else 'no bounds apply'))
         for param in params:
             if param.name == 'odom_timeout':
                 self.odom_timeout = float(param.value)
