@@ -38,11 +38,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise UserError(f'{out}: the folder {out.parent} does not exist')
     if out.is_dir():
         raise UserError(f'{out}: is a folder; give the CSV file to write')
+    gains = scenario.law_gains  # the scenario's law (cascade unless `law:` says otherwise)
     if args.continuous:
-        result = simulate_continuous(scenario.profile, scenario.gains, scenario.start,
+        result = simulate_continuous(scenario.profile, gains, scenario.start,
                                      duration=scenario.duration, sample_dt=scenario.dt)
     else:
-        result = simulate_sampled(scenario.profile, scenario.gains, scenario.start,
+        result = simulate_sampled(scenario.profile, gains, scenario.start,
                                   dt=scenario.dt, duration=scenario.duration)
     from .analysis.report import metrics_lines
 
@@ -50,9 +51,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         result.write_csv(out)
     except OSError as exc:
         raise UserError(f'{out}: cannot write the CSV: {exc.strerror}') from exc
+    mode = 'continuous (DOP853)' if args.continuous else f'sampled, dt = {scenario.dt:g} s'
+    if scenario.law != 'cascade':
+        from .analysis.compare import comparison_table, gains_line
+        from .core.comparison import LawRun, law_metrics
+
+        print(f'{scenario.name}: pure simulation, {mode}, {gains_line(scenario.law, gains)}; '
+              "the paper's bounds do not apply")
+        run = LawRun(scenario.law, gains, result, law_metrics(
+            result.t, result.e_x, result.e_y, result.v, result.omega))
+        print('\n'.join(comparison_table(scenario, {scenario.law: run}, 'pure simulator'
+                                          ).splitlines()[3:]))
+        print(f'  wrote {out}')
+        return 0
     metrics = tracking_metrics(result.t, result.e_x, result.e_y, result.e_theta, result.mu,
                                result.D, result.v, result.omega, s=scenario.bounds().s)
-    mode = 'continuous (DOP853)' if args.continuous else f'sampled, dt = {scenario.dt:g} s'
     print(f'{scenario.name}: pure simulation, {mode}, k_e = {scenario.gains.k_e:g}, '
           f'k_mu = {scenario.gains.k_mu:g}')
     print('\n'.join(metrics_lines(metrics)))
@@ -137,6 +150,70 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Run the scenario under each law; print the table (or JSON), write figures and CSVs."""
+    from .analysis.compare import (
+        comparison_table, run_stack, write_comparison_csv, write_comparison_plots)
+    from .core.comparison import comparison_data, comparison_gains, parse_laws, run_pure
+    from .core.laws import LAW_NAMES, parse_gain_overrides
+    from .core.scenario import resolve_scenario_path
+
+    scenario = _scenario(args)
+    laws = parse_laws(args.laws) if args.laws is not None else list(LAW_NAMES)
+    overrides = parse_gain_overrides(args.gains) if args.gains else {}
+    gains = comparison_gains(scenario, laws, overrides)
+    # With --json, stdout carries the JSON only (gains included); the rest goes to stderr.
+    talk = sys.stderr if args.json else sys.stdout
+    if args.stack:
+        runs = run_stack(scenario, resolve_scenario_path(args.scenario), gains,
+                         bag_dir=Path(args.bag_dir), out=talk,
+                         domain=os.environ.get('ROS_DOMAIN_ID'))
+        source = 'lockstep node stack, one bag per law'
+    else:
+        runs = run_pure(scenario, gains)
+        source = 'pure simulator (sampled data)'
+    if args.json:
+        print(json.dumps(comparison_data(runs), indent=2))
+    else:
+        print(comparison_table(scenario, runs, source))
+    if args.plots:
+        paths = write_comparison_plots(runs, args.plots, title=f'{scenario.name}: {source}')
+        print(f'figures: {", ".join(str(p) for p in paths.values())}', file=talk)
+    if args.csv:
+        paths = write_comparison_csv(runs, args.csv, stem=scenario.name)
+        print(f'csv: {", ".join(str(p) for p in paths.values())}', file=talk)
+    return 0
+
+
+def cmd_roa(args: argparse.Namespace) -> int:
+    """Sweep the initial errors of a scenario; print the region report (or JSON)."""
+    from .analysis.roa import parse_grid, run_roa, write_roa_figure
+    from .core.roa import DEFAULT_SHAPE
+
+    scenario = _scenario(args)
+    law = args.law or scenario.law
+    gains = scenario.gains_for(law)
+    shape = parse_grid(args.grid) if args.grid else DEFAULT_SHAPE
+    talk = sys.stderr if args.json else sys.stdout
+    for name, value in (('--inside', args.inside), ('--chunk', args.chunk),
+                        ('--rays', args.rays)):
+        if value < (0 if name == '--inside' else 1):
+            raise UserError(f'{name} must be >= {0 if name == "--inside" else 1}, got {value}')
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    report = run_roa(scenario, gains, shape=shape, scale=args.scale, inside=args.inside,
+                     seed=args.seed, duration=args.horizon, workers=workers,
+                     chunk_size=args.chunk, dtype='float32' if args.float32 else 'float64',
+                     directions=args.rays,
+                     progress=None if args.quiet else lambda line: print(line, file=talk,
+                                                                         flush=True))
+    if args.plots:
+        path = write_roa_figure(report, args.plots)
+        report.data['figure'] = str(path)
+        print(f'figure: {path}', file=talk)
+    print(json.dumps(report.data, indent=2) if args.json else report.table())
+    return 0
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's four scenarios through the stack and write DIR/REPORT.md."""
     from .analysis.reproduce import reproduce, summary_lines
@@ -212,6 +289,51 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument('--salvage', action='store_true',
                          help='inspect a repaired temporary copy of an unfinished bag')
     inspect.set_defaults(func=cmd_inspect)
+
+    compare = sub.add_parser('compare', help='run a scenario under each tracking law, side '
+                                             'by side')
+    compare.add_argument('scenario', metavar='SCENARIO', help=scenario_help)
+    compare.add_argument('--laws', metavar='L1,L2', help='laws to compare (default: cascade,'
+                                                         'kanayama,linear_cascade)')
+    compare.add_argument('--gains', metavar='LAW:NAME=VALUE,...',
+                         help='override gains, e.g. kanayama:k_x=1.0,k_y=0.5,linear_cascade:c3=0'
+                              ' (default: matched to k_e, see BASELINES.md)')
+    compare.add_argument('--stack', action='store_true',
+                         help='run each law through the lockstep node stack, one bag per law')
+    compare.add_argument('--bag-dir', default='bags', help='with --stack: folder for the bags')
+    compare.add_argument('--dt', type=float, help='step (s); default from the scenario')
+    compare.add_argument('--duration', type=float, help='length (s); default from the scenario')
+    compare.add_argument('--json', action='store_true', help='machine-readable output')
+    compare.add_argument('--plots', metavar='DIR', help='write the overlaid figures into DIR')
+    compare.add_argument('--csv', metavar='DIR',
+                         help="write each law's run into DIR/<scenario>-<law>.csv")
+    compare.set_defaults(func=cmd_compare)
+
+    roa = sub.add_parser('roa', help='measure the region of attraction against the bounds')
+    roa.add_argument('scenario', metavar='SCENARIO', help=scenario_help)
+    roa.add_argument('--law', choices=('cascade', 'kanayama', 'linear_cascade'),
+                     help="the law that runs (default: the scenario's law); the analytic "
+                          "region is always the cascade law's")
+    roa.add_argument('--grid', metavar='NX,NY,NTHETA',
+                     help='grid cells in e_x0, e_y0, e_theta0 (default 64,64,32)')
+    roa.add_argument('--scale', type=float, default=3.0,
+                     help='the box is SCALE times the larger e0 bound (default 3)')
+    roa.add_argument('--inside', type=int, default=20_000, metavar='N',
+                     help='random starts inside the analytic regions (default 20000)')
+    roa.add_argument('--seed', type=int, default=0, help='seed of the random starts')
+    roa.add_argument('--horizon', type=float, metavar='S',
+                     help='length of each run (default: long enough for the far corner)')
+    roa.add_argument('--dt', type=float, help='step (s); default from the scenario')
+    roa.add_argument('--workers', type=int, metavar='N',
+                     help='processes (default: the number of CPUs)')
+    roa.add_argument('--chunk', type=int, default=16384, metavar='N', help='starts per chunk')
+    roa.add_argument('--rays', type=int, default=8, metavar='N', help='directions of the rays')
+    roa.add_argument('--float32', action='store_true',
+                     help='simulate in float32 (faster; errors within 2e-3)')
+    roa.add_argument('--json', action='store_true', help='machine-readable output')
+    roa.add_argument('--plots', metavar='DIR', help='write the slice figure into DIR')
+    roa.add_argument('--quiet', action='store_true', help='no progress lines')
+    roa.set_defaults(func=cmd_roa)
 
     reproduce = sub.add_parser('reproduce',
                                help="run the paper's scenarios through the stack, check claims")

@@ -9,6 +9,7 @@ install to read: rosbags carries the message definitions.
 from __future__ import annotations
 
 import bisect
+import contextlib
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
@@ -51,6 +52,8 @@ class RunData:
     missing_reference: int = 0
     dropped_reported: int = 0
     warnings: list[str] = field(default_factory=list)
+    # The controller's time under an active command limit, as its diagnostics last said.
+    saturated_time: float = 0.0
 
 
 def _stamp(msg: Any) -> int:
@@ -105,6 +108,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     cmds: list[tuple[int, float, float, int]] = []
     receipts: dict[str, list[int]] = {}
     dropped = 0
+    saturated = 0.0
     conns = [c for c in reader.connections if c.topic in wanted]
     for conn, log_ns, raw in reader.messages(connections=conns):
         receipts.setdefault(conn.topic, []).append(log_ns)
@@ -127,6 +131,9 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                 for kv in status.values:
                     if kv.key == 'dropped' and kv.value.isdigit():
                         dropped = max(dropped, int(kv.value))
+                    elif kv.key == 'saturated_time':
+                        with contextlib.suppress(ValueError):
+                            saturated = max(saturated, float(kv.value))
     if not odom or not refs:
         raise BagReadError(f'{path}: {names.odom} or {names.reference} has no messages')
     odom.sort()
@@ -175,4 +182,5 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     rows = [((stamp - t0) * 1e-9, *rest) for stamp, *rest in rows]
     return RunData(result=SimResult.from_rows(rows), t0_ns=t0, topics=topics,
                    latencies=np.asarray(latencies, dtype=float) * 1e-9,
-                   missing_reference=missing_ref, dropped_reported=dropped)
+                   missing_reference=missing_ref, dropped_reported=dropped,
+                   saturated_time=saturated)

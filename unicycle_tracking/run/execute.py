@@ -211,6 +211,8 @@ def write_run_info(plan: RunPlan, options: RunOptions, scenario: Scenario) -> No
         'scenario': scenario.name, 'scenario_file': str(options.scenario_path.resolve()),
         'overrides': options.overrides, 'realtime': plan.realtime,
         'gains': {'k_e': scenario.gains.k_e, 'k_mu': scenario.gains.k_mu},
+        'law': scenario.law,
+        'law_gains': dict(zip(type(scenario.law_gains).names, scenario.law_gains.values())),
         'envelope': {'v_r_min': scenario.envelope.v_r_min,
                      'v_r_max': scenario.envelope.v_r_max,
                      'omega_r_max': scenario.envelope.omega_r_max},
