@@ -59,10 +59,29 @@ def test_report_has_every_claim_with_a_verdict(quick: Path) -> None:
         assert needle in report, needle
 
 
+def test_beyond_the_paper(quick: Path) -> None:
+    # The comparative claims: 4.3 against the linear cascaded law, the straight lines, and
+    # the region of attraction (quick: a small grid, full horizons, so these still decide).
+    data = json.loads((quick / 'reproduce.json').read_text())
+    verdicts = {c['key']: c['verdict'] for c in data['beyond']}
+    assert list(verdicts) == ['compare_4.3', 'straight_lines', 'roa_guarantee',
+                              'roa_test2_larger']
+    assert set(verdicts.values()) == {'agrees'}, verdicts
+    laws = data['comparisons']['straight_test1']['laws']
+    assert laws['cascade']['metrics']['converged'] is True
+    assert laws['linear_cascade']['metrics']['converged'] is False
+    for name in SCENARIOS:
+        region = data['roa'][name]['readings']['q1_factor_1']['region']
+        assert region['starts'] > 0 and region['share_converged'] == 1.0
+    report = (quick / 'REPORT.md').read_text()
+    assert '## Beyond the paper' in report and '| B4 |' in report
+
+
 def test_figures_exist_and_are_linked(quick: Path) -> None:
     report = (quick / 'REPORT.md').read_text()
     links = re.findall(r'!\[[^\]]*\]\(([^)]+)\)', report)
-    assert len(links) == len(SCENARIOS) * len(FIGURES)
+    # The paper's figures, then beyond it: 3 comparison figures for 3 scenarios, 4 regions.
+    assert len(links) == len(SCENARIOS) * len(FIGURES) + 3 * 3 + len(SCENARIOS)
     for link in links:
         assert not Path(link).is_absolute()
         assert (quick / link).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', link

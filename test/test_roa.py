@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 from functools import lru_cache
+import json
 import math
+from pathlib import Path
 import random
+from typing import Any
 
 import numpy as np
 import pytest
@@ -209,3 +212,54 @@ def test_default_duration_and_grid() -> None:
     want = (math.log(far / 0.01) + 2.0) / 0.2
     assert default_duration(sc.duration, grid, 0.2, 0.01) == 5 * math.ceil(want / 5)
     assert default_duration(100.0, grid, 0.2, 0.01) == 100.0
+
+
+def roa_json(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, Any]:
+    from unicycle_tracking.cli import main
+
+    assert main(['roa', *args, '--json', '--quiet', '--workers', '1']) == 0
+    data: dict[str, Any] = json.loads(capsys.readouterr().out)
+    return data
+
+
+def test_roa_command_json_and_figure(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                     ) -> None:
+    data = roa_json(capsys, 'straight_test1', '--grid', '8,8,4', '--inside', '300',
+                    '--rays', '2', '--plots', str(tmp_path))
+    assert data['scenario'] == 'straight_test1' and data['law'] == 'cascade'
+    assert data['grid']['shape'] == [8, 8, 4] and data['grid']['starts'] == 256
+    assert data['inside'] == {'starts': 300, 'seed': 0}
+    assert data['duration'] == 20.0 and data['steps'] == 2000
+    for key in ('q1_factor_1', 'q1_factor_2'):
+        reading = data['readings'][key]
+        assert reading['region']['share_converged'] == 1.0
+        assert reading['analytic_volume'] == pytest.approx(analytic_volume(
+            compute_bounds(scenario('straight_test1').gains, scenario('straight_test1').envelope,
+                           q1_factor=float(key[-1]))))
+    assert len(data['rays']) == 2 and data['timing']['starts'] == 556
+    figure = Path(data['figure'])
+    assert figure.parent == tmp_path and figure.read_bytes()[:4] == b'\x89PNG'
+
+
+def test_roa_of_a_baseline_law(capsys: pytest.CaptureFixture[str]) -> None:
+    data = roa_json(capsys, 'straight_test1', '--law', 'linear_cascade', '--grid', '6,6,2',
+                    '--inside', '100', '--rays', '1')
+    assert data['law'] == 'linear_cascade'
+    assert data['gains'] == {'c1': 3.3, 'c2': 1.0, 'c3': 0.0}
+    assert data['readings']['q1_factor_1']['region']['share_converged'] < 0.5
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--grid', '8,8'], "error: --grid '8,8': give three integers >= 1"),
+    (['--grid', 'a,b,c'], "error: --grid 'a,b,c': give three integers NX,NY,NTHETA"),
+    (['--inside', '-1'], 'error: --inside must be >= 0, got -1'),
+    (['--scale', '0'], 'error: grid scale must be finite and > 0, got 0.0'),
+    (['--workers', '0'], 'error: --workers must be >= 1, got 0'),
+])
+def test_roa_bad_input(args: list[str], message: str,
+                       capsys: pytest.CaptureFixture[str]) -> None:
+    from unicycle_tracking.cli import main
+
+    assert main(['roa', 'straight_test1', *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and err.count('\n') == 1
