@@ -19,7 +19,6 @@ then the user's overrides.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-import math
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -124,8 +123,9 @@ def comparison_gains(scenario: Scenario, laws: Sequence[str],
 
 def scenario_limits(scenario: Scenario) -> CommandLimits:
     """Return the command limits the scenario gives the controller (limits.*; inf = none)."""
-    return CommandLimits(*(float(scenario.params.get(f'limits.{name}', math.inf))
-                           for name in ('v_max', 'omega_max', 'accel_max', 'alpha_max')))
+    from .config import ControllerConfig
+
+    return ControllerConfig.from_params(scenario.params, where=scenario.source).limits
 
 
 @dataclass(frozen=True)
