@@ -108,6 +108,7 @@ class GainSource:
     dt: float | None = None
     duration: float | None = None
     realtime: bool | None = None
+    law: str = 'cascade'  # the law the run used (run.json); the bounds are the cascade's
 
 
 # ---------------------------------------------------------------------------------------
@@ -296,10 +297,12 @@ def resolve_gains(
             return float(value) if isinstance(value, (int, float)) else None
 
         realtime = info.get('realtime')
+        law = info.get('law')
         return GainSource(gains, f'run.json {info_path}{flags}', sc,
                           info.get('scenario') or (sc.name if sc else None), envelope,
                           env_source if envelope is not None else None, num('dt'),
-                          num('duration'), realtime if isinstance(realtime, bool) else None)
+                          num('duration'), realtime if isinstance(realtime, bool) else None,
+                          law if isinstance(law, str) else 'cascade')
     if k_e is not None and k_mu is not None:
         try:
             gains = Gains(float(k_e), float(k_mu))
@@ -604,10 +607,15 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
         if envelope is not None:
             source = GainSource(source.gains, source.source, source.scenario, source.name,
                                 envelope, 'recorded reference', source.dt, source.duration,
-                                source.realtime)
+                                source.realtime, source.law)
         else:
             warnings.append('no envelope (v_r_min <= 0 in the recorded reference): no bounds')
     bounds = {}
+    if source.law != 'cascade':
+        warnings.append(f"the run used the {source.law} law: the paper's bounds do not apply "
+                        'to it; mu, alpha, D and the bound checks here are those of the cascade '
+                        f'law with k_e = {source.gains.k_e:g}, k_mu = {source.gains.k_mu:g}, '
+                        'recomputed from the poses')
     if envelope is not None:
         bounds = {name: compute_bounds(source.gains, envelope, q1_factor=f)
                   for name, f in READINGS.items()}
