@@ -255,11 +255,19 @@ def test_roa_of_a_baseline_law(capsys: pytest.CaptureFixture[str]) -> None:
     (['--inside', '-1'], 'error: --inside must be >= 0, got -1'),
     (['--scale', '0'], 'error: grid scale must be finite and > 0, got 0.0'),
     (['--workers', '0'], 'error: --workers must be >= 1, got 0'),
+    (['--seed', '-1'], 'error: --seed must be >= 0, got -1'),
+    (['--horizon', '0'], 'error: --horizon must be finite and at least dt = 0.01 s'),
+    (['--law', 'pid'], None),
 ])
-def test_roa_bad_input(args: list[str], message: str,
+def test_roa_bad_input(args: list[str], message: str | None,
                        capsys: pytest.CaptureFixture[str]) -> None:
     from unicycle_tracking.cli import main
 
+    if message is None:  # argparse's own choices check: usage and exit 2
+        with pytest.raises(SystemExit) as info:
+            main(['roa', 'straight_test1', *args])
+        assert info.value.code == 2 and "invalid choice: 'pid'" in capsys.readouterr().err
+        return
     assert main(['roa', 'straight_test1', *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith(message) and err.count('\n') == 1

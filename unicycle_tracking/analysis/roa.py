@@ -39,6 +39,7 @@ __all__ = ['RoaError', 'RoaReport', 'parse_grid', 'roa_figure', 'roa_table', 'ru
            'write_roa_figure']
 
 SLICES = (0.0, 0.3, 0.6, 1.0)  # e_theta0 (rad) of the slices: the paper's starts use 0.3, 0.6
+THRESHOLD = 0.01  # converged: ||e|| below this (m) at the end
 
 
 class RoaError(CoreError):
@@ -90,16 +91,19 @@ def run_roa(scenario: Scenario, gains: LawGains, *, shape: tuple[int, int, int] 
     """
     if workers < 1:
         raise RoaError(f'--workers must be >= 1, got {workers}')
-    spec0 = RoaSpec.build(BatchReference.sample(scenario.profile, dt=scenario.dt,
-                                                duration=scenario.dt),
-                          gains, scenario.gains, scenario.envelope,
-                          default_grid(_bounds(scenario), scale=scale, shape=shape))
+    if seed < 0:
+        raise RoaError(f'--seed must be >= 0, got {seed}')
+    if duration is not None and not (math.isfinite(duration) and duration >= scenario.dt):
+        raise RoaError(f'--horizon must be finite and at least dt = {scenario.dt:g} s, got '
+                       f'{duration}')
+    bounds = tuple(scenario.bounds(q1_factor=f) for f in READINGS)
+    grid = default_grid(bounds, scale=scale, shape=shape)
     horizon = duration if duration is not None else default_duration(
-        scenario.duration, spec0.grid, scenario.gains.k_e, spec0.threshold)
+        scenario.duration, grid, scenario.gains.k_e, THRESHOLD)
     t0 = time.perf_counter()
     reference = BatchReference.sample(scenario.profile, dt=scenario.dt, duration=horizon)
-    spec = RoaSpec(reference, gains, scenario.gains, spec0.bounds, spec0.grid, inside=inside,
-                   seed=seed, chunk_size=chunk_size, dtype=dtype)
+    spec = RoaSpec(reference, gains, scenario.gains, bounds, grid, inside=inside, seed=seed,
+                   chunk_size=chunk_size, dtype=dtype, threshold=THRESHOLD)
     pool, mapper = _mapper(workers)
     chunks: list[RoaChunk] = []
     try:
@@ -129,10 +133,6 @@ def run_roa(scenario: Scenario, gains: LawGains, *, shape: tuple[int, int, int] 
                    'starts': starts, 'steps_per_s': starts * spec.reference.steps / sweep_s},
     })
     return RoaReport(scenario, result, data)
-
-
-def _bounds(scenario: Scenario) -> list[Any]:
-    return [scenario.bounds(q1_factor=f) for f in READINGS]
 
 
 def _num(value: float | None, digits: int = 3) -> str:
