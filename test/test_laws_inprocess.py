@@ -95,9 +95,12 @@ def test_explicit_baseline_gains_reach_the_law() -> None:
 
 def test_baseline_gains_are_validated_at_start_up_and_at_run_time() -> None:
     with ros_context() as ctx:
-        with pytest.raises(ScenarioError, match='linear_cascade: gain c3 must be > -1'):
+        with pytest.raises(ScenarioError, match=r'gains.c3: -2.0 is outside \[-1, inf\]'):
             TrackingController(context=ctx, cli_args=scenario_args(
-                'curvilinear', 'law:=linear_cascade', 'gains.c3:=-1.0'))
+                'curvilinear', 'law:=linear_cascade', 'gains.c3:=-2.0'))
+        with pytest.raises(ScenarioError, match='gains.k_y: must be finite, got inf'):
+            TrackingController(context=ctx, cli_args=scenario_args(
+                'curvilinear', 'law:=kanayama', 'gains.k_y:=.inf'))
         with pytest.raises(ScenarioError, match="law: 'pid' is not one of"):
             TrackingController(context=ctx, cli_args=scenario_args('curvilinear', 'law:=pid'))
         node = TrackingController(context=ctx, cli_args=scenario_args(

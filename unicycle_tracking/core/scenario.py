@@ -19,7 +19,7 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from .bounds import BoundReport, compute_bounds
+from .bounds import DEFAULT_Q1_FACTOR, BoundReport, compute_bounds
 from .errors import CoreError, ScenarioError
 from .law import Gains
 from .laws import LAW_NAMES, LAWS, LawGains, make_gains, matched_gains
@@ -44,7 +44,8 @@ __all__ = [
 NODE_NAMES = (
     'reference_generator', 'kinematic_plant', 'tracking_controller', 'recorder',
     'diff_drive_base')
-SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative')
+SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative',
+                     'real_base')
 PROFILE_TYPES = ('constant_twist', 'terms', 'figure_eight', 'file')
 INF = math.inf
 
@@ -116,19 +117,23 @@ _SPECS = [
               read_only=True, choices=LAW_NAMES),
     ParamSpec('gains.k_e', 'double', 0.5, 'position-error gain k_e (1/s), > 0', 0.0, INF),
     ParamSpec('gains.k_mu', 'double', 3.3, 'orientation gain k_mu (1/s), > 0', 0.0, INF),
-    ParamSpec('gains.k_x', 'double', None,
-              'kanayama: k_x (1/s), > 0; unset: matched to k_e (k_x = k_e)', 0.0, INF),
-    ParamSpec('gains.k_y', 'double', None,
-              'kanayama: k_y (1/m^2), > 0; unset: matched (k_e^2 / v_r,max^2)', 0.0, INF),
-    ParamSpec('gains.k_theta', 'double', None,
-              'kanayama: k_theta (1/m), > 0; unset: matched (2 k_e / v_r,max)', 0.0, INF),
-    ParamSpec('gains.c1', 'double', None,
-              'linear_cascade: c1 (1/s), > 0; unset: matched (c1 = k_mu)', 0.0, INF),
-    ParamSpec('gains.c2', 'double', None,
-              'linear_cascade: c2 (1/s), > 0; unset: matched (c2 = 2 k_e)', 0.0, INF),
-    ParamSpec('gains.c3', 'double', None,
-              'linear_cascade: c3, > -1; unset: matched (max(0, k_e^2 / omega_r,max^2 - 1))',
-              -1.0, INF),
+    # The baselines' gains. Their default is a value the law refuses (0, or -1 for c3), which
+    # stands for "matched to k_e" (laws.matched_gains): typed, so `ros2 param dump` works.
+    ParamSpec('gains.k_x', 'double', 0.0,
+              'kanayama: k_x (1/s), > 0; 0 (default): matched to k_e (k_x = k_e)', 0.0, INF),
+    ParamSpec('gains.k_y', 'double', 0.0,
+              'kanayama: k_y (1/m^2), > 0; 0 (default): matched (k_e^2 / v_r,max^2)', 0.0,
+              INF),
+    ParamSpec('gains.k_theta', 'double', 0.0,
+              'kanayama: k_theta (1/m), > 0; 0 (default): matched (2 k_e / v_r,max)', 0.0,
+              INF),
+    ParamSpec('gains.c1', 'double', 0.0,
+              'linear_cascade: c1 (1/s), > 0; 0 (default): matched (c1 = k_mu)', 0.0, INF),
+    ParamSpec('gains.c2', 'double', 0.0,
+              'linear_cascade: c2 (1/s), > 0; 0 (default): matched (c2 = 2 k_e)', 0.0, INF),
+    ParamSpec('gains.c3', 'double', -1.0,
+              'linear_cascade: c3, > -1; -1 (default): matched (max(0, k_e^2 / '
+              'omega_r,max^2 - 1))', -1.0, INF),
     ParamSpec('envelope.from_profile', 'bool', True,
               'take (v_r_min, v_r_max, omega_r_max) from the profile over the duration'),
     ParamSpec('envelope.v_r_min', 'double', 1.0, 'envelope override: v_r_min (m/s)', 0.0, INF),
@@ -178,7 +183,7 @@ _SPECS = [
               'on activation, move the reference so that it starts at the robot pose '
               '(otherwise absolute coordinates in odom)', read_only=True),
     ParamSpec('publish_state', 'bool', True, 'publish tracking/error and tracking/state'),
-    ParamSpec('monitor.q1_factor', 'double', 1.0,
+    ParamSpec('monitor.q1_factor', 'double', DEFAULT_Q1_FACTOR,
               'q1 = q1_factor v_r_max in (55): 1 reproduces the printed bounds, 2 the proof',
               0.1, 10.0, read_only=True),
     ParamSpec('limits.v_max', 'double', INF, 'limit on |v| after the law (m/s; inf = none)',
@@ -254,8 +259,13 @@ class Scenario:
     params: Mapping[str, Any] = field(default_factory=dict, repr=False)
     law: str = 'cascade'
 
-    def bounds(self, *, q1_factor: float = 2.0) -> BoundReport:
-        """Return the Sec. 3.2.4 bounds for this scenario's (cascade) gains and envelope."""
+    def bounds(self, *, q1_factor: float | None = None) -> BoundReport:
+        """Return the Sec. 3.2.4 bounds for this scenario's (cascade) gains and envelope.
+
+        q1_factor defaults to the scenario's monitor.q1_factor (the reading its monitor uses).
+        """
+        if q1_factor is None:
+            q1_factor = float(self.params.get('monitor.q1_factor') or DEFAULT_Q1_FACTOR)
         return compute_bounds(self.gains, self.envelope, q1_factor=q1_factor)
 
     def gains_for(self, law: str) -> LawGains:
@@ -279,10 +289,16 @@ def _law_gains(law: str, cascade: Gains, envelope: Envelope, params: Mapping[str
     matched = matched_gains(cascade, envelope)[law]
     values = dict(zip(LAWS[law].gain_names, matched.values()))
     for name in LAWS[law].gain_names:
-        given = params.get(f'gains.{name}')
+        given = _given_gain(params, name)
         if given is not None:
             values[name] = given
     return make_gains(law, values)
+
+
+def _given_gain(params: Mapping[str, Any], name: str) -> Any:
+    """Return a baseline gain the parameters set, or None for unset or the 'matched' default."""
+    value = params.get(f'gains.{name}')
+    return None if value is None or value == PARAMETERS[f'gains.{name}'].default else value
 
 
 # ---------------------------------------------------------------------------------------
@@ -593,7 +609,7 @@ def scenario_from_params(
         raise ScenarioError(f'{source}: {exc}') from None
     law = g('law')
     for name in LAW_NAMES:  # every law whose gains are given, and the scenario's own
-        given = any(params.get(f'gains.{gain}') is not None for gain in LAWS[name].gain_names)
+        given = any(_given_gain(params, gain) is not None for gain in LAWS[name].gain_names)
         if name == law or given:
             try:
                 _law_gains(name, gains, envelope, params)
