@@ -6,10 +6,11 @@ import math
 from typing import Any, Iterable
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ..core.errors import ScenarioError
 from ..core.scenario import PARAMETERS, ParamSpec, check_value
 
 __all__ = ['declare_parameters', 'parameter_values', 'profile_parameter_names']
@@ -61,15 +62,25 @@ def declare_parameters(node: Node, names: Iterable[str]) -> None:
     parameter service then answers a request naming it with no values at all: `ros2 param
     dump`, rqt_reconfigure and Foxglove would see nothing. (rclpy cannot declare a typed
     empty array directly: [] is taken as a byte array. So the parameter is declared
-    writable, given [], and only then made read-only.)
+    writable, given [], and only then made read-only.) An override that rclpy refuses
+    (wrong type, outside the descriptor's range) raises ScenarioError naming the node and
+    the parameter, in the schema's words.
     """
     for name in names:
         spec = PARAMETERS[name]
-        if spec.default is not None:
-            node.declare_parameter(name, spec.default, descriptor(spec))
-            continue
-        kind = _TYPES[spec.type]
-        declared = node.declare_parameter(name, kind, descriptor(spec, read_only=False))
+        try:
+            if spec.default is not None:
+                node.declare_parameter(name, spec.default, descriptor(spec))
+                continue
+            kind = _TYPES[spec.type]
+            declared = node.declare_parameter(name, kind, descriptor(spec, read_only=False))
+        except ParameterException as exc:
+            where = f'node {node.get_name()}'
+            override = node._parameter_overrides.get(name)
+            if override is not None:
+                check_value(spec, override.value, where)  # raises with the schema's reason
+            reason = ' '.join(str(exc).split())
+            raise ScenarioError(f'{where}: {name}: {reason}') from None
         if declared.type_ == Parameter.Type.NOT_SET:
             result = node.set_parameters([Parameter(name, kind, [])])[0]
             if not result.successful:  # pragma: no cover - no callbacks are registered yet
