@@ -13,6 +13,9 @@ passes `now_ns` (the node does in realtime; in lockstep the stamps are the sim t
 An odometry message identical to the last accepted one is not an input error: it is a
 re-sent lockstep step (the plant repeats a step whose answer did not come), counted as
 `resent` and answered again, never counted as dropped.
+
+The law is the one the gains belong to (core/laws.py): the cascade law is called directly
+(the hot path), a baseline through the registry; the bound monitor covers the cascade only.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from .alpha_rate import AlphaDotConfig, MeasuredAlphaRate
 from .bounds import DEFAULT_Q1_FACTOR
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
+from .laws import LawGains, evaluate_law
 from .monitor import BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
 
@@ -102,7 +106,7 @@ class TrackingCore:
 
     def __init__(
         self,
-        gains: Gains,
+        gains: LawGains,
         envelope: Envelope,
         *,
         q1_factor: float = DEFAULT_Q1_FACTOR,
@@ -170,8 +174,11 @@ class TrackingCore:
         return (robot_x + c * (x - x0) - s * (y - y0), robot_y + s * (x - x0) + c * (y - y0),
                 theta + turn)
 
-    def set_gains(self, gains: Gains) -> None:
-        """Switch to new gains; the bounds are recomputed."""
+    def set_gains(self, gains: LawGains) -> None:
+        """Switch to new gains of the same law; the bounds are recomputed."""
+        if gains.law != self.gains.law:
+            raise ConfigError(f'the controller runs {self.gains.law}; it cannot switch to '
+                              f'{gains.law} gains')
         self.gains = gains
         self.monitor.set_gains(gains)
         if self.alpha_rate is not None:
@@ -290,10 +297,15 @@ class TrackingCore:
         if ref is None:
             return None
         e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
-        out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
-                          self.gains.k_e, self.gains.k_mu)
-        if self.alpha_rate is not None:
-            out = self.alpha_rate.apply(odom_stamp, out, ref.omega, self.gains.k_mu)
+        gains = self.gains
+        if isinstance(gains, Gains):
+            out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
+                              gains.k_e, gains.k_mu)
+            if self.alpha_rate is not None:  # alpha' is the cascade law's
+                out = self.alpha_rate.apply(odom_stamp, out, ref.omega, gains.k_mu)
+        else:
+            out = evaluate_law(gains, e_x, e_y, e_theta, ref.v, ref.omega, ref.dv,
+                               ref.domega)
         self.monitor.update(ref.t, out)
         command_stamp = odom_stamp if stamp_ns is None else stamp_ns
         v, omega, saturated = out.v, out.omega * self.omega_scale, ''
