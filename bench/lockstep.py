@@ -2,9 +2,12 @@
 
 Variants, all with the real kinematic_plant at dt = 0.01 (the curvilinear scenario):
 - `stack`: reference_generator + tracking_controller (autostart) + kinematic_plant;
-- `floor`: the same message flow with nodes that do nothing (bench/rosnodes.py): a trivial
-  reference (answers /clock k with a constant reference and accel at k) and a trivial
-  controller (answers when odom, reference and accel of k are in, with a constant command);
+- `floor_outputs`: the same message flow and the same outputs with nodes that do nothing
+  (bench/rosnodes.py): a trivial reference (answers /clock k with a constant reference and
+  accel at k) and a trivial controller (answers when odom, reference and accel of k are in,
+  with a constant command, and publishes constant tracking/error and tracking/state stamped
+  k, as the controller does every step). The stack's ratio to it compares like with like;
+- `floor`: the same without the state outputs (the control loop's messages only);
 - `floor_pair`: plant <-> trivial controller alone (it answers odom k at once; it listens to
   /clock only so that the plant sees a peer there).
 Each variant runs as separate processes (the installed executables for the real nodes) and
@@ -27,7 +30,12 @@ from bench.common import (
 
 SCENARIO = 'curvilinear'
 DT = 0.01
-VARIANTS = ('stack', 'floor', 'floor_pair')
+# Targets (issue 14): steps/s of the stack, and its ratio to the floor with the same outputs.
+INPROC_MIN = 8000
+PROCESSES_MIN = 1400
+RATIO_MIN = 0.8
+VARIANTS = ('stack', 'floor_outputs', 'floor', 'floor_pair')
+FLOORS = VARIANTS[1:]
 
 
 def _params(duration: float) -> list[str]:
@@ -49,9 +57,10 @@ def _inproc(variant: str, duration: float) -> dict[str, float]:
         if variant == 'stack':
             nodes = [ReferenceGenerator(context=ctx, cli_args=args),
                      TrackingController(context=ctx, cli_args=[*args, '-p', 'autostart:=true'])]
-        elif variant == 'floor':
+        elif variant in ('floor', 'floor_outputs'):
             nodes = [TrivialReference(context=ctx),
-                     TrivialController(with_reference=True, context=ctx)]
+                     TrivialController(with_reference=True,
+                                       outputs=variant == 'floor_outputs', context=ctx)]
         else:
             nodes = [TrivialController(with_reference=False, context=ctx)]
         stack = Stack(ctx, [*nodes, plant])
@@ -80,8 +89,8 @@ def _inproc(variant: str, duration: float) -> dict[str, float]:
 def _child(args: argparse.Namespace) -> None:
     runs: dict[str, list[dict[str, float]]] = {v: [] for v in VARIANTS}
     for rep in range(args.reps):
-        order = VARIANTS[rep % 3:] + VARIANTS[:rep % 3]
-        for variant in order:
+        shift = rep % len(VARIANTS)
+        for variant in VARIANTS[shift:] + VARIANTS[:shift]:
             runs[variant].append(_inproc(variant, args.duration))
     emit({'runs': runs})
 
@@ -126,9 +135,10 @@ def _processes(variant: str, duration: float, work: Path, tag: str) -> dict[str,
         argvs['reference_generator'] = [str(executable('reference_generator')), *params]
         argvs['tracking_controller'] = [str(executable('tracking_controller')), *params, '-p',
                                         'autostart:=true']
-    elif variant == 'floor':
+    elif variant in ('floor', 'floor_outputs'):
         argvs['trivial_reference'] = [*py, 'trivial_reference']
-        argvs['trivial_controller'] = [*py, 'trivial_controller']
+        argvs['trivial_controller'] = [*py, 'trivial_controller' + (
+            '_outputs' if variant == 'floor_outputs' else '')]
     else:
         argvs['trivial_controller'] = [*py, 'trivial_controller_alone']
     argvs['kinematic_plant'] = [str(executable('kinematic_plant')), *params]
@@ -148,8 +158,8 @@ def measure(quick: bool, work: Path) -> dict[str, Any]:
                       env=ros_env(new_domain()), log=work / 'lockstep-inproc.log', timeout=300.0)
     procs: dict[str, list[dict[str, Any]]] = {v: [] for v in VARIANTS}
     for rep in range(proc_reps):
-        order = VARIANTS[rep % 3:] + VARIANTS[:rep % 3]
-        for variant in order:
+        shift = rep % len(VARIANTS)
+        for variant in VARIANTS[shift:] + VARIANTS[:shift]:
             procs[variant].append(_processes(variant, duration_procs, work,
                                              f'lockstep-{variant}-{rep}'))
     for layout, runs in (('inproc', child['runs']), ('processes', procs)):
@@ -162,55 +172,66 @@ def measure(quick: bool, work: Path) -> dict[str, Any]:
                 'steps': runs[variant][0]['steps'], 'runs': runs[variant]}
         # The ratio of the medians; the ratios within each repetition (whose variants ran
         # back to back) give the range.
-        for floor in ('floor', 'floor_pair'):
+        for floor in FLOORS:
             paired = spread(s['steps_per_s'] / f['steps_per_s']
                             for s, f in zip(runs['stack'], runs[floor]))
             figures[f'ratio_to_{floor}'] = {
                 'of_medians': figures['stack']['steps_per_s']['median']
                 / figures[floor]['steps_per_s']['median'],
                 'paired': paired}
-        figures['floor_cpu_share_of_stack'] = (figures['floor']['cpu_us_per_step']['median']
-                                               / figures['stack']['cpu_us_per_step']['median'])
+        figures['floor_cpu_share_of_stack'] = (
+            figures['floor_outputs']['cpu_us_per_step']['median']
+            / figures['stack']['cpu_us_per_step']['median'])
         out[layout] = figures
     s_in = out['inproc']['stack']['steps_per_s']['median']
     s_pr = out['processes']['stack']['steps_per_s']['median']
-    out['target'] = {'ratio_min': 0.8, 'inproc_steps_per_s_min': 5000,
-                     'processes_steps_per_s_min': 1400}
+    # The ratio target is against the floor with the same outputs (issue 14).
+    out['target'] = {'ratio_min': RATIO_MIN, 'ratio_against': 'floor_outputs',
+                     'inproc_steps_per_s_min': INPROC_MIN,
+                     'processes_steps_per_s_min': PROCESSES_MIN}
     out['met'] = {
-        'inproc_ratio': out['inproc']['ratio_to_floor']['of_medians'] >= 0.8,
-        'processes_ratio': out['processes']['ratio_to_floor']['of_medians'] >= 0.8,
-        'inproc_absolute': s_in >= 5000, 'processes_absolute': s_pr >= 1400}
+        'inproc_ratio': out['inproc']['ratio_to_floor_outputs']['of_medians'] >= RATIO_MIN,
+        'processes_ratio':
+            out['processes']['ratio_to_floor_outputs']['of_medians'] >= RATIO_MIN,
+        'inproc_absolute': s_in >= INPROC_MIN, 'processes_absolute': s_pr >= PROCESSES_MIN}
     return out
 
 
 def rows(res: dict[str, Any]) -> list[tuple[str, str, str]]:
     """Return (figure, value, target) rows for the results table."""
     result = []
-    for layout, label, minimum in (('inproc', 'one process', 5000),
-                                   ('processes', 'three processes', 1400)):
+    for layout, label, minimum in (('inproc', 'one process', INPROC_MIN),
+                                   ('processes', 'three processes', PROCESSES_MIN)):
         r = res[layout]
         st = r['stack']
         cpu = 'CPU of the executor thread' if layout == 'inproc' else 'CPU of all processes'
         result.append((
-            f'5. lockstep {label}: {cpu} per step, stack / same-flow floor',
+            f'5. lockstep {label}: {cpu} per step, stack / floor with the same outputs '
+            '/ same-flow floor',
             f'{fmt(st["cpu_us_per_step"]["median"])} / '
+            f'{fmt(r["floor_outputs"]["cpu_us_per_step"]["median"])} / '
             f'{fmt(r["floor"]["cpu_us_per_step"]["median"])} µs', ''))
         result.append((
             f'5. lockstep stack, {label}: steps/s (real-time factor)',
             f'{fmt_spread(st["steps_per_s"])} (×{fmt(st["rtf"]["median"])})',
             f'≥ {minimum}: {"met" if st["steps_per_s"]["median"] >= minimum else "MISSED"}'))
         result.append((
-            f'5. trivial lockstep, {label}: same flow / plant ↔ controller only, steps/s',
+            f'5. trivial lockstep, {label}: same flow and outputs / same flow / plant ↔ '
+            'controller only, steps/s',
+            f'{fmt_spread(r["floor_outputs"]["steps_per_s"])} / '
             f'{fmt_spread(r["floor"]["steps_per_s"])} / '
             f'{fmt_spread(r["floor_pair"]["steps_per_s"])}', ''))
-        ratio = r['ratio_to_floor']
+        ratio = r['ratio_to_floor_outputs']
         paired = ratio['paired']
+        same_flow = r['ratio_to_floor']
         result.append((
-            f'5. stack / trivial (same flow), {label}: ratio of medians (per-repetition '
-            'range; vs plant ↔ controller only)',
-            f'{ratio["of_medians"]:.2f} ({paired["min"]:.2f}–{paired["max"]:.2f}; '
-            f'{r["ratio_to_floor_pair"]["of_medians"]:.2f})',
-            f'≥ 0.80: {"met" if ratio["of_medians"] >= 0.8 else "MISSED"}'))
+            f'5. stack / trivial with the same outputs, {label}: ratio of medians '
+            '(per-repetition range); vs the same-flow floor; vs plant ↔ controller only',
+            f'{ratio["of_medians"]:.2f} ({paired["min"]:.2f}–{paired["max"]:.2f}); '
+            f'{same_flow["of_medians"]:.2f} ({same_flow["paired"]["min"]:.2f}–'
+            f'{same_flow["paired"]["max"]:.2f}); '
+            f'{r["ratio_to_floor_pair"]["of_medians"]:.2f}',
+            f'≥ {RATIO_MIN:.2f}: {"met" if ratio["of_medians"] >= RATIO_MIN else "MISSED"}'))
     return result
 
 

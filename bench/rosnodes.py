@@ -13,13 +13,16 @@ import struct
 import sys
 from typing import Any
 
-from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
+from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
 
-from unicycle_tracking.ros.cdr import OdometryCodec, TwistStampedCodec, encode_twist
-from unicycle_tracking.ros.qos import control_qos
+from unicycle_tracking.ros.cdr import (
+    Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec, encode_twist)
+from unicycle_tracking.ros.conversions import STATE_FIELDS
+from unicycle_tracking.ros.qos import STATE_QOS, control_qos
 from unicycle_tracking.ros.runner import NodeStack, private_context, run_node
 
 __all__ = ['PongRaw', 'PongTyped', 'Stack', 'TrivialController', 'TrivialReference',
@@ -44,14 +47,25 @@ class TrivialController(Node):
 
     With `with_reference` it first waits for the reference and accel of stamp k, as the real
     controller does (same topics, types and QoS); without, it answers odom alone and only
-    listens to /clock so that the plant sees its peers.
+    listens to /clock so that the plant sees its peers. With `outputs` it also publishes what
+    the real controller publishes every step, `tracking/error` and `tracking/state` (same
+    types, sizes, frame and QoS; constant values stamped k), so that a ratio against it
+    compares like with like.
     """
 
-    def __init__(self, *, with_reference: bool, **kwargs: Any) -> None:
+    def __init__(self, *, with_reference: bool, outputs: bool = False, **kwargs: Any) -> None:
         super().__init__('trivial_controller', **kwargs)
         self.with_reference = with_reference
+        self.outputs = outputs
         self.codec = TwistStampedCodec('base_link')
         self.cmd_pub = self.create_publisher(TwistStamped, 'cmd_vel', LOCKSTEP_QOS)
+        if outputs:
+            self.error_codec = Vector3StampedCodec('reference')
+            self.state_codec = Float64ArrayCodec(','.join(STATE_FIELDS), len(STATE_FIELDS))
+            self.state_values = [0.0] * len(STATE_FIELDS)
+            self.error_pub = self.create_publisher(Vector3Stamped, 'tracking/error', STATE_QOS)
+            self.state_pub = self.create_publisher(Float64MultiArray, 'tracking/state',
+                                                   STATE_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, LOCKSTEP_QOS, raw=True)
         self.odom = -1
         self.ref = -1
@@ -73,6 +87,10 @@ class TrivialController(Node):
         if k != self.sent and (not self.with_reference or (self.ref == k and self.accel == k)):
             self.sent = k
             self.cmd_pub.publish(self.codec.encode(k, 1.0, 0.0))
+            if self.outputs:
+                self.error_pub.publish(self.error_codec.encode(k, 0.0, 0.0, 0.0))
+                self.state_values[0] = k * 1e-9
+                self.state_pub.publish(self.state_codec.encode(self.state_values))
 
     def _on_odom(self, data: bytes) -> None:
         self.odom = stamp_of(data)
@@ -138,6 +156,8 @@ class PongTyped(Node):
 
 NODES: dict[str, Callable[..., Node]] = {
     'trivial_controller': lambda **kw: TrivialController(with_reference=True, **kw),
+    'trivial_controller_outputs': lambda **kw: TrivialController(with_reference=True,
+                                                                 outputs=True, **kw),
     'trivial_controller_alone': lambda **kw: TrivialController(with_reference=False, **kw),
     'trivial_reference': TrivialReference,
     'pong_raw': PongRaw,

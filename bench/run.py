@@ -1,14 +1,17 @@
 """The benchmark suite: `make bench` (under 5 minutes) or `make bench-quick` (under 60 s).
 
-    python bench/run.py [--quick] [--only core,latency,lockstep,ablation,freerun,recorder]
-                         [--no-readme] [--keep]
+    python bench/run.py [--quick]
+                        [--only core,latency,lockstep,profile,ablation,freerun,recorder]
+                        [--no-readme] [--keep]
 
 Writes bench/results.json (bench/results-quick.json with --quick; with --only, which runs
 some sections, bench/results-partial.json) with the machine, the software versions and every
 figure, prints the results table, and (complete full runs only, unless --no-readme) replaces
-the table between `<!-- bench:begin -->` and `<!-- bench:end -->` in README.md. Figures
-are medians over repetitions with their range; ratios are measured against floors run in
-the same invocation, interleaved. See bench/README.md.
+the table between `<!-- bench:begin -->` and `<!-- bench:end -->` in README.md. It warns
+loudly when a key figure is more than 30 % worse than in the committed bench/results.json of
+the same machine kind (bench/regress.py). Figures are medians over repetitions with their
+range; ratios are measured against floors run in the same invocation, interleaved. See
+bench/README.md.
 """
 
 from __future__ import annotations
@@ -27,7 +30,8 @@ from typing import Any, Callable
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench import ablation, core, freerun, latency, lockstep, recording  # noqa: E402
+from bench import ablation, core, freerun, hotpath, latency, lockstep, recording  # noqa: E402
+from bench import regress  # noqa: E402
 from bench.common import (  # noqa: E402
     DEADLINE, ROOT, calibration_us, cpu_counters, cpu_share, machine)
 
@@ -36,6 +40,7 @@ SECTIONS: dict[str, tuple[Callable[[bool, Path], dict[str, Any]],
     'core': (lambda quick, work: core.measure(quick), core.rows),
     'latency': (latency.measure, latency.rows),
     'lockstep': (lockstep.measure, lockstep.rows),
+    'profile': (hotpath.measure, hotpath.rows),
     'ablation': (ablation.measure, ablation.rows),
     'freerun': (freerun.measure, freerun.rows),
     'recorder': (recording.measure, recording.rows),
@@ -150,6 +155,8 @@ def main() -> int:
     results['load_average_at_end'] = list(os.getloadavg())
     results['machine_cpu_during_run'] = cpu_share(run_cpu, cpu_counters())
     results['work_dir'] = str(work) if args.keep else None
+    # Against the committed full results, on the same machine kind: a warning, not a failure.
+    results['regressions'] = regress.compare(results, regress.committed(RESULTS, ROOT))
     # A run of some sections only never replaces the suite's results.
     complete = set(only) == set(SECTIONS) - (FULL_ONLY if args.quick else set())
     out = (QUICK_RESULTS if args.quick else RESULTS) if complete else PARTIAL_RESULTS
@@ -164,6 +171,16 @@ def main() -> int:
     print()
     print(text)
     print(f'\nbench: wrote {out.relative_to(ROOT)} ({results["wall_s"]:.0f} s)')
+    verdict = results['regressions']
+    loud = regress.warning(verdict)
+    if loud:
+        print(loud, file=sys.stderr, flush=True)
+    elif verdict['checked']:
+        print(f'bench: regression check: {len(verdict["figures"])} figures against the '
+              f'committed bench/results.json, none worse by more than '
+              f'{regress.THRESHOLD:.0%}')
+    else:
+        print(f'bench: regression check skipped: {verdict["reason"]}')
     if not args.quick and not args.no_readme and complete:
         if update_readme(text):
             print(f'bench: updated the table in {README.name}')
