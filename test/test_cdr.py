@@ -90,3 +90,33 @@ def test_twist_vector3_and_array_encoders() -> None:
         arr = deserialize_message(Float64ArrayCodec(label, 17).encode(values), Float64MultiArray)
         assert list(arr.data) == values
         assert arr.layout.dim[0].label == label and arr.layout.dim[0].size == 17
+
+
+@pytest.mark.parametrize('frame', ['', 'a', 'ab', 'abc', 'abcd', 'reference', 'base_link'])
+def test_pre_encoded_outputs_are_what_rclpy_writes_and_reads(frame: str) -> None:
+    # For every padding of the frame string: the same length as rclpy's serialisation (its
+    # padding bytes are not zeroed, so the bytes are compared through rclpy's reader), and
+    # every field read back.
+    stamp = 3 * 10**9 + 999_999_999
+    data = Vector3StampedCodec(frame).encode(stamp, 0.25, -1.0, 3.5)
+    vec = deserialize_message(data, Vector3Stamped)
+    assert (vec.header.frame_id, vec.header.stamp.sec, vec.header.stamp.nanosec) == \
+        (frame, 3, 999_999_999)
+    assert (vec.vector.x, vec.vector.y, vec.vector.z) == (0.25, -1.0, 3.5)
+    assert len(data) == len(serialize_message(vec))
+    data = TwistStampedCodec(frame).encode(stamp, 0.75, -0.125)
+    twist = deserialize_message(data, TwistStamped)
+    assert (twist.header.frame_id, twist.header.stamp.nanosec) == (frame, 999_999_999)
+    assert (twist.twist.linear.x, twist.twist.linear.y, twist.twist.linear.z,
+            twist.twist.angular.x, twist.twist.angular.y, twist.twist.angular.z) == \
+        (0.75, 0.0, 0.0, 0.0, 0.0, -0.125)
+    assert len(data) == len(serialize_message(twist))
+    label = frame or 'x'
+    values = [float(i) * 0.25 for i in range(17)]
+    codec = Float64ArrayCodec(label, 17)
+    data = codec.encode_values(*values)
+    assert data == codec.encode(values)
+    arr = deserialize_message(data, Float64MultiArray)
+    assert list(arr.data) == values and arr.layout.data_offset == 0
+    assert [(d.label, d.size, d.stride) for d in arr.layout.dim] == [(label, 17, 17)]
+    assert len(data) == len(serialize_message(arr))

@@ -7,6 +7,8 @@ closed loop against core.simulator.simulate_sampled.
 
 from __future__ import annotations
 
+import copy
+import itertools
 import math
 
 from hypothesis import given, settings, strategies as st
@@ -441,3 +443,28 @@ def test_anchor_waits_for_odometry() -> None:
     assert core.accept_reference_pose(10, 5.0, 5.0, (0.0, 0.0, 0.0, 1.0), 1.0, 0.0) == ''
     core.accept_reference_accel(10, 0.0, 0.0)
     assert len(core.references) == 0 and core.dropped_total == 0
+
+
+# -- completes(): when a reference half can make compute() return a step (lockstep) ---------
+
+@pytest.mark.parametrize('order', list(itertools.permutations(['odom', 'pose', 'accel'])))
+def test_completes_exactly_when_exact_compute_would_return_a_step(order: tuple[str, ...]
+                                                                  ) -> None:
+    # One step's three messages in any order: after a reference half, completes() says
+    # whether compute() now returns a step (checked on a copy), which is so only for the
+    # last message of the three; when the odometry is last, its own callback computes.
+    ref = ReferenceSample(0.0, 0.0, 0.0, 0.0, 1.6, 0.1, -0.1, 0.125)
+    core = make_core(exact_alignment=True)
+    for i, kind in enumerate(order):
+        if kind == 'odom':
+            assert core.accept_odometry(0, 0.2, -0.1, yaw_quaternion(0.05)) == ''
+            continue
+        if kind == 'pose':
+            core.accept_reference_pose(0, ref.x, ref.y, yaw_quaternion(ref.theta), ref.v,
+                                       ref.omega)
+        else:
+            core.accept_reference_accel(0, ref.dv, ref.domega)
+        assert core.completes(0) == (i == 2)
+        assert (copy.deepcopy(core).compute() is not None) == (i == 2)
+    assert core.compute() is not None
+    assert not core.completes(0)  # answered: never twice

@@ -13,9 +13,10 @@ from rosutil import Stack, collect, ros_context, scenario_args
 import rclpy  # noqa: E402
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import TwistStamped  # noqa: E402
+from geometry_msgs.msg import TwistStamped, Vector3Stamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
@@ -27,8 +28,13 @@ from unicycle_tracking.ros.conversions import odometry_msg, time_to_ns  # noqa: 
 pytestmark = pytest.mark.ros
 
 
-def run_lockstep(name: str, *overrides: str, duration: float = 4.0) -> dict[str, Any]:
-    """Run a scenario in lockstep in one process; return what a spy saw and the nodes."""
+def run_lockstep(name: str, *overrides: str, duration: float = 4.0, states: int = 0
+                 ) -> dict[str, Any]:
+    """Run a scenario in lockstep in one process; return what a spy saw and the nodes.
+
+    With `states`, also wait (a steady deadline) for that many tracking/state and
+    tracking/error messages.
+    """
     args = scenario_args(name, f'duration:={duration}', *overrides)
     with ros_context() as ctx:
         plant = KinematicPlant(context=ctx, cli_args=args)
@@ -38,15 +44,20 @@ def run_lockstep(name: str, *overrides: str, duration: float = 4.0) -> dict[str,
         odom: list[Odometry] = []
         cmds: list[TwistStamped] = []
         diags: list[DiagnosticArray] = []
+        state: list[Float64MultiArray] = []
+        error: list[Vector3Stamped] = []
         collect(spy, Odometry, 'odom', odom)
         collect(spy, TwistStamped, 'cmd_vel', cmds)
         collect(spy, DiagnosticArray, '/diagnostics', diags)
+        collect(spy, Float64MultiArray, 'tracking/state', state)
+        collect(spy, Vector3Stamped, 'tracking/error', error)
         try:
             assert stack.spin_until(lambda: plant.finished, timeout=60.0), 'lockstep stalled'
-            stack.spin_until(lambda: min(len(odom), len(cmds)) >= plant.steps + 1, timeout=5.0)
+            stack.spin_until(lambda: min(len(odom), len(cmds)) >= plant.steps + 1
+                             and min(len(state), len(error)) >= states, timeout=5.0)
             status = controller.status()
             return {'odom': odom, 'cmds': cmds, 'diags': diags, 'status': status,
-                    'plant': plant, 'controller': controller}
+                    'state': state, 'error': error, 'plant': plant, 'controller': controller}
         finally:
             stack.close()
 
@@ -79,6 +90,26 @@ def test_lockstep_test1_equals_the_pure_simulator() -> None:
     y = np.array([m.pose.pose.position.y for m in odom])
     assert len(x) == len(pure.x)
     assert np.max(np.hypot(x - pure.x, y - pure.y)) < 1e-9
+
+
+def test_state_topics_come_with_every_command_or_every_nth() -> None:
+    # 0.3 s at dt = 0.01: commands for k = 0..30. By default the state topics come with each
+    # of them (bags complete); with publish_state_every: 4, with k = 0, 4, ..., 28 only, and
+    # carry the same values as the full run's at those steps.
+    full = run_lockstep('straight_test1', duration=0.3, states=31)
+    every4 = run_lockstep('straight_test1', 'publish_state_every:=4', duration=0.3, states=8)
+    k_full = sorted(round(m.data[0] / 0.01) for m in full['state'])
+    assert k_full == list(range(31))
+    assert sorted(time_to_ns(m.header.stamp) for m in full['error']) == [
+        k * 10_000_000 for k in range(31)]
+    by_k = {round(m.data[0] / 0.01): list(m.data) for m in full['state']}
+    k4 = sorted(round(m.data[0] / 0.01) for m in every4['state'])
+    assert k4 == list(range(0, 31, 4))
+    assert sorted(time_to_ns(m.header.stamp) for m in every4['error']) == [
+        k * 10_000_000 for k in range(0, 31, 4)]
+    for m in every4['state']:
+        assert list(m.data) == by_k[round(m.data[0] / 0.01)]
+    assert len(every4['cmds']) == len(full['cmds']) == 31
 
 
 def test_start_outside_54_warns() -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 import math
+from math import isfinite
 from typing import NamedTuple
 
 from .alignment import ReferenceBuffer
@@ -165,9 +166,11 @@ class TrackingCore:
     def accept_odometry(self, stamp_ns: int, x: float, y: float,
                         quaternion: tuple[float, float, float, float]) -> str:
         """Take a robot pose; return '' if accepted, else the reason it was dropped."""
-        if not all(math.isfinite(value) for value in (x, y, *quaternion)):
+        qx, qy, qz, qw = quaternion
+        if not (isfinite(x) and isfinite(y) and isfinite(qx) and isfinite(qy) and isfinite(qz)
+                and isfinite(qw)):
             return self._reject('odom', 'non_finite')
-        theta = quaternion_yaw(*quaternion)
+        theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
             return self._reject('odom', 'quaternion')
         reason = self._check_order(stamp_ns, self.odom[0] if self.odom else None)
@@ -180,9 +183,11 @@ class TrackingCore:
                               quaternion: tuple[float, float, float, float],
                               v: float, omega: float) -> str:
         """Take a reference pose and twist; it joins the buffer with its accelerations."""
-        if not all(math.isfinite(value) for value in (x, y, v, omega, *quaternion)):
+        qx, qy, qz, qw = quaternion
+        if not (isfinite(x) and isfinite(y) and isfinite(v) and isfinite(omega)
+                and isfinite(qx) and isfinite(qy) and isfinite(qz) and isfinite(qw)):
             return self._reject('reference', 'non_finite')
-        theta = quaternion_yaw(*quaternion)
+        theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
             return self._reject('reference', 'quaternion')
         reason = self._check_order(stamp_ns, self._last_ref_stamp)
@@ -222,8 +227,20 @@ class TrackingCore:
     def _prune(self, newest: int) -> None:
         """Forget half-received samples older than the newest complete one."""
         for pending in (self._pending_pose, self._pending_accel):
-            for stamp in [s for s in pending if s < newest]:
-                del pending[stamp]
+            if pending:  # usually empty: each sample is popped when it is complete
+                for stamp in [s for s in pending if s < newest]:
+                    del pending[stamp]
+
+    def completes(self, stamp_ns: int) -> bool:
+        """Whether the reference sample of stamp_ns is complete and answers the latest odometry.
+
+        That is: the odometry of exactly that stamp is in and has no command yet. In exact
+        alignment (lockstep) only then can a reference sample's arrival make compute() return
+        a step, so the node calls it then and not on every half of a sample.
+        """
+        odom = self.odom
+        return (odom is not None and odom[0] == stamp_ns and self._last_ref_stamp == stamp_ns
+                and self._last_odom_used != stamp_ns)
 
     # -- control -----------------------------------------------------------------------------
 

@@ -160,6 +160,9 @@ _SPECS = [
               'on activation, move the reference so that it starts at the robot pose '
               '(otherwise absolute coordinates in odom)', read_only=True),
     ParamSpec('publish_state', 'bool', True, 'publish tracking/error and tracking/state'),
+    ParamSpec('publish_state_every', 'integer', 1,
+              'publish the state topics with every N-th command only (1: with every one, so '
+              'that bags are complete)', 1, 1e6, read_only=True),
     ParamSpec('monitor.q1_factor', 'double', 1.0,
               'q1 = q1_factor v_r_max in (55): 1 reproduces the printed bounds, 2 the proof',
               0.1, 10.0, read_only=True),

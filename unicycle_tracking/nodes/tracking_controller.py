@@ -46,8 +46,8 @@ __all__ = ['TrackingController', 'main']
 _OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
         'envelope.v_r_max', 'envelope.omega_r_max', 'monitor.q1_factor', 'mode',
         'cmd_vel_type', 'base_frame_id', 'control_trigger', 'control_rate', 'odom_timeout',
-        'autostart', 'anchor_to_robot', 'publish_state', 'limits.v_max', 'limits.omega_max',
-        'limits.accel_max', 'limits.alpha_max')
+        'autostart', 'anchor_to_robot', 'publish_state', 'publish_state_every', 'limits.v_max',
+        'limits.omega_max', 'limits.accel_max', 'limits.alpha_max')
 
 
 class TrackingController(LifecycleNode):
@@ -65,6 +65,8 @@ class TrackingController(LifecycleNode):
         self.base_frame = params.get('base_frame_id', 'base_link')
         self.odom_timeout = float(params.get('odom_timeout', 0.5))
         self.publish_state = bool(params.get('publish_state', True))
+        self.state_every = int(params.get('publish_state_every', 1))
+        self._state_due = 0  # commands until the next state outputs (0: with this one)
         self.anchor_to_robot = bool(params.get('anchor_to_robot', False))
         self.core = TrackingCore(
             scenario.gains, scenario.envelope,
@@ -173,7 +175,7 @@ class TrackingController(LifecycleNode):
             self.core.dropped['reference:malformed'] += 1
             return
         self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega)
-        if self.mode == 'lockstep':
+        if self.mode == 'lockstep' and self.core.completes(stamp_ns):
             self._control()
 
     def _on_accel(self, data: bytes) -> None:
@@ -183,7 +185,7 @@ class TrackingController(LifecycleNode):
             self.core.dropped['reference_accel:malformed'] += 1
             return
         self.core.accept_reference_accel(stamp_ns, dv, domega)
-        if self.mode == 'lockstep':
+        if self.mode == 'lockstep' and self.core.completes(stamp_ns):
             self._control()
 
     # -- control ---------------------------------------------------------------------------
@@ -205,18 +207,26 @@ class TrackingController(LifecycleNode):
         self.cmd_pub.publish(self._command(step.v, step.omega, step.stamp_ns))
         self.commands += 1
         if self.publish_state:
-            law = step.law
-            odom_stamp = self.core.odom[0] if self.core.odom else step.stamp_ns
-            self.error_pub.publish(self.error_codec.encode(odom_stamp, law.e_x, law.e_y,
-                                                           law.e_theta))
-            bounds = self.core.monitor.bounds
-            e_norm = math.hypot(law.e_x, law.e_y)
-            self.state_pub.publish(self.state_codec.encode([
-                odom_stamp * 1e-9, law.e_x, law.e_y, law.e_theta, law.mu, law.alpha, law.D,
-                law.N, step.v, step.omega, law.alpha_dot, e_norm, bounds.s - e_norm,
-                bounds.mu0_bound - abs(law.mu), float(max(self.last_level, 0)),
-                1.0 if step.saturated else 0.0, float(self.core.dropped_total)]))
+            if self._state_due == 0:
+                self._state_due = self.state_every - 1
+                self._publish_state(step)
+            else:
+                self._state_due -= 1
         self._report_if_changed()
+
+    def _publish_state(self, step: ControlStep) -> None:
+        law = step.law
+        core = self.core
+        odom_stamp = core.odom[0] if core.odom else step.stamp_ns
+        e_x, e_y = law.e_x, law.e_y
+        self.error_pub.publish(self.error_codec.encode(odom_stamp, e_x, e_y, law.e_theta))
+        bounds = core.monitor.bounds
+        e_norm = math.hypot(e_x, e_y)
+        self.state_pub.publish(self.state_codec.encode_values(
+            odom_stamp * 1e-9, e_x, e_y, law.e_theta, law.mu, law.alpha, law.D, law.N, step.v,
+            step.omega, law.alpha_dot, e_norm, bounds.s - e_norm,
+            bounds.mu0_bound - abs(law.mu), float(max(self.last_level, 0)),
+            1.0 if step.saturated else 0.0, float(core.dropped_total)))
 
     def _resend(self, stamp_ns: int) -> None:
         last = self.core.last_step

@@ -94,21 +94,18 @@ class OdometryCodec:
 
 
 class TwistStampedCodec:
-    """geometry_msgs/TwistStamped with a fixed frame_id."""
+    """geometry_msgs/TwistStamped with a fixed frame_id (pre-encoded, as Vector3StampedCodec)."""
 
     def __init__(self, frame_id: str) -> None:
         frame, offset = _string(frame_id, 8)
-        body = _align(offset, 8)
-        self._twist_at = 4 + body
-        self._template = bytearray(_HEADER + b'\x00' * 8 + frame + b'\x00' * (body - offset)
-                                   + b'\x00' * 48)
+        pad = _align(offset, 8) - offset
+        self._struct = struct.Struct(f'<4siI{len(frame)}s{pad}x6d')
+        self._frame = frame
 
     def encode(self, stamp_ns: int, v: float, omega: float) -> bytes:
         """Return the message with linear.x = v and angular.z = omega."""
-        buf = self._template
-        _TIME.pack_into(buf, 4, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
-        _F64x6.pack_into(buf, self._twist_at, v, 0.0, 0.0, 0.0, 0.0, omega)
-        return bytes(buf)
+        return self._struct.pack(_HEADER, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
+                                 self._frame, v, 0.0, 0.0, 0.0, 0.0, omega)
 
     @staticmethod
     def decode(data: bytes) -> tuple[int, float, float]:
@@ -152,25 +149,30 @@ def encode_twist(v: float, omega: float) -> bytes:
 
 
 class Vector3StampedCodec:
-    """geometry_msgs/Vector3Stamped with a fixed frame_id (encode only)."""
+    """geometry_msgs/Vector3Stamped with a fixed frame_id (encode only).
+
+    Pre-encoded: the encapsulation, the frame string and its padding are fixed bytes of one
+    compiled struct, so a message is one `Struct.pack` of the stamp and the three values.
+    """
 
     def __init__(self, frame_id: str) -> None:
         frame, offset = _string(frame_id, 8)
-        body = _align(offset, 8)
-        self._at = 4 + body
-        self._template = bytearray(_HEADER + b'\x00' * 8 + frame + b'\x00' * (body - offset)
-                                   + b'\x00' * 24)
+        pad = _align(offset, 8) - offset
+        self._struct = struct.Struct(f'<4siI{len(frame)}s{pad}x3d')
+        self._frame = frame
 
     def encode(self, stamp_ns: int, x: float, y: float, z: float) -> bytes:
         """Return the message."""
-        buf = self._template
-        _TIME.pack_into(buf, 4, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
-        struct.pack_into('<3d', buf, self._at, x, y, z)
-        return bytes(buf)
+        return self._struct.pack(_HEADER, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
+                                 self._frame, x, y, z)
 
 
 class Float64ArrayCodec:
-    """std_msgs/Float64MultiArray of a fixed length, one dimension labelled `label`."""
+    """std_msgs/Float64MultiArray of a fixed length, one dimension labelled `label`.
+
+    Pre-encoded: the layout (dimension label, size, stride, data_offset) and the data's length
+    are fixed bytes of one compiled struct; a message is one `Struct.pack` of the values.
+    """
 
     def __init__(self, label: str, size: int) -> None:
         text, offset = _string(label, 4)
@@ -181,8 +183,13 @@ class Float64ArrayCodec:
         offset += 8
         pad = _align(offset, 8) - offset
         self._prefix = _HEADER + prefix + b'\x00' * pad
-        self._format = struct.Struct(f'<{size}d')
+        self._struct = struct.Struct(f'<{len(self._prefix)}s{size}d')
+        self.size = size
 
     def encode(self, values: list[float]) -> bytes:
         """Return the message with `values` as data."""
-        return self._prefix + self._format.pack(*values)
+        return self._struct.pack(self._prefix, *values)
+
+    def encode_values(self, *values: float) -> bytes:
+        """Return the message with the arguments as data (no list to build)."""
+        return self._struct.pack(self._prefix, *values)
