@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -162,6 +163,47 @@ def test_run_records_a_bag_that_matches_the_pure_simulator(run_factory: object) 
     lag = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - t for t, m in odom])
     assert np.abs(lag).max() <= 1_000_000_000
     assert 'summary of' in text and '||e|| < 5 cm' in text
+    assert_every_stamp_is_sim_time(bag, dt_ns=10_000_000, steps=500)
+
+
+def assert_every_stamp_is_sim_time(bag: dict[str, list[tuple[int, object]]], *, dt_ns: int,
+                                   steps: int) -> None:
+    """Every stamp on every topic of a lockstep run's bag is sim time, none wall time.
+
+    The control topics carry exactly t_k = k dt for k = 0..steps (the plant's /clock and odom,
+    the generator's answers taken from the /clock message, the controller's answers and state
+    stamped with the odometry's); the controller's own clock stamps (diagnostics, its zero
+    command at exit) and the recorder's log times lie within the run. A wall-clock stamp
+    (~1.8e18 ns) fails every one of these.
+    """
+    grid = [k * dt_ns for k in range(steps + 1)]
+    end = grid[-1]
+
+    def ns(stamp: Any) -> int:
+        return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+    seen = set()
+    for topic, items in bag.items():
+        if topic == '__types__':
+            continue
+        seen.add(topic)
+        assert all(0 <= t <= end for t, _ in items), (topic, 'log time')
+        msgs = [m for _, m in items]
+        if topic == '/clock':
+            assert sorted(ns(m.clock) for m in msgs) == grid, topic  # type: ignore[attr-defined]
+        elif topic in ('/odom', '/reference', '/reference/accel', '/tracking/error'):
+            assert sorted(ns(m.header.stamp) for m in msgs) == grid, topic  # type: ignore[attr-defined]
+        elif topic == '/cmd_vel':
+            stamps = sorted(ns(m.header.stamp) for m in msgs)  # type: ignore[attr-defined]
+            assert stamps[:-1] == grid and stamps[-1] == end, topic  # the zero at exit
+        elif topic == '/tracking/state':
+            t = sorted(m.data[0] for m in msgs)  # type: ignore[attr-defined]
+            assert np.max(np.abs(np.array(t) * 1e9 - np.array(grid))) < 1.0, topic
+        elif topic == '/diagnostics':
+            assert all(0 <= ns(m.header.stamp) <= end for m in msgs), topic  # type: ignore[attr-defined]
+        else:
+            raise AssertionError(f'unexpected topic {topic} in the bag: check its stamps too')
+    assert seen == set(TYPES), seen
 
 
 def test_a_killed_node_stops_the_run_and_is_named(run_factory: object) -> None:
