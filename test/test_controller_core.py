@@ -375,6 +375,21 @@ def test_core_clamps_v_max_and_names_it() -> None:
     assert core.saturated_time == 0.0  # the first command has no interval to count
 
 
+def test_limits_set_after_construction_apply_and_unset_ones_release() -> None:
+    core = make_core(exact_alignment=True)
+    core.limits = CommandLimits(v_max=1.0, omega_max=0.2)
+    feed_reference(core, 0, PROFILE41.sample(0.0))
+    core.accept_odometry(0, 1.2, 1.2, yaw_quaternion(0.3))  # law: v = 1.166, omega = -2.79
+    step = core.compute()
+    assert step is not None and (step.v, step.omega) == (1.0, -0.2)
+    core.limits = CommandLimits()
+    feed_reference(core, H_NS, PROFILE41.sample(0.01))
+    core.accept_odometry(H_NS, 1.2, 1.2, yaw_quaternion(0.3))
+    step = core.compute()
+    assert step is not None and (step.v, step.omega) == (step.law.v, step.law.omega)
+    assert step.saturated == ''
+
+
 @pytest.mark.parametrize('name', ['v_max', 'omega_max', 'accel_max', 'alpha_max'])
 @pytest.mark.parametrize('value', [0.0, -1.0, math.nan, -math.inf])
 def test_invalid_limits_raise_config_error(name: str, value: float) -> None:

@@ -104,7 +104,7 @@ class TrackingCore:
         max_extrapolation: float = MAX_EXTRAPOLATION,
     ) -> None:
         self.gains = gains
-        self.limits = limits or CommandLimits()
+        self.limits = limits or CommandLimits()  # the property below keeps _limited with it
         self.monitor = BoundMonitor(gains, envelope, q1_factor=q1_factor)
         self.references = ReferenceBuffer(max_extrapolation=max_extrapolation)
         self.exact_alignment = exact_alignment
@@ -122,6 +122,16 @@ class TrackingCore:
         self.anchor: tuple[float, float, float, float, float] | None = None
 
     # -- configuration -------------------------------------------------------------------
+
+    @property
+    def limits(self) -> CommandLimits:
+        """The limits applied after the law."""
+        return self._limits
+
+    @limits.setter
+    def limits(self, limits: CommandLimits) -> None:
+        self._limits = limits
+        self._limited = limits.active  # checked every step: computed once here
 
     def request_anchor(self) -> None:
         """Anchor the reference to the robot from the next reference sample on.
@@ -269,7 +279,7 @@ class TrackingCore:
         if not (math.isfinite(v) and math.isfinite(omega)):
             self.dropped['output:non_finite'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
-        elif self.limits.active:
+        elif self._limited:
             previous = None
             dt = 0.0
             if self.sent is not None:
