@@ -170,14 +170,14 @@ def assert_every_stamp_is_sim_time(bag: dict[str, list[tuple[int, object]]], *, 
                                    steps: int) -> None:
     """Every stamp on every topic of a lockstep run's bag is sim time, none wall time.
 
-    The control topics carry exactly t_k = k dt for k = 0..steps (the plant's /clock and odom,
-    the generator's answers taken from the /clock message, the controller's answers and state
-    stamped with the odometry's); the controller's own clock stamps (diagnostics, its zero
-    command at exit) and the recorder's log times lie within the run. A wall-clock stamp
-    (~1.8e18 ns) fails every one of these.
+    The control topics carry exactly the stamps t_k = k dt for k = 0..steps (the plant's /clock
+    and odom, the generator's answers taken from the /clock message, the controller's answers
+    and state stamped with the odometry's; a re-sent step repeats a stamp); the controller's
+    own clock stamps (diagnostics, its zero command at exit) and the recorder's log times lie
+    within the run. A wall-clock stamp (~1.8e18 ns) fails every one of these.
     """
-    grid = [k * dt_ns for k in range(steps + 1)]
-    end = grid[-1]
+    grid = {k * dt_ns for k in range(steps + 1)}
+    end = max(grid)
 
     def ns(stamp: Any) -> int:
         return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
@@ -190,15 +190,13 @@ def assert_every_stamp_is_sim_time(bag: dict[str, list[tuple[int, object]]], *, 
         assert all(0 <= t <= end for t, _ in items), (topic, 'log time')
         msgs = [m for _, m in items]
         if topic == '/clock':
-            assert sorted(ns(m.clock) for m in msgs) == grid, topic  # type: ignore[attr-defined]
-        elif topic in ('/odom', '/reference', '/reference/accel', '/tracking/error'):
-            assert sorted(ns(m.header.stamp) for m in msgs) == grid, topic  # type: ignore[attr-defined]
-        elif topic == '/cmd_vel':
-            stamps = sorted(ns(m.header.stamp) for m in msgs)  # type: ignore[attr-defined]
-            assert stamps[:-1] == grid and stamps[-1] == end, topic  # the zero at exit
+            assert {ns(m.clock) for m in msgs} == grid, topic  # type: ignore[attr-defined]
+        elif topic in ('/odom', '/reference', '/reference/accel', '/tracking/error',
+                       '/cmd_vel'):  # cmd_vel: the zero at exit is stamped with the last step
+            assert {ns(m.header.stamp) for m in msgs} == grid, topic  # type: ignore[attr-defined]
         elif topic == '/tracking/state':
-            t = sorted(m.data[0] for m in msgs)  # type: ignore[attr-defined]
-            assert np.max(np.abs(np.array(t) * 1e9 - np.array(grid))) < 1.0, topic
+            t = {round(m.data[0] * 1e9) for m in msgs}  # type: ignore[attr-defined]
+            assert t == grid, topic
         elif topic == '/diagnostics':
             assert all(0 <= ns(m.header.stamp) <= end for m in msgs), topic  # type: ignore[attr-defined]
         else:
