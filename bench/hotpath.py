@@ -153,7 +153,9 @@ def _install_instances(probes: Probes, controller: Any) -> None:
     for attr, label in (('cmd_codec', 'encode cmd_vel'), ('error_codec', 'encode error'),
                         ('state_codec', 'encode state')):
         codec = getattr(controller, attr)
-        codec.encode = probes.wrap(label, codec.encode)
+        for method in ('encode', 'encode_values'):  # the state codec has both
+            if hasattr(codec, method):
+                setattr(codec, method, probes.wrap(label, getattr(codec, method)))
     for attr, label in (('cmd_pub', 'publish cmd_vel'), ('error_pub', 'publish error'),
                         ('state_pub', 'publish state')):
         pub = getattr(controller, attr)
