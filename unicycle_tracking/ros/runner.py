@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 from dataclasses import dataclass, field
+import math
 import os
 import signal
 import sys
@@ -81,17 +82,22 @@ def spin_until(
     run_node and of the launch-free tests.
     """
     tickers: list[Ticker] = [t for node in nodes for t in getattr(node, 'tickers', ())]
-    deadline = None if timeout is None else time.monotonic() + timeout
+    deadline = math.inf if timeout is None else time.monotonic() + timeout
+    # A ticker's next_due changes only when it runs, so the earliest one is recomputed only
+    # after the tickers ran: between events (thousands per second in lockstep) the loop
+    # compares one number.
+    next_due = -math.inf
+    monotonic = time.monotonic
     while not done() and not _Stop.requested:
-        now = time.monotonic()
-        if deadline is not None and now >= deadline:
+        now = monotonic()
+        if now >= deadline:
             break
-        wait = IDLE_WAKE
-        for ticker in tickers:
-            ticker.run_if_due(now)
-            wait = min(wait, ticker.next_due - now)
-        if deadline is not None:
-            wait = min(wait, deadline - now)
+        if now >= next_due:
+            next_due = math.inf
+            for ticker in tickers:
+                ticker.run_if_due(now)
+                next_due = min(next_due, ticker.next_due)
+        wait = min(IDLE_WAKE, next_due - now, deadline - now)
         executor.spin_once(timeout_sec=max(0.0, wait))
     return done()
 
