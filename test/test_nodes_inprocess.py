@@ -24,6 +24,7 @@ from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
 from unicycle_tracking.nodes.tracking_controller import TrackingController  # noqa: E402
 from unicycle_tracking.ros.conversions import odometry_msg, time_to_ns  # noqa: E402
+from unicycle_tracking.ros.qos import LOCKSTEP_QOS  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -32,26 +33,33 @@ def run_lockstep(name: str, *overrides: str, duration: float = 4.0, states: int 
                  ) -> dict[str, Any]:
     """Run a scenario in lockstep in one process; return what a spy saw and the nodes.
 
-    With `states`, also wait (a steady deadline) for that many tracking/state and
-    tracking/error messages.
+    With `states`, the plant starts only once the spy's state subscriptions are matched (the
+    state topics are volatile: the plant waits for its own topics' readers only), and the
+    run waits (a steady deadline) for that many tracking/state and tracking/error messages.
     """
     args = scenario_args(name, f'duration:={duration}', *overrides)
     with ros_context() as ctx:
-        plant = KinematicPlant(context=ctx, cli_args=args)
         controller = TrackingController(context=ctx, cli_args=args + ['-p', 'autostart:=true'])
-        stack = Stack(ctx, [ReferenceGenerator(context=ctx, cli_args=args), controller, plant])
+        stack = Stack(ctx, [ReferenceGenerator(context=ctx, cli_args=args), controller])
         spy = stack.add(rclpy.create_node('spy', context=ctx))
         odom: list[Odometry] = []
         cmds: list[TwistStamped] = []
         diags: list[DiagnosticArray] = []
         state: list[Float64MultiArray] = []
         error: list[Vector3Stamped] = []
-        collect(spy, Odometry, 'odom', odom)
-        collect(spy, TwistStamped, 'cmd_vel', cmds)
+        collect(spy, Odometry, 'odom', odom, qos=LOCKSTEP_QOS)  # every step from step 0
+        collect(spy, TwistStamped, 'cmd_vel', cmds, qos=LOCKSTEP_QOS)
         collect(spy, DiagnosticArray, '/diagnostics', diags)
         collect(spy, Float64MultiArray, 'tracking/state', state)
         collect(spy, Vector3Stamped, 'tracking/error', error)
         try:
+            if states:
+                assert stack.spin_until(
+                    lambda: min(controller.state_pub.get_subscription_count(),
+                                controller.error_pub.get_subscription_count()) >= 1,
+                    timeout=30.0), 'state topics never matched'
+            plant = KinematicPlant(context=ctx, cli_args=args)
+            stack.add(plant)
             assert stack.spin_until(lambda: plant.finished, timeout=60.0), 'lockstep stalled'
             stack.spin_until(lambda: min(len(odom), len(cmds)) >= plant.steps + 1
                              and min(len(state), len(error)) >= states, timeout=5.0)

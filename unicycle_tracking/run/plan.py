@@ -14,7 +14,7 @@ from typing import Any
 from ..core.scenario import Scenario
 from .launch import node_command
 
-__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'plan_run']
+__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'default_bag_name', 'plan_run']
 
 
 class RunError(RuntimeError):
@@ -55,10 +55,16 @@ class RunPlan:
 
     nodes: list[NodeSpec]
     bag_path: Path | None
-    log_dir: Path
+    # Beside the bag; None without a bag: execute() then uses a temporary one, removed after.
+    log_dir: Path | None
     duration: float
     realtime: bool
     env: dict[str, str]
+    lockstep_retry: float = 1.0  # the plant's re-send period; the watcher's stall unit
+    cmd_vel_topic: str = '/cmd_vel'
+    odom_topic: str = '/odom'
+    # Variables removed from the environment of the children and of the run's own watcher.
+    unset: tuple[str, ...] = ()
 
 
 def _param(name: str, value: Any) -> list[str]:
@@ -71,12 +77,16 @@ def _param(name: str, value: Any) -> list[str]:
     return ['-p', f'{name}:={text}']
 
 
+def default_bag_name(scenario: Scenario) -> str:
+    """Return the bag name of a run started now (execute.reserve_bag makes it unique)."""
+    return f"{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{scenario.name}"
+
+
 def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunPlan:
     """Build the processes and their arguments for a run (no side effects)."""
-    stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
-    name = options.bag_name or f'{stamp}-{scenario.name}'
+    name = options.bag_name or default_bag_name(scenario)
     bag_path = (options.bag_dir / name).resolve() if options.record else None
-    log_dir = (bag_path.parent / f'{name}.logs') if bag_path else Path(f'/tmp/{name}.logs')
+    log_dir = (bag_path.parent / f'{name}.logs') if bag_path else None
     realtime = options.realtime or options.plant == 'none'
     common = ['--params-file', str(options.scenario_path.resolve())]
     for key, value in options.overrides.items():
@@ -111,7 +121,18 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
         launcher, argv = node_command(exe, args, use_ros2_cli=options.use_ros2_cli)
         nodes.append(NodeSpec(exe, launcher, argv))
     env = {'ROS_DOMAIN_ID': str(domain_id)}
-    if not options.network:
+    if options.network:
+        unset: tuple[str, ...] = ('ROS_AUTOMATIC_DISCOVERY_RANGE',)  # the user's LOCALHOST
+    else:
+        # On this host only: no discovery beyond it, and no RTPS to the user's static peers.
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        unset = ('ROS_STATIC_PEERS',)
+
+    def absolute(topic: str) -> str:
+        return topic if topic.startswith('/') else '/' + topic
+
     return RunPlan(nodes=nodes, bag_path=bag_path, log_dir=log_dir,
-                   duration=scenario.duration, realtime=realtime, env=env)
+                   duration=scenario.duration, realtime=realtime, env=env, unset=unset,
+                   lockstep_retry=float(scenario.params.get('lockstep_retry', 1.0)),
+                   cmd_vel_topic=absolute(options.cmd_vel_topic),
+                   odom_topic=absolute(options.odom_topic))
