@@ -143,6 +143,7 @@ class ControllerConfig(NodeConfig):
     autostart: bool = param('autostart')
     anchor_to_robot: bool = param('anchor_to_robot')
     publish_state: bool = param('publish_state')
+    publish_state_every: int = param('publish_state_every')
     q1_factor: float = param('monitor.q1_factor')
     v_max: float = param('limits.v_max')
     omega_max: float = param('limits.omega_max')

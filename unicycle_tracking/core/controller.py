@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 import math
+from math import isfinite
 from typing import NamedTuple
 
 from .alignment import MAX_EXTRAPOLATION, ReferenceBuffer
@@ -120,7 +121,7 @@ class TrackingCore:
         self.gains = gains
         # Seconds a stamp may lie ahead of (or, for odometry, behind) the clock passed in.
         self.stamp_tolerance = stamp_tolerance
-        self.limits = limits or CommandLimits()
+        self.limits = limits or CommandLimits()  # the property below keeps _limited with it
         self.monitor = BoundMonitor(gains, envelope, q1_factor=q1_factor)
         self.references = ReferenceBuffer(max_extrapolation=max_extrapolation)
         self.exact_alignment = exact_alignment
@@ -146,6 +147,16 @@ class TrackingCore:
         self.omega_scale = float(omega_scale)  # command = law's omega x omega_scale
 
     # -- configuration -------------------------------------------------------------------
+
+    @property
+    def limits(self) -> CommandLimits:
+        """The limits applied after the law."""
+        return self._limits
+
+    @limits.setter
+    def limits(self, limits: CommandLimits) -> None:
+        self._limits = limits
+        self._limited = limits.active  # checked every step: computed once here
 
     def request_anchor(self) -> None:
         """Anchor the reference to the robot from the next reference sample on.
@@ -211,9 +222,11 @@ class TrackingCore:
         An exact repeat of the last accepted pose (same stamp, same values) returns 'resent'
         and counts under `resent`, not as dropped: the caller answers it again.
         """
-        if not all(math.isfinite(value) for value in (x, y, *quaternion)):
+        qx, qy, qz, qw = quaternion
+        if not (isfinite(x) and isfinite(y) and isfinite(qx) and isfinite(qy) and isfinite(qz)
+                and isfinite(qw)):
             return self._reject('odom', 'non_finite')
-        theta = quaternion_yaw(*quaternion)
+        theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
             return self._reject('odom', 'quaternion')
         reason = (self._check_clock(stamp_ns, now_ns, stale=True)
@@ -231,9 +244,11 @@ class TrackingCore:
                               quaternion: tuple[float, float, float, float],
                               v: float, omega: float, *, now_ns: int | None = None) -> str:
         """Take a reference pose and twist; it joins the buffer with its accelerations."""
-        if not all(math.isfinite(value) for value in (x, y, v, omega, *quaternion)):
+        qx, qy, qz, qw = quaternion
+        if not (isfinite(x) and isfinite(y) and isfinite(v) and isfinite(omega)
+                and isfinite(qx) and isfinite(qy) and isfinite(qz) and isfinite(qw)):
             return self._reject('reference', 'non_finite')
-        theta = quaternion_yaw(*quaternion)
+        theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
             return self._reject('reference', 'quaternion')
         reason = (self._check_clock(stamp_ns, now_ns, stale=False)
@@ -276,8 +291,20 @@ class TrackingCore:
     def _prune(self, newest: int) -> None:
         """Forget half-received samples older than the newest complete one."""
         for pending in (self._pending_pose, self._pending_accel):
-            for stamp in [s for s in pending if s < newest]:
-                del pending[stamp]
+            if pending:  # usually empty: each sample is popped when it is complete
+                for stamp in [s for s in pending if s < newest]:
+                    del pending[stamp]
+
+    def completes(self, stamp_ns: int) -> bool:
+        """Whether the reference sample of stamp_ns is complete and answers the latest odometry.
+
+        That is: the odometry of exactly that stamp is in and has no command yet. In exact
+        alignment (lockstep) only then can a reference sample's arrival make compute() return
+        a step, so the node calls it then and not on every half of a sample.
+        """
+        odom = self.odom
+        return (odom is not None and odom[0] == stamp_ns and self._last_ref_stamp == stamp_ns
+                and self._last_odom_used != stamp_ns)
 
     # -- control -----------------------------------------------------------------------------
 
@@ -312,7 +339,7 @@ class TrackingCore:
         if not (math.isfinite(v) and math.isfinite(omega)):
             self.dropped['output:non_finite'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
-        elif self.limits.active:
+        elif self._limited:
             previous = None
             dt = 0.0
             if self.sent is not None:

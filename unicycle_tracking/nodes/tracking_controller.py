@@ -78,6 +78,8 @@ class TrackingController(LifecycleNode):
         self.base_frame = config.base_frame_id
         self.odom_timeout = config.odom_timeout
         self.publish_state = config.publish_state
+        self.state_every = config.publish_state_every
+        self._state_due = 0  # commands until the next state outputs (0: with this one)
         self.anchor_to_robot = config.anchor_to_robot
         self.law = scenario.law
         gains = scenario.law_gains
@@ -214,7 +216,7 @@ class TrackingController(LifecycleNode):
         reason = self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega,
                                                  now_ns=self._now())
         self._warn_future('reference', reason, stamp_ns)
-        if self.mode == 'lockstep':
+        if self.mode == 'lockstep' and self.core.completes(stamp_ns):
             self._control()
 
     def _on_accel(self, data: bytes) -> None:
@@ -225,7 +227,7 @@ class TrackingController(LifecycleNode):
             return
         reason = self.core.accept_reference_accel(stamp_ns, dv, domega, now_ns=self._now())
         self._warn_future('reference/accel', reason, stamp_ns)
-        if self.mode == 'lockstep':
+        if self.mode == 'lockstep' and self.core.completes(stamp_ns):
             self._control()
 
     def _now(self) -> int | None:
@@ -258,21 +260,29 @@ class TrackingController(LifecycleNode):
         self.cmd_pub.publish(self._command(step.v, step.omega, step.stamp_ns))
         self.commands += 1
         if self.publish_state:
-            law = step.law
-            odom_stamp = self.core.odom[0] if self.core.odom else step.stamp_ns
-            self.error_pub.publish(self.error_codec.encode(odom_stamp, law.e_x, law.e_y,
-                                                           law.e_theta))
-            bounds = self.core.monitor.bounds
-            e_norm = math.hypot(law.e_x, law.e_y)
-            # Without bounds (a baseline law) the margins are NaN, as mu, alpha and D are.
-            s_margin = bounds.s - e_norm if bounds else math.nan
-            mu_margin = bounds.mu0_bound - abs(law.mu) if bounds else math.nan
-            self.state_pub.publish(self.state_codec.encode([
-                odom_stamp * 1e-9, law.e_x, law.e_y, law.e_theta, law.mu, law.alpha, law.D,
-                law.N, step.v, step.omega, law.alpha_dot, e_norm, s_margin, mu_margin,
-                float(max(self.last_level, 0)),
-                1.0 if step.saturated else 0.0, float(self.core.dropped_total)]))
+            if self._state_due == 0:
+                self._state_due = self.state_every - 1
+                self._publish_state(step)
+            else:
+                self._state_due -= 1
         self._report_if_changed()
+
+    def _publish_state(self, step: ControlStep) -> None:
+        law = step.law
+        core = self.core
+        odom_stamp = core.odom[0] if core.odom else step.stamp_ns
+        e_x, e_y = law.e_x, law.e_y
+        self.error_pub.publish(self.error_codec.encode(odom_stamp, e_x, e_y, law.e_theta))
+        bounds = core.monitor.bounds
+        e_norm = math.hypot(e_x, e_y)
+        # Without bounds (a baseline law) the margins are NaN, as mu, alpha and D are.
+        s_margin = bounds.s - e_norm if bounds else math.nan
+        mu_margin = bounds.mu0_bound - abs(law.mu) if bounds else math.nan
+        self.state_pub.publish(self.state_codec.encode_values(
+            odom_stamp * 1e-9, e_x, e_y, law.e_theta, law.mu, law.alpha, law.D, law.N, step.v,
+            step.omega, law.alpha_dot, e_norm, s_margin, mu_margin,
+            float(max(self.last_level, 0)),
+            1.0 if step.saturated else 0.0, float(core.dropped_total)))
 
     def _resend(self, stamp_ns: int) -> None:
         """Answer a re-sent step: the cached command, or the first one if none went out."""
