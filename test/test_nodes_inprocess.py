@@ -13,9 +13,10 @@ from rosutil import collect, scenario_args
 import rclpy  # noqa: E402
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import TwistStamped  # noqa: E402
+from geometry_msgs.msg import TwistStamped, Vector3Stamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
@@ -29,27 +30,43 @@ from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E40
 pytestmark = pytest.mark.ros
 
 
-def run_lockstep(name: str, *overrides: str, duration: float = 4.0) -> dict[str, Any]:
-    """Run a scenario in lockstep in one process; return what a spy saw and the nodes."""
+def run_lockstep(name: str, *overrides: str, duration: float = 4.0, states: int = 0
+                 ) -> dict[str, Any]:
+    """Run a scenario in lockstep in one process; return what a spy saw and the nodes.
+
+    With `states`, the plant starts only once the spy's state subscriptions are matched (the
+    state topics are volatile: the plant waits for its own topics' readers only), and the
+    run waits (a steady deadline) for that many tracking/state and tracking/error messages.
+    """
     args = scenario_args(name, f'duration:={duration}', *overrides)
     with private_context() as ctx:
-        plant = KinematicPlant(context=ctx, cli_args=args)
         controller = TrackingController(context=ctx, cli_args=args + ['-p', 'autostart:=true'])
-        stack = NodeStack(ctx, [ReferenceGenerator(context=ctx, cli_args=args), controller,
-                                plant])
+        stack = NodeStack(ctx, [ReferenceGenerator(context=ctx, cli_args=args), controller])
         spy = stack.add(rclpy.create_node('spy', context=ctx))
         odom: list[Odometry] = []
         cmds: list[TwistStamped] = []
         diags: list[DiagnosticArray] = []
+        state: list[Float64MultiArray] = []
+        error: list[Vector3Stamped] = []
         collect(spy, Odometry, 'odom', odom, qos=LOCKSTEP_QOS)  # every step from step 0
         collect(spy, TwistStamped, 'cmd_vel', cmds, qos=LOCKSTEP_QOS)
         collect(spy, DiagnosticArray, '/diagnostics', diags)
+        collect(spy, Float64MultiArray, 'tracking/state', state)
+        collect(spy, Vector3Stamped, 'tracking/error', error)
         try:
+            if states:
+                assert stack.spin_until(
+                    lambda: min(controller.state_pub.get_subscription_count(),
+                                controller.error_pub.get_subscription_count()) >= 1,
+                    timeout=30.0), 'state topics never matched'
+            plant = KinematicPlant(context=ctx, cli_args=args)
+            stack.add(plant)
             assert stack.spin_until(lambda: plant.finished, timeout=60.0), 'lockstep stalled'
-            stack.spin_until(lambda: min(len(odom), len(cmds)) >= plant.steps + 1, timeout=5.0)
+            stack.spin_until(lambda: min(len(odom), len(cmds)) >= plant.steps + 1
+                             and min(len(state), len(error)) >= states, timeout=5.0)
             status = controller.status()
             return {'odom': odom, 'cmds': cmds, 'diags': diags, 'status': status,
-                    'plant': plant, 'controller': controller}
+                    'state': state, 'error': error, 'plant': plant, 'controller': controller}
         finally:
             stack.close()
 
@@ -82,6 +99,26 @@ def test_lockstep_test1_equals_the_pure_simulator() -> None:
     y = np.array([m.pose.pose.position.y for m in odom])
     assert len(x) == len(pure.x)
     assert np.max(np.hypot(x - pure.x, y - pure.y)) < 1e-9
+
+
+def test_state_topics_come_with_every_command_or_every_nth() -> None:
+    # 0.3 s at dt = 0.01: commands for k = 0..30. By default the state topics come with each
+    # of them (bags complete); with publish_state_every: 4, with k = 0, 4, ..., 28 only, and
+    # carry the same values as the full run's at those steps.
+    full = run_lockstep('straight_test1', duration=0.3, states=31)
+    every4 = run_lockstep('straight_test1', 'publish_state_every:=4', duration=0.3, states=8)
+    k_full = sorted(round(m.data[0] / 0.01) for m in full['state'])
+    assert k_full == list(range(31))
+    assert sorted(time_to_ns(m.header.stamp) for m in full['error']) == [
+        k * 10_000_000 for k in range(31)]
+    by_k = {round(m.data[0] / 0.01): list(m.data) for m in full['state']}
+    k4 = sorted(round(m.data[0] / 0.01) for m in every4['state'])
+    assert k4 == list(range(0, 31, 4))
+    assert sorted(time_to_ns(m.header.stamp) for m in every4['error']) == [
+        k * 10_000_000 for k in range(0, 31, 4)]
+    for m in every4['state']:
+        assert list(m.data) == by_k[round(m.data[0] / 0.01)]
+    assert len(every4['cmds']) == len(full['cmds']) == 31
 
 
 def test_start_outside_54_warns() -> None:

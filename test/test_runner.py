@@ -3,7 +3,8 @@
 The first tests pin what this rclpy (7.1.6, Jazzy wheels) does, because the runner is shaped
 by it: EventsExecutor.spin() does not run timers (at most one tick that was already due),
 spin_once(timeout) does and idles for the timeout. If rclpy changes, these fail first and
-say which sentence of the runner's docstring is out of date.
+say which sentence of the runner's docstring is out of date. The ticker schedule of
+spin_until is also checked with a stand-in executor (no ROS traffic).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from typing import Any
 
 import pytest
 
@@ -158,6 +160,56 @@ def test_ticking_node_refuses_an_executor_that_would_never_tick_it() -> None:
             plain.destroy_node()
         finally:
             node.destroy_node()
+
+
+class FakeExecutor:
+    """Records each spin_once timeout; an 'event' every call, as a busy lockstep loop has."""
+
+    def __init__(self) -> None:
+        self.waits: list[float] = []
+
+    def spin_once(self, timeout_sec: float) -> None:
+        self.waits.append(timeout_sec)
+        time.sleep(min(timeout_sec, 0.0005))
+
+
+class Holder(TickingNode):
+    """A stand-in TickingNode for spin_until: its tickers, and no ROS node under it."""
+
+    def __init__(self, tickers: list[Ticker]) -> None:  # no Node.__init__: no context needed
+        self.tickers = tickers
+
+
+def test_tickers_run_on_schedule_never_early_and_waits_never_pass_the_next_tick() -> None:
+    runs: dict[str, list[float]] = {'a': [], 'b': []}
+    a = Ticker(0.01, lambda: runs['a'].append(time.monotonic()))
+    b = Ticker(0.025, lambda: runs['b'].append(time.monotonic()))
+    created = {'a': a.next_due - a.period, 'b': b.next_due - b.period}
+    executor = FakeExecutor()
+    nodes: list[Any] = [Holder([a]), Holder([b]), Holder([])]
+    start = time.monotonic()
+    assert not spin_until(executor, nodes, lambda: False, timeout=0.3)  # type: ignore[arg-type]
+    elapsed = time.monotonic() - start
+    assert 0.3 <= elapsed < 0.3 + 0.2
+    for name, period in (('a', 0.01), ('b', 0.025)):
+        times = runs[name]
+        # The k-th run is never before its due time (creation + (k + 1) periods) ...
+        for k, t in enumerate(times):
+            assert t >= created[name] + (k + 1) * period - 1e-6, (name, k)
+        # ... so there are at most elapsed / period runs; a loaded machine may skip some.
+        assert 0.5 * elapsed / period <= len(times) <= elapsed / period + 1e-9, (name, times)
+    # No wait passes the earliest next tick (the shorter period) or the deadline.
+    assert executor.waits and max(executor.waits) <= 0.01 + 1e-9
+    assert min(executor.waits) >= 0.0
+
+
+def test_done_stops_at_once_and_no_tickers_wait_at_most_the_idle_wake() -> None:
+    executor = FakeExecutor()
+    calls = iter(range(10**6))
+    assert spin_until(executor, [Holder([])], lambda: next(calls) >= 5,  # type: ignore[arg-type]
+                      timeout=5.0)
+    assert len(executor.waits) == 5
+    assert all(0.0 <= w <= 0.1 for w in executor.waits)
 
 
 # --- run_node -----------------------------------------------------------------------------

@@ -44,7 +44,9 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
     latency_clock: 'sim' (lockstep: the recorder's sim clock, so usually 0), 'wall' or
       'unknown';
     controller: {dropped, non_finite, dropped_by_reason, source} as the controller reported
-      them on /tracking/state and /diagnostics (nulls when it did not)}
+      them on /tracking/state and /diagnostics (nulls when it did not);
+    node_warnings: {status name: message} of the last WARN or ERROR of each /diagnostics
+      status other than the controller's bound monitor (e.g. a second cmd_vel publisher)}
 - warnings: [str]
 - outputs: {csv, plots: {name: path}} (only when written)
 """
@@ -109,6 +111,7 @@ class GainSource:
     dt: float | None = None
     duration: float | None = None
     realtime: bool | None = None
+    law: str = 'cascade'  # the law the run used (run.json); the bounds are the cascade's
 
 
 # ---------------------------------------------------------------------------------------
@@ -300,10 +303,12 @@ def resolve_gains(
             return float(value) if isinstance(value, (int, float)) else None
 
         realtime = info.get('realtime')
+        law = info.get('law')
         return GainSource(gains, f'run.json {info_path}{flags}', sc,
                           info.get('scenario') or (sc.name if sc else None), envelope,
                           env_source if envelope is not None else None, num('dt'),
-                          num('duration'), realtime if isinstance(realtime, bool) else None)
+                          num('duration'), realtime if isinstance(realtime, bool) else None,
+                          law if isinstance(law, str) else 'cascade')
     if k_e is not None and k_mu is not None:
         try:
             gains = Gains(float(k_e), float(k_mu))
@@ -352,6 +357,7 @@ class LoopHealth:
     latency_s: LatencyStats | None
     latency_clock: str
     controller: ControllerReport
+    node_warnings: dict[str, str]
 
     def as_dict(self) -> dict[str, Any]:
         """Return the documented JSON of the health part."""
@@ -577,10 +583,15 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
         if envelope is not None:
             source = GainSource(source.gains, source.source, source.scenario, source.name,
                                 envelope, 'recorded reference', source.dt, source.duration,
-                                source.realtime)
+                                source.realtime, source.law)
         else:
             warnings.append('no envelope (v_r_min <= 0 in the recorded reference): no bounds')
     bounds = {}
+    if source.law != 'cascade':
+        warnings.append(f"the run used the {source.law} law: the paper's bounds do not apply "
+                        'to it; mu, alpha, D and the bound checks here are those of the cascade '
+                        f'law with k_e = {source.gains.k_e:g}, k_mu = {source.gains.k_mu:g}, '
+                        'recomputed from the poses')
     if envelope is not None:
         bounds = {name: compute_bounds(source.gains, envelope, q1_factor=f)
                   for name, f in READINGS.items()}
@@ -606,7 +617,7 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
             int(lat.size), float(np.percentile(lat, 50)), float(np.percentile(lat, 99)),
             float(lat.max())),
         latency_clock={'lockstep': 'sim', 'realtime': 'wall'}.get(mode or '', 'unknown'),
-        controller=run.controller)
+        controller=run.controller, node_warnings=run.node_warnings)
     cmd_stats = run.topics.get(names.cmd_vel)
     if cmd_stats is None or cmd_stats.count == 0:
         warnings.append(f"no {names.cmd_vel} messages: v and omega are the law's, recomputed")
@@ -616,6 +627,8 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     if run.missing_reference:
         warnings.append(f'{run.missing_reference} odometry samples had no reference at their '
                         'stamp and were skipped')
+    for name, message in run.node_warnings.items():
+        warnings.append(f'{name}: {message}')
     if run.odom_non_finite:
         warnings.append(f'{run.odom_non_finite} odometry poses were not finite and were '
                         'skipped')

@@ -12,6 +12,7 @@ statistics of every topic, odometry stamps, what the controller said it dropped)
 from __future__ import annotations
 
 import bisect
+import contextlib
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
@@ -112,7 +113,12 @@ class RunData:
     # Odometry poses with NaN/Inf (skipped).
     odom_non_finite: int = 0
     controller: ControllerReport = field(default_factory=ControllerReport)
+    # The message of the last WARN or ERROR of each /diagnostics status other than the
+    # controller's bound monitor (e.g. the plant naming a second cmd_vel publisher).
+    node_warnings: dict[str, str] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    # The controller's time under an active command limit, as its diagnostics last said.
+    saturated_time: float = 0.0
 
 
 def _stamp(msg: Any) -> int:
@@ -169,6 +175,8 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     receipts: dict[str, list[int]] = {}
     state_dropped: int | None = None
     diag: dict[str, int] = {}
+    saturated = 0.0
+    node_warnings: dict[str, str] = {}
     for conn, log_ns, raw in reader.messages():
         receipts.setdefault(conn.topic, []).append(log_ns)
         if conn.topic == names.odom:
@@ -207,6 +215,11 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                     if (kv.key == 'dropped' or kv.key.startswith('dropped_')) \
                             and kv.value.isdigit():
                         diag[kv.key] = max(diag.get(kv.key, 0), int(kv.value))
+                    elif kv.key == 'saturated_time':
+                        with contextlib.suppress(ValueError):
+                            saturated = max(saturated, float(kv.value))
+                if not status.name.endswith('bound monitor') and _level(status.level) >= 1:
+                    node_warnings[status.name] = status.message
     if not odom or not refs:
         raise BagReadError(f'{path}: {names.odom} or {names.reference} has no messages')
     odom.sort()
@@ -255,7 +268,15 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                    missing_reference=missing_ref, odom_messages=len(odom_stamps),
                    distinct_odom_stamps=len(set(odom_stamps)),
                    odom_non_finite=odom_non_finite,
-                   controller=_controller_report(state_dropped, diag))
+                   controller=_controller_report(state_dropped, diag),
+                   node_warnings=node_warnings, saturated_time=saturated)
+
+
+def _level(level: Any) -> int:
+    """Return a DiagnosticStatus level as an int (rosbags gives bytes or an int)."""
+    if isinstance(level, (bytes, bytearray)):
+        return level[0] if level else 0
+    return int(level)
 
 
 def _controller_report(state_dropped: int | None, diag: dict[str, int]) -> ControllerReport:

@@ -13,6 +13,9 @@ passes `now_ns` (the node does in realtime; in lockstep the stamps are the sim t
 An odometry message identical to the last accepted one is not an input error: it is a
 re-sent lockstep step (the plant repeats a step whose answer did not come), counted as
 `resent` and answered again, never counted as dropped.
+
+The law is the one the gains belong to (core/laws.py): the cascade law is called directly
+(the hot path), a baseline through the registry; the bound monitor covers the cascade only.
 """
 
 from __future__ import annotations
@@ -20,12 +23,15 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 import math
+from math import isfinite
 from typing import NamedTuple
 
 from .alignment import MAX_EXTRAPOLATION, ReferenceBuffer
+from .alpha_rate import AlphaDotConfig, MeasuredAlphaRate
 from .bounds import DEFAULT_Q1_FACTOR
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
+from .laws import LawGains, evaluate_law
 from .monitor import BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
 
@@ -101,7 +107,7 @@ class TrackingCore:
 
     def __init__(
         self,
-        gains: Gains,
+        gains: LawGains,
         envelope: Envelope,
         *,
         q1_factor: float = DEFAULT_Q1_FACTOR,
@@ -109,11 +115,13 @@ class TrackingCore:
         exact_alignment: bool = False,
         max_extrapolation: float = MAX_EXTRAPOLATION,
         stamp_tolerance: float = math.inf,
+        alpha_dot: AlphaDotConfig | None = None,
+        omega_scale: float = 1.0,
     ) -> None:
         self.gains = gains
         # Seconds a stamp may lie ahead of (or, for odometry, behind) the clock passed in.
         self.stamp_tolerance = stamp_tolerance
-        self.limits = limits or CommandLimits()
+        self.limits = limits or CommandLimits()  # the property below keeps _limited with it
         self.monitor = BoundMonitor(gains, envelope, q1_factor=q1_factor)
         self.references = ReferenceBuffer(max_extrapolation=max_extrapolation)
         self.exact_alignment = exact_alignment
@@ -131,8 +139,24 @@ class TrackingCore:
         self._last_ref_stamp: int | None = None
         self._anchor_pending = False
         self.anchor: tuple[float, float, float, float, float] | None = None
+        # alpha_dot: measured replaces the analytic alpha' (core.alpha_rate); None: analytic.
+        self.alpha_rate = MeasuredAlphaRate(alpha_dot) if alpha_dot is not None and \
+            alpha_dot.mode == 'measured' else None
+        if not (math.isfinite(omega_scale) and omega_scale > 0.0):
+            raise ConfigError(f'omega_scale must be finite and > 0, got {omega_scale!r}')
+        self.omega_scale = float(omega_scale)  # command = law's omega x omega_scale
 
     # -- configuration -------------------------------------------------------------------
+
+    @property
+    def limits(self) -> CommandLimits:
+        """The limits applied after the law."""
+        return self._limits
+
+    @limits.setter
+    def limits(self, limits: CommandLimits) -> None:
+        self._limits = limits
+        self._limited = limits.active  # checked every step: computed once here
 
     def request_anchor(self) -> None:
         """Anchor the reference to the robot from the next reference sample on.
@@ -144,6 +168,8 @@ class TrackingCore:
         self._anchor_pending = True
         self.anchor = None
         self.references.clear()
+        if self.alpha_rate is not None:
+            self.alpha_rate.reset()
 
     def _anchored(self, x: float, y: float, theta: float) -> tuple[float, float, float] | None:
         if self._anchor_pending:
@@ -159,10 +185,15 @@ class TrackingCore:
         return (robot_x + c * (x - x0) - s * (y - y0), robot_y + s * (x - x0) + c * (y - y0),
                 theta + turn)
 
-    def set_gains(self, gains: Gains) -> None:
-        """Switch to new gains; the bounds are recomputed."""
+    def set_gains(self, gains: LawGains) -> None:
+        """Switch to new gains of the same law; the bounds are recomputed."""
+        if gains.law != self.gains.law:
+            raise ConfigError(f'the controller runs {self.gains.law}; it cannot switch to '
+                              f'{gains.law} gains')
         self.gains = gains
         self.monitor.set_gains(gains)
+        if self.alpha_rate is not None:
+            self.alpha_rate.reset()  # alpha steps with k_e: not motion
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -191,9 +222,11 @@ class TrackingCore:
         An exact repeat of the last accepted pose (same stamp, same values) returns 'resent'
         and counts under `resent`, not as dropped: the caller answers it again.
         """
-        if not all(math.isfinite(value) for value in (x, y, *quaternion)):
+        qx, qy, qz, qw = quaternion
+        if not (isfinite(x) and isfinite(y) and isfinite(qx) and isfinite(qy) and isfinite(qz)
+                and isfinite(qw)):
             return self._reject('odom', 'non_finite')
-        theta = quaternion_yaw(*quaternion)
+        theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
             return self._reject('odom', 'quaternion')
         reason = (self._check_clock(stamp_ns, now_ns, stale=True)
@@ -211,9 +244,11 @@ class TrackingCore:
                               quaternion: tuple[float, float, float, float],
                               v: float, omega: float, *, now_ns: int | None = None) -> str:
         """Take a reference pose and twist; it joins the buffer with its accelerations."""
-        if not all(math.isfinite(value) for value in (x, y, v, omega, *quaternion)):
+        qx, qy, qz, qw = quaternion
+        if not (isfinite(x) and isfinite(y) and isfinite(v) and isfinite(omega)
+                and isfinite(qx) and isfinite(qy) and isfinite(qz) and isfinite(qw)):
             return self._reject('reference', 'non_finite')
-        theta = quaternion_yaw(*quaternion)
+        theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
             return self._reject('reference', 'quaternion')
         reason = (self._check_clock(stamp_ns, now_ns, stale=False)
@@ -256,8 +291,20 @@ class TrackingCore:
     def _prune(self, newest: int) -> None:
         """Forget half-received samples older than the newest complete one."""
         for pending in (self._pending_pose, self._pending_accel):
-            for stamp in [s for s in pending if s < newest]:
-                del pending[stamp]
+            if pending:  # usually empty: each sample is popped when it is complete
+                for stamp in [s for s in pending if s < newest]:
+                    del pending[stamp]
+
+    def completes(self, stamp_ns: int) -> bool:
+        """Whether the reference sample of stamp_ns is complete and answers the latest odometry.
+
+        That is: the odometry of exactly that stamp is in and has no command yet. In exact
+        alignment (lockstep) only then can a reference sample's arrival make compute() return
+        a step, so the node calls it then and not on every half of a sample.
+        """
+        odom = self.odom
+        return (odom is not None and odom[0] == stamp_ns and self._last_ref_stamp == stamp_ns
+                and self._last_odom_used != stamp_ns)
 
     # -- control -----------------------------------------------------------------------------
 
@@ -277,15 +324,22 @@ class TrackingCore:
         if ref is None:
             return None
         e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
-        out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
-                          self.gains.k_e, self.gains.k_mu)
+        gains = self.gains
+        if isinstance(gains, Gains):
+            out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
+                              gains.k_e, gains.k_mu)
+            if self.alpha_rate is not None:  # alpha' is the cascade law's
+                out = self.alpha_rate.apply(odom_stamp, out, ref.omega, gains.k_mu)
+        else:
+            out = evaluate_law(gains, e_x, e_y, e_theta, ref.v, ref.omega, ref.dv,
+                               ref.domega)
         self.monitor.update(ref.t, out)
         command_stamp = odom_stamp if stamp_ns is None else stamp_ns
-        v, omega, saturated = out.v, out.omega, ''
+        v, omega, saturated = out.v, out.omega * self.omega_scale, ''
         if not (math.isfinite(v) and math.isfinite(omega)):
             self.dropped['output:non_finite'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
-        elif self.limits.active:
+        elif self._limited:
             previous = None
             dt = 0.0
             if self.sent is not None:

@@ -21,8 +21,10 @@ import sys
 from typing import Any, Callable, Mapping
 
 from .bounds import DEFAULT_Q1_FACTOR, BoundReport, compute_bounds
-from .errors import CoreError, ScenarioError
+from .diffdrive import DiffDriveConfig, OdomSchedule
+from .errors import ConfigError, CoreError, ScenarioError
 from .law import Gains
+from .laws import LAW_NAMES, LAWS, LawGains, make_gains, matched_gains
 from .paramfile import Located, parse_parameter_yaml
 from .profiles import (
     ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
@@ -35,6 +37,7 @@ __all__ = [
     'ParamSpec',
     'SHIPPED_SCENARIOS',
     'Scenario',
+    'base_from_params',
     'load_parameter_file',
     'load_scenario',
     'resolve_scenario_path',
@@ -45,7 +48,7 @@ NODE_NAMES = (
     'reference_generator', 'kinematic_plant', 'tracking_controller', 'recorder',
     'diff_drive_base')
 SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative',
-                     'real_base')
+                     'real_base', 'skid_steer')
 PROFILE_TYPES = ('constant_twist', 'terms', 'figure_eight', 'file')
 INF = math.inf
 
@@ -111,8 +114,29 @@ _SPECS = [
     ParamSpec('start.x', 'double', 0.0, 'robot x at t = 0 (m), odom frame', read_only=True),
     ParamSpec('start.y', 'double', 0.0, 'robot y at t = 0 (m), odom frame', read_only=True),
     ParamSpec('start.theta', 'double', 0.0, 'robot heading at t = 0 (rad)', read_only=True),
+    ParamSpec('law', 'string', 'cascade',
+              'tracking law: cascade (the paper), kanayama (Kanayama et al. 1990) or '
+              'linear_cascade (Panteley et al. 1998); the bounds apply to cascade only',
+              read_only=True, choices=LAW_NAMES),
     ParamSpec('gains.k_e', 'double', 0.5, 'position-error gain k_e (1/s), > 0', 0.0, INF),
     ParamSpec('gains.k_mu', 'double', 3.3, 'orientation gain k_mu (1/s), > 0', 0.0, INF),
+    # The baselines' gains. Their default is a value the law refuses (0, or -1 for c3), which
+    # stands for "matched to k_e" (laws.matched_gains): typed, so `ros2 param dump` works.
+    ParamSpec('gains.k_x', 'double', 0.0,
+              'kanayama: k_x (1/s), > 0; 0 (default): matched to k_e (k_x = k_e)', 0.0, INF),
+    ParamSpec('gains.k_y', 'double', 0.0,
+              'kanayama: k_y (1/m^2), > 0; 0 (default): matched (k_e^2 / v_r,max^2)', 0.0,
+              INF),
+    ParamSpec('gains.k_theta', 'double', 0.0,
+              'kanayama: k_theta (1/m), > 0; 0 (default): matched (2 k_e / v_r,max)', 0.0,
+              INF),
+    ParamSpec('gains.c1', 'double', 0.0,
+              'linear_cascade: c1 (1/s), > 0; 0 (default): matched (c1 = k_mu)', 0.0, INF),
+    ParamSpec('gains.c2', 'double', 0.0,
+              'linear_cascade: c2 (1/s), > 0; 0 (default): matched (c2 = 2 k_e)', 0.0, INF),
+    ParamSpec('gains.c3', 'double', -1.0,
+              'linear_cascade: c3, > -1; -1 (default): matched (max(0, k_e^2 / '
+              'omega_r,max^2 - 1))', -1.0, INF),
     ParamSpec('envelope.from_profile', 'bool', True,
               'take (v_r_min, v_r_max, omega_r_max) from the profile over the duration'),
     ParamSpec('envelope.v_r_min', 'double', 1.0, 'envelope override: v_r_min (m/s)', 0.0, INF),
@@ -162,6 +186,9 @@ _SPECS = [
               'on activation, move the reference so that it starts at the robot pose '
               '(otherwise absolute coordinates in odom)', read_only=True),
     ParamSpec('publish_state', 'bool', True, 'publish tracking/error and tracking/state'),
+    ParamSpec('publish_state_every', 'integer', 1,
+              'publish the state topics with every N-th command only (1: with every one, so '
+              'that bags are complete)', 1, 1e6, read_only=True),
     ParamSpec('monitor.q1_factor', 'double', DEFAULT_Q1_FACTOR,
               'q1 = q1_factor v_r_max in (55): 1 reproduces the printed bounds, 2 the proof',
               0.1, 10.0, read_only=True),
@@ -173,6 +200,20 @@ _SPECS = [
               unlimited=True),
     ParamSpec('limits.alpha_max', 'double', INF, 'limit on |domega/dt| (rad/s^2; inf = none)',
               0.0, INF, unlimited=True),
+    ParamSpec('alpha_dot', 'string', 'analytic',
+              "alpha' in (23): analytic (the paper's, along the no-slip unicycle) or measured "
+              '(a filtered derivative of alpha over the odometry stamps)', read_only=True,
+              choices=('analytic', 'measured')),
+    ParamSpec('alpha_dot_time_constant', 'double', 0.04,
+              "alpha_dot measured: time constant of the derivative's low-pass (s; 0 = plain "
+              'finite difference)', 0.0, 10.0, read_only=True),
+    ParamSpec('alpha_dot_max_gap', 'double', 0.1,
+              'alpha_dot measured: a longer odometry stamp interval (s) restarts the filter '
+              "at the analytic alpha'", 1e-3, 10.0, read_only=True),
+    ParamSpec('omega_scale', 'double', 1.0,
+              "commanded omega = the law's omega x omega_scale, before the limits: for a base "
+              'that turns at 1 / omega_scale of its command (skid steer: effective track / '
+              'the track its driver uses)', 0.1, 10.0, read_only=True),
     # --- diff_drive_base: the realistic base (core/diffdrive.py; realtime only) ---------------
     ParamSpec('base.wheel_radius', 'double', 0.05, 'base: wheel radius r (m)', 1e-4, 10.0,
               read_only=True),
@@ -215,6 +256,36 @@ _SPECS = [
               'base: publish odom (set false at run time to cut the odometry)'),
     ParamSpec('base.publish_ground_truth', 'bool', True,
               'base: publish the true pose and twist on base/ground_truth'),
+    ParamSpec('base.yaw_efficiency', 'double', 1.0,
+              "base, skid steer: the body turns at this fraction of the wheels' yaw rate "
+              '(geometric / effective track; 1 = no scrub)', 1e-3, 1.0, read_only=True),
+    ParamSpec('base.lateral_slip', 'double', 0.0,
+              'base, skid steer: base_link slides sideways at -lateral_slip x omega (m; > 0: '
+              'out of the turn, the centre of rotation this far ahead)', -10.0, 10.0,
+              read_only=True),
+    ParamSpec('base.odom_source', 'string', 'encoders',
+              'base: odom dead-reckoned from the encoders, or the true pose and twist (an '
+              'odometry that sees slip)', read_only=True, choices=('encoders', 'ground_truth')),
+    ParamSpec('base.linear_speed_max', 'double', INF,
+              'base: command path limit on |v| (m/s; inf = none), as diff_drive_controller',
+              1e-3, INF, read_only=True, unlimited=True),
+    ParamSpec('base.angular_speed_max', 'double', INF,
+              'base: command path limit on |omega| (rad/s; inf = none)', 1e-3, INF,
+              read_only=True, unlimited=True),
+    ParamSpec('base.linear_accel_max', 'double', INF,
+              'base: command path limit on |dv/dt| (m/s^2; inf = none)', 1e-3, INF,
+              read_only=True, unlimited=True),
+    ParamSpec('base.angular_accel_max', 'double', INF,
+              'base: command path limit on |domega/dt| (rad/s^2; inf = none)', 1e-3, INF,
+              read_only=True, unlimited=True),
+    ParamSpec('base.odom_jitter', 'double', 0.0,
+              'base: each odom interval is 1 / odom_rate +- up to this (s, uniform)', 0.0, 10.0,
+              read_only=True),
+    ParamSpec('base.odom_gap_rate', 'double', 0.0,
+              'base: odometry gaps per second, on average (each up to odom_gap_max)', 0.0,
+              10000.0, read_only=True),
+    ParamSpec('base.odom_gap_max', 'double', 0.0, 'base: the longest odometry gap (s)', 0.0,
+              100.0, read_only=True),
     # --- end of diff_drive_base ---------------------------------------------------------------
 ]
 
@@ -236,15 +307,48 @@ class Scenario:
     envelope: Envelope
     source: str = '<parameters>'
     params: Mapping[str, Any] = field(default_factory=dict, repr=False)
+    law: str = 'cascade'
 
     def bounds(self, *, q1_factor: float | None = None) -> BoundReport:
-        """Return the Sec. 3.2.4 bounds for this scenario's gains and envelope.
+        """Return the Sec. 3.2.4 bounds for this scenario's (cascade) gains and envelope.
 
         q1_factor defaults to the scenario's monitor.q1_factor (the reading its monitor uses).
         """
         if q1_factor is None:
             q1_factor = float(self.params.get('monitor.q1_factor') or DEFAULT_Q1_FACTOR)
         return compute_bounds(self.gains, self.envelope, q1_factor=q1_factor)
+
+    def gains_for(self, law: str) -> LawGains:
+        """Return the gains of `law`: the scenario's gains.* values over the matched ones.
+
+        The cascade's are `gains`. A baseline gain that the scenario does not set is matched
+        to the cascade's k_e (laws.matched_gains, BASELINES.md "Comparing fairly").
+        """
+        return _law_gains(law, self.gains, self.envelope, self.params)
+
+    @property
+    def law_gains(self) -> LawGains:
+        """Return the gains of the scenario's own law."""
+        return self.gains_for(self.law)
+
+
+def _law_gains(law: str, cascade: Gains, envelope: Envelope, params: Mapping[str, Any]
+               ) -> LawGains:
+    if law == 'cascade':
+        return cascade
+    matched = matched_gains(cascade, envelope)[law]
+    values = dict(zip(LAWS[law].gain_names, matched.values()))
+    for name in LAWS[law].gain_names:
+        given = _given_gain(params, name)
+        if given is not None:
+            values[name] = given
+    return make_gains(law, values)
+
+
+def _given_gain(params: Mapping[str, Any], name: str) -> Any:
+    """Return a baseline gain the parameters set, or None for unset or the 'matched' default."""
+    value = params.get(f'gains.{name}')
+    return None if value is None or value == PARAMETERS[f'gains.{name}'].default else value
 
 
 # ---------------------------------------------------------------------------------------
@@ -557,6 +661,30 @@ def scenario_from_params(
         raise
     except CoreError as exc:
         raise ScenarioError(f'{source}: {exc}') from None
+    law = g('law')
+    for name in LAW_NAMES:  # every law whose gains are given, and the scenario's own
+        given = any(_given_gain(params, gain) is not None for gain in LAWS[name].gain_names)
+        if name == law or given:
+            try:
+                _law_gains(name, gains, envelope, params)
+            except CoreError as exc:
+                raise ScenarioError(f'{source}: gains: {exc}') from None
     return Scenario(
         name=g('scenario'), dt=dt, duration=duration, profile=profile, start=start,
-        gains=gains, envelope=envelope, source=source, params=dict(params))
+        gains=gains, envelope=envelope, source=source, params=dict(params), law=law)
+
+
+def base_from_params(params: Mapping[str, Any], *, where: str = '<parameters>'
+                     ) -> tuple[DiffDriveConfig, OdomSchedule]:
+    """Build diff_drive_base's model configuration and odometry clock from flat parameters.
+
+    Through core.config.BaseConfig (the schema's defaults for what is not given); raises
+    ScenarioError naming where and the parameter.
+    """
+    from .config import BaseConfig  # core.config builds on this module's schema
+
+    config = BaseConfig.from_params(params, where=where)
+    try:
+        return config.model(), config.schedule()
+    except ConfigError as exc:
+        raise ScenarioError(f'{where}: base.{exc}') from None

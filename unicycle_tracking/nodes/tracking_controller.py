@@ -1,5 +1,11 @@
 """tracking_controller: the cascade law (19)-(23) with its bound monitor, as a lifecycle node.
 
+`law: cascade | kanayama | linear_cascade` (read-only, default cascade) picks the law; each
+law's gains are `gains.*` parameters (k_e, k_mu; k_x, k_y, k_theta; c1, c2, c3), the active
+law's settable at run time and validated. A baseline's unset gains are matched to k_e
+(core.laws.matched_gains). The bound monitor evaluates the paper's bounds for cascade only;
+for a baseline it reports that they do not apply.
+
 Subscribes `odom` (nav_msgs/Odometry), `reference` (nav_msgs/Odometry) and `reference/accel`
 (geometry_msgs/AccelStamped); publishes `cmd_vel` (TwistStamped, or Twist with cmd_vel_type:
 twist), `tracking/error` (geometry_msgs/Vector3Stamped: e_x, e_y, e_theta), `tracking/state`
@@ -33,7 +39,7 @@ from std_msgs.msg import Float64MultiArray
 from ..core.config import ControllerConfig
 from ..core.controller import ControlStep, TrackingCore
 from ..core.errors import CoreError
-from ..core.law import Gains
+from ..core.laws import LAWS, make_gains
 from ..core.monitor import ERROR, MonitorStatus
 from ..core.scenario import scenario_from_params
 from ..ros.cdr import (
@@ -46,7 +52,8 @@ from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['TrackingController', 'main']
 
-_OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
+_GAIN_PARAMETERS = tuple(f'gains.{gain}' for spec in LAWS.values() for gain in spec.gain_names)
+_OWN = ('law', *_GAIN_PARAMETERS, 'envelope.from_profile', 'envelope.v_r_min',
         'envelope.v_r_max', 'envelope.omega_r_max', *ControllerConfig.parameter_names())
 
 
@@ -71,11 +78,16 @@ class TrackingController(TickingNode, LifecycleNode):
         self.base_frame = config.base_frame_id
         self.odom_timeout = config.odom_timeout
         self.publish_state = config.publish_state
+        self.state_every = config.publish_state_every
+        self._state_due = 0  # commands until the next state outputs (0: with this one)
         self.anchor_to_robot = config.anchor_to_robot
+        self.law = scenario.law
+        gains = scenario.law_gains
         self.core = TrackingCore(
-            scenario.gains, scenario.envelope, q1_factor=config.q1_factor,
+            gains, scenario.envelope, q1_factor=config.q1_factor,
             limits=config.limits, exact_alignment=self.mode == 'lockstep',
-            stamp_tolerance=self.odom_timeout)
+            stamp_tolerance=self.odom_timeout, alpha_dot=config.alpha_dot_config,
+            omega_scale=config.omega_scale)
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
         self.active = False
@@ -108,6 +120,9 @@ class TrackingController(TickingNode, LifecycleNode):
             if config.control_trigger == 'timer':
                 self.tickers.append(Ticker(1.0 / config.control_rate, self._control))
         self.trigger_on_odom = self.mode == 'lockstep' or config.control_trigger == 'odom'
+        named = ', '.join(f'{n} = {v:g}' for n, v in zip(type(gains).names, gains.values()))
+        bounds = '' if self.core.monitor.applies else "; the paper's bounds do not apply"
+        self.get_logger().info(f'law {self.law} ({LAWS[self.law].title}): {named}{bounds}')
         if config.autostart:
             self.trigger_configure()
             self.trigger_activate()
@@ -201,7 +216,7 @@ class TrackingController(TickingNode, LifecycleNode):
         reason = self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega,
                                                  now_ns=self._now())
         self._warn_future('reference', reason, stamp_ns)
-        if self.mode == 'lockstep':
+        if self.mode == 'lockstep' and self.core.completes(stamp_ns):
             self._control()
 
     def _on_accel(self, data: bytes) -> None:
@@ -212,7 +227,7 @@ class TrackingController(TickingNode, LifecycleNode):
             return
         reason = self.core.accept_reference_accel(stamp_ns, dv, domega, now_ns=self._now())
         self._warn_future('reference/accel', reason, stamp_ns)
-        if self.mode == 'lockstep':
+        if self.mode == 'lockstep' and self.core.completes(stamp_ns):
             self._control()
 
     def _now(self) -> int | None:
@@ -245,18 +260,29 @@ class TrackingController(TickingNode, LifecycleNode):
         self.cmd_pub.publish(self._command(step.v, step.omega, step.stamp_ns))
         self.commands += 1
         if self.publish_state:
-            law = step.law
-            odom_stamp = self.core.odom[0] if self.core.odom else step.stamp_ns
-            self.error_pub.publish(self.error_codec.encode(odom_stamp, law.e_x, law.e_y,
-                                                           law.e_theta))
-            bounds = self.core.monitor.bounds
-            e_norm = math.hypot(law.e_x, law.e_y)
-            self.state_pub.publish(self.state_codec.encode([
-                odom_stamp * 1e-9, law.e_x, law.e_y, law.e_theta, law.mu, law.alpha, law.D,
-                law.N, step.v, step.omega, law.alpha_dot, e_norm, bounds.s - e_norm,
-                bounds.mu0_bound - abs(law.mu), float(max(self.last_level, 0)),
-                1.0 if step.saturated else 0.0, float(self.core.dropped_total)]))
+            if self._state_due == 0:
+                self._state_due = self.state_every - 1
+                self._publish_state(step)
+            else:
+                self._state_due -= 1
         self._report_if_changed()
+
+    def _publish_state(self, step: ControlStep) -> None:
+        law = step.law
+        core = self.core
+        odom_stamp = core.odom[0] if core.odom else step.stamp_ns
+        e_x, e_y = law.e_x, law.e_y
+        self.error_pub.publish(self.error_codec.encode(odom_stamp, e_x, e_y, law.e_theta))
+        bounds = core.monitor.bounds
+        e_norm = math.hypot(e_x, e_y)
+        # Without bounds (a baseline law) the margins are NaN, as mu, alpha and D are.
+        s_margin = bounds.s - e_norm if bounds else math.nan
+        mu_margin = bounds.mu0_bound - abs(law.mu) if bounds else math.nan
+        self.state_pub.publish(self.state_codec.encode_values(
+            odom_stamp * 1e-9, e_x, e_y, law.e_theta, law.mu, law.alpha, law.D, law.N, step.v,
+            step.omega, law.alpha_dot, e_norm, s_margin, mu_margin,
+            float(max(self.last_level, 0)),
+            1.0 if step.saturated else 0.0, float(core.dropped_total)))
 
     def _resend(self, stamp_ns: int) -> None:
         """Answer a re-sent step: the cached command, or the first one if none went out."""
@@ -297,25 +323,33 @@ class TrackingController(TickingNode, LifecycleNode):
     # -- parameters ------------------------------------------------------------------------
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        gains = {'gains.k_e': self.core.gains.k_e, 'gains.k_mu': self.core.gains.k_mu}
+        current = self.core.gains
+        gains = {f'gains.{n}': v for n, v in zip(type(current).names, current.values())}
         for param in params:
             if param.name in gains:
                 if param.type_ != Parameter.Type.DOUBLE:
                     return SetParametersResult(
                         successful=False, reason=f'{param.name} must be a double')
                 gains[param.name] = param.value
+            elif param.name in _GAIN_PARAMETERS:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'{param.name} is not a gain of the running law {self.law}')
             elif param.name == 'odom_timeout':
                 if not (isinstance(param.value, float) and param.value > 0):
                     return SetParametersResult(successful=False,
                                                reason='odom_timeout must be a double > 0')
         try:
-            new = Gains(gains['gains.k_e'], gains['gains.k_mu'])
+            new = make_gains(self.law, {k.removeprefix('gains.'): v for k, v in gains.items()})
         except CoreError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         if new != self.core.gains:
             self.core.set_gains(new)
-            self.get_logger().info(f'gains changed to k_e = {new.k_e:g}, k_mu = {new.k_mu:g}; '
-                                   f'bounds recomputed (s = {self.core.monitor.bounds.s:.3f})')
+            named = ', '.join(f'{n} = {v:g}' for n, v in zip(type(new).names, new.values()))
+            bounds = self.core.monitor.bounds
+            self.get_logger().info(
+                f'gains changed to {named}; ' + (f'bounds recomputed (s = {bounds.s:.3f})'
+                                                  if bounds else 'no bounds apply'))
         for param in params:
             if param.name == 'odom_timeout':
                 self.odom_timeout = self.core.stamp_tolerance = float(param.value)

@@ -86,6 +86,12 @@ class Ticker:
         self.next_due = math.inf
 
 
+class _TickerChanges:
+    """How many times any TickingNode's tickers were added or removed (spin_until re-reads)."""
+
+    count = 0
+
+
 class TickerError(RuntimeError):
     """A TickingNode was added to an executor that would never run its tickers."""
 
@@ -118,6 +124,7 @@ class TickingNode(Node):
         """Run callback every period seconds (steady clock) while the node spins; return it."""
         ticker = Ticker(period, callback)
         self.tickers.append(ticker)
+        _TickerChanges.count += 1
         return ticker
 
     def remove_ticker(self, ticker: Ticker) -> None:
@@ -125,6 +132,7 @@ class TickingNode(Node):
         ticker.cancel()
         if ticker in self.tickers:
             self.tickers.remove(ticker)
+        _TickerChanges.count += 1
 
     @property
     def executor(self) -> Executor | None:
@@ -150,23 +158,30 @@ def spin_until(
 ) -> bool:
     """Spin until done() is true or timeout (s) passes; run the nodes' tickers on the way.
 
-    Returns done(). The tickers are those of the TickingNodes among `nodes` (re-read on
-    every pass, so a ticker added or cancelled meanwhile counts). This is the loop of
-    run_node, of NodeStack and of the launch-free tests.
+    Returns done(). The tickers are those of the TickingNodes among `nodes` (re-read after
+    add_ticker or remove_ticker, so a ticker added or cancelled meanwhile counts). This is
+    the loop of run_node, of NodeStack and of the launch-free tests.
     """
     ticking = [node for node in nodes if isinstance(node, TickingNode)]
-    deadline = None if timeout is None else time.monotonic() + timeout
+    deadline = math.inf if timeout is None else time.monotonic() + timeout
+    # A ticker's next_due changes only when it runs (or is cancelled, which only delays it),
+    # so the earliest one is recomputed only after the tickers ran or a ticker was added or
+    # removed: between events (thousands per second in lockstep) the loop compares two numbers.
+    next_due = -math.inf
+    seen = -1
+    monotonic = time.monotonic
     while not done():
-        now = time.monotonic()
-        if deadline is not None and now >= deadline:
+        now = monotonic()
+        if now >= deadline:
             break
-        wait = IDLE_WAKE
-        for node in ticking:
-            for ticker in node.tickers:
-                ticker.run_if_due(now)
-                wait = min(wait, ticker.next_due - now)
-        if deadline is not None:
-            wait = min(wait, deadline - now)
+        if now >= next_due or _TickerChanges.count != seen:
+            seen = _TickerChanges.count
+            next_due = math.inf
+            for node in ticking:
+                for ticker in node.tickers:
+                    ticker.run_if_due(now)
+                    next_due = min(next_due, ticker.next_due)
+        wait = min(IDLE_WAKE, next_due - now, deadline - now)
         executor.spin_once(timeout_sec=max(0.0, wait))
     return done()
 

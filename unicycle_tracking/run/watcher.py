@@ -14,7 +14,7 @@ import contextlib
 import os
 import sys
 import time
-from typing import IO, Callable, Iterator, Mapping
+from typing import IO, Any, Callable, Iterator, Mapping
 
 import rclpy
 from rclpy.context import Context
@@ -33,6 +33,8 @@ STALL_RETRIES = 5
 STALL_MIN = 3.0
 # Seconds one lifecycle transition may take.
 TRANSITION_TIMEOUT = 30.0
+# Seconds without an answer before a transition is checked with get_state and sent again.
+TRANSITION_RETRY = 3.0
 # The controller publishes /diagnostics at 1 Hz: older than this, it is not responding.
 DIAGNOSTICS_FRESH = 2.5
 
@@ -102,6 +104,13 @@ class GraphWatcher:
         self.node.create_subscription(
             DiagnosticArray, '/diagnostics', self._on_diagnostics,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        # With --plant none no plant of ours reports a second cmd_vel publisher: the run does.
+        self.own_plant = any(n.name == 'kinematic_plant' for n in plan.nodes)
+        self.diag_pub = None if self.own_plant else self.node.create_publisher(
+            DiagnosticArray, '/diagnostics',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.cmd_publishers: list[str] = []
+        self.cmd_checked = 0.0
 
     def _on_clock(self, msg: object) -> None:
         clock = msg.clock  # type: ignore[attr-defined]
@@ -166,31 +175,64 @@ class GraphWatcher:
         return True
 
     def activate_controller(self, check: Callable[[], None]) -> None:
-        """Configure and activate /tracking_controller through its lifecycle service."""
-        from lifecycle_msgs.msg import Transition
-        from lifecycle_msgs.srv import ChangeState
+        """Configure and activate /tracking_controller through its lifecycle services.
+
+        A service request or its response can be lost while DDS is still matching the
+        client's endpoints (a loaded machine), so a transition unanswered for
+        TRANSITION_RETRY seconds is checked with get_state and, if the node is not yet in
+        the transition's goal state, sent again; TRANSITION_TIMEOUT bounds it all.
+        """
+        from lifecycle_msgs.msg import State, Transition
+        from lifecycle_msgs.srv import ChangeState, GetState
 
         client = self.node.create_client(ChangeState, '/tracking_controller/change_state')
+        state_client = self.node.create_client(GetState, '/tracking_controller/get_state')
         deadline = time.monotonic() + READY_TIMEOUT
-        while not client.service_is_ready():
+        while not (client.service_is_ready() and state_client.service_is_ready()):
             check()
             if time.monotonic() > deadline:
                 raise RunError('tracking_controller: lifecycle service not available')
             self.spin(0.05)
-        for transition, label in ((Transition.TRANSITION_CONFIGURE, 'configure'),
-                                  (Transition.TRANSITION_ACTIVATE, 'activate')):
-            future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
-            deadline = time.monotonic() + TRANSITION_TIMEOUT
-            while not future.done():
-                check()
-                if time.monotonic() > deadline:
-                    raise RunError(f'tracking_controller: no answer to lifecycle transition '
-                                   f'{label} within {TRANSITION_TIMEOUT:g} s')
-                self.spin(0.05)
-            result = future.result()
-            if result is None or not result.success:
+        try:
+            for transition, label, goal in (
+                    (Transition.TRANSITION_CONFIGURE, 'configure', State.PRIMARY_STATE_INACTIVE),
+                    (Transition.TRANSITION_ACTIVATE, 'activate', State.PRIMARY_STATE_ACTIVE)):
+                self._transition(client, state_client, transition, label, goal, check)
+        finally:
+            self.node.destroy_client(client)
+            self.node.destroy_client(state_client)
+
+    def _call(self, client: Any, request: Any, timeout: float,
+              check: Callable[[], None]) -> Any:
+        """Call a service; return its response, or None when none came within timeout."""
+        future = client.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done():
+            check()
+            if time.monotonic() > deadline:
+                client.remove_pending_request(future)
+                return None
+            self.spin(0.05)
+        return future.result()
+
+    def _transition(self, client: Any, state_client: Any, transition: int, label: str,
+                    goal: int, check: Callable[[], None]) -> None:
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState, GetState
+
+        deadline = time.monotonic() + TRANSITION_TIMEOUT
+        while time.monotonic() < deadline:
+            result = self._call(client, ChangeState.Request(transition=Transition(id=transition)),
+                                TRANSITION_RETRY, check)
+            if result is not None and result.success:
+                return
+            state = self._call(state_client, GetState.Request(), TRANSITION_RETRY, check)
+            if state is not None and state.current_state.id == goal:
+                return  # done, but its answer was lost (or this was a repeat)
+            if result is not None:
                 raise RunError(f'tracking_controller refused lifecycle transition {label}')
-        self.node.destroy_client(client)
+        raise RunError(f'tracking_controller: no answer to lifecycle transition {label} '
+                       f'within {TRANSITION_TIMEOUT:g} s')
 
     def wait_odometry(self, names: list[str], check: Callable[[], None]) -> None:
         """Realtime: wait until odometry flows and the controller and the recorder hear it.
@@ -242,6 +284,29 @@ class GraphWatcher:
                 return 0
         return -1
 
+    def check_cmd_vel(self, out: IO[str]) -> None:
+        """Warn (once per change) when cmd_vel has more than the controller as publisher."""
+        topic = self.plan.cmd_vel_topic
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                       for i in self.node.get_publishers_info_by_topic(topic))
+        if len(names) > 1 and names != self.cmd_publishers:
+            print(f'warning: {len(names)} publishers on {topic}: {", ".join(names)} (only '
+                  'the controller should command the robot)', file=out, flush=True)
+        self.cmd_publishers = names
+        if self.diag_pub is not None:
+            from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+            level = DiagnosticStatus.WARN if len(names) > 1 else DiagnosticStatus.OK
+            msg = DiagnosticArray()
+            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.status = [DiagnosticStatus(
+                level=level, name=f'{self.node.get_name()}: cmd_vel',
+                message=f'{len(names)} publisher(s) on {topic}'
+                + (f': {", ".join(names)}' if len(names) > 1 else ''),
+                hardware_id='unicycle_tracking',
+                values=[KeyValue(key='cmd_vel_publishers', value=','.join(names))])]
+            self.diag_pub.publish(msg)
+
     @property
     def stall_timeout(self) -> float:
         """Seconds without a new step after which a lockstep run is stalled."""
@@ -268,6 +333,8 @@ class GraphWatcher:
                             if key.startswith('dropped_') and n != '0')
         if reasons:
             message += f'; dropped: {reasons}'
+        odom_dropped = any(key.startswith('dropped_odom:') and n != '0'
+                           for key, n in values.items())
         if age > DIAGNOSTICS_FRESH:
             return head + (f'tracking_controller did not answer (not responding: no '
                            f'/diagnostics for {age:.1f} s)')
@@ -284,6 +351,9 @@ class GraphWatcher:
         if values.get('active') == 'False':
             return head + 'tracking_controller did not answer: it is not active'
         if stamp('odom_stamp') < k:
+            if not odom_dropped:
+                return head + ('kinematic_plant did not step on: no odometry for this step '
+                               'reached the controller')
             return head + (f'tracking_controller did not answer: it accepted no odometry for '
                            f'this step (its status: {message})')
         return head + f'tracking_controller did not answer (its status: {message})'
@@ -310,6 +380,9 @@ class GraphWatcher:
             self.spin(0.1)
             now = time.monotonic()
             wall = now - start
+            if now - self.cmd_checked >= 1.0:
+                self.cmd_checked = now
+                self.check_cmd_vel(out)
             if not self.plan.realtime:
                 if self.advanced_at is None and wall > READY_TIMEOUT:
                     raise RunError(f'kinematic_plant published no step within '
@@ -337,6 +410,7 @@ class GraphWatcher:
                 break  # realtime: the reference has ended (its last sample is just before)
         if bar is not None:
             bar.close()
+        self.check_cmd_vel(out)
         # Let the last command and the last messages reach the recorder.
         self.spin(0.3)
         print(f'  done: t = {duration:g} s in {time.monotonic() - start:.2f} s wall',
