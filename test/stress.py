@@ -3,8 +3,9 @@
 Some flakes show only on an idle machine, others only under load, so the runs alternate:
 odd runs as they are, even runs with one busy-looping Python process beside them (it is
 started and killed here, dies with this process, and ends by itself after an hour at the
-latest). Every run must pass. Each run's pytest output is kept in a temporary directory,
-whose path is printed with a one-line result per run.
+latest). Every run must pass. Each run's pytest output and temporary files (bags, node
+logs) are kept in a temporary directory, whose path is printed with a one-line result per
+run.
 
 Usage: python test/stress.py [--runs N] [pytest arguments and test paths ...]
 """
@@ -76,9 +77,11 @@ def main(argv: list[str] | None = None) -> int:
         hog = run % 2 == 0
         log = logs / f'run-{run}{"-hog" if hog else ""}.log'
         start = time.monotonic()
+        # Each run's temporary files (bags, node logs) are kept beside its log.
+        basetemp = logs / f'run-{run}-tmp'
         with cpu_hog(hog), log.open('w') as out:
-            status = subprocess.call(command, stdout=out, stderr=subprocess.STDOUT,
-                                     env=os.environ.copy())
+            status = subprocess.call([*command, f'--basetemp={basetemp}'], stdout=out,
+                                     stderr=subprocess.STDOUT, env=os.environ.copy())
         text = log.read_text(errors='replace')
         result = 'ok' if status == 0 else f'FAILED (exit {status})'
         print(f'stress: run {run}/{args.runs} {"with" if hog else "without"} CPU hog: '

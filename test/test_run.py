@@ -189,10 +189,11 @@ def test_run_records_a_bag_that_matches_the_pure_simulator(run_factory: object) 
     y = np.array([m.pose.pose.position.y for _, m in odom])
     assert np.max(np.hypot(x - pure.x, y - pure.y)) < 1e-9
     # In sim mode the bag's log times are sim time: the recorder's clock at receipt, which
-    # is the last /clock it saw, which trails the stamps while the recorder catches up
-    # (wall-clock times would be ~1.8e18 ns).
-    lag = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - t for t, m in odom])
-    assert np.abs(lag).max() <= 1_000_000_000
+    # is the last /clock it saw (0 before the first), so within the run's 0..5 s (wall-clock
+    # times would be ~1.8e18 ns). How far it trails the stamps depends on the machine's load.
+    for topic, items in bag.items():
+        times = np.array([t for t, _ in items])
+        assert times.min() >= 0 and times.max() <= 5 * 10**9, topic
     assert 'summary of' in text and '||e|| < 5 cm' in text
 
 

@@ -16,6 +16,7 @@ asked to follow the trajectory from when it may move; it ends after `duration`.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any, Sequence
 
 from geometry_msgs.msg import AccelStamped
@@ -34,6 +35,9 @@ from ..ros.qos import control_qos
 from ..ros.runner import Ticker, run_node
 
 __all__ = ['ReferenceGenerator', 'main']
+
+# Realtime: seconds to wait for the answer to a lifecycle get_state before asking again.
+STATE_TIMEOUT = 1.0
 
 
 class ReferenceGenerator(Node):
@@ -71,6 +75,7 @@ class ReferenceGenerator(Node):
             self.state_client = self.create_client(
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None
+            self.state_asked_at = 0.0
 
     def _publish(self, stamp_ns: int, t: float) -> None:
         ref = self.profile.sample(t)
@@ -109,8 +114,14 @@ class ReferenceGenerator(Node):
             result = future.result()
             if result is not None and result.current_state.id == State.PRIMARY_STATE_ACTIVE:
                 return True
+        elif future is not None and time.monotonic() - self.state_asked_at > STATE_TIMEOUT:
+            # The response was lost (a service answers only a client it has matched within
+            # 100 ms): ask again rather than wait for it for ever.
+            self.state_client.remove_pending_request(future)
+            self.state_future = None
         if self.state_future is None and self.state_client.service_is_ready():
             self.state_future = self.state_client.call_async(GetState.Request())
+            self.state_asked_at = time.monotonic()
         return False
 
     def _on_tick(self) -> None:

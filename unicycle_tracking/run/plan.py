@@ -74,6 +74,10 @@ def _param(name: str, value: Any) -> list[str]:
     return ['-p', f'{name}:={text}']
 
 
+def _absolute(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
 def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunPlan:
     """Build the processes and their arguments for a run (no side effects)."""
     stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
@@ -116,11 +120,8 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
     env = {'ROS_DOMAIN_ID': str(domain_id)}
     if not options.network:
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    def absolute(topic: str) -> str:
-        return topic if topic.startswith('/') else '/' + topic
-
     return RunPlan(nodes=nodes, bag_path=bag_path, log_dir=log_dir,
                    duration=scenario.duration, realtime=realtime, env=env,
                    lockstep_retry=float(scenario.params.get('lockstep_retry', 1.0)),
-                   cmd_vel_topic=absolute(options.cmd_vel_topic),
-                   odom_topic=absolute(options.odom_topic))
+                   cmd_vel_topic=_absolute(options.cmd_vel_topic),
+                   odom_topic=_absolute(options.odom_topic))

@@ -14,7 +14,7 @@ import contextlib
 import os
 import sys
 import time
-from typing import IO, Callable, Iterator, Mapping
+from typing import IO, Any, Callable, Iterator, Mapping
 
 import rclpy
 from rclpy.context import Context
@@ -31,8 +31,8 @@ READY_TIMEOUT = 60.0
 # STALL_MIN seconds (a loaded machine can pause a healthy run for a second or two).
 STALL_RETRIES = 5
 STALL_MIN = 3.0
-# Seconds one lifecycle transition may take.
-TRANSITION_TIMEOUT = 30.0
+# Seconds a service call may take before it is asked again (its response may be lost).
+CALL_TIMEOUT = 3.0
 # The controller publishes /diagnostics at 1 Hz: older than this, it is not responding.
 DIAGNOSTICS_FRESH = 2.5
 
@@ -100,6 +100,13 @@ class GraphWatcher:
         self.node.create_subscription(
             DiagnosticArray, '/diagnostics', self._on_diagnostics,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        # Created now, so that they are matched with the controller's services long before
+        # they are used (a response to a reader not yet matched is dropped).
+        from lifecycle_msgs.srv import ChangeState, GetState
+
+        self.change_state = self.node.create_client(ChangeState,
+                                                    '/tracking_controller/change_state')
+        self.get_state = self.node.create_client(GetState, '/tracking_controller/get_state')
         # With --plant none no plant of ours reports a second cmd_vel publisher: the run does.
         self.own_plant = any(n.name == 'kinematic_plant' for n in plan.nodes)
         self.diag_pub = None if self.own_plant else self.node.create_publisher(
@@ -171,31 +178,56 @@ class GraphWatcher:
         return True
 
     def activate_controller(self, check: Callable[[], None]) -> None:
-        """Configure and activate /tracking_controller through its lifecycle service."""
-        from lifecycle_msgs.msg import Transition
-        from lifecycle_msgs.srv import ChangeState
+        """Configure and activate /tracking_controller through its lifecycle services.
 
-        client = self.node.create_client(ChangeState, '/tracking_controller/change_state')
+        A service response can be lost: the server sends it only if its response writer has
+        matched this client's reader within 100 ms (rmw_fastrtps), which a loaded machine
+        can miss. So every call has a short deadline, and the next step is chosen from the
+        controller's state as `get_state` reports it (asked again until it answers): a
+        transition is requested only from the state it starts from, never twice.
+        """
+        from lifecycle_msgs.msg import State, Transition
+        from lifecycle_msgs.srv import ChangeState, GetState
+
+        steps = {State.PRIMARY_STATE_UNCONFIGURED: (Transition.TRANSITION_CONFIGURE,
+                                                    'configure'),
+                 State.PRIMARY_STATE_INACTIVE: (Transition.TRANSITION_ACTIVATE, 'activate')}
         deadline = time.monotonic() + READY_TIMEOUT
-        while not client.service_is_ready():
+        while True:
             check()
             if time.monotonic() > deadline:
-                raise RunError('tracking_controller: lifecycle service not available')
-            self.spin(0.05)
-        for transition, label in ((Transition.TRANSITION_CONFIGURE, 'configure'),
-                                  (Transition.TRANSITION_ACTIVATE, 'activate')):
-            future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
-            deadline = time.monotonic() + TRANSITION_TIMEOUT
-            while not future.done():
-                check()
-                if time.monotonic() > deadline:
-                    raise RunError(f'tracking_controller: no answer to lifecycle transition '
-                                   f'{label} within {TRANSITION_TIMEOUT:g} s')
+                raise RunError(f'tracking_controller: not active after {READY_TIMEOUT:g} s '
+                               '(its lifecycle services did not answer)')
+            if not (self.get_state.service_is_ready()
+                    and self.change_state.service_is_ready()):
                 self.spin(0.05)
-            result = future.result()
-            if result is None or not result.success:
+                continue
+            state = self._call(self.get_state, GetState.Request(), check)
+            if state is None:
+                continue  # no answer: ask again
+            current = state.current_state
+            if current.id == State.PRIMARY_STATE_ACTIVE:
+                return
+            if current.id not in steps:
+                raise RunError(f'tracking_controller is {current.label or current.id}: '
+                               'it cannot be activated')
+            transition, label = steps[current.id]
+            result = self._call(self.change_state,
+                                ChangeState.Request(transition=Transition(id=transition)), check)
+            if result is not None and not result.success:
                 raise RunError(f'tracking_controller refused lifecycle transition {label}')
-        self.node.destroy_client(client)
+
+    def _call(self, client: Any, request: Any, check: Callable[[], None]) -> Any:
+        """Call a service; return its response, or None if none came within CALL_TIMEOUT."""
+        future = client.call_async(request)
+        deadline = time.monotonic() + CALL_TIMEOUT
+        while not future.done():
+            check()
+            if time.monotonic() > deadline:
+                client.remove_pending_request(future)
+                return None
+            self.spin(0.05)
+        return future.result()
 
     def wait_odometry(self, names: list[str], check: Callable[[], None]) -> None:
         """Realtime: wait until odometry flows and the controller and the recorder hear it.
