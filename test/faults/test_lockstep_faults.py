@@ -174,8 +174,8 @@ def test_a_controller_that_never_answers_stops_the_run(
         run_factory: object,  # noqa: F811 (the fixture imported above)
         tmp_path: Path) -> None:
     # The controller is alive but deactivated mid-run (as `ros2 lifecycle set` would).
-    from lifecycle_msgs.msg import Transition
-    from lifecycle_msgs.srv import ChangeState
+    from lifecycle_msgs.msg import State, Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
     from rosutil import Stack, ros_context
 
     import rclpy
@@ -186,11 +186,29 @@ def test_a_controller_that_never_answers_stops_the_run(
         node = rclpy.create_node('lifecycle_client', context=ctx)
         stack = Stack(ctx, [node])
         try:
-            client = node.create_client(ChangeState, '/tracking_controller/change_state')
-            assert stack.spin_until(client.service_is_ready, 30.0)
-            future = client.call_async(ChangeState.Request(
-                transition=Transition(id=Transition.TRANSITION_DEACTIVATE)))
-            assert stack.spin_until(future.done, 30.0) and future.result().success
+            change = node.create_client(ChangeState, '/tracking_controller/change_state')
+            get = node.create_client(GetState, '/tracking_controller/get_state')
+            assert stack.spin_until(lambda: change.service_is_ready()
+                                    and get.service_is_ready(), 30.0)
+
+            def call(client: object, request: object) -> object:
+                # A response can be lost (see run.watcher.activate_controller): re-ask.
+                future = client.call_async(request)  # type: ignore[attr-defined]
+                if stack.spin_until(future.done, 3.0):
+                    return future.result()
+                client.remove_pending_request(future)  # type: ignore[attr-defined]
+                return None
+
+            deadline = time.monotonic() + 60.0
+            while True:
+                assert time.monotonic() < deadline, 'could not deactivate the controller'
+                state = call(get, GetState.Request())
+                if state is None:
+                    continue
+                if state.current_state.id != State.PRIMARY_STATE_ACTIVE:  # type: ignore
+                    break
+                call(change, ChangeState.Request(
+                    transition=Transition(id=Transition.TRANSITION_DEACTIVATE)))
         finally:
             stack.close()
     assert run.proc.wait(timeout=60) == 1, run.output()
