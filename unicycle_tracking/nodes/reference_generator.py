@@ -36,8 +36,9 @@ from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['ReferenceGenerator', 'main']
 
-# Seconds a get_state request to start_with may go unanswered before it is sent again.
-STATE_RETRY = 1.0
+# Realtime: seconds to wait for the answer to a lifecycle get_state before asking again.
+STATE_TIMEOUT = 1.0
+
 
 
 class ReferenceGenerator(TickingNode):
@@ -76,7 +77,7 @@ class ReferenceGenerator(TickingNode):
             self.state_client = self.create_client(
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None
-            self.state_asked = 0.0
+            self.state_asked_at = 0.0
 
     def _publish(self, stamp_ns: int, t: float) -> None:
         ref = self.profile.sample(t)
@@ -115,14 +116,14 @@ class ReferenceGenerator(TickingNode):
             result = future.result()
             if result is not None and result.current_state.id == State.PRIMARY_STATE_ACTIVE:
                 return True
-        if future is not None and not future.done() and \
-                time.monotonic() - self.state_asked > STATE_RETRY:
-            # A request or its response can be lost while DDS matches the endpoints: ask again.
+        elif future is not None and time.monotonic() - self.state_asked_at > STATE_TIMEOUT:
+            # The response was lost (a service answers only a client it has matched within
+            # 100 ms): ask again rather than wait for it for ever.
             self.state_client.remove_pending_request(future)
             self.state_future = None
         if self.state_future is None and self.state_client.service_is_ready():
             self.state_future = self.state_client.call_async(GetState.Request())
-            self.state_asked = time.monotonic()
+            self.state_asked_at = time.monotonic()
         return False
 
     def _on_tick(self) -> None:

@@ -82,6 +82,10 @@ def default_bag_name(scenario: Scenario) -> str:
     return f"{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{scenario.name}"
 
 
+def _absolute(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
 def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunPlan:
     """Build the processes and their arguments for a run (no side effects)."""
     name = options.bag_name or default_bag_name(scenario)
@@ -127,12 +131,8 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
         # On this host only: no discovery beyond it, and no RTPS to the user's static peers.
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         unset = ('ROS_STATIC_PEERS',)
-
-    def absolute(topic: str) -> str:
-        return topic if topic.startswith('/') else '/' + topic
-
     return RunPlan(nodes=nodes, bag_path=bag_path, log_dir=log_dir,
                    duration=scenario.duration, realtime=realtime, env=env, unset=unset,
                    lockstep_retry=float(scenario.params.get('lockstep_retry', 1.0)),
-                   cmd_vel_topic=absolute(options.cmd_vel_topic),
-                   odom_topic=absolute(options.odom_topic))
+                   cmd_vel_topic=_absolute(options.cmd_vel_topic),
+                   odom_topic=_absolute(options.odom_topic))
