@@ -29,7 +29,7 @@ from unicycle_tracking.run import watcher as watcher_module  # noqa: E402
 from unicycle_tracking.run.plan import RunPlan  # noqa: E402
 from unicycle_tracking.run.watcher import GraphWatcher  # noqa: E402
 
-from rosutil import ros_context  # noqa: E402
+from unicycle_tracking.ros.runner import private_context  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -92,7 +92,7 @@ def test_a_lost_lifecycle_answer_does_not_stall_activation(tmp_path: Path) -> No
     plan = RunPlan(nodes=[], bag_path=None, log_dir=tmp_path, duration=1.0, realtime=False,
                    env={'ROS_DOMAIN_ID': os.environ['ROS_DOMAIN_ID'],
                         'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
-    with ros_context() as ctx:
+    with private_context() as ctx:
         controller = SilentController(ctx)
         watcher = GraphWatcher(plan)
         try:
