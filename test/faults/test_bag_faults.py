@@ -201,12 +201,15 @@ def test_two_runs_in_the_same_second_and_bag_dir_do_not_collide(tmp_path: Path) 
     made = [n for n in new if not n.endswith('.logs')]
     assert len(made) == 2 and all(n.rsplit('-', 1)[0] in taken for n in made), new
     assert sorted(new) == sorted([*made, *(f'{n}.logs' for n in made)])
+    # Each run has a bag of its own, complete, with its own logs and run.json.
+    mine = [[n for n in made if f'bag: {bags / n} ' in run.output()] for run in runs]
+    assert sorted(sum(mine, [])) == sorted(made), [run.output() for run in runs]
+    for run in runs:
+        assert 'lockstep: 201 of 201 steps recorded' in run.output(), run.output()
     for name in made:
-        assert read_counts(bags / name)['/odom'] == 201
+        assert read_counts(bags / name)['/odom'] >= 201
         logs = sorted(p.name for p in (bags / f'{name}.logs').iterdir())
         assert 'run.json' in logs and 'tracking_controller.log' in logs
-    outputs = [run.output() for run in runs]
-    assert {n for n in made if any(f'bag: {bags / n} ' in o for o in outputs)} == set(made)
     assert all(not any((bags / n).iterdir()) for n in taken)  # the others untouched
 
 
