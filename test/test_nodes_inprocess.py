@@ -241,9 +241,13 @@ def test_free_running_loop_converges() -> None:
         ref = ReferenceGenerator(context=ctx, cli_args=scenario_args('straight_test1', *extra))
         stack = NodeStack(ctx, [ref, controller, plant])
         try:
-            stack.spin_for(6.0)
-            law = controller.core.last_step.law
-            assert math.hypot(law.e_x, law.e_y) < 0.05
+            def converged() -> bool:
+                step = controller.core.last_step
+                return step is not None and math.hypot(step.law.e_x, step.law.e_y) < 0.05
+
+            # exp(-1.5 t) from 2.4 m is under 5 cm after 2.6 s of tracking; the deadline
+            # leaves room for a slow start-up on a loaded machine.
+            assert stack.spin_until(converged, 20.0), controller.status().message
             assert controller.commands > 200
         finally:
             stack.close()
