@@ -304,10 +304,11 @@ def test_json_schema(full_bag: Path, capsys: pytest.CaptureFixture[str]) -> None
     assert data['schema_version'] == inspect_module.SCHEMA_VERSION == 1
     top = {'schema_version', 'bag', 'inspected', 'scenario', 'scenario_file', 'gains',
            'gains_source', 'envelope', 'envelope_source', 'mode', 'dt', 'duration',
-           'topics_used', 'tracking', 'bounds', 'health', 'warnings'}
+           'topics_used', 'tracking', 'bounds', 'health', 'end', 'warnings'}
     assert set(data) == top
     doc = inspect_module.__doc__ or ''
-    for key in top | set(data['tracking']) | set(data['bounds']) | set(data['health']):
+    for key in top | set(data['tracking']) | set(data['bounds']) | set(data['health']) \
+            | set(data['end']):
         assert re.search(rf'\b{re.escape(key)}\b', doc), f'{key} is not documented'
     assert set(data['tracking']) == {
         'samples', 'duration', 'settle_5cm', 'settle_1cm', 'settle_etheta', 'max_e', 'iae',

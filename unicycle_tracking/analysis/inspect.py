@@ -45,6 +45,11 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
       'unknown';
     controller: {dropped, non_finite, dropped_by_reason, source} as the controller reported
       them on /tracking/state and /diagnostics (nulls when it did not)}
+- end: {reference_end_t: the last reference sample, stop_t: the first zero command stamped
+  after it (null: none), stop_delay_s: stop_t - reference_end_t, driving_after_end:
+  non-zero commands stamped after the first odometry past the end, moved_after_end_m:
+  odometry path length after the end, odom_after_end: odometry samples after it}; times on
+  the tracking's t axis
 - warnings: [str]
 - outputs: {csv, plots: {name: path}} (only when written)
 """
@@ -494,12 +499,28 @@ class Inspection:
             'bounds': {'s': m['s'], 'within_s': m['within_s'], 'd_positive': m['d_positive'],
                        'first_violation': m['first_violation'], 'start': start},
             'health': self.health,
+            'end': self.end_data(),
             'warnings': list(self.warnings),
         }
         if self.outputs:
             data['outputs'] = self.outputs
         cleaned: dict[str, Any] = _clean(data)
         return cleaned
+
+    def end_data(self) -> dict[str, Any] | None:
+        """Return the end of the run (see the module docstring), or None."""
+        end = self.run.end
+        if end is None:
+            return None
+
+        def t(ns: int | None) -> float | None:
+            return None if ns is None else (ns - self.run.t0_ns) * 1e-9
+
+        return {'reference_end_t': t(end.reference_end_ns), 'stop_t': t(end.stop_ns),
+                'stop_delay_s': None if end.stop_ns is None
+                else (end.stop_ns - end.reference_end_ns) * 1e-9,
+                'driving_after_end': end.driving, 'moved_after_end_m': end.moved,
+                'odom_after_end': end.odom_after}
 
     # -- outputs ---------------------------------------------------------------------------
 
@@ -649,6 +670,10 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     if run.missing_reference:
         warnings.append(f'{run.missing_reference} odometry samples had no reference at their '
                         'stamp and were skipped')
+    end = run.end
+    if end is not None and end.odom_after and end.stop_ns is None:
+        warnings.append(f'no zero command after the reference ended; the robot moved '
+                        f'{end.moved:.3f} m after it (odometry)')
     if health['odom_non_finite']:
         warnings.append(f"{health['odom_non_finite']} odometry poses were not finite and were "
                         'skipped')
@@ -668,6 +693,20 @@ def _n(value: Any, fmt: str = '.4f', unit: str = '') -> str:
 
 def _when(value: float | None) -> str:
     return 'never' if value is None else f'{value:.2f} s'
+
+
+def _end_line(end: dict[str, Any]) -> str:
+    line = f"end       the reference ended at t = {end['reference_end_t']:.2f} s"
+    if not end['odom_after_end']:
+        return line + ' (no odometry after it)'
+    if end['stop_t'] is not None:
+        line += (f"; zero commanded at t = {end['stop_t']:.3f} s "
+                 f"({end['stop_delay_s'] * 1e3:.0f} ms later)")
+    else:
+        line += '; NO zero command after it'
+    if end['driving_after_end']:
+        line += f" ({end['driving_after_end']} non-zero commands after it)"
+    return line + f"; the robot moved {end['moved_after_end_m']:.3f} m after the end (odometry)"
 
 
 def format_table(data: dict[str, Any]) -> str:
@@ -743,6 +782,9 @@ def format_table(data: dict[str, Any]) -> str:
         reasons = ', '.join(f'{k} {n}' for k, n in c['dropped_by_reason'].items() if n)
         lines.append(f"  controller reported {c['dropped']} dropped inputs "
                      f"({c['non_finite']} non-finite){'; ' + reasons if reasons else ''}")
+    end = data.get('end')
+    if end is not None:
+        lines += ['', _end_line(end)]
     for warning in data['warnings']:
         lines.append(f'warning: {warning}')
     for path in data.get('outputs', {}).get('plots', {}).values():

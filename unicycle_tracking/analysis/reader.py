@@ -23,7 +23,7 @@ from ..core.law import Gains, cascade_law, tracking_error
 from ..core.profiles import ReferenceSample
 from ..core.simulator import SimResult
 
-__all__ = ['BagReadError', 'RunData', 'TopicNames', 'load_run']
+__all__ = ['BagReadError', 'EndOfRun', 'RunData', 'TopicNames', 'end_of_run', 'load_run']
 
 
 class BagReadError(CoreError):
@@ -51,6 +51,51 @@ class RunData:
     missing_reference: int = 0
     dropped_reported: int = 0
     warnings: list[str] = field(default_factory=list)
+    end: EndOfRun | None = None
+
+
+@dataclass(frozen=True)
+class EndOfRun:
+    """What happened after the last reference sample (the end of the trajectory).
+
+    Stamps in ns. stop_ns: the first zero command stamped after the end (None: none was);
+    driving: non-zero commands stamped after the first odometry past the end (the command
+    answering the last odometry before the end may be stamped after the end);
+    moved: odometry path length after the end (m), from the pose interpolated at the end.
+    """
+
+    reference_end_ns: int
+    stop_ns: int | None
+    driving: int
+    moved: float
+    odom_after: int
+
+
+def end_of_run(odom: list[tuple[int, float, float, float, int]], reference_end_ns: int,
+               cmds: list[tuple[int, float, float, int]]) -> EndOfRun:
+    """Measure the stop after the end of the reference from odometry and commands (sorted)."""
+    after = [c for c in cmds if c[0] > reference_end_ns]
+    stop = next((c[0] for c in after if c[1] == 0.0 and c[2] == 0.0), None)
+    first_odom = next((o[0] for o in odom if o[0] > reference_end_ns), None)
+    driving = 0 if first_odom is None else sum(
+        1 for c in after if c[0] > first_odom and (c[1], c[2]) != (0.0, 0.0))
+    points: list[tuple[float, float]] = []
+    count = 0
+    previous = None
+    for stamp, x, y, _, _ in odom:
+        if not (math.isfinite(x) and math.isfinite(y)):
+            continue
+        if stamp > reference_end_ns:
+            if not points and previous is not None:
+                s = (reference_end_ns - previous[0]) / (stamp - previous[0])
+                points.append((previous[1] + s * (x - previous[1]),
+                               previous[2] + s * (y - previous[2])))
+            points.append((x, y))
+            count += 1
+        else:
+            previous = (stamp, x, y)
+    moved = sum(math.dist(a, b) for a, b in zip(points, points[1:]))
+    return EndOfRun(reference_end_ns, stop, driving, moved, count)
 
 
 def _stamp(msg: Any) -> int:
@@ -175,4 +220,5 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     rows = [((stamp - t0) * 1e-9, *rest) for stamp, *rest in rows]
     return RunData(result=SimResult.from_rows(rows), t0_ns=t0, topics=topics,
                    latencies=np.asarray(latencies, dtype=float) * 1e-9,
-                   missing_reference=missing_ref, dropped_reported=dropped)
+                   missing_reference=missing_ref, dropped_reported=dropped,
+                   end=end_of_run(odom, max(refs), cmds))

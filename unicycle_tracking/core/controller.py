@@ -6,6 +6,9 @@ messages; everything it decides is decided here, so it is tested without rclpy.
 Inputs are checked in this order, and a rejected message is counted by reason and dropped:
 `non_finite` (NaN or Inf anywhere), `quaternion` (norm off 1 by more than 1e-3),
 `duplicate` (stamp equal to the last accepted one), `out_of_order` (older stamp).
+
+Past the end of the trajectory the controller stops or holds the final pose (core.ending);
+`set_trajectory` tells it where the current trajectory ends.
 """
 
 from __future__ import annotations
@@ -16,9 +19,10 @@ import math
 from typing import NamedTuple
 
 from .alignment import ReferenceBuffer
+from .ending import EndConfig, Phase, hold_command
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
-from .monitor import BoundMonitor, MonitorStatus
+from .monitor import OK, WARN, BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
 
 __all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'quaternion_yaw']
@@ -79,13 +83,23 @@ class CommandLimits:
 
 
 class ControlStep(NamedTuple):
-    """One control decision: the command to send and what it came from."""
+    """One control decision: the command to send and what it came from.
+
+    phase is core.ending.Phase: 'track' (law is the cascade law's output), 'hold' (law holds
+    the error to the final pose in e_x, e_y, e_theta, NaN elsewhere) or 'stop' (zero; law is
+    all NaN).
+    """
 
     stamp_ns: int
     v: float
     omega: float
     law: LawOutput
     saturated: str
+    phase: str = Phase.TRACK
+
+
+_NAN = math.nan
+_NO_LAW = LawOutput(0.0, 0.0, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, False)
 
 
 class TrackingCore:
@@ -100,9 +114,11 @@ class TrackingCore:
         limits: CommandLimits | None = None,
         exact_alignment: bool = False,
         max_extrapolation: float = 0.1,
+        end: EndConfig | None = None,
     ) -> None:
         self.gains = gains
         self.limits = limits or CommandLimits()
+        self.end = end or EndConfig()
         self.monitor = BoundMonitor(gains, envelope, q1_factor=q1_factor)
         self.references = ReferenceBuffer(max_extrapolation=max_extrapolation)
         self.exact_alignment = exact_alignment
@@ -118,6 +134,16 @@ class TrackingCore:
         self._last_ref_stamp: int | None = None
         self._anchor_pending = False
         self.anchor: tuple[float, float, float, float, float] | None = None
+        self._max_extrapolation_ns = round(max_extrapolation * 1e9)
+        # The end of the trajectory (core.ending): where it ends (None: not announced), the
+        # phase, and when the end was reached and the stop commanded (stamps, ns).
+        self.trajectory_end_ns: int | None = None
+        self.phase = Phase.TRACK
+        self.end_reason = ''
+        self.ended_ns: int | None = None
+        self.stopped_ns: int | None = None
+        self._phase_since = 0
+        self._goal: tuple[float, float, float] | None = None
 
     # -- configuration -------------------------------------------------------------------
 
@@ -150,6 +176,10 @@ class TrackingCore:
         """Switch to new gains; the bounds are recomputed."""
         self.gains = gains
         self.monitor.set_gains(gains)
+
+    def set_trajectory(self, end_ns: int | None) -> None:
+        """Take the end stamp of the current trajectory (None: not announced)."""
+        self.trajectory_end_ns = end_ns
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -232,39 +262,124 @@ class TrackingCore:
 
         Returns None when there is no odometry yet, no reference at that stamp, or the step
         for this odometry stamp was already computed. `stamp_ns` stamps the command (the
-        odometry's stamp when None, as lockstep needs).
+        odometry's stamp when None, as lockstep needs). Past the end of the trajectory the
+        step is the end behaviour's (see core.ending), and None once its zero hold is over.
         """
         if self.odom is None:
             return None
         odom_stamp, x, y, theta = self.odom
         if self._last_odom_used == odom_stamp:
             return None
+        command_stamp = odom_stamp if stamp_ns is None else stamp_ns
+        if self.phase != Phase.TRACK and odom_stamp <= self._phase_since:
+            return None  # odometry from before the end was noticed (end_due)
+        ended = self._end_reason(odom_stamp)
+        if ended:
+            return self._end_step(odom_stamp, command_stamp, ended, odom_stamp)
         ref = self.references.at(odom_stamp, exact=self.exact_alignment)
         if ref is None:
             return None
+        if self.phase != Phase.TRACK:
+            self._resume()
         e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
         out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
                           self.gains.k_e, self.gains.k_mu)
         self.monitor.update(ref.t, out)
-        command_stamp = odom_stamp if stamp_ns is None else stamp_ns
         v, omega, saturated = out.v, out.omega, ''
         if not (math.isfinite(v) and math.isfinite(omega)):
             self.dropped['output:non_finite'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
         elif self.limits.active:
-            previous = None
-            dt = 0.0
-            if self.sent is not None:
-                previous = (self.sent[1], self.sent[2])
-                dt = (command_stamp - self.sent[0]) * 1e-9
-            v, omega, saturated = self.limits.apply(v, omega, previous, dt)
-            if saturated and previous is not None:
-                self.saturated_time += max(0.0, dt)
-        step = ControlStep(command_stamp, v, omega, out, saturated)
+            v, omega, saturated = self._limit(v, omega, command_stamp)
+        return self._step(ControlStep(command_stamp, v, omega, out, saturated), odom_stamp)
+
+    def _limit(self, v: float, omega: float, command_stamp: int) -> tuple[float, float, str]:
+        previous = None
+        dt = 0.0
+        if self.sent is not None:
+            previous = (self.sent[1], self.sent[2])
+            dt = (command_stamp - self.sent[0]) * 1e-9
+        v, omega, saturated = self.limits.apply(v, omega, previous, dt)
+        if saturated and previous is not None:
+            self.saturated_time += max(0.0, dt)
+        return v, omega, saturated
+
+    def _step(self, step: ControlStep, odom_stamp: int | None) -> ControlStep:
         self.last_step = step
-        self.sent = (command_stamp, v, omega)
-        self._last_odom_used = odom_stamp
+        self.sent = (step.stamp_ns, step.v, step.omega)
+        if odom_stamp is not None:
+            self._last_odom_used = odom_stamp
         return step
+
+    def end_due(self, now_ns: int) -> ControlStep | None:
+        """Return the end behaviour's first step if the announced end has passed by now_ns.
+
+        Free-running, the controller calls this between odometry messages (every few ms), so
+        that it stops at the end itself rather than at the next odometry past it.
+        """
+        end = self.trajectory_end_ns
+        if self.phase != Phase.TRACK or end is None or now_ns <= end or self.odom is None:
+            return None
+        return self._end_step(now_ns, now_ns, 'complete', None)
+
+    # -- the end of the trajectory (core.ending) -------------------------------------------
+
+    def _end_reason(self, odom_stamp: int) -> str:
+        """Return 'complete' or 'lost' if the trajectory has ended at odom_stamp, else ''."""
+        end = self.trajectory_end_ns
+        if end is not None and odom_stamp > end:
+            return 'complete'
+        latest = self.references.latest_stamp
+        if not self.exact_alignment and latest is not None \
+                and odom_stamp - latest > self._max_extrapolation_ns:
+            return 'lost'
+        return ''
+
+    def _end_step(self, at_ns: int, command_stamp: int, reason: str,
+                  odom_stamp: int | None) -> ControlStep | None:
+        """Decide the step past the end at time at_ns (the odometry's stamp, or now)."""
+        if self.phase == Phase.TRACK:
+            latest = self.references.latest_stamp
+            self.end_reason = reason
+            self.ended_ns = self.trajectory_end_ns if reason == 'complete' else latest
+            self._phase_since = at_ns
+            self._goal = None
+            last = self.references.at(latest) if latest is not None else None
+            if self.end.behavior == 'hold' and last is not None and self.odom is not None:
+                self.phase = Phase.HOLD
+                self._goal = (last.x, last.y, last.theta)
+            else:
+                self.phase = Phase.STOP
+        if self.phase == Phase.HOLD and \
+                (at_ns - self._phase_since) * 1e-9 >= self.end.hold_time:
+            self.phase, self._phase_since = Phase.STOP, at_ns
+        if self.phase == Phase.STOP and self.stopped_ns is not None \
+                and (at_ns - self._phase_since) * 1e-9 > self.end.zero_time:
+            self.phase = Phase.DONE
+        if self.phase == Phase.DONE:
+            return None
+        if self.phase == Phase.HOLD and self._goal is not None and self.odom is not None:
+            _, x, y, theta = self.odom
+            v, omega, e_x, e_y, e_theta = hold_command(x, y, theta, self._goal,
+                                                       self.gains.k_e, self.gains.k_mu)
+            law = _NO_LAW._replace(v=v, omega=omega, e_x=e_x, e_y=e_y, e_theta=e_theta)
+            saturated = ''
+            if self.limits.active:
+                v, omega, saturated = self._limit(v, omega, command_stamp)
+            return self._step(ControlStep(command_stamp, v, omega, law, saturated, Phase.HOLD),
+                              odom_stamp)
+        if self.stopped_ns is None:
+            self.stopped_ns = command_stamp
+        return self._step(ControlStep(command_stamp, 0.0, 0.0, _NO_LAW, '', Phase.STOP),
+                          odom_stamp)
+
+    def _resume(self) -> None:
+        """Track again (a trajectory covers the odometry); check its start anew."""
+        self.phase = Phase.TRACK
+        self.end_reason = ''
+        self.ended_ns = self.stopped_ns = None
+        self._goal = None
+        self.monitor.start = None
 
     def note_stop(self, stamp_ns: int) -> None:
         """Record that a zero command went out (activation, watchdog, deactivation).
@@ -284,4 +399,37 @@ class TrackingCore:
         status = self.monitor.status(stale=stale, dropped=self.dropped_total, saturated=saturated)
         status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
-        return status
+        status.values['phase'] = self.phase
+        if self.phase == Phase.TRACK:
+            return status
+        return self._end_status(status)
+
+    def end_message(self) -> str:
+        """Return the one-line report of the end of the trajectory ('' while tracking)."""
+        if self.phase == Phase.TRACK:
+            return ''
+        at = f't = {self.ended_ns * 1e-9:.2f} s' if self.ended_ns is not None else 'its end'
+        if self.end_reason == 'lost':
+            what = f'reference lost: no sample since {at}'
+        else:
+            what = f'trajectory complete at {at}'
+        if self.phase == Phase.HOLD:
+            return f'{what}; holding the final pose for {self.end.hold_time:g} s'
+        stop = f' since t = {self.stopped_ns * 1e-9:.2f} s' if self.stopped_ns is not None else ''
+        return f'{what}; commanding zero{stop}' if self.phase == Phase.STOP else \
+            f'{what}; stopped{stop}'
+
+    def _end_status(self, status: MonitorStatus) -> MonitorStatus:
+        values = dict(status.values)
+        values['trajectory'] = 'lost' if self.end_reason == 'lost' else 'complete'
+        if self.ended_ns is not None:
+            values['trajectory_end_ns'] = str(self.ended_ns)
+        if self.stopped_ns is not None:
+            values['stopped_ns'] = str(self.stopped_ns)
+        end_level = WARN if self.end_reason == 'lost' else OK
+        message = self.end_message()
+        if status.level > end_level:  # e.g. stale odometry: that comes first
+            message = f'{status.message}; {message}'
+        elif status.level > OK:
+            values['also'] = '; '.join(v for v in (status.message, values.get('also')) if v)
+        return MonitorStatus(max(status.level, end_level), message, values)

@@ -4,6 +4,10 @@ This is the ROS-free model behind the `diff_drive_base` node, the realistic sibl
 ideal unicycle (15) of `kinematic_plant`. It behaves like a small robot driven through
 ros2_control's diff_drive_controller:
 
+0. Speed limiter. With `accel_max` / `alpha_max` the commanded (v, omega) is rate-limited
+   first, sub-step by sub-step, as diff_drive_controller's speed limiter does
+   (linear.x.max_acceleration, angular.z.max_acceleration); inf (the default) passes the
+   command through unchanged.
 1. Command -> wheel targets. (v, omega) becomes the wheel speeds
    w_R = (v + omega b/2) / r, w_L = (v - omega b/2) / r (rad/s). When one exceeds
    `wheel_speed_max`, both are scaled by the same factor, which keeps the curvature
@@ -100,6 +104,7 @@ class DiffDriveConfig:
 
     wheel_radius r (m) and wheel_separation b (m, between the wheel contact points);
     wheel_speed_max: limit on each wheel's |speed| (rad/s; inf for none);
+    accel_max, alpha_max: limits on the commanded |dv/dt| (m/s^2), |domega/dt| (rad/s^2);
     motor_time_constant tau (s) of each wheel's first-order lag (0: ideal motor);
     ticks_per_rev: encoder resolution (0: no quantisation);
     encoder_noise: std (rad) of each wheel's measurement error increment per sub-step;
@@ -110,6 +115,8 @@ class DiffDriveConfig:
     wheel_radius: float = 0.05
     wheel_separation: float = 0.3
     wheel_speed_max: float = 50.0
+    accel_max: float = math.inf
+    alpha_max: float = math.inf
     motor_time_constant: float = 0.05
     ticks_per_rev: int = 4096
     encoder_noise: float = 0.0
@@ -122,6 +129,8 @@ class DiffDriveConfig:
         _positive('wheel_radius', self.wheel_radius)
         _positive('wheel_separation', self.wheel_separation)
         _positive('wheel_speed_max', self.wheel_speed_max, allow_inf=True)
+        _positive('accel_max', self.accel_max, allow_inf=True)
+        _positive('alpha_max', self.alpha_max, allow_inf=True)
         _non_negative('motor_time_constant', self.motor_time_constant)
         _integer('ticks_per_rev', self.ticks_per_rev, 0)
         _non_negative('encoder_noise', self.encoder_noise)
@@ -200,6 +209,7 @@ class DiffDriveModel:
         self.measured_angle = [0.0, 0.0]
         self.reading = [0.0, 0.0]
         self.target = (0.0, 0.0)
+        self.command = (0.0, 0.0)  # the command after the speed limiter
         # True pose and twist, odometry pose and velocity estimate.
         self.x, self.y, self.theta = float(x), float(y), float(theta)
         self.v = 0.0
@@ -294,6 +304,16 @@ class DiffDriveModel:
         if duration == 0.0:
             return 0
         count = max(1, math.ceil(duration / max_step - 1e-9))
+        h = duration / count
         for _ in range(count):
-            self.step(v, omega, duration / count)
+            self.command = (self._ramp(self.command[0], v, self.config.accel_max * h),
+                            self._ramp(self.command[1], omega, self.config.alpha_max * h))
+            self.step(*self.command, h)
         return count
+
+    @staticmethod
+    def _ramp(current: float, target: float, max_change: float) -> float:
+        """Return target, or current moved towards it by at most max_change."""
+        if abs(target - current) <= max_change:
+            return target
+        return current + math.copysign(max_change, target - current)

@@ -163,6 +163,17 @@ _SPECS = [
     ParamSpec('limits.accel_max', 'double', INF, 'limit on |dv/dt| (m/s^2; inf = none)', 0.0, INF),
     ParamSpec('limits.alpha_max', 'double', INF, 'limit on |domega/dt| (rad/s^2; inf = none)',
               0.0, INF),
+    # The end of the trajectory (core/ending.py).
+    ParamSpec('end_behavior', 'string', 'stop',
+              'past the end of the trajectory: stop (command zero) or hold (regulate to the '
+              'final reference pose for end_hold_time, then stop)', read_only=True,
+              choices=('stop', 'hold')),
+    ParamSpec('end_hold_time', 'double', 2.0,
+              'end_behavior hold: how long to regulate to the final pose (s)', 0.0, 1e6,
+              read_only=True),
+    ParamSpec('end_zero_time', 'double', 1.0,
+              'after the stop, zero is published this long (s), then the controller is silent',
+              0.0, 1e6, read_only=True),
     # --- diff_drive_base: the realistic base (core/diffdrive.py; realtime only) ---------------
     ParamSpec('base.wheel_radius', 'double', 0.05, 'base: wheel radius r (m)', 1e-4, 10.0,
               read_only=True),
@@ -172,6 +183,12 @@ _SPECS = [
     ParamSpec('base.wheel_speed_max', 'double', 50.0,
               'base: limit on each |wheel speed| (rad/s; inf = none); both wheels are scaled '
               'together, keeping the curvature', 1e-3, INF, read_only=True),
+    ParamSpec('base.accel_max', 'double', INF,
+              "base: limit on the commanded |dv/dt| (m/s^2; inf = none), as diff_drive_"
+              "controller's linear.x.max_acceleration", 1e-3, INF, read_only=True),
+    ParamSpec('base.alpha_max', 'double', INF,
+              'base: limit on the commanded |domega/dt| (rad/s^2; inf = none), as '
+              'angular.z.max_acceleration', 1e-3, INF, read_only=True),
     ParamSpec('base.motor_time_constant', 'double', 0.05,
               'base: first-order lag tau of each wheel speed (s; 0 = ideal motor)', 0.0, 10.0,
               read_only=True),

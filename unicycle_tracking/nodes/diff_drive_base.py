@@ -1,7 +1,8 @@
 """diff_drive_base: a realistic differential-drive base, as driven by diff_drive_controller.
 
 The realistic sibling of kinematic_plant, in real time only (the node clock). The physics is
-core.diffdrive: wheel-speed limit, first-order motor lag, exact arcs of the true pose,
+core.diffdrive: optional acceleration limits on the command, wheel-speed limit, first-order
+motor lag, exact arcs of the true pose,
 quantised (and optionally noisy) encoders, and odometry dead-reckoned from them, so the
 odometry drifts from the true pose.
 
@@ -72,6 +73,7 @@ class DiffDriveBase(Node):
                 wheel_radius=p('base.wheel_radius'),
                 wheel_separation=p('base.wheel_separation'),
                 wheel_speed_max=p('base.wheel_speed_max'),
+                accel_max=p('base.accel_max'), alpha_max=p('base.alpha_max'),
                 motor_time_constant=p('base.motor_time_constant'),
                 ticks_per_rev=p('base.encoder_ticks'), encoder_noise=p('base.encoder_noise'),
                 seed=p('base.seed'), velocity_window=p('base.velocity_window'),

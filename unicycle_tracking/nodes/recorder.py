@@ -38,7 +38,7 @@ __all__ = ['ALL_TOPICS', 'DEFAULT_TOPICS', 'Recorder', 'RecorderError', 'main']
 # The stack's topics, recorded by default (relative names resolve in the node's namespace).
 DEFAULT_TOPICS: tuple[str, ...] = (
     'reference', 'reference/accel', 'odom', 'cmd_vel', '/clock', '/diagnostics',
-    'tracking/state', 'tracking/error',
+    'tracking/state', 'tracking/error', 'reference_path',
 )
 # ``topics: ['all']`` records every (non-hidden) topic, re-checking the graph periodically.
 ALL_TOPICS = 'all'

@@ -4,7 +4,9 @@ Publishes
 - `reference` (nav_msgs/Odometry): pose in `odom_frame_id`, twist (v_r, omega_r) in the
   reference's own frame (child_frame_id `reference`);
 - `reference/accel` (geometry_msgs/AccelStamped): accel.linear.x = v_r', accel.angular.z =
-  omega_r', with the same stamp, for the controller's analytic alpha'.
+  omega_r', with the same stamp, for the controller's analytic alpha';
+- `reference_path` (nav_msgs/Path, latched): the current trajectory (core.trajectory), whose
+  last pose is where the reference ends: the controller stops there.
 Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time).
 Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time t = 0
 is the moment the controller (`start_with`, a lifecycle node) is active, so the robot is
@@ -19,17 +21,19 @@ from typing import Any, Sequence
 from geometry_msgs.msg import AccelStamped
 from lifecycle_msgs.msg import State
 from lifecycle_msgs.srv import GetState
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from ..core.scenario import profile_from_params
+from ..core.trajectory import Segment, Timeline, duration_ns
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
-from ..ros.qos import control_qos
+from ..ros.qos import LATCHED_QOS, control_qos
 from ..ros.runner import Ticker, run_node
+from ..ros.trajectory_msgs import path_message
 
 __all__ = ['ReferenceGenerator', 'main']
 
@@ -56,7 +60,11 @@ class ReferenceGenerator(Node):
         self.tickers: list[Ticker] = []
         self.start_ns: int | None = None
         self.published = 0
+        self.timeline = Timeline()
+        self.path_pub = self.create_publisher(Path, 'reference_path', LATCHED_QOS)
+        self._path_key: tuple[int, int] | None = None
         if self.mode == 'lockstep':
+            self._start_profile(0)  # profile time = sim time
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
             self.create_subscription(Clock, '/clock', self._on_clock, qos, raw=True)
@@ -68,22 +76,45 @@ class ReferenceGenerator(Node):
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None
 
-    def _publish(self, stamp_ns: int, t: float) -> None:
-        ref = self.profile.sample(t)
-        half = 0.5 * ref.theta
-        self.reference_pub.publish(self.reference_codec.encode(
-            stamp_ns, ref.x, ref.y, math.sin(half), math.cos(half), ref.v, ref.omega))
-        self.accel_pub.publish(self.accel_codec.encode(stamp_ns, ref.dv, ref.domega))
-        self.published += 1
-
     def _on_clock(self, data: bytes) -> None:
         try:
             stamp_ns = decode_clock(data)
         except CdrError:
             return
-        t = stamp_ns * 1e-9
-        if t <= self.duration + 1e-9:
-            self._publish(stamp_ns, t)
+        self._publish_at(stamp_ns)
+
+    # -- the timeline (core.trajectory) ----------------------------------------------------
+
+    def _start_profile(self, start_ns: int) -> None:
+        """Put the scenario's profile on the timeline from start_ns for `duration`."""
+        self.timeline.replace(Segment(start_ns, start_ns + duration_ns(self.duration),
+                                      self.profile, label='scenario profile'))
+        self._publish_path(start_ns)
+
+    def _publish_at(self, stamp_ns: int) -> None:
+        """Publish the timeline's sample at stamp_ns, if a trajectory plays then."""
+        segment = self.timeline.segment_at(stamp_ns)
+        if segment is None:
+            return
+        if self._path_key != (self.timeline.version, self._stretch_start(stamp_ns)):
+            self._publish_path(stamp_ns)  # a new stretch begins after a pause
+        sample = segment.sample(stamp_ns)
+        half = 0.5 * sample.theta
+        self.reference_pub.publish(self.reference_codec.encode(
+            stamp_ns, sample.x, sample.y, math.sin(half), math.cos(half), sample.v,
+            sample.omega))
+        self.accel_pub.publish(self.accel_codec.encode(stamp_ns, sample.dv, sample.domega))
+        self.published += 1
+
+    def _stretch_start(self, stamp_ns: int) -> int:
+        stretch = self.timeline.stretch(stamp_ns)
+        return stretch[0].start_ns if stretch else -1
+
+    def _publish_path(self, stamp_ns: int) -> None:
+        """Publish the current stretch of the timeline on reference_path (latched)."""
+        self._path_key = (self.timeline.version, self._stretch_start(stamp_ns))
+        header_ns, poses = self.timeline.path(stamp_ns)
+        self.path_pub.publish(path_message(self.frame_id, header_ns, poses))
 
     def _ready_to_start(self) -> bool:
         """Whether the controller is active (or, without start_with, listening)."""
@@ -108,9 +139,8 @@ class ReferenceGenerator(Node):
                 return
             self.start_ns = now_ns
             self.get_logger().info('realtime: the reference starts now (t = 0)')
-        t = (now_ns - self.start_ns) * 1e-9
-        if t <= self.duration:
-            self._publish(now_ns, t)
+            self._start_profile(now_ns)
+        self._publish_at(now_ns)
 
 
 def main(args: Sequence[str] | None = None) -> int:

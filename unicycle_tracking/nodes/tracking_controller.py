@@ -12,6 +12,10 @@ Lockstep mode: it answers each odometry stamp with the command for exactly that 
 soon as the reference sample of that stamp is there. Realtime mode: on each odometry (or at
 `control_rate`), with the reference aligned to the odometry's stamp (core.alignment); it
 stops the robot when odometry is older than `odom_timeout`.
+Past the end of the trajectory (the last pose of the latched `reference_path`, nav_msgs/Path,
+which the reference generator publishes; or, free-running, no reference sample for 0.1 s)
+it commands zero, or with `end_behavior: hold` regulates to the final pose first, publishes
+zero for `end_zero_time`, and reports "trajectory complete" (core.ending).
 """
 
 from __future__ import annotations
@@ -22,13 +26,14 @@ from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
 from ..core.controller import CommandLimits, ControlStep, TrackingCore
+from ..core.ending import EndConfig, Phase
 from ..core.errors import CoreError
 from ..core.law import Gains
 from ..core.monitor import ERROR, MonitorStatus
@@ -36,9 +41,9 @@ from ..core.scenario import scenario_from_params
 from ..ros.cdr import (
     CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
     decode_accel_stamped, encode_twist)
-from ..ros.conversions import STATE_FIELDS, ns_to_time
+from ..ros.conversions import STATE_FIELDS, ns_to_time, time_to_ns
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
-from ..ros.qos import STATE_QOS, control_qos
+from ..ros.qos import LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.runner import Ticker, run_node
 
 __all__ = ['TrackingController', 'main']
@@ -48,12 +53,17 @@ _OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
         'cmd_vel_type', 'base_frame_id', 'control_trigger', 'control_rate', 'odom_timeout',
         'autostart', 'anchor_to_robot', 'publish_state', 'limits.v_max', 'limits.omega_max',
         'limits.accel_max', 'limits.alpha_max')
+# The end of the trajectory (core.ending).
+_END = ('end_behavior', 'end_hold_time', 'end_zero_time')
+# Free-running: how often the controller checks whether the announced end has passed, so that
+# it stops at the end itself rather than at the next odometry after it (s).
+END_CHECK_PERIOD = 0.005
 
 
 class TrackingController(LifecycleNode):
     """Thin ROS wrapper over core.controller.TrackingCore."""
 
-    PARAMETERS = (*profile_parameter_names(), *_OWN)
+    PARAMETERS = (*profile_parameter_names(), *_OWN, *_END)
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('tracking_controller', **kwargs)
@@ -71,14 +81,18 @@ class TrackingController(LifecycleNode):
             q1_factor=float(params.get('monitor.q1_factor', 1.0)),
             limits=CommandLimits(*(float(params.get(f'limits.{n}', float('inf')))
                                    for n in ('v_max', 'omega_max', 'accel_max', 'alpha_max'))),
-            exact_alignment=self.mode == 'lockstep')
+            exact_alignment=self.mode == 'lockstep',
+            end=EndConfig(str(params.get('end_behavior', 'stop')),
+                          float(params.get('end_hold_time', 2.0)),
+                          float(params.get('end_zero_time', 1.0))))
+        self._phase_seen = Phase.TRACK
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
         self.active = False
         self.odom_received = -float('inf')  # steady time of the last accepted odometry
         self.stale = ''
         self.last_level = -1
-        self._level_key: tuple[bool, ...] | None = None  # see _report_if_changed
+        self._level_key: tuple[object, ...] | None = None  # see _report_if_changed
         self._key_level = -1
         self.commands = 0
         qos = control_qos(self.mode)
@@ -96,10 +110,12 @@ class TrackingController(LifecycleNode):
                                  raw=True)
         self.create_subscription(AccelStamped, 'reference/accel', self._on_accel, qos,
                                  raw=True)
+        self.create_subscription(Path, 'reference_path', self._on_reference_path, LATCHED_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.tickers = [Ticker(1.0, self._publish_diagnostics)]
         if self.mode != 'lockstep':
             self.tickers.append(Ticker(0.05, self._watchdog))
+            self.tickers.append(Ticker(END_CHECK_PERIOD, self._check_end))
             if params.get('control_trigger', 'odom') == 'timer':
                 self.tickers.append(Ticker(1.0 / float(params.get('control_rate', 50.0)),
                                            self._control))
@@ -186,6 +202,15 @@ class TrackingController(LifecycleNode):
         if self.mode == 'lockstep':
             self._control()
 
+    def _on_reference_path(self, msg: Path) -> None:
+        # The end of the current trajectory: its last pose; an empty path ends at its stamp.
+        stamp = msg.poses[-1].header.stamp if msg.poses else msg.header.stamp
+        end_ns = time_to_ns(stamp)
+        if end_ns != self.core.trajectory_end_ns:
+            self.get_logger().info(f'trajectory of {len(msg.poses)} poses, ending at '
+                                   f't = {end_ns * 1e-9:.2f} s')
+        self.core.set_trajectory(end_ns)
+
     # -- control ---------------------------------------------------------------------------
 
     def _control(self) -> None:
@@ -193,8 +218,33 @@ class TrackingController(LifecycleNode):
             return
         stamp = None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
         step = self.core.compute(stamp)
+        if self.core.phase != self._phase_seen:
+            self._on_phase_change()
         if step is not None:
             self._send(step)
+
+    def _check_end(self) -> None:
+        if not self.active or self.stale:
+            return
+        step = self.core.end_due(self.get_clock().now().nanoseconds)
+        if step is not None:
+            self._on_phase_change()
+            self._send(step)
+
+    def _on_phase_change(self) -> None:
+        """Log the end of the trajectory (and a resumption), and report it at once."""
+        phase, self._phase_seen = self.core.phase, self.core.phase
+        logger = self.get_logger()
+        if phase == Phase.TRACK:
+            logger.info('a trajectory covers the odometry again: tracking')
+        elif phase == Phase.DONE:
+            logger.info(f'{self.core.end_message()}; zero hold over: silent until a new '
+                        'trajectory')
+        elif self.core.end_reason == 'lost':
+            logger.warning(self.core.end_message())
+        else:
+            logger.info(self.core.end_message())
+        self._publish_diagnostics()
 
     def _command(self, v: float, omega: float, stamp_ns: int) -> bytes:
         if self.stamped:
@@ -204,7 +254,7 @@ class TrackingController(LifecycleNode):
     def _send(self, step: ControlStep) -> None:
         self.cmd_pub.publish(self._command(step.v, step.omega, step.stamp_ns))
         self.commands += 1
-        if self.publish_state:
+        if self.publish_state and step.phase == Phase.TRACK:
             law = step.law
             odom_stamp = self.core.odom[0] if self.core.odom else step.stamp_ns
             self.error_pub.publish(self.error_codec.encode(odom_stamp, law.e_x, law.e_y,
@@ -283,7 +333,7 @@ class TrackingController(LifecycleNode):
         step = core.last_step
         key = (bool(self.stale), monitor.samples > 0, monitor.d_ok, monitor.s_ok,
                monitor.start is None, bool(step.saturated) if step is not None else False,
-               core.dropped_total > 0)
+               core.dropped_total > 0, core.phase)
         if key == self._level_key and self.last_level == self._key_level:
             return
         status = self.status()

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ['CONTROL_QOS', 'STATE_QOS', 'control_qos']
+__all__ = ['CONTROL_QOS', 'LATCHED_QOS', 'STATE_QOS', 'control_qos']
 
 # Realtime: reliable, keep-last 10. A real base's 50-100 Hz odometry never queues more, and
 # a deeper queue would only deliver stale commands late.
@@ -24,3 +24,9 @@ STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 def control_qos(mode: str) -> QoSProfile:
     """Return the QoS of odom, reference, cmd_vel and /clock for a mode."""
     return _LOCKSTEP if mode == 'lockstep' else _REALTIME
+
+# reference_path: latched (transient local), so that RViz, Foxglove and the controller get the
+# current trajectory whenever they join.
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -1,0 +1,123 @@
+"""`inspect` on bags like a real base's: the stop after the end, topics, early odometry.
+
+The bags are written by hand with BagWriter: a reference along the x axis at 1 m/s from
+t = 0 to 2 s (100 Hz), odometry at 50 Hz that starts 1 s before the reference (the robot at
+rest before activation), follows the reference exactly, and after the end brakes at 2 m/s^2
+(x = 2 + s - s^2 for s = t - 2 up to 0.5 s: 0.25 m), and commands stamped 4 ms after each
+odometry, zero from the first one after the end. Expected numbers follow from that by hand.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from rosbags.typesys import Stores, get_typestore
+
+from unicycle_tracking.analysis.inspect import inspect_bag
+from unicycle_tracking.bag import BagWriter
+from unicycle_tracking.cli import main
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+T = TS.types
+S = 1_000_000_000
+T0 = 1_700_000_000 * S  # wall-clock stamps, as a real base's
+ODOM = 'nav_msgs/msg/Odometry'
+TWIST = 'geometry_msgs/msg/TwistStamped'
+
+
+def _time(ns: int) -> Any:
+    return T['builtin_interfaces/msg/Time'](sec=ns // S, nanosec=ns % S)
+
+
+def _header(ns: int, frame: str = 'odom') -> Any:
+    return T['std_msgs/msg/Header'](stamp=_time(ns), frame_id=frame)
+
+
+def _vec(x: float = 0.0, z: float = 0.0) -> Any:
+    return T['geometry_msgs/msg/Vector3'](x=x, y=0.0, z=z)
+
+
+def odometry(ns: int, x: float, v: float) -> Any:
+    pose = T['geometry_msgs/msg/Pose'](
+        position=T['geometry_msgs/msg/Point'](x=x, y=0.0, z=0.0),
+        orientation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0))
+    twist = T['geometry_msgs/msg/Twist'](linear=_vec(v), angular=_vec())
+    return T[ODOM](
+        header=_header(ns), child_frame_id='base_link',
+        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=pose, covariance=np.zeros(36)),
+        twist=T['geometry_msgs/msg/TwistWithCovariance'](twist=twist, covariance=np.zeros(36)))
+
+
+def robot(t: float) -> tuple[float, float]:
+    """Return (x, v) of the robot at reference time t (s)."""
+    if t <= 0.0:
+        return 0.0, 0.0
+    if t <= 2.0:
+        return t, 1.0
+    s = min(t - 2.0, 0.5)
+    return 2.0 + s - s * s, 1.0 - 2.0 * s
+
+
+def write_bag(path: Path, topics: dict[str, tuple[str, str]], *, stop: bool = True) -> Path:
+    """Write the bag; topics maps a role (odom, reference, cmd_vel, truth) to (name, type)."""
+    with BagWriter(path) as bag:
+        for name, msgtype in topics.values():
+            bag.add_topic(name, msgtype)
+
+        def put(role: str, log_ns: int, msg: Any) -> None:
+            if role in topics:
+                name, msgtype = topics[role]
+                bag.write(name, log_ns, bytes(TS.serialize_cdr(msg, msgtype)))
+
+        for k in range(201):  # the reference, 0 ... 2 s
+            ns = T0 + k * S // 100
+            put('reference', ns, odometry(ns, k / 100, 1.0))
+        for k in range(-50, 151):  # odometry, -1 ... 3 s
+            ns = T0 + k * S // 50
+            x, v = robot(k / 50)
+            put('odom', ns, odometry(ns, x, v))
+            put('truth', ns, odometry(ns, x, v))
+            command = 0.0 if (stop and k > 100) else (1.0 if k >= 0 else 0.0)
+            put('cmd_vel', ns + 4_000_000, T[TWIST](
+                header=_header(ns + 4_000_000, 'base_link'),
+                twist=T['geometry_msgs/msg/Twist'](linear=_vec(command), angular=_vec())))
+    return path
+
+
+STACK = {'odom': ('/odom', ODOM), 'reference': ('/reference', ODOM),
+         'cmd_vel': ('/cmd_vel', TWIST)}
+
+
+def test_the_end_of_the_run_says_when_the_robot_was_stopped(tmp_path: Path) -> None:
+    bag = write_bag(tmp_path / 'run', STACK)
+    data = inspect_bag(bag, k_e=0.5, k_mu=3.3).as_dict()
+    end = data['end']
+    assert end['reference_end_t'] == pytest.approx(2.0)
+    # The first odometry after the end is at 2.02 s; its command 4 ms later.
+    assert end['stop_t'] == pytest.approx(2.024) and end['stop_delay_s'] == pytest.approx(0.024)
+    assert end['driving_after_end'] == 0
+    assert end['moved_after_end_m'] == pytest.approx(0.25, abs=1e-12)
+    assert end['odom_after_end'] == 50
+    assert not any('zero command' in w for w in data['warnings'])
+
+
+def test_a_run_left_on_its_last_command_is_a_warning(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    bag = write_bag(tmp_path / 'run', STACK, stop=False)
+    assert main(['inspect', str(bag), '--k-e', '0.5', '--k-mu', '3.3']) == 0
+    out = capsys.readouterr().out
+    # The commands answering the 50 odometry samples past the end kept asking for 1 m/s.
+    assert 'NO zero command after it (50 non-zero commands after it)' in out
+    assert 'warning: no zero command after the reference ended; the robot moved 0.250 m' in out
+
+
+def test_the_table_reports_the_stop(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = write_bag(tmp_path / 'run', STACK)
+    assert main(['inspect', str(bag), '--k-e', '0.5', '--k-mu', '3.3']) == 0
+    out = capsys.readouterr().out
+    assert ('end       the reference ended at t = 2.00 s; zero commanded at t = 2.024 s '
+            '(24 ms later); the robot moved 0.250 m after the end (odometry)') in out
+
