@@ -90,9 +90,13 @@ def test_the_base_stops_within_its_braking_distance_after_the_end() -> None:
             # The controller announced the end and stopped at it.
             assert controller.core.ended_ns == end_ns
             assert controller.core.stopped_ns is not None
-            after = [c for c in cmds if stamp_ns(c) > end_ns]
+            # From the stop on, only zeros (a command stamped just after the end may still
+            # answer an odometry from before it).
+            stopped = controller.core.stopped_ns
+            after = [c for c in cmds if stamp_ns(c) >= stopped]
             assert after and all(c.twist.linear.x == 0.0 and c.twist.angular.z == 0.0
                                  for c in after)
+            assert (stopped - end_ns) * 1e-9 <= ODOM_PERIOD
             messages = [d.status[0].message for d in diags]
             assert any(m.startswith('trajectory complete at') for m in messages), messages
         finally:

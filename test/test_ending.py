@@ -207,3 +207,22 @@ def test_free_running_stops_at_the_announced_end_between_odometry_messages() -> 
     step = core.compute(1011 * MS)
     assert step is not None and (step.v, step.phase) == (0.0, Phase.STOP)
     assert core.stopped_ns == 1001 * MS
+
+
+def test_a_trajectory_received_after_the_anchor_is_not_anchored() -> None:
+    # The anchored trajectory (started at 0) maps onto the robot; one that starts at 30 ns,
+    # announced by reference_path's stamp, is in the odometry frame as sent.
+    core = TrackingCore(GAINS, ENVELOPE, exact_alignment=True)
+    odom(core, 0, 2.0, -1.0, 0.7)
+    core.request_anchor()
+    core.set_trajectory(100, 0)
+    for stamp, x in ((10, 0.0), (20, 1.0)):
+        feed(core, stamp, ReferenceSample(0.0, x, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+    core.set_trajectory(200, 30)
+    for stamp, x in ((30, 5.0), (40, 6.0)):
+        feed(core, stamp, ReferenceSample(0.0, x, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+    first, second, third = (core.references.at(s) for s in (10, 20, 30))
+    assert first is not None and second is not None and third is not None
+    assert (first.x, first.y, first.theta) == pytest.approx((2.0, -1.0, 0.7))
+    assert (second.x, second.y) == pytest.approx((2.0 + math.cos(0.7), -1.0 + math.sin(0.7)))
+    assert (third.x, third.y, third.theta) == (5.0, 0.0, 0.0)

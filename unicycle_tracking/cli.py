@@ -137,6 +137,37 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_send(args: argparse.Namespace) -> int:
+    """Publish a trajectory file (or an empty trajectory) to a running reference generator."""
+    from .core.trajectory_files import Samples, load_samples
+    from .tools import ToolError
+    from .tools.send import send_samples
+
+    if args.stop:
+        if args.file is not None:
+            raise UserError('give FILE or --stop, not both')
+        samples = Samples([], [], [], [])
+    elif args.file is None:
+        raise UserError('give the trajectory FILE to send (or --stop for an empty one)')
+    else:
+        samples = load_samples(args.file, robot=args.robot, step=args.step)
+    if args.timeout <= 0:
+        raise UserError(f'--timeout must be > 0, got {args.timeout:g}')
+    if args.delay is not None and args.at is not None:
+        raise UserError('give --delay or --at, not both')
+    try:
+        result = send_samples(samples, frame_id=args.frame, as_path=args.as_path == 'path',
+                              untimed=args.untimed, delay=args.delay, at=args.at,
+                              empty=args.stop,
+                              namespace=args.namespace, timeout=args.timeout)
+    except ToolError as exc:
+        raise UserError(str(exc)) from None
+    if not result.accepted:
+        raise UserError(f'the reference generator {result.message}')
+    print(result.message)
+    return 0
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's four scenarios through the stack and write DIR/REPORT.md."""
     from .analysis.reproduce import reproduce, summary_lines
@@ -212,6 +243,31 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument('--salvage', action='store_true',
                          help='inspect a repaired temporary copy of an unfinished bag')
     inspect.set_defaults(func=cmd_inspect)
+
+    send = sub.add_parser('send', help='publish a trajectory file to a running stack')
+    send.add_argument('file', metavar='FILE', nargs='?',
+                      help='a CSV (simulator or profile columns) or a YAML scenario (its profile)')
+    send.add_argument('--robot', action='store_true',
+                      help="a simulator CSV: send the robot's path (x, y, theta, v, omega), not "
+                           'the reference')
+    send.add_argument('--step', type=float, metavar='S',
+                      help='a YAML profile: sample every S seconds (default: its dt)')
+    send.add_argument('--delay', type=float, metavar='S',
+                      help='start S seconds from now (default: stamp zero, i.e. on receipt)')
+    send.add_argument('--at', type=float, metavar='T',
+                      help="start at T (seconds on the stack's clock, e.g. the epoch)")
+    send.add_argument('--as', dest='as_path', choices=('multidof', 'path'), default='multidof',
+                      help='trajectory_msgs/MultiDOFJointTrajectory (default) or nav_msgs/Path')
+    send.add_argument('--untimed', action='store_true',
+                      help='with --as path: zero pose stamps (timed by trajectory.v_max, '
+                           'accel_max)')
+    send.add_argument('--stop', action='store_true',
+                      help='send an empty trajectory: the robot stops (end behaviour)')
+    send.add_argument('--frame', default='odom', help='frame_id (default odom)')
+    send.add_argument('--namespace', default='', help="the stack's namespace (default none)")
+    send.add_argument('--timeout', type=float, default=20.0, metavar='S',
+                      help='wait this long for the generator and its answer (default 20)')
+    send.set_defaults(func=cmd_send)
 
     reproduce = sub.add_parser('reproduce',
                                help="run the paper's scenarios through the stack, check claims")

@@ -134,6 +134,10 @@ class TrackingCore:
         self._last_ref_stamp: int | None = None
         self._anchor_pending = False
         self.anchor: tuple[float, float, float, float, float] | None = None
+        # The anchor's sample stamp, and from where on (a later trajectory) it no longer applies.
+        self._anchor_stamp: int | None = None
+        self._anchor_until: int | None = None
+        self._newest_start: int | None = None
         self._max_extrapolation_ns = round(max_extrapolation * 1e9)
         # The end of the trajectory (core.ending): where it ends (None: not announced), the
         # phase, and when the end was reached and the stop commanded (stamps, ns).
@@ -151,21 +155,27 @@ class TrackingCore:
         """Anchor the reference to the robot from the next reference sample on.
 
         That sample is mapped onto the robot's latest pose, and every later sample by the
-        same rigid motion of the plane. Until odometry has arrived, reference samples are
-        not buffered.
+        same rigid motion of the plane, until a trajectory that starts after it takes over
+        (see set_trajectory): trajectories received later are in the odometry frame as sent.
+        Until odometry has arrived, reference samples are not buffered.
         """
         self._anchor_pending = True
         self.anchor = None
+        self._anchor_stamp = self._anchor_until = None
         self.references.clear()
 
-    def _anchored(self, x: float, y: float, theta: float) -> tuple[float, float, float] | None:
+    def _anchored(self, stamp_ns: int, x: float, y: float, theta: float
+                  ) -> tuple[float, float, float] | None:
         if self._anchor_pending:
             if self.odom is None:
                 return None
             _, robot_x, robot_y, robot_theta = self.odom
             self.anchor = (robot_theta - theta, x, y, robot_x, robot_y)
             self._anchor_pending = False
-        if self.anchor is None:
+            self._anchor_stamp = stamp_ns
+            self._cut_anchor()
+        if self.anchor is None or (self._anchor_until is not None
+                                   and stamp_ns >= self._anchor_until):
             return x, y, theta
         turn, x0, y0, robot_x, robot_y = self.anchor
         c, s = math.cos(turn), math.sin(turn)
@@ -177,9 +187,23 @@ class TrackingCore:
         self.gains = gains
         self.monitor.set_gains(gains)
 
-    def set_trajectory(self, end_ns: int | None) -> None:
-        """Take the end stamp of the current trajectory (None: not announced)."""
+    def set_trajectory(self, end_ns: int | None, newest_start_ns: int | None = None) -> None:
+        """Take the end stamp of the current trajectory (None: not announced).
+
+        newest_start_ns: where the newest trajectory in it starts (reference_path's stamp);
+        one that starts after the anchor was set is not anchored (see request_anchor).
+        """
         self.trajectory_end_ns = end_ns
+        if newest_start_ns is not None:
+            self._newest_start = newest_start_ns
+            self._cut_anchor()
+
+    def _cut_anchor(self) -> None:
+        start, anchored = self._newest_start, self._anchor_stamp
+        if self.anchor is None or start is None or anchored is None or start <= anchored:
+            return
+        self._anchor_until = start if self._anchor_until is None else \
+            min(self._anchor_until, start)
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -218,7 +242,7 @@ class TrackingCore:
         reason = self._check_order(stamp_ns, self._last_ref_stamp)
         if reason:
             return self._reject('reference', reason)
-        anchored = self._anchored(x, y, theta)
+        anchored = self._anchored(stamp_ns, x, y, theta)
         if anchored is None:
             return ''  # waiting for odometry to anchor to; not an input error
         x, y, theta = anchored

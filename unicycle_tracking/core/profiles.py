@@ -481,6 +481,11 @@ class TrajectoryFile(Profile):
         v2 = x1 * x1 + y1 * y1
         return np.sqrt(v2), (x1 * y2 - y1 * x2) / v2
 
+    def poses(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return (x, y, theta) at the times t, vectorised (t inside the trajectory)."""
+        return (np.asarray(self._px(t), dtype=float), np.asarray(self._py(t), dtype=float),
+                np.arctan2(self._py(t, 1), self._px(t, 1)))
+
 
 def _require_finite(obj: object, names: Sequence[str]) -> None:
     for name in names:

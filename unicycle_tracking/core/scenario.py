@@ -163,6 +163,19 @@ _SPECS = [
     ParamSpec('limits.accel_max', 'double', INF, 'limit on |dv/dt| (m/s^2; inf = none)', 0.0, INF),
     ParamSpec('limits.alpha_max', 'double', INF, 'limit on |domega/dt| (rad/s^2; inf = none)',
               0.0, INF),
+    # Trajectories received at run time (core/trajectory.py).
+    ParamSpec('trajectory.initial', 'string', 'profile',
+              "the generator's first trajectory: the scenario's profile, or none (wait for "
+              'reference_trajectory)', read_only=True, choices=('profile', 'none')),
+    ParamSpec('trajectory.v_max', 'double', 0.5,
+              'an untimed nav_msgs/Path is timed at up to this speed (m/s)', 1e-3, 1e3,
+              read_only=True),
+    ParamSpec('trajectory.accel_max', 'double', 0.5,
+              'an untimed nav_msgs/Path speeds up and slows down at this rate (m/s^2)', 1e-3,
+              1e3, read_only=True),
+    ParamSpec('trajectory.v_min', 'double', 0.05,
+              'an untimed nav_msgs/Path starts and ends at this speed (m/s; v_r > 0)', 1e-4,
+              1e3, read_only=True),
     # The end of the trajectory (core/ending.py).
     ParamSpec('end_behavior', 'string', 'stop',
               'past the end of the trajectory: stop (command zero) or hold (regulate to the '

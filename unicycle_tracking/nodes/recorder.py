@@ -38,7 +38,8 @@ __all__ = ['ALL_TOPICS', 'DEFAULT_TOPICS', 'Recorder', 'RecorderError', 'main']
 # The stack's topics, recorded by default (relative names resolve in the node's namespace).
 DEFAULT_TOPICS: tuple[str, ...] = (
     'reference', 'reference/accel', 'odom', 'cmd_vel', '/clock', '/diagnostics',
-    'tracking/state', 'tracking/error', 'reference_path',
+    'tracking/state', 'tracking/error', 'reference_path', 'reference_trajectory',
+    'reference_trajectory/path', 'reference_trajectory/status',
 )
 # ``topics: ['all']`` records every (non-hidden) topic, re-checking the graph periodically.
 ALL_TOPICS = 'all'

@@ -1,12 +1,22 @@
-"""reference_generator: publishes the virtual robot (16) of a scenario's profile.
+"""reference_generator: the virtual robot (16), from the profile and received trajectories.
 
+Subscribes `reference_trajectory` (trajectory_msgs/MultiDOFJointTrajectory) and
+`reference_trajectory/path` (nav_msgs/Path): a received trajectory replaces the current one
+from its start time, one starting in the past is trimmed, an empty one ends the reference;
+a bad one is refused with its reason on /diagnostics and in the log, and the current one
+stays (core.trajectory). `trajectory.initial: none` waits for the first of them instead of
+playing the scenario's profile.
 Publishes
 - `reference` (nav_msgs/Odometry): pose in `odom_frame_id`, twist (v_r, omega_r) in the
   reference's own frame (child_frame_id `reference`);
 - `reference/accel` (geometry_msgs/AccelStamped): accel.linear.x = v_r', accel.angular.z =
   omega_r', with the same stamp, for the controller's analytic alpha';
 - `reference_path` (nav_msgs/Path, latched): the current trajectory (core.trajectory), whose
-  last pose is where the reference ends: the controller stops there.
+  last pose is where the reference ends: the controller stops there;
+- `/diagnostics`: each received trajectory, accepted (OK, or WARN for a start outside the
+  admissible region) or refused (WARN, with the reason); the same status, latched, on
+  `reference_trajectory/status` (diagnostic_msgs/DiagnosticStatus), whose `received` value
+  counts them (`unicycle-tracking send` waits for it to go up).
 Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time).
 Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time t = 0
 is the moment the controller (`start_with`, a lifecycle node) is active, so the robot is
@@ -18,6 +28,7 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
 from lifecycle_msgs.msg import State
 from lifecycle_msgs.srv import GetState
@@ -26,14 +37,20 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..core.scenario import profile_from_params
-from ..core.trajectory import Segment, Timeline, duration_ns
+from ..core.law import Gains
+from ..core.profiles import ReferenceSample
+from ..core.scenario import PARAMETERS, profile_from_params
+from ..core.trajectory import (
+    Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
+    TrajectoryManager, duration_ns)
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
-from ..ros.qos import LATCHED_QOS, control_qos
+from ..ros.conversions import ns_to_time
+from ..ros.qos import CONTROL_QOS, LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.runner import Ticker, run_node
-from ..ros.trajectory_msgs import path_message
+from ..ros.trajectory_msgs import multidof_input, path_input, path_message
 
 __all__ = ['ReferenceGenerator', 'main']
 
@@ -43,11 +60,15 @@ class ReferenceGenerator(Node):
 
     PARAMETERS = (*profile_parameter_names(), 'mode', 'reference_rate', 'odom_frame_id',
                   'start_with')
+    # Trajectories at run time: the untimed Path's timing, and the gains and reading of the
+    # bounds for the start-jump warning.
+    TRAJECTORY_PARAMETERS = ('trajectory.initial', 'trajectory.v_max', 'trajectory.accel_max',
+                             'trajectory.v_min', 'gains.k_e', 'gains.k_mu', 'monitor.q1_factor')
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_generator', **kwargs)
-        declare_parameters(self, self.PARAMETERS)
-        params = parameter_values(self, self.PARAMETERS)
+        declare_parameters(self, self.PARAMETERS + self.TRAJECTORY_PARAMETERS)
+        params = parameter_values(self, self.PARAMETERS + self.TRAJECTORY_PARAMETERS)
         self.profile = profile_from_params(params, where=f'node {self.get_name()}')
         self.mode = params.get('mode', 'lockstep')
         self.duration = float(params.get('duration', 20.0))
@@ -60,10 +81,21 @@ class ReferenceGenerator(Node):
         self.tickers: list[Ticker] = []
         self.start_ns: int | None = None
         self.published = 0
-        self.timeline = Timeline()
+        self.trajectories = self._trajectory_manager(params)
         self.path_pub = self.create_publisher(Path, 'reference_path', LATCHED_QOS)
         self._path_key: tuple[int, int] | None = None
-        if self.mode == 'lockstep':
+        self.last_sample: ReferenceSample | None = None
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', STATE_QOS)
+        self.status_pub = self.create_publisher(DiagnosticStatus, 'reference_trajectory/status',
+                                                LATCHED_QOS)
+        self.status_pub.publish(self._status(DiagnosticStatus.OK, 'no trajectory received'))
+        self.create_subscription(MultiDOFJointTrajectory, 'reference_trajectory',
+                                 self._on_multidof, CONTROL_QOS)
+        self.create_subscription(Path, 'reference_trajectory/path', self._on_path, CONTROL_QOS)
+        # The scenario's profile plays first (lockstep at once; realtime when start_with is
+        # active), unless trajectory.initial is none or a received trajectory came first.
+        self.profile_pending = params.get('trajectory.initial', 'profile') == 'profile'
+        if self.mode == 'lockstep' and self.profile_pending:
             self._start_profile(0)  # profile time = sim time
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
@@ -85,11 +117,82 @@ class ReferenceGenerator(Node):
 
     # -- the timeline (core.trajectory) ----------------------------------------------------
 
+    @property
+    def timeline(self) -> Timeline:
+        """The trajectories the generator plays."""
+        return self.trajectories.timeline
+
+    def _trajectory_manager(self, params: dict[str, Any]) -> TrajectoryManager:
+        def get(name: str) -> Any:
+            return params.get(name, PARAMETERS[name].default)
+
+        timing = PathTiming(get('trajectory.v_max'), get('trajectory.accel_max'),
+                            get('trajectory.v_min'))
+        return TrajectoryManager(self.frame_id, timing=timing,
+                                 gains=Gains(get('gains.k_e'), get('gains.k_mu')),
+                                 q1_factor=get('monitor.q1_factor'))
+
     def _start_profile(self, start_ns: int) -> None:
         """Put the scenario's profile on the timeline from start_ns for `duration`."""
+        self.profile_pending = False
         self.timeline.replace(Segment(start_ns, start_ns + duration_ns(self.duration),
                                       self.profile, label='scenario profile'))
         self._publish_path(start_ns)
+
+    # -- trajectories received at run time --------------------------------------------------
+
+    def _on_multidof(self, msg: MultiDOFJointTrajectory) -> None:
+        self._receive(lambda: multidof_input(msg))
+
+    def _on_path(self, msg: Path) -> None:
+        self._receive(lambda: path_input(msg))
+
+    def _receive(self, convert: Any) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        try:
+            inp: TrajectoryInput = convert()
+        except TrajectoryError as exc:
+            self.trajectories.received += 1
+            self.trajectories.refused += 1
+            self.trajectories.last = f'refused a trajectory: {exc}'
+            self._report(Decision(False, self.trajectories.last))
+            return
+        decision = self.trajectories.receive(inp, now_ns, self.last_sample)
+        if decision.accepted:
+            self.profile_pending = False
+            self._publish_path(now_ns)
+        self._report(decision)
+
+    def _report(self, decision: Decision) -> None:
+        """Log a received trajectory's fate and put it on /diagnostics."""
+        logger = self.get_logger()
+        level = DiagnosticStatus.OK
+        message = decision.message if not decision.accepted else f'accepted {decision.message}'
+        if not decision.accepted:
+            level = DiagnosticStatus.WARN
+            logger.warning(f'{message}; the current trajectory stays')
+        elif decision.warning:
+            level = DiagnosticStatus.WARN
+            message = f'{message}; {decision.warning}'
+            logger.warning(message)
+        else:
+            logger.info(message)
+        status = self._status(level, message)
+        self.status_pub.publish(status)
+        msg = DiagnosticArray()
+        msg.header.stamp = ns_to_time(self.get_clock().now().nanoseconds)
+        msg.status = [status]
+        self.diag_pub.publish(msg)
+
+    def _status(self, level: bytes, message: str) -> DiagnosticStatus:
+        m = self.trajectories
+        end = self.timeline.end_ns
+        values = [KeyValue(key='received', value=str(m.received)),
+                  KeyValue(key='accepted', value=str(m.accepted)),
+                  KeyValue(key='refused', value=str(m.refused)),
+                  KeyValue(key='end_ns', value='' if end is None else str(end))]
+        return DiagnosticStatus(level=level, name=f'{self.get_name()}: trajectory',
+                                message=message, hardware_id='unicycle_tracking', values=values)
 
     def _publish_at(self, stamp_ns: int) -> None:
         """Publish the timeline's sample at stamp_ns, if a trajectory plays then."""
@@ -99,6 +202,7 @@ class ReferenceGenerator(Node):
         if self._path_key != (self.timeline.version, self._stretch_start(stamp_ns)):
             self._publish_path(stamp_ns)  # a new stretch begins after a pause
         sample = segment.sample(stamp_ns)
+        self.last_sample = sample
         half = 0.5 * sample.theta
         self.reference_pub.publish(self.reference_codec.encode(
             stamp_ns, sample.x, sample.y, math.sin(half), math.cos(half), sample.v,
@@ -134,9 +238,7 @@ class ReferenceGenerator(Node):
 
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        if self.start_ns is None:
-            if not self._ready_to_start():
-                return
+        if self.profile_pending and self._ready_to_start():
             self.start_ns = now_ns
             self.get_logger().info('realtime: the reference starts now (t = 0)')
             self._start_profile(now_ns)

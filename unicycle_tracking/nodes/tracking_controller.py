@@ -209,7 +209,7 @@ class TrackingController(LifecycleNode):
         if end_ns != self.core.trajectory_end_ns:
             self.get_logger().info(f'trajectory of {len(msg.poses)} poses, ending at '
                                    f't = {end_ns * 1e-9:.2f} s')
-        self.core.set_trajectory(end_ns)
+        self.core.set_trajectory(end_ns, time_to_ns(msg.header.stamp))
 
     # -- control ---------------------------------------------------------------------------
 

@@ -1,21 +1,91 @@
-"""Messages of trajectories: nav_msgs/Path for reference_path (and, later, the inputs)."""
+"""Messages of trajectories: the inputs (MultiDOFJointTrajectory, Path) and reference_path.
+
+Conversions only: core.trajectory decides what is accepted. A MultiDOFJointTrajectory's
+points carry one transform each (the base: translation x, y and the yaw of its rotation),
+optionally one velocity (linear.x = v, angular.z = omega, in the body frame) and one
+acceleration (linear.x = v', angular.z = omega'; not used: the spline gives them), and
+time_from_start; header.stamp is the start (zero: now). A Path gives stamped poses.
+"""
 
 from __future__ import annotations
 
 import math
 from typing import Sequence
 
-from geometry_msgs.msg import PoseStamped
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import PoseStamped, Transform, Twist
 from nav_msgs.msg import Path
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from ..core.trajectory import PathPose
-from .conversions import ns_to_time
+from ..core.controller import quaternion_yaw
+from ..core.trajectory import PathPose, TrajectoryError, TrajectoryInput
+from .conversions import ns_to_time, time_to_ns
 
-__all__ = ['path_message']
+__all__ = ['multidof_input', 'multidof_message', 'path_input', 'path_message']
+
+
+def _yaw(q: object, what: str) -> float:
+    x, y, z, w = (float(getattr(q, k)) for k in ('x', 'y', 'z', 'w'))
+    if not all(math.isfinite(c) for c in (x, y, z, w)):
+        return math.nan  # reported by the core as a non-finite theta
+    yaw = quaternion_yaw(x, y, z, w)
+    if yaw is None:
+        raise TrajectoryError(f'{what}: the rotation is not a unit quaternion (norm '
+                              f'{math.sqrt(x * x + y * y + z * z + w * w):.4g})')
+    return yaw
+
+
+def multidof_input(msg: MultiDOFJointTrajectory) -> TrajectoryInput:
+    """Return what a MultiDOFJointTrajectory says; TrajectoryError for a malformed one."""
+    xs: list[float] = []
+    ys: list[float] = []
+    thetas: list[float] = []
+    times: list[float] = []
+    vs: list[float] = []
+    ws: list[float] = []
+    for i, point in enumerate(msg.points):
+        if len(point.transforms) != 1:
+            raise TrajectoryError(f'point {i} has {len(point.transforms)} transforms; one '
+                                  '(the base) is expected')
+        if len(point.velocities) > 1 or len(point.accelerations) > 1:
+            raise TrajectoryError(f'point {i} has more than one velocity or acceleration')
+        tr = point.transforms[0]
+        xs.append(float(tr.translation.x))
+        ys.append(float(tr.translation.y))
+        thetas.append(_yaw(tr.rotation, f'point {i}'))
+        times.append(point.time_from_start.sec + point.time_from_start.nanosec * 1e-9)
+        if point.velocities:
+            vs.append(float(point.velocities[0].linear.x))
+            ws.append(float(point.velocities[0].angular.z))
+    with_twist = len(vs) == len(xs) and bool(xs)
+    if vs and not with_twist:
+        raise TrajectoryError(f'{len(vs)} of {len(xs)} points have a velocity; give all or none')
+    return TrajectoryInput(
+        frame_ids=(msg.header.frame_id,), stamp_ns=time_to_ns(msg.header.stamp),
+        x=tuple(xs), y=tuple(ys), theta=tuple(thetas), time_from_start=tuple(times),
+        v=tuple(vs) if with_twist else None, omega=tuple(ws) if with_twist else None,
+        kind='MultiDOFJointTrajectory')
+
+
+def path_input(msg: Path) -> TrajectoryInput:
+    """Return what a nav_msgs/Path says (poses, stamps, frames)."""
+    frames = [msg.header.frame_id] + sorted({p.header.frame_id for p in msg.poses
+                                              if p.header.frame_id})
+    poses = msg.poses
+    return TrajectoryInput(
+        frame_ids=tuple(dict.fromkeys(frames)), stamp_ns=time_to_ns(msg.header.stamp),
+        x=tuple(float(p.pose.position.x) for p in poses),
+        y=tuple(float(p.pose.position.y) for p in poses),
+        theta=tuple(_yaw(p.pose.orientation, f'pose {i}') for i, p in enumerate(poses)),
+        pose_stamps_ns=tuple(time_to_ns(p.header.stamp) for p in poses), use_heading=False,
+        kind='Path')
 
 
 def path_message(frame_id: str, stamp_ns: int, poses: Sequence[PathPose]) -> Path:
-    """Return nav_msgs/Path with each pose stamped (stamp_ns, x, y, theta) in frame_id."""
+    """Return nav_msgs/Path with each pose stamped (stamp_ns, x, y, theta) in frame_id.
+
+    A stamp of 0 for a pose leaves its header stamp zero (an untimed path).
+    """
     msg = Path()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = frame_id
@@ -30,4 +100,36 @@ def path_message(frame_id: str, stamp_ns: int, poses: Sequence[PathPose]) -> Pat
         pose.pose.orientation.w = math.cos(0.5 * theta)
         out.append(pose)
     msg.poses = out
+    return msg
+
+
+def multidof_message(frame_id: str, stamp_ns: int, t: Sequence[float], x: Sequence[float],
+                     y: Sequence[float], theta: Sequence[float],
+                     v: Sequence[float] | None = None, omega: Sequence[float] | None = None,
+                     dv: Sequence[float] | None = None, domega: Sequence[float] | None = None,
+                     joint: str = 'base_link') -> MultiDOFJointTrajectory:
+    """Return a MultiDOFJointTrajectory of one joint (the base) through the given samples."""
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.joint_names = [joint]
+    points = []
+    for i, ti in enumerate(t):
+        point = MultiDOFJointTrajectoryPoint()
+        tr = Transform()
+        tr.translation.x, tr.translation.y = float(x[i]), float(y[i])
+        tr.rotation.z, tr.rotation.w = math.sin(0.5 * theta[i]), math.cos(0.5 * theta[i])
+        point.transforms = [tr]
+        if v is not None and omega is not None:
+            twist = Twist()
+            twist.linear.x, twist.angular.z = float(v[i]), float(omega[i])
+            point.velocities = [twist]
+        if dv is not None and domega is not None:
+            accel = Twist()
+            accel.linear.x, accel.angular.z = float(dv[i]), float(domega[i])
+            point.accelerations = [accel]
+        ns = round(ti * 1e9)
+        point.time_from_start = Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        points.append(point)
+    msg.points = points
     return msg
