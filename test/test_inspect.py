@@ -304,7 +304,7 @@ def test_json_schema(full_bag: Path, capsys: pytest.CaptureFixture[str]) -> None
     assert data['schema_version'] == inspect_module.SCHEMA_VERSION == 1
     top = {'schema_version', 'bag', 'inspected', 'scenario', 'scenario_file', 'gains',
            'gains_source', 'envelope', 'envelope_source', 'mode', 'dt', 'duration',
-           'topics_used', 'tracking', 'bounds', 'health', 'end', 'warnings'}
+           'topics_used', 'topics_source', 'tracking', 'bounds', 'health', 'end', 'warnings'}
     assert set(data) == top
     doc = inspect_module.__doc__ or ''
     for key in top | set(data['tracking']) | set(data['bounds']) | set(data['health']) \
@@ -319,7 +319,8 @@ def test_json_schema(full_bag: Path, capsys: pytest.CaptureFixture[str]) -> None
     assert set(data['bounds']['start']['readings']) == {'factor2', 'formula'}
     assert set(data['health']) == {
         'topics', 'gap_factor', 'lockstep', 'odom_non_finite', 'missing_reference',
-        'cmd_vel_unmatched', 'latency_s', 'latency_clock', 'controller'}
+        'odom_before_reference', 'odom_after_reference', 'cmd_vel_unmatched', 'latency_s',
+        'latency_clock', 'controller'}
     assert set(data['health']['controller']) == {'dropped', 'non_finite', 'dropped_by_reason',
                                                  'source'}
     assert data['scenario'] == SCENARIO and data['mode'] == 'lockstep'

@@ -9,6 +9,7 @@ odometry, zero from the first one after the end. Expected numbers follow from th
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -121,3 +122,86 @@ def test_the_table_reports_the_stop(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert ('end       the reference ended at t = 2.00 s; zero commanded at t = 2.024 s '
             '(24 ms later); the robot moved 0.250 m after the end (odometry)') in out
 
+
+
+# ---------------------------------------------------------------------------------------
+# Which topics: run.json's, else found by type; flags replace single ones.
+
+BASE = {'odom': ('/diff_drive_controller/odom', ODOM), 'reference': ('/reference', ODOM),
+        'cmd_vel': ('/diff_drive_controller/cmd_vel', TWIST)}
+
+
+def run_json(bag: Path, topics: dict[str, str]) -> None:
+    folder = bag.parent / f'{bag.name}.logs'
+    folder.mkdir()
+    (folder / 'run.json').write_text(json.dumps({
+        'scenario': 'real_base', 'scenario_file': '/nonexistent.yaml', 'realtime': True,
+        'gains': {'k_e': 0.5, 'k_mu': 3.3}, 'topics': topics}))
+
+
+def test_inspect_takes_its_topics_from_run_json(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    # The issue's case: a real-base run's bag, with remapped topics, and no topic flags.
+    bag = write_bag(tmp_path / 'run', {**BASE, 'truth': ('/base/ground_truth', ODOM)})
+    run_json(bag, {'odom': BASE['odom'][0], 'reference': '/reference',
+                   'reference_accel': '/reference/accel', 'cmd_vel': BASE['cmd_vel'][0]})
+    assert main(['inspect', str(bag), '--json']) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data['topics_used']['odom'] == '/diff_drive_controller/odom'
+    assert data['topics_used']['cmd_vel'] == '/diff_drive_controller/cmd_vel'
+    assert data['topics_source'] == 'run.json'
+    # A flag replaces just its topic.
+    assert main(['inspect', str(bag), '--json', '--odom-topic', '/base/ground_truth']) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data['topics_used']['odom'] == '/base/ground_truth'
+    assert data['topics_used']['cmd_vel'] == '/diff_drive_controller/cmd_vel'
+    assert data['topics_source'] == 'run.json + command line'
+
+
+def test_without_run_json_the_topics_are_found_by_type(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]
+                                                       ) -> None:
+    bag = write_bag(tmp_path / 'run', BASE)
+    assert main(['inspect', str(bag), '--k-e', '0.5', '--k-mu', '3.3']) == 0
+    out = capsys.readouterr().out
+    assert ('topics    odom /diff_drive_controller/odom, reference /reference, cmd_vel '
+            '/diff_drive_controller/cmd_vel (found by type in the bag)') in out
+    assert 'samples 103' in out
+
+
+def test_two_odometry_topics_without_run_json_need_a_flag(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = write_bag(tmp_path / 'run', {**BASE, 'truth': ('/base/ground_truth', ODOM)})
+    assert main(['inspect', str(bag), '--k-e', '0.5', '--k-mu', '3.3']) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == (f'error: {bag}: the bag has several odometry topics '
+                           '(/base/ground_truth, /diff_drive_controller/odom) and no run.json: '
+                           'choose one with --odom-topic')
+    assert main(['inspect', str(bag), '--k-e', '0.5', '--k-mu', '3.3', '--odom-topic',
+                 '/base/ground_truth']) == 0
+    assert 'odom /base/ground_truth' in capsys.readouterr().out
+
+
+def test_among_several_odometry_topics_odom_is_the_default(tmp_path: Path) -> None:
+    bag = write_bag(tmp_path / 'run', {**STACK, 'truth': ('/base/ground_truth', ODOM)})
+    inspection = inspect_bag(bag, k_e=0.5, k_mu=3.3)
+    assert inspection.names.odom == '/odom' and inspection.topics_source == 'by type'
+
+
+# ---------------------------------------------------------------------------------------
+# Odometry before the trajectory started is not a fault.
+
+def test_odometry_before_and_after_the_trajectory_is_reported_apart(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = write_bag(tmp_path / 'run', STACK)
+    data = inspect_bag(bag, k_e=0.5, k_mu=3.3).as_dict()
+    health = data['health']
+    # Odometry every 20 ms from -1 s: 50 samples before 0; after the end at 2 s the reader
+    # extrapolates 0.05 s (2.02, 2.04 s are tracked), so 2.06 ... 3.0 s: 48 after.
+    assert (health['odom_before_reference'], health['odom_after_reference'],
+            health['missing_reference']) == (50, 48, 0)
+    assert not any('had no reference' in w for w in data['warnings'])
+    assert main(['inspect', str(bag), '--k-e', '0.5', '--k-mu', '3.3']) == 0
+    out = capsys.readouterr().out
+    assert ('not tracked: 50 odometry samples before the trajectory started, 48 after it '
+            'ended') in out

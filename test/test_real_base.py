@@ -42,7 +42,8 @@ def test_run_without_plant_drives_a_diff_drive_base(tmp_path: Path) -> None:
     try:
         run = subprocess.run(
             [*command, 'run', 'curvilinear', '--plant', 'none', '--duration', '12',
-             '--odom-topic', ODOM, '--cmd-vel-topic', CMD, '--bag-dir', str(tmp_path / 'bags')],
+             '--odom-topic', ODOM, '--cmd-vel-topic', CMD, '--bag-dir', str(tmp_path / 'bags'),
+             '--record-topic', '/base/ground_truth'],
             capture_output=True, text=True, timeout=120)
         assert run.returncode == 0, run.stdout + run.stderr
         assert 'realtime' in run.stdout and 'kinematic_plant' not in run.stdout
@@ -50,6 +51,18 @@ def test_run_without_plant_drives_a_diff_drive_base(tmp_path: Path) -> None:
             ('.logs', '.plots')))
         inspection = inspect_bag(bag, names=TopicNames(odom=ODOM, cmd_vel=CMD))
         r = inspection.run.result
+        # Its own bag inspects without topic flags (they come from run.json), the base's
+        # ground truth was recorded too, and the odometry from before activation is not
+        # reported as missing its reference.
+        plain = inspect_bag(bag).as_dict()
+        assert plain['topics_source'] == 'run.json'
+        assert plain['topics_used']['odom'] == ODOM and plain['topics_used']['cmd_vel'] == CMD
+        assert plain['health']['topics']['/base/ground_truth']['count'] > 500
+        assert plain['health']['missing_reference'] == 0, plain['warnings']
+        assert plain['tracking'] == inspection.as_dict()['tracking']
+        # The run stopped the base at the end of the reference.
+        assert plain['end']['stop_t'] is not None, plain['end']
+        assert 'summary of' in run.stdout and 'zero commanded' in run.stdout
         e = np.hypot(r.e_x, r.e_y)
         # The paper's 4.1 through a base with motor lag and 50 Hz encoder odometry, on
         # wall-clock time (t from the first tracked sample: the reference starts when the

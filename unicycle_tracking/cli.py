@@ -89,7 +89,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenario_path=path, scenario_name=scenario.name, overrides=overrides,
         realtime=args.realtime, record=not args.no_record, bag_dir=Path(args.bag_dir),
         network=args.network, plant=args.plant, odom_topic=args.odom_topic,
-        cmd_vel_topic=args.cmd_vel_topic, cmd_vel_type=args.cmd_vel_type)
+        cmd_vel_topic=args.cmd_vel_topic, cmd_vel_type=args.cmd_vel_type,
+        record_topics=tuple(_topic_names(args.record_topic or [], '--record-topic')))
     try:
         outcome = run_scenario(options, scenario, domain=os.environ.get('ROS_DOMAIN_ID'))
     except (LauncherError, RunError) as exc:
@@ -108,6 +109,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     return status
 
 
+def _topic_names(topics: list[str], flag: str) -> list[str]:
+    """Check topic names given on the command line (one-line error for a bad one)."""
+    import re
+
+    for topic in topics:
+        if not re.fullmatch(r'~?/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*', topic):
+            raise UserError(f'{flag} {topic!r}: not a valid ROS topic name')
+    return topics
+
+
 def cmd_bag_repair(args: argparse.Namespace) -> int:
     """Recover a bag whose recorder was killed."""
     from .bag import BagError, repair_bag
@@ -123,12 +134,14 @@ def cmd_bag_repair(args: argparse.Namespace) -> int:
 def cmd_inspect(args: argparse.Namespace) -> int:
     """Print the metrics, bounds and loop health of a recorded bag."""
     from .analysis.inspect import inspect_bag
-    from .analysis.reader import TopicNames
 
-    names = TopicNames(args.odom_topic, args.reference_topic, args.reference_accel_topic,
-                       args.cmd_vel_topic)
+    # Only the flags given replace topics: the rest come from run.json, else the bag's types.
+    overrides = {role: value for role, value in (
+        ('odom', args.odom_topic), ('reference', args.reference_topic),
+        ('reference_accel', args.reference_accel_topic), ('cmd_vel', args.cmd_vel_topic))
+        if value is not None}
     inspection = inspect_bag(args.bag, scenario=args.scenario, k_e=args.k_e, k_mu=args.k_mu,
-                             names=names, salvage=args.salvage)
+                             salvage=args.salvage, topic_overrides=overrides)
     if args.csv:
         inspection.write_csv(args.csv)
     if args.plots:
@@ -221,6 +234,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--cmd-vel-topic', default='cmd_vel', help='command topic')
     run.add_argument('--plots', action='store_true',
                      help='also write the figures of the run beside its bag')
+    run.add_argument('--record-topic', action='append', metavar='T',
+                     help="also record topic T (repeatable): a base's ground truth, /tf, /imu")
     run.add_argument('--cmd-vel-type', choices=('twist', 'twist_stamped'),
                      help='command message type (default: the scenario, else twist_stamped)')
     run.set_defaults(func=cmd_run)
@@ -235,11 +250,11 @@ def build_parser() -> argparse.ArgumentParser:
                               'run.json beside the bag)')
     inspect.add_argument('--k-e', dest='k_e', type=float, help='k_e (overrides the source)')
     inspect.add_argument('--k-mu', dest='k_mu', type=float, help='k_mu (overrides the source)')
-    inspect.add_argument('--odom-topic', default='/odom', help='default /odom')
-    inspect.add_argument('--reference-topic', default='/reference', help='default /reference')
-    inspect.add_argument('--reference-accel-topic', default='/reference/accel',
-                         help='default /reference/accel')
-    inspect.add_argument('--cmd-vel-topic', default='/cmd_vel', help='default /cmd_vel')
+    topics_help = ' (default: run.json beside the bag, else found by type in the bag)'
+    inspect.add_argument('--odom-topic', help='odometry topic' + topics_help)
+    inspect.add_argument('--reference-topic', help='reference topic' + topics_help)
+    inspect.add_argument('--reference-accel-topic', help='reference accelerations' + topics_help)
+    inspect.add_argument('--cmd-vel-topic', help='command topic' + topics_help)
     inspect.add_argument('--salvage', action='store_true',
                          help='inspect a repaired temporary copy of an unfinished bag')
     inspect.set_defaults(func=cmd_inspect)

@@ -19,7 +19,10 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
   'run.json' or 'recorded reference'
 - mode: 'lockstep', 'realtime' or null (unknown); dt, duration: the run's step and length
   from run.json or the scenario, or null
-- topics_used: {odom, reference, reference_accel, cmd_vel}: the names read
+- topics_used: {odom, reference, reference_accel, cmd_vel}: the names read;
+  topics_source: where they came from: 'run.json', 'by type' (no run.json: the one Odometry
+  besides the reference, the one Twist/TwistStamped, the AccelStamped), 'defaults' or
+  'arguments', with ' + command line' when flags replaced some
 - tracking: {samples, duration, settle_5cm, settle_1cm, settle_etheta (first times after
   which ||e|| < 0.05 m, ||e|| < 0.01 m, |e_theta| < 0.01 rad hold), max_e, iae (integral of
   ||e||, m s), ise (of ||e||^2, m^2 s), max_mu, min_D (m/s), peak_v, peak_omega (of |omega|),
@@ -38,8 +41,10 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
     lockstep: {expected_samples (round(duration / dt) + 1), distinct_odom_stamps,
       missed_steps, duplicate_odom} or null (realtime, or dt/duration unknown);
     odom_non_finite: poses with NaN/Inf (skipped); missing_reference: odometry samples
-      without a reference at their stamp (skipped); cmd_vel_unmatched: samples without a
-      command at or after their stamp (v, omega then are the law's);
+      inside the reference's span without a reference at their stamp (skipped);
+      odom_before_reference, odom_after_reference: odometry before the trajectory started
+      (before activation) and after it ended (not tracked, not a fault); cmd_vel_unmatched:
+      samples without a command at or after their stamp (v, omega then are the law's);
     latency_s: {count, p50, p99, max} of command receipt minus odometry receipt, or null;
     latency_clock: 'sim' (lockstep: the recorder's sim clock, so usually 0), 'wall' or
       'unknown';
@@ -62,7 +67,7 @@ import math
 from pathlib import Path
 import shutil
 import tempfile
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -81,6 +86,7 @@ __all__ = [
     'GainSource',
     'InspectError',
     'Inspection',
+    'find_topics',
     'format_table',
     'inspect_bag',
     'locate_bag',
@@ -433,6 +439,7 @@ class Inspection:
     health: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     outputs: dict[str, Any] = field(default_factory=dict)
+    topics_source: str = 'arguments'
 
     @property
     def title(self) -> str:
@@ -495,6 +502,7 @@ class Inspection:
             'topics_used': {'odom': self.names.odom, 'reference': self.names.reference,
                             'reference_accel': self.names.reference_accel,
                             'cmd_vel': self.names.cmd_vel},
+            'topics_source': self.topics_source,
             'tracking': tracking,
             'bounds': {'s': m['s'], 'within_s': m['within_s'], 'd_positive': m['d_positive'],
                        'first_violation': m['first_violation'], 'start': start},
@@ -581,8 +589,12 @@ def inspect_bag(
     k_mu: float | None = None,
     names: TopicNames | None = None,
     salvage: bool = False,
+    topic_overrides: Mapping[str, str] | None = None,
 ) -> Inspection:
     """Read a bag, recompute the run with the core and measure it.
+
+    The topics: `names` if given; else run.json's, else found by type in the bag (see
+    find_topics), else the defaults; `topic_overrides` ({role: name}) replace single ones.
 
     Raises InspectError (a CoreError) with a one-line message for a bag that cannot be
     read, lacks the topics, or has no source of gains. An unfinished bag (killed recorder)
@@ -590,9 +602,7 @@ def inspect_bag(
     repaired temporary copy is inspected and the bag is left as it is.
     """
     folder, state = locate_bag(bag)
-    names = names or _recorded_names(folder) or TopicNames()
-    names = TopicNames(*(_normal(t) for t in (names.odom, names.reference,
-                                              names.reference_accel, names.cmd_vel)))
+    names, topics_source = _topic_names(folder, state, names, topic_overrides or {})
     source = resolve_gains(folder, scenario=scenario, k_e=k_e, k_mu=k_mu)
     warnings: list[str] = []
     with tempfile.TemporaryDirectory(prefix='unicycle-inspect-') as tmp:
@@ -613,7 +623,80 @@ def inspect_bag(
         except Exception as exc:  # rosbags raises many types for damaged data
             raise InspectError(f'{folder}: cannot read the bag: {exc}; '
                                + REPAIR_HINT.format(bag=folder)) from None
-    return _measure(Path(bag), target, source, names, run, health, warnings)
+    inspection = _measure(Path(bag), target, source, names, run, health, warnings)
+    inspection.topics_source = topics_source
+    return inspection
+
+
+ROLES = ('odom', 'reference', 'reference_accel', 'cmd_vel')
+ODOMETRY = 'nav_msgs/msg/Odometry'
+TWISTS = ('geometry_msgs/msg/Twist', 'geometry_msgs/msg/TwistStamped')
+ACCEL = 'geometry_msgs/msg/AccelStamped'
+
+
+def _topic_names(folder: Path, state: str, names: TopicNames | None,
+                 overrides: Mapping[str, str]) -> tuple[TopicNames, str]:
+    """Return the topics to read and where they came from (see inspect_bag)."""
+    unknown = sorted(set(overrides) - set(ROLES))
+    if unknown:
+        raise InspectError(f'unknown topic role(s) {", ".join(unknown)}')
+    if names is not None:
+        source = 'arguments'
+    else:
+        recorded = _recorded_names(folder)
+        if recorded is not None:
+            names, source = recorded, 'run.json'
+        else:
+            found = find_topics(folder, overrides) if state == 'ok' else None
+            names, source = (found, 'by type') if found is not None else \
+                (TopicNames(), 'defaults')
+    if overrides:
+        names = TopicNames(**{**{r: getattr(names, r) for r in ROLES}, **overrides})
+        source += ' + command line'
+    return TopicNames(*(_normal(getattr(names, r)) for r in ROLES)), source
+
+
+def find_topics(folder: Path, given: Mapping[str, str] | None = None) -> TopicNames | None:
+    """Find the four topics of a bag by their types (a bag without run.json).
+
+    Roles in `given` ({role: name}, from flags) are taken as they are.
+    The reference is /reference (else the one Odometry topic ending in /reference), the
+    odometry the one other Odometry topic (or /odom among several), the command the one
+    Twist or TwistStamped topic (or /cmd_vel among several), the accelerations /reference/accel
+    or the one AccelStamped topic. Returns None for a bag that cannot be read here (the
+    reader reports it). Raises InspectError when a choice is ambiguous, naming the flag.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    try:
+        with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            types = {c.topic: c.msgtype for c in reader.connections}
+    except Exception:  # rosbags raises several types; load_run reports them
+        return None
+    default = TopicNames()
+    given = {role: _normal(name) for role, name in (given or {}).items()}
+
+    def pick(role: str, candidates: list[str], what: str) -> str:
+        if role in given:
+            return given[role]
+        preferred = getattr(default, role)
+        if len(candidates) == 1:
+            return candidates[0]
+        if preferred in candidates or not candidates:
+            return preferred
+        raise InspectError(f'{folder}: the bag has several {what} topics '
+                           f'({", ".join(sorted(candidates))}) and no run.json: choose one '
+                           f'with --{role.replace("_", "-")}-topic')
+
+    odometry = sorted(t for t, m in types.items() if m == ODOMETRY)
+    reference = pick('reference', [t for t in odometry if t.endswith('/reference')],
+                     'reference')
+    odom = pick('odom', [t for t in odometry if t != reference], 'odometry')
+    cmd = pick('cmd_vel', sorted(t for t, m in types.items() if m in TWISTS), 'command')
+    accel = pick('reference_accel', sorted(t for t, m in types.items() if m == ACCEL),
+                 'reference acceleration')
+    return TopicNames(odom, reference, accel, cmd)
 
 
 def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run: RunData,
@@ -656,6 +739,8 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     health.update({
         'lockstep': lockstep,
         'missing_reference': run.missing_reference,
+        'odom_before_reference': run.before_reference,
+        'odom_after_reference': run.after_reference,
         'cmd_vel_unmatched': samples - int(lat.size),
         'latency_s': None if lat.size == 0 else {
             'count': int(lat.size), 'p50': float(np.percentile(lat, 50)),
@@ -668,8 +753,8 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
         warnings.append(f"no {names.reference_accel}: alpha' without the reference "
                         'accelerations (e, mu, alpha, D are unaffected)')
     if run.missing_reference:
-        warnings.append(f'{run.missing_reference} odometry samples had no reference at their '
-                        'stamp and were skipped')
+        warnings.append(f'{run.missing_reference} odometry samples inside the trajectory had '
+                        'no reference at their stamp and were skipped')
     end = run.end
     if end is not None and end.odom_after and end.stop_ns is None:
         warnings.append(f'no zero command after the reference ended; the robot moved '
@@ -709,6 +794,10 @@ def _end_line(end: dict[str, Any]) -> str:
     return line + f"; the robot moved {end['moved_after_end_m']:.3f} m after the end (odometry)"
 
 
+_TOPIC_SOURCES = {'run.json': 'from run.json', 'by type': 'found by type in the bag',
+                  'defaults': 'the defaults', 'arguments': 'as given'}
+
+
 def format_table(data: dict[str, Any]) -> str:
     """Format the JSON of an inspection as a compact table."""
     g, tr, b, h = data['gains'], data['tracking'], data['bounds'], data['health']
@@ -720,6 +809,10 @@ def format_table(data: dict[str, Any]) -> str:
         f"scenario  {data['scenario'] or '-'}: k_e = {g['k_e']:g}, k_mu = {g['k_mu']:g} "
         f"(from {data['gains_source']})",
         f"mode      {data['mode'] or 'unknown'}{timing}",
+        f"topics    odom {data['topics_used']['odom']}, reference "
+        f"{data['topics_used']['reference']}, cmd_vel {data['topics_used']['cmd_vel']} "
+        f"({_TOPIC_SOURCES.get(data['topics_source'].split(' + ')[0], '?')}"
+        f"{'; flags replaced some' if ' + ' in data['topics_source'] else ''})",
         '',
         'tracking (e, mu, alpha, D recomputed from the poses with the core)',
         f"  samples {tr['samples']}, {tr['duration']:.2f} s",
@@ -778,6 +871,9 @@ def format_table(data: dict[str, Any]) -> str:
     lines.append(f"  skipped: {h['odom_non_finite']} non-finite poses, "
                  f"{h['missing_reference']} without reference, {h['cmd_vel_unmatched']} "
                  'without command')
+    if h['odom_before_reference'] or h['odom_after_reference']:
+        lines.append(f"  not tracked: {h['odom_before_reference']} odometry samples before the "
+                     f"trajectory started, {h['odom_after_reference']} after it ended")
     if c['dropped'] is not None:
         reasons = ', '.join(f'{k} {n}' for k, n in c['dropped_by_reason'].items() if n)
         lines.append(f"  controller reported {c['dropped']} dropped inputs "

@@ -48,7 +48,9 @@ class RunData:
     t0_ns: int
     topics: dict[str, dict[str, Any]] = field(default_factory=dict)
     latencies: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    missing_reference: int = 0
+    missing_reference: int = 0  # odometry inside the reference's span without a sample
+    before_reference: int = 0  # odometry before the first reference (before activation)
+    after_reference: int = 0  # odometry after the reference ended
     dropped_reported: int = 0
     warnings: list[str] = field(default_factory=list)
     end: EndOfRun | None = None
@@ -187,7 +189,8 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     cmd_stamps = [c[0] for c in cmds]
     rows: list[tuple[float, float, float, float, ReferenceSample, Any]] = []
     latencies: list[int] = []
-    missing_ref = 0
+    missing_ref = before = after = 0
+    first_ref, last_ref = min(refs), max(refs)
     last_stamp = None
     for stamp, x, y, th, log_ns in odom:
         if stamp == last_stamp or not (math.isfinite(x) and math.isfinite(y)
@@ -196,7 +199,12 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
         last_stamp = stamp
         ref = buffer.at(stamp)
         if ref is None:
-            missing_ref += 1
+            if stamp < first_ref:
+                before += 1
+            elif stamp > last_ref:
+                after += 1
+            else:
+                missing_ref += 1
             continue
         e_x, e_y, e_th = tracking_error(x, y, th, ref.x, ref.y, ref.theta)
         out = cascade_law(e_x, e_y, e_th, ref.v, ref.omega, ref.dv, ref.domega,
@@ -220,5 +228,6 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     rows = [((stamp - t0) * 1e-9, *rest) for stamp, *rest in rows]
     return RunData(result=SimResult.from_rows(rows), t0_ns=t0, topics=topics,
                    latencies=np.asarray(latencies, dtype=float) * 1e-9,
-                   missing_reference=missing_ref, dropped_reported=dropped,
+                   missing_reference=missing_ref, before_reference=before,
+                   after_reference=after, dropped_reported=dropped,
                    end=end_of_run(odom, max(refs), cmds))

@@ -187,6 +187,16 @@ _SPECS = [
     ParamSpec('end_zero_time', 'double', 1.0,
               'after the stop, zero is published this long (s), then the controller is silent',
               0.0, 1e6, read_only=True),
+    # The recorder (nodes/recorder.py declares these itself; listed so that files can set them).
+    ParamSpec('topics', 'string_array', None,
+              "recorder: the topics to record (default: the stack's; ['all'] records every "
+              'topic); this replaces the list, extra_topics adds to it', read_only=True),
+    ParamSpec('extra_topics', 'string_array', None,
+              "recorder: topics recorded besides `topics`, e.g. a base's ground truth, /tf or "
+              '/imu (run --record-topic adds to them)', read_only=True),
+    ParamSpec('flush_interval', 'double', 0.25,
+              'recorder: seconds between flushes to disk (the most a killed recorder loses)',
+              0.0, 60.0, read_only=True),
     # --- diff_drive_base: the realistic base (core/diffdrive.py; realtime only) ---------------
     ParamSpec('base.wheel_radius', 'double', 0.05, 'base: wheel radius r (m)', 1e-4, 10.0,
               read_only=True),

@@ -11,7 +11,9 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 import rclpy.logging
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -99,8 +101,9 @@ class Recorder(Node):
     recorder's bag can be repaired with little loss.
 
     Parameters (read-only): ``topics`` (string array, default :data:`DEFAULT_TOPICS`;
-    ``['all']`` records every topic), ``bag_path`` (string, required: a new or empty
-    directory), ``flush_interval`` (double, seconds).
+    ``['all']`` records every topic), ``extra_topics`` (string array, recorded besides
+    ``topics``: a base's ground truth, ``/tf``, ``/imu``), ``bag_path`` (string, required: a new
+    or empty directory), ``flush_interval`` (double, seconds).
     """
 
     def __init__(self, node_name: str = 'recorder', **kwargs: Any) -> None:
@@ -139,6 +142,9 @@ class Recorder(Node):
         self.declare_parameter('topics', list(DEFAULT_TOPICS), ParameterDescriptor(
             description="Topics to record; ['all'] records every topic (graph re-checked).",
             read_only=True))
+        self.declare_parameter('extra_topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description='Topics recorded besides topics (a base ground truth, /tf, /imu).',
+            read_only=True))
         self.declare_parameter('bag_path', '', ParameterDescriptor(
             description='Bag directory to create (required; must not exist or be empty).',
             read_only=True))
@@ -154,6 +160,16 @@ class Recorder(Node):
         topics = list(topics)
         if ALL_TOPICS in topics and topics != [ALL_TOPICS]:
             raise RecorderError(f"parameter topics: use ['{ALL_TOPICS}'] alone, got {topics!r}")
+        try:
+            extra = self.get_parameter('extra_topics').value
+        except ParameterUninitializedException:
+            extra = None
+        if extra:
+            if not all(isinstance(t, str) and t and t != ALL_TOPICS for t in extra):
+                raise RecorderError('parameter extra_topics must be a list of topic names, '
+                                    f'got {list(extra)!r}')
+            if topics != [ALL_TOPICS]:
+                topics += [t for t in extra if t not in topics]
         bag_path = self.get_parameter('bag_path').value
         if not isinstance(bag_path, str) or not bag_path.strip():
             raise RecorderError('parameter bag_path is required (a new or empty directory)')

@@ -32,7 +32,7 @@ from typing import IO, Any
 
 from ..core.scenario import Scenario
 from .domain import domain_lease
-from .plan import NodeSpec, RunError, RunOptions, RunPlan, plan_run
+from .plan import NodeSpec, RunError, RunOptions, RunPlan, plan_run, record_topics
 
 __all__ = ['EXIT_INTERRUPTED', 'RunOutcome', 'child_environment', 'execute', 'print_plan',
            'run_scenario', 'write_run_info']
@@ -218,6 +218,7 @@ def write_run_info(plan: RunPlan, options: RunOptions, scenario: Scenario) -> No
         'topics': {'odom': _absolute(options.odom_topic), 'reference': '/reference',
                    'reference_accel': '/reference/accel',
                    'cmd_vel': _absolute(options.cmd_vel_topic)},
+        'record_topics': record_topics(options, scenario),
         'nodes': {n.name: n.argv for n in plan.nodes},
     }
     plan.log_dir.mkdir(parents=True, exist_ok=True)

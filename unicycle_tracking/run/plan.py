@@ -14,7 +14,7 @@ from typing import Any
 from ..core.scenario import Scenario
 from .launch import node_command
 
-__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'plan_run']
+__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'plan_run', 'record_topics']
 
 
 class RunError(RuntimeError):
@@ -38,6 +38,7 @@ class RunOptions:
     cmd_vel_topic: str = 'cmd_vel'
     cmd_vel_type: str | None = None
     use_ros2_cli: bool | None = None
+    record_topics: tuple[str, ...] = ()  # recorded besides the stack's topics
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,15 @@ def _param(name: str, value: Any) -> list[str]:
     return ['-p', f'{name}:={text}']
 
 
+def record_topics(options: RunOptions, scenario: Scenario) -> list[str]:
+    """Return the extra topics to record: the scenario's extra_topics, then --record-topic."""
+    topics: list[str] = []
+    for topic in [*(scenario.params.get('extra_topics') or ()), *options.record_topics]:
+        if topic not in topics:
+            topics.append(topic)
+    return topics
+
+
 def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunPlan:
     """Build the processes and their arguments for a run (no side effects)."""
     stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
@@ -92,6 +102,9 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
     specs: list[tuple[str, list[str]]] = []
     if bag_path is not None:
         rec = [*common, *_param('bag_path', str(bag_path)), *remaps]
+        extra = record_topics(options, scenario)
+        if extra:
+            rec += ['-p', 'extra_topics:=[' + ','.join(extra) + ']']
         if not realtime:
             rec += _param('use_sim_time', True)
         specs.append(('recorder', rec))
