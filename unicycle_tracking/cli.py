@@ -181,6 +181,20 @@ def cmd_send(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_activate(args: argparse.Namespace) -> int:
+    """Configure and activate a lifecycle node (the controller), waiting for it."""
+    from .tools import ToolError
+    from .tools.activate import activate_node
+
+    if not args.timeout > 0:
+        raise UserError(f'--timeout must be > 0, got {args.timeout:g}')
+    try:
+        print(activate_node(args.node, timeout=args.timeout))
+    except ToolError as exc:
+        raise UserError(str(exc)) from None
+    return 0
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's four scenarios through the stack and write DIR/REPORT.md."""
     from .analysis.reproduce import reproduce, summary_lines
@@ -283,6 +297,14 @@ def build_parser() -> argparse.ArgumentParser:
     send.add_argument('--timeout', type=float, default=20.0, metavar='S',
                       help='wait this long for the generator and its answer (default 20)')
     send.set_defaults(func=cmd_send)
+
+    activate = sub.add_parser('activate',
+                              help='configure and activate the controller (lifecycle), waiting')
+    activate.add_argument('--node', default='tracking_controller',
+                          help='the lifecycle node (default tracking_controller)')
+    activate.add_argument('--timeout', type=float, default=30.0, metavar='S',
+                          help='give up after S seconds (default 30)')
+    activate.set_defaults(func=cmd_activate)
 
     reproduce = sub.add_parser('reproduce',
                                help="run the paper's scenarios through the stack, check claims")
