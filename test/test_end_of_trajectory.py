@@ -188,3 +188,47 @@ def test_manual_wiring_the_end_of_the_trajectory_is_reported() -> None:
                 'trajectory complete') for d in diags)
         finally:
             stack.close()
+
+
+def test_hold_brings_the_base_back_to_the_final_pose() -> None:
+    # end_behavior hold: after braking past the end, the controller drives the base back to
+    # the final reference pose (along its heading) for end_hold_time, then stops.
+    hold = 3.0
+    with ros_context() as ctx:
+        args = scenario_args('curvilinear', 'mode:=realtime', f'duration:={DURATION}',
+                             'end_behavior:=hold', f'end_hold_time:={hold}')
+        ref = ReferenceGenerator(context=ctx, cli_args=args)
+        controller = TrackingController(context=ctx, cli_args=args + ['-p', 'autostart:=true'])
+        base = DiffDriveBase(context=ctx, cli_args=args + [
+            '-p', f'base.accel_max:={ACCEL}', '-p', 'base.cmd_timeout:=5.0'])
+        stack = Stack(ctx, [ref, controller, base])
+        spy = stack.add(rclpy.create_node('spy', context=ctx))
+        truth: list[Odometry] = []
+        cmds: list[TwistStamped] = []
+        collect(spy, Odometry, 'base/ground_truth', truth, depth=5000)
+        collect(spy, TwistStamped, 'cmd_vel', cmds, depth=5000)
+        try:
+            assert stack.spin_until(lambda: ref.start_ns is not None, 10.0)
+            assert ref.start_ns is not None
+            end_ns = ref.start_ns + round(DURATION * 1e9)
+            goal = ref.profile.sample(DURATION)
+            assert stack.spin_until(lambda: controller.core.phase == Phase.STOP, 20.0)
+            stack.spin_for(0.5)
+
+            def ahead(msg: Odometry) -> float:  # along the final heading, past the goal
+                p = msg.pose.pose.position
+                return (math.cos(goal.theta) * (p.x - goal.x)
+                        + math.sin(goal.theta) * (p.y - goal.y))
+
+            after = [m for m in truth if stamp_ns(m) > end_ns]
+            overshoot = max(ahead(m) for m in after)
+            final = ahead(after[-1])
+            print(f'overshoot {overshoot:.3f} m past the final pose; {final:.3f} m after a '
+                  f'{hold:g} s hold')
+            assert overshoot > 0.2  # it braked past the end
+            # e_x decays like exp(-k_e t) once it is back under the limits: far below half.
+            assert abs(final) < 0.5 * overshoot
+            assert any(c.twist.linear.x < -0.05 for c in cmds if stamp_ns(c) > end_ns)
+            assert controller.core.phase == Phase.STOP or controller.core.phase == Phase.DONE
+        finally:
+            stack.close()

@@ -11,9 +11,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 import rclpy.logging
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -142,9 +140,11 @@ class Recorder(Node):
         self.declare_parameter('topics', list(DEFAULT_TOPICS), ParameterDescriptor(
             description="Topics to record; ['all'] records every topic (graph re-checked).",
             read_only=True))
-        self.declare_parameter('extra_topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+        # An empty default, so that the parameter can be listed and got (ros2 param dump);
+        # rclpy types an empty list as a byte array, hence the dynamic typing.
+        self.declare_parameter('extra_topics', [], ParameterDescriptor(
             description='Topics recorded besides topics (a base ground truth, /tf, /imu).',
-            read_only=True))
+            read_only=True, dynamic_typing=True))
         self.declare_parameter('bag_path', '', ParameterDescriptor(
             description='Bag directory to create (required; must not exist or be empty).',
             read_only=True))
@@ -160,12 +160,10 @@ class Recorder(Node):
         topics = list(topics)
         if ALL_TOPICS in topics and topics != [ALL_TOPICS]:
             raise RecorderError(f"parameter topics: use ['{ALL_TOPICS}'] alone, got {topics!r}")
-        try:
-            extra = self.get_parameter('extra_topics').value
-        except ParameterUninitializedException:
-            extra = None
+        extra = self.get_parameter('extra_topics').value
         if extra:
-            if not all(isinstance(t, str) and t and t != ALL_TOPICS for t in extra):
+            if not isinstance(extra, (list, tuple)) or \
+                    not all(isinstance(t, str) and t and t != ALL_TOPICS for t in extra):
                 raise RecorderError('parameter extra_topics must be a list of topic names, '
                                     f'got {list(extra)!r}')
             if topics != [ALL_TOPICS]:
