@@ -138,14 +138,14 @@ def test_manual_wiring_a_reference_that_stops_is_not_left_silent() -> None:
             stack.nodes.remove(ref)
             ref.destroy_node()
             gone = controller.get_clock().now().nanoseconds
-            assert stack.spin_until(lambda: controller.core.phase != Phase.TRACK, 2.0)
+            assert stack.spin_until(lambda: controller.core.phase != Phase.TRACK, 3.0)
             stack.spin_for(0.3)
             assert controller.core.end_reason == 'lost'
             stopped = controller.core.stopped_ns
             assert stopped is not None
-            # Zero within the extrapolation window (0.1 s) and one odometry period (10 ms).
+            # Zero within reference_timeout (0.5 s) and one odometry period (10 ms).
             print(f'zero commanded {(stopped - gone) * 1e-9:.3f} s after the generator died')
-            assert (stopped - gone) * 1e-9 <= 0.1 + 0.01 + 0.05  # + a watchdog-sized margin
+            assert (stopped - gone) * 1e-9 <= 0.5 + 0.01 + 0.05  # + a watchdog-sized margin
             assert plant.command == (0.0, 0.0)
             assert cmds[-1].twist.linear.x == 0.0
             lost = [d.status[0] for d in diags if d.status[0].message.startswith(

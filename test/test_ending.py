@@ -129,8 +129,9 @@ def test_hold_command_turns_to_the_goal_heading_and_backs_up() -> None:
 
 
 def test_free_running_without_an_announced_end_stops_when_the_reference_is_lost() -> None:
-    # No reference_path (set_trajectory never called): a reference that stops arriving is
-    # lost once the odometry is more than max_extrapolation (0.1 s) past its last sample.
+    # No reference_path (set_trajectory never called): the alignment extrapolates 0.1 s past
+    # the last sample; beyond, there is no command (a late sample), and past reference_timeout
+    # (0.5 s) the reference is lost and the robot is stopped.
     core = TrackingCore(GAINS, ENVELOPE, max_extrapolation=0.1)
     for k in range(51):
         feed(core, k * 10 * MS, LINE.sample(k * 0.01))
@@ -139,8 +140,12 @@ def test_free_running_without_an_announced_end_stops_when_the_reference_is_lost(
     assert step is not None and step.phase == Phase.TRACK and step.v > 0.9
     odom(core, 600 * MS, 0.6, 0.0, 0.0)  # 100 ms: the edge of the window, still tracking
     assert core.compute(610 * MS).phase == Phase.TRACK  # type: ignore[union-attr]
-    odom(core, 620 * MS, 0.62, 0.0, 0.0)
-    step = core.compute(630 * MS)
+    odom(core, 620 * MS, 0.62, 0.0, 0.0)  # past the window: no command, not yet lost
+    assert core.compute(630 * MS) is None and core.phase == Phase.TRACK
+    odom(core, 1000 * MS, 0.62, 0.0, 0.0)  # 0.5 s: the timeout itself, not yet
+    assert core.compute(1001 * MS) is None and core.phase == Phase.TRACK
+    odom(core, 1020 * MS, 0.62, 0.0, 0.0)
+    step = core.compute(1030 * MS)
     assert step is not None and (step.v, step.omega, step.phase) == (0.0, 0.0, Phase.STOP)
     assert core.end_reason == 'lost' and core.ended_ns == 500 * MS
     status = core.status()

@@ -115,6 +115,7 @@ class TrackingCore:
         exact_alignment: bool = False,
         max_extrapolation: float = 0.1,
         end: EndConfig | None = None,
+        reference_timeout: float = 0.5,
     ) -> None:
         self.gains = gains
         self.limits = limits or CommandLimits()
@@ -138,7 +139,7 @@ class TrackingCore:
         self._anchor_stamp: int | None = None
         self._anchor_until: int | None = None
         self._newest_start: int | None = None
-        self._max_extrapolation_ns = round(max_extrapolation * 1e9)
+        self._reference_timeout_ns = round(max(reference_timeout, max_extrapolation) * 1e9)
         # The end of the trajectory (core.ending): where it ends (None: not announced), the
         # phase, and when the end was reached and the stop commanded (stamps, ns).
         self.trajectory_end_ns: int | None = None
@@ -355,7 +356,7 @@ class TrackingCore:
             return 'complete'
         latest = self.references.latest_stamp
         if not self.exact_alignment and latest is not None \
-                and odom_stamp - latest > self._max_extrapolation_ns:
+                and odom_stamp - latest > self._reference_timeout_ns:
             return 'lost'
         return ''
 

@@ -3,9 +3,11 @@
 The trajectory has ended for an odometry stamp when
 - it is past the end of the current trajectory (the reference generator announces the end on
   `reference_path`; an empty trajectory ends it at its stamp), or
-- in free-running mode, no reference sample is left within the alignment's extrapolation
-  window (the generator stopped or died: the manual `ros2 run` wiring without an announced
-  end must not leave the robot on its last command).
+- in free-running mode, the newest reference sample is older than the odometry by more than
+  `reference_timeout` (0.5 s; the generator stopped or died: the manual `ros2 run` wiring
+  without an announced end must not leave the robot on its last command). In between (past
+  the alignment's 0.1 s extrapolation window) there is no reference and no command, as for a
+  late sample: the base holds its last command, as it would for its own command timeout.
 
 Then, decided by `EndConfig` (parameters `end_behavior`, `end_hold_time`, `end_zero_time`):
 - `stop`: the very next command is zero; zero is published on every control step for

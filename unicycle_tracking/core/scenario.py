@@ -184,6 +184,9 @@ _SPECS = [
     ParamSpec('end_hold_time', 'double', 2.0,
               'end_behavior hold: how long to regulate to the final pose (s)', 0.0, 1e6,
               read_only=True),
+    ParamSpec('reference_timeout', 'double', 0.5,
+              'realtime: a reference older than this (s) than the odometry is lost: the robot '
+              'stops as at the end of the trajectory', 1e-3, 1e3, read_only=True),
     ParamSpec('end_zero_time', 'double', 1.0,
               'after the stop, zero is published this long (s), then the controller is silent',
               0.0, 1e6, read_only=True),

@@ -26,6 +26,7 @@ asked to follow the trajectory from when it may move; it ends after `duration`.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -53,6 +54,8 @@ from ..ros.runner import Ticker, run_node
 from ..ros.trajectory_msgs import multidof_input, path_input, path_message
 
 __all__ = ['ReferenceGenerator', 'main']
+
+STATE_RETRY = 1.0  # s: ask start_with's state again when an answer has not come
 
 
 class ReferenceGenerator(Node):
@@ -107,6 +110,7 @@ class ReferenceGenerator(Node):
             self.state_client = self.create_client(
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None
+            self.state_asked = 0.0
 
     def _on_clock(self, data: bytes) -> None:
         try:
@@ -232,8 +236,15 @@ class ReferenceGenerator(Node):
             result = future.result()
             if result is not None and result.current_state.id == State.PRIMARY_STATE_ACTIVE:
                 return True
+        if future is not None and not future.done() \
+                and time.monotonic() - self.state_asked > STATE_RETRY:
+            # The answer was lost (a service's reply path can match after its request path):
+            # ask again rather than wait for it forever.
+            self.state_client.remove_pending_request(future)
+            self.state_future = None
         if self.state_future is None and self.state_client.service_is_ready():
             self.state_future = self.state_client.call_async(GetState.Request())
+            self.state_asked = time.monotonic()
         return False
 
     def _on_tick(self) -> None:

@@ -13,7 +13,8 @@ soon as the reference sample of that stamp is there. Realtime mode: on each odom
 `control_rate`), with the reference aligned to the odometry's stamp (core.alignment); it
 stops the robot when odometry is older than `odom_timeout`.
 Past the end of the trajectory (the last pose of the latched `reference_path`, nav_msgs/Path,
-which the reference generator publishes; or, free-running, no reference sample for 0.1 s)
+which the reference generator publishes; or, free-running, no reference sample for
+`reference_timeout`)
 it commands zero, or with `end_behavior: hold` regulates to the final pose first, publishes
 zero for `end_zero_time`, and reports "trajectory complete" (core.ending).
 """
@@ -54,7 +55,7 @@ _OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
         'autostart', 'anchor_to_robot', 'publish_state', 'limits.v_max', 'limits.omega_max',
         'limits.accel_max', 'limits.alpha_max')
 # The end of the trajectory (core.ending).
-_END = ('end_behavior', 'end_hold_time', 'end_zero_time')
+_END = ('end_behavior', 'end_hold_time', 'end_zero_time', 'reference_timeout')
 # Free-running: how often the controller checks whether the announced end has passed, so that
 # it stops at the end itself rather than at the next odometry after it (s).
 END_CHECK_PERIOD = 0.005
@@ -84,7 +85,8 @@ class TrackingController(LifecycleNode):
             exact_alignment=self.mode == 'lockstep',
             end=EndConfig(str(params.get('end_behavior', 'stop')),
                           float(params.get('end_hold_time', 2.0)),
-                          float(params.get('end_zero_time', 1.0))))
+                          float(params.get('end_zero_time', 1.0))),
+            reference_timeout=float(params.get('reference_timeout', 0.5)))
         self._phase_seen = Phase.TRACK
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
