@@ -202,3 +202,27 @@ def test_send_without_a_stack_times_out_with_one_line(tmp_path: Path) -> None:
                                  '/reference_trajectory within 2 s'), run.stderr
     assert len(run.stderr.strip().splitlines()) == 1
     assert time.monotonic() - started < 30
+
+
+def test_an_untimed_path_is_timed_and_an_empty_one_stops(tmp_path: Path) -> None:
+    # A 20 m line as a nav_msgs/Path with zero stamps: the generator times it by the
+    # trapezoid (ramps of 0.2475 m in 0.9 s at 0.5 m/s^2, cruise 19.505 m at 0.5 m/s: 40.81 s).
+    path = tmp_path / 'line.csv'
+    path.write_text('t,x,y,theta\n' + ''.join(f'{k},{0.5 * k},0.0,0.0\n' for k in range(41)))
+    with ros_context() as ctx:
+        args = scenario_args('curvilinear', 'mode:=realtime', 'trajectory.initial:=none')
+        ref = ReferenceGenerator(context=ctx, cli_args=args)
+        stack = Stack(ctx, [ref])
+        try:
+            out = send(stack, str(path), '--as', 'path', '--untimed')
+            assert out.startswith('accepted Path 1: 41 points'), out
+            (segment,) = ref.timeline.segments
+            assert (segment.end_ns - segment.start_ns) * 1e-9 == pytest.approx(40.81)
+            out = send(stack, '--stop')
+            assert out.startswith('accepted MultiDOFJointTrajectory 2: empty: the reference '
+                                  'ends at'), out
+            now = ref.get_clock().now().nanoseconds
+            assert ref.timeline.end_ns is not None
+            assert segment.start_ns < ref.timeline.end_ns <= now < segment.end_ns
+        finally:
+            stack.close()
