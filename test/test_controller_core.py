@@ -7,6 +7,8 @@ closed loop against core.simulator.simulate_sampled.
 
 from __future__ import annotations
 
+import copy
+import itertools
 import math
 
 from hypothesis import given, settings, strategies as st
@@ -120,6 +122,22 @@ def test_odometry_checks_reasons_and_counters() -> None:
     status = core.status()
     assert status.values['dropped'] == '9'
     assert status.values['dropped_odom:out_of_order'] == '2'
+
+
+def test_an_identical_repeat_of_odometry_is_a_resent_step_not_a_drop() -> None:
+    # The lockstep plant re-sends a step, byte for byte, when its answer is late: that is
+    # counted as resent and leaves the input counters (and the monitor's level) alone.
+    core = make_core()
+    unit = yaw_quaternion(0.2)
+    assert core.accept_odometry(100, 1.0, 2.0, unit) == ''
+    assert core.accept_odometry(100, 1.0, 2.0, unit) == 'resent'
+    assert core.accept_odometry(100, 1.0, 2.0, unit) == 'resent'
+    assert core.resent == 2 and core.dropped_total == 0
+    # The same stamp with another pose is a conflicting duplicate: dropped.
+    assert core.accept_odometry(100, 1.0, 2.5, unit) == 'duplicate'
+    assert core.dropped == {'odom:duplicate': 1} and core.resent == 2
+    status = core.status()
+    assert status.values['resent'] == '2' and status.values['dropped'] == '1'
 
 
 def test_reference_checks_reasons_and_counters() -> None:
@@ -373,6 +391,21 @@ def test_core_clamps_v_max_and_names_it() -> None:
     assert core.saturated_time == 0.0  # the first command has no interval to count
 
 
+def test_limits_set_after_construction_apply_and_unset_ones_release() -> None:
+    core = make_core(exact_alignment=True)
+    core.limits = CommandLimits(v_max=1.0, omega_max=0.2)
+    feed_reference(core, 0, PROFILE41.sample(0.0))
+    core.accept_odometry(0, 1.2, 1.2, yaw_quaternion(0.3))  # law: v = 1.166, omega = -2.79
+    step = core.compute()
+    assert step is not None and (step.v, step.omega) == (1.0, -0.2)
+    core.limits = CommandLimits()
+    feed_reference(core, H_NS, PROFILE41.sample(0.01))
+    core.accept_odometry(H_NS, 1.2, 1.2, yaw_quaternion(0.3))
+    step = core.compute()
+    assert step is not None and (step.v, step.omega) == (step.law.v, step.law.omega)
+    assert step.saturated == ''
+
+
 @pytest.mark.parametrize('name', ['v_max', 'omega_max', 'accel_max', 'alpha_max'])
 @pytest.mark.parametrize('value', [0.0, -1.0, math.nan, -math.inf])
 def test_invalid_limits_raise_config_error(name: str, value: float) -> None:
@@ -441,3 +474,28 @@ def test_anchor_waits_for_odometry() -> None:
     assert core.accept_reference_pose(10, 5.0, 5.0, (0.0, 0.0, 0.0, 1.0), 1.0, 0.0) == ''
     core.accept_reference_accel(10, 0.0, 0.0)
     assert len(core.references) == 0 and core.dropped_total == 0
+
+
+# -- completes(): when a reference half can make compute() return a step (lockstep) ---------
+
+@pytest.mark.parametrize('order', list(itertools.permutations(['odom', 'pose', 'accel'])))
+def test_completes_exactly_when_exact_compute_would_return_a_step(order: tuple[str, ...]
+                                                                  ) -> None:
+    # One step's three messages in any order: after a reference half, completes() says
+    # whether compute() now returns a step (checked on a copy), which is so only for the
+    # last message of the three; when the odometry is last, its own callback computes.
+    ref = ReferenceSample(0.0, 0.0, 0.0, 0.0, 1.6, 0.1, -0.1, 0.125)
+    core = make_core(exact_alignment=True)
+    for i, kind in enumerate(order):
+        if kind == 'odom':
+            assert core.accept_odometry(0, 0.2, -0.1, yaw_quaternion(0.05)) == ''
+            continue
+        if kind == 'pose':
+            core.accept_reference_pose(0, ref.x, ref.y, yaw_quaternion(ref.theta), ref.v,
+                                       ref.omega)
+        else:
+            core.accept_reference_accel(0, ref.dv, ref.domega)
+        assert core.completes(0) == (i == 2)
+        assert (copy.deepcopy(core).compute() is not None) == (i == 2)
+    assert core.compute() is not None
+    assert not core.completes(0)  # answered: never twice

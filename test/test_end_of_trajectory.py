@@ -31,7 +31,7 @@ from unicycle_tracking.ros.conversions import time_to_ns  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-ACCEL = 2.0  # base.accel_max (m/s^2)
+ACCEL = 2.0  # base.linear_accel_max (m/s^2)
 ODOM_PERIOD = 0.02  # 1 / base.odom_rate: the controller computes on each odometry
 DURATION = 3.0
 
@@ -63,8 +63,8 @@ def test_the_base_stops_within_its_braking_distance_after_the_end() -> None:
         ref = ReferenceGenerator(context=ctx, cli_args=args)
         controller = TrackingController(context=ctx, cli_args=args + ['-p', 'autostart:=true'])
         base = DiffDriveBase(context=ctx, cli_args=args + [
-            '-p', 'base.motor_time_constant:=0.0', '-p', f'base.accel_max:={ACCEL}',
-            '-p', 'base.alpha_max:=8.0', '-p', 'base.cmd_timeout:=5.0'])
+            '-p', 'base.motor_time_constant:=0.0', '-p', f'base.linear_accel_max:={ACCEL}',
+            '-p', 'base.angular_accel_max:=8.0', '-p', 'base.cmd_timeout:=5.0'])
         stack = Stack(ctx, [ref, controller, base])
         spy = stack.add(rclpy.create_node('spy', context=ctx))
         truth: list[Odometry] = []
@@ -200,7 +200,7 @@ def test_hold_brings_the_base_back_to_the_final_pose() -> None:
         ref = ReferenceGenerator(context=ctx, cli_args=args)
         controller = TrackingController(context=ctx, cli_args=args + ['-p', 'autostart:=true'])
         base = DiffDriveBase(context=ctx, cli_args=args + [
-            '-p', f'base.accel_max:={ACCEL}', '-p', 'base.cmd_timeout:=5.0'])
+            '-p', f'base.linear_accel_max:={ACCEL}', '-p', 'base.cmd_timeout:=5.0'])
         stack = Stack(ctx, [ref, controller, base])
         spy = stack.add(rclpy.create_node('spy', context=ctx))
         truth: list[Odometry] = []

@@ -30,8 +30,8 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
 - bounds: {s (51) or null, within_s: ||e|| < s held (null without s), d_positive: D > 0
   held, first_violation: {condition, t, value} or null, start: {e0_norm, mu0, e_theta0 of
   the first sample, q1_factor: the default reading (1.0, q1 = v_r_max, as the bound monitor
-  and the paper's printed numbers), ok: that reading's verdict, readings: {factor2 (q1 =
-  v_r_max), formula (q1 = 2 v_r_max): {q1_factor, e0_bound, mu0_bound, e_theta0_bound,
+  and the paper's printed numbers), ok: that reading's verdict, readings: {printed (q1 =
+  v_r_max), proof (q1 = 2 v_r_max): {q1_factor, e0_bound, mu0_bound, e_theta0_bound,
   alpha_max, e0_ok, mu0_ok, e_theta0_ok, ok}}} or null without an envelope}
 - health: {
     topics: {name: {type, count, rate_hz, max_gap_s, gaps}}: from receipt (log) times, i.e.
@@ -49,7 +49,9 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
     latency_clock: 'sim' (lockstep: the recorder's sim clock, so usually 0), 'wall' or
       'unknown';
     controller: {dropped, non_finite, dropped_by_reason, source} as the controller reported
-      them on /tracking/state and /diagnostics (nulls when it did not)}
+      them on /tracking/state and /diagnostics (nulls when it did not);
+    node_warnings: {status name: message} of the last WARN or ERROR of each /diagnostics
+      status other than the controller's bound monitor (e.g. a second cmd_vel publisher)}
 - end: {reference_end_t: the last reference sample, stop_t: the first zero command stamped
   after it (null: none), stop_delay_s: stop_t - reference_end_t, driving_after_end:
   non-zero commands stamped after the first odometry past the end, moved_after_end_m:
@@ -72,7 +74,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .reader import BagReadError, RunData, TopicNames, load_run
-from ..core.bounds import BoundReport, check_start, compute_bounds
+from ..core.bounds import DEFAULT_Q1_FACTOR, READINGS, BoundReport, check_start, compute_bounds
 from ..core.errors import CoreError
 from ..core.law import Gains
 from ..core.metrics import TrackingMetrics, tracking_metrics
@@ -95,9 +97,7 @@ __all__ = [
 ]
 
 SCHEMA_VERSION = 1
-DEFAULT_Q1_FACTOR = 1.0
 GAP_FACTOR = 2.0
-READINGS = {'factor2': 1.0, 'formula': 2.0}
 REPAIR_HINT = 'run `unicycle-tracking bag repair {bag}` (or inspect it with --salvage)'
 _MAGIC = b'\x89MCAP0\r\n'
 
@@ -119,6 +119,7 @@ class GainSource:
     dt: float | None = None
     duration: float | None = None
     realtime: bool | None = None
+    law: str = 'cascade'  # the law the run used (run.json); the bounds are the cascade's
 
 
 # ---------------------------------------------------------------------------------------
@@ -222,9 +223,12 @@ def _salvaged_copy(bag: Path, workdir: Path) -> tuple[Path, str]:
         report = repair_bag(copy)
     except BagError as exc:
         raise InspectError(f'{bag}: cannot salvage the bag: {exc}') from None
-    return copy, (f'the bag is unfinished: inspected a repaired temporary copy '
-                  f'({report.message_count} messages recovered, {report.bytes_discarded} '
-                  f'bytes discarded); run `unicycle-tracking bag repair {bag}` to fix it')
+    lost = sum(f.messages_lost for f in report.files)
+    return copy, (f'the bag is unfinished or damaged: inspected a repaired temporary copy '
+                  f'({report.message_count} messages recovered, '
+                  + (f'{lost} lost in corrupt chunks, ' if lost else '')
+                  + f'{report.bytes_discarded} bytes discarded); '
+                  f'run `unicycle-tracking bag repair {bag}` to fix it')
 
 
 # ---------------------------------------------------------------------------------------
@@ -307,10 +311,12 @@ def resolve_gains(
             return float(value) if isinstance(value, (int, float)) else None
 
         realtime = info.get('realtime')
+        law = info.get('law')
         return GainSource(gains, f'run.json {info_path}{flags}', sc,
                           info.get('scenario') or (sc.name if sc else None), envelope,
                           env_source if envelope is not None else None, num('dt'),
-                          num('duration'), realtime if isinstance(realtime, bool) else None)
+                          num('duration'), realtime if isinstance(realtime, bool) else None,
+                          law if isinstance(law, str) else 'cascade')
     if k_e is not None and k_mu is not None:
         try:
             gains = Gains(float(k_e), float(k_mu))
@@ -336,6 +342,7 @@ def _health_pass(bag: Path, names: TopicNames) -> dict[str, Any]:
     non_finite = 0
     state_dropped: int | None = None
     diag: dict[str, int] = {}
+    node_warnings: dict[str, str] = {}
     msg: Any
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         for conn in reader.connections:
@@ -367,6 +374,9 @@ def _health_pass(bag: Path, names: TopicNames) -> dict[str, Any]:
                         if (kv.key == 'dropped' or kv.key.startswith('dropped_')) \
                                 and kv.value.isdigit():
                             diag[kv.key] = max(diag.get(kv.key, 0), int(kv.value))
+                    if not status.name.endswith('bound monitor') \
+                            and _level(status.level) >= 1:
+                        node_warnings[status.name] = status.message
     topics = {}
     for topic in sorted(receipts):
         arr = np.asarray(receipts[topic], dtype=np.int64)
@@ -396,7 +406,14 @@ def _health_pass(bag: Path, names: TopicNames) -> dict[str, Any]:
         or None,
     }
     return {'topics': topics, 'odom_stamps': odom_stamps, 'odom_non_finite': non_finite,
-            'controller': controller}
+            'controller': controller, 'node_warnings': node_warnings}
+
+
+def _level(level: Any) -> int:
+    """Return a DiagnosticStatus level as an int (rosbags gives bytes or an int)."""
+    if isinstance(level, (bytes, bytearray)):
+        return level[0] if level else 0
+    return int(level)
 
 
 def _state_index(msg: Any, name: str) -> int | None:
@@ -456,7 +473,7 @@ class Inspection:
             return 'lockstep'  # the plant publishes /clock only in lockstep
         return None
 
-    def start_check(self, reading: str = 'factor2') -> dict[str, Any] | None:
+    def start_check(self, reading: str = 'printed') -> dict[str, Any] | None:
         """Return the start check of one reading as plain data (None without bounds)."""
         report = self.bounds.get(reading)
         if report is None:
@@ -555,7 +572,7 @@ class Inspection:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InspectError(f'{folder}: cannot create the folder: {exc.strerror}') from None
-        mu_bound = self.bounds.get('factor2')
+        mu_bound = self.bounds.get('printed')
         try:
             written = plot_run(self.run.result, folder, title=self.title, s=self.metrics.s,
                                mu_bound=mu_bound.mu0_bound if mu_bound else None,
@@ -615,14 +632,20 @@ def inspect_bag(
                     + REPAIR_HINT.format(bag=folder))
             target, warning = _salvaged_copy(folder, Path(tmp))
             warnings.append(warning)
-        try:
-            run = load_run(target, source.gains, names=names)
-            health = _health_pass(target, names)
-        except BagReadError as exc:
-            raise InspectError(str(exc).replace(str(target), str(folder))) from None
-        except Exception as exc:  # rosbags raises many types for damaged data
-            raise InspectError(f'{folder}: cannot read the bag: {exc}; '
-                               + REPAIR_HINT.format(bag=folder)) from None
+        while True:
+            try:
+                run = load_run(target, source.gains, names=names)
+                health = _health_pass(target, names)
+                break
+            except BagReadError as exc:
+                error = str(exc).replace(str(target), str(folder))
+            except Exception as exc:  # rosbags raises many types for damaged data
+                error = f'{folder}: cannot read the bag: {exc}; ' + REPAIR_HINT.format(bag=folder)
+            if not salvage or target != folder:
+                raise InspectError(error)
+            # A finished bag with damaged data (a chunk's CRC): inspect a repaired copy.
+            target, warning = _salvaged_copy(folder, Path(tmp))
+            warnings.append(warning)
     inspection = _measure(Path(bag), target, source, names, run, health, warnings)
     inspection.topics_source = topics_source
     return inspection
@@ -708,14 +731,19 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
         if envelope is not None:
             source = GainSource(source.gains, source.source, source.scenario, source.name,
                                 envelope, 'recorded reference', source.dt, source.duration,
-                                source.realtime)
+                                source.realtime, source.law)
         else:
             warnings.append('no envelope (v_r_min <= 0 in the recorded reference): no bounds')
     bounds = {}
+    if source.law != 'cascade':
+        warnings.append(f"the run used the {source.law} law: the paper's bounds do not apply "
+                        'to it; mu, alpha, D and the bound checks here are those of the cascade '
+                        f'law with k_e = {source.gains.k_e:g}, k_mu = {source.gains.k_mu:g}, '
+                        'recomputed from the poses')
     if envelope is not None:
         bounds = {name: compute_bounds(source.gains, envelope, q1_factor=f)
                   for name, f in READINGS.items()}
-    s = bounds['factor2'].s if bounds else None
+    s = bounds['printed'].s if bounds else None
     metrics = tracking_metrics(r.t, r.e_x, r.e_y, r.e_theta, r.mu, r.D, r.v, r.omega, s=s)
     samples = len(r.t)
     stamps = health.pop('odom_stamps')
@@ -755,6 +783,8 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     if run.missing_reference:
         warnings.append(f'{run.missing_reference} odometry samples inside the trajectory had '
                         'no reference at their stamp and were skipped')
+    for name, message in health['node_warnings'].items():
+        warnings.append(f'{name}: {message}')
     end = run.end
     if end is not None and end.odom_after and end.stop_ns is None:
         warnings.append(f'no zero command after the reference ended; the robot moved '
@@ -842,8 +872,8 @@ def format_table(data: dict[str, Any]) -> str:
         lines.append(f"  start: ||e(t0)|| {start['e0_norm']:.3f} m, |mu(t0)| "
                      f"{abs(start['mu0']):.3f} rad, |e_theta(t0)| {abs(start['e_theta0']):.3f} "
                      f'rad (envelope from {data["envelope_source"]})')
-        for name, label in (('factor2', 'q1 = v_r,max (default)'),
-                            ('formula', 'q1 = 2 v_r,max (formula)')):
+        for name, label in (('printed', 'q1 = v_r,max (default)'),
+                            ('proof', 'q1 = 2 v_r,max (the proof)')):
             r = start['readings'][name]
             lines.append(
                 f"    {label:<26} (54) < {r['e0_bound']:.3f} {_n(r['e0_ok'])}, "

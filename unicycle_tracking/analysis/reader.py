@@ -9,6 +9,7 @@ install to read: rosbags carries the message definitions.
 from __future__ import annotations
 
 import bisect
+import contextlib
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
@@ -53,6 +54,8 @@ class RunData:
     after_reference: int = 0  # odometry after the reference ended
     dropped_reported: int = 0
     warnings: list[str] = field(default_factory=list)
+    # The controller's time under an active command limit, as its diagnostics last said.
+    saturated_time: float = 0.0
     end: EndOfRun | None = None
 
 
@@ -152,6 +155,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     cmds: list[tuple[int, float, float, int]] = []
     receipts: dict[str, list[int]] = {}
     dropped = 0
+    saturated = 0.0
     conns = [c for c in reader.connections if c.topic in wanted]
     for conn, log_ns, raw in reader.messages(connections=conns):
         receipts.setdefault(conn.topic, []).append(log_ns)
@@ -174,10 +178,13 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                 for kv in status.values:
                     if kv.key == 'dropped' and kv.value.isdigit():
                         dropped = max(dropped, int(kv.value))
+                    elif kv.key == 'saturated_time':
+                        with contextlib.suppress(ValueError):
+                            saturated = max(saturated, float(kv.value))
     if not odom or not refs:
         raise BagReadError(f'{path}: {names.odom} or {names.reference} has no messages')
     odom.sort()
-    buffer = ReferenceBuffer(capacity=len(refs) + 2, max_extrapolation=0.05)
+    buffer = ReferenceBuffer(capacity=len(refs) + 2)  # MAX_EXTRAPOLATION, as the controller
     for stamp in sorted(refs):
         x, y, th, v, w = refs[stamp]
         dv, dw = accels.get(stamp, (0.0, 0.0))
@@ -230,4 +237,4 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                    latencies=np.asarray(latencies, dtype=float) * 1e-9,
                    missing_reference=missing_ref, before_reference=before,
                    after_reference=after, dropped_reported=dropped,
-                   end=end_of_run(odom, max(refs), cmds))
+                   saturated_time=saturated, end=end_of_run(odom, max(refs), cmds))

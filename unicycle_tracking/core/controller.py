@@ -5,7 +5,17 @@ messages; everything it decides is decided here, so it is tested without rclpy.
 
 Inputs are checked in this order, and a rejected message is counted by reason and dropped:
 `non_finite` (NaN or Inf anywhere), `quaternion` (norm off 1 by more than 1e-3),
-`duplicate` (stamp equal to the last accepted one), `out_of_order` (older stamp).
+`future` (stamped more than `stamp_tolerance` ahead of the node clock; otherwise one message
+stamped far ahead would make every later one out of order), `stale` (odometry stamped more
+than `stamp_tolerance` behind it), `duplicate` (stamp equal to the last accepted one,
+different content), `out_of_order` (older stamp). The clock checks apply when the caller
+passes `now_ns` (the node does in realtime; in lockstep the stamps are the sim time itself).
+An odometry message identical to the last accepted one is not an input error: it is a
+re-sent lockstep step (the plant repeats a step whose answer did not come), counted as
+`resent` and answered again, never counted as dropped.
+
+The law is the one the gains belong to (core/laws.py): the cascade law is called directly
+(the hot path), a baseline through the registry; the bound monitor covers the cascade only.
 
 Past the end of the trajectory the controller stops or holds the final pose (core.ending);
 `set_trajectory` tells it where the current trajectory ends.
@@ -16,12 +26,16 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 import math
+from math import isfinite
 from typing import NamedTuple
 
-from .alignment import ReferenceBuffer
+from .alignment import MAX_EXTRAPOLATION, ReferenceBuffer
+from .alpha_rate import AlphaDotConfig, MeasuredAlphaRate
+from .bounds import DEFAULT_Q1_FACTOR
 from .ending import EndConfig, Phase, hold_command
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
+from .laws import LawGains, evaluate_law
 from .monitor import OK, WARN, BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
 
@@ -107,24 +121,31 @@ class TrackingCore:
 
     def __init__(
         self,
-        gains: Gains,
+        gains: LawGains,
         envelope: Envelope,
         *,
-        q1_factor: float = 1.0,
+        q1_factor: float = DEFAULT_Q1_FACTOR,
         limits: CommandLimits | None = None,
         exact_alignment: bool = False,
-        max_extrapolation: float = 0.1,
+        max_extrapolation: float = MAX_EXTRAPOLATION,
+        stamp_tolerance: float = math.inf,
+        alpha_dot: AlphaDotConfig | None = None,
+        omega_scale: float = 1.0,
         end: EndConfig | None = None,
         reference_timeout: float = 0.5,
     ) -> None:
         self.gains = gains
-        self.limits = limits or CommandLimits()
+        # Seconds a stamp may lie ahead of (or, for odometry, behind) the clock passed in.
+        self.stamp_tolerance = stamp_tolerance
+        self.limits = limits or CommandLimits()  # the property below keeps _limited with it
         self.end = end or EndConfig()
         self.monitor = BoundMonitor(gains, envelope, q1_factor=q1_factor)
         self.references = ReferenceBuffer(max_extrapolation=max_extrapolation)
         self.exact_alignment = exact_alignment
         self.dropped: Counter[str] = Counter()
+        self.resent = 0  # identical repeats of the last odometry (re-sent lockstep steps)
         self.odom: tuple[int, float, float, float] | None = None
+        self._odom_raw: tuple[float, ...] | None = None  # the accepted pose as received
         self.last_step: ControlStep | None = None
         # The last command sent, (stamp_ns, v, omega): the base of the rate limits.
         self.sent: tuple[int, float, float] | None = None
@@ -149,8 +170,24 @@ class TrackingCore:
         self.stopped_ns: int | None = None
         self._phase_since = 0
         self._goal: tuple[float, float, float] | None = None
+        # alpha_dot: measured replaces the analytic alpha' (core.alpha_rate); None: analytic.
+        self.alpha_rate = MeasuredAlphaRate(alpha_dot) if alpha_dot is not None and \
+            alpha_dot.mode == 'measured' else None
+        if not (math.isfinite(omega_scale) and omega_scale > 0.0):
+            raise ConfigError(f'omega_scale must be finite and > 0, got {omega_scale!r}')
+        self.omega_scale = float(omega_scale)  # command = law's omega x omega_scale
 
     # -- configuration -------------------------------------------------------------------
+
+    @property
+    def limits(self) -> CommandLimits:
+        """The limits applied after the law."""
+        return self._limits
+
+    @limits.setter
+    def limits(self, limits: CommandLimits) -> None:
+        self._limits = limits
+        self._limited = limits.active  # checked every step: computed once here
 
     def request_anchor(self) -> None:
         """Anchor the reference to the robot from the next reference sample on.
@@ -164,6 +201,8 @@ class TrackingCore:
         self.anchor = None
         self._anchor_stamp = self._anchor_until = None
         self.references.clear()
+        if self.alpha_rate is not None:
+            self.alpha_rate.reset()
 
     def _anchored(self, stamp_ns: int, x: float, y: float, theta: float
                   ) -> tuple[float, float, float] | None:
@@ -183,10 +222,15 @@ class TrackingCore:
         return (robot_x + c * (x - x0) - s * (y - y0), robot_y + s * (x - x0) + c * (y - y0),
                 theta + turn)
 
-    def set_gains(self, gains: Gains) -> None:
-        """Switch to new gains; the bounds are recomputed."""
+    def set_gains(self, gains: LawGains) -> None:
+        """Switch to new gains of the same law; the bounds are recomputed."""
+        if gains.law != self.gains.law:
+            raise ConfigError(f'the controller runs {self.gains.law}; it cannot switch to '
+                              f'{gains.law} gains')
         self.gains = gains
         self.monitor.set_gains(gains)
+        if self.alpha_rate is not None:
+            self.alpha_rate.reset()  # alpha steps with k_e: not motion
 
     def set_trajectory(self, end_ns: int | None, newest_start_ns: int | None = None) -> None:
         """Take the end stamp of the current trajectory (None: not announced).
@@ -213,34 +257,57 @@ class TrackingCore:
             return ''
         return 'duplicate' if stamp_ns == last else 'out_of_order'
 
+    def _check_clock(self, stamp_ns: int, now_ns: int | None, *, stale: bool) -> str:
+        if now_ns is None:
+            return ''
+        ahead = (stamp_ns - now_ns) * 1e-9
+        if ahead > self.stamp_tolerance:
+            return 'future'
+        return 'stale' if stale and -ahead > self.stamp_tolerance else ''
+
     def _reject(self, kind: str, reason: str) -> str:
         self.dropped[f'{kind}:{reason}'] += 1
         return reason
 
     def accept_odometry(self, stamp_ns: int, x: float, y: float,
-                        quaternion: tuple[float, float, float, float]) -> str:
-        """Take a robot pose; return '' if accepted, else the reason it was dropped."""
-        if not all(math.isfinite(value) for value in (x, y, *quaternion)):
+                        quaternion: tuple[float, float, float, float], *,
+                        now_ns: int | None = None) -> str:
+        """Take a robot pose; return '' if accepted, else the reason it was dropped.
+
+        An exact repeat of the last accepted pose (same stamp, same values) returns 'resent'
+        and counts under `resent`, not as dropped: the caller answers it again.
+        """
+        qx, qy, qz, qw = quaternion
+        if not (isfinite(x) and isfinite(y) and isfinite(qx) and isfinite(qy) and isfinite(qz)
+                and isfinite(qw)):
             return self._reject('odom', 'non_finite')
-        theta = quaternion_yaw(*quaternion)
+        theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
             return self._reject('odom', 'quaternion')
-        reason = self._check_order(stamp_ns, self.odom[0] if self.odom else None)
+        reason = (self._check_clock(stamp_ns, now_ns, stale=True)
+                  or self._check_order(stamp_ns, self.odom[0] if self.odom else None))
+        if reason == 'duplicate' and self._odom_raw == (x, y, *quaternion):
+            self.resent += 1
+            return 'resent'
         if reason:
             return self._reject('odom', reason)
         self.odom = (stamp_ns, x, y, theta)
+        self._odom_raw = (x, y, *quaternion)
         return ''
 
     def accept_reference_pose(self, stamp_ns: int, x: float, y: float,
                               quaternion: tuple[float, float, float, float],
-                              v: float, omega: float) -> str:
+                              v: float, omega: float, *, now_ns: int | None = None) -> str:
         """Take a reference pose and twist; it joins the buffer with its accelerations."""
-        if not all(math.isfinite(value) for value in (x, y, v, omega, *quaternion)):
+        qx, qy, qz, qw = quaternion
+        if not (isfinite(x) and isfinite(y) and isfinite(v) and isfinite(omega)
+                and isfinite(qx) and isfinite(qy) and isfinite(qz) and isfinite(qw)):
             return self._reject('reference', 'non_finite')
-        theta = quaternion_yaw(*quaternion)
+        theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
             return self._reject('reference', 'quaternion')
-        reason = self._check_order(stamp_ns, self._last_ref_stamp)
+        reason = (self._check_clock(stamp_ns, now_ns, stale=False)
+                  or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
             return self._reject('reference', reason)
         anchored = self._anchored(stamp_ns, x, y, theta)
@@ -251,11 +318,13 @@ class TrackingCore:
         self._assemble(stamp_ns)
         return ''
 
-    def accept_reference_accel(self, stamp_ns: int, dv: float, domega: float) -> str:
+    def accept_reference_accel(self, stamp_ns: int, dv: float, domega: float, *,
+                               now_ns: int | None = None) -> str:
         """Take the reference's (v_r', omega_r') for a stamp."""
         if not (math.isfinite(dv) and math.isfinite(domega)):
             return self._reject('reference_accel', 'non_finite')
-        reason = self._check_order(stamp_ns, self._last_ref_stamp)
+        reason = (self._check_clock(stamp_ns, now_ns, stale=False)
+                  or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
             return self._reject('reference_accel', reason)
         self._pending_accel[stamp_ns] = (dv, domega)
@@ -277,8 +346,20 @@ class TrackingCore:
     def _prune(self, newest: int) -> None:
         """Forget half-received samples older than the newest complete one."""
         for pending in (self._pending_pose, self._pending_accel):
-            for stamp in [s for s in pending if s < newest]:
-                del pending[stamp]
+            if pending:  # usually empty: each sample is popped when it is complete
+                for stamp in [s for s in pending if s < newest]:
+                    del pending[stamp]
+
+    def completes(self, stamp_ns: int) -> bool:
+        """Whether the reference sample of stamp_ns is complete and answers the latest odometry.
+
+        That is: the odometry of exactly that stamp is in and has no command yet. In exact
+        alignment (lockstep) only then can a reference sample's arrival make compute() return
+        a step, so the node calls it then and not on every half of a sample.
+        """
+        odom = self.odom
+        return (odom is not None and odom[0] == stamp_ns and self._last_ref_stamp == stamp_ns
+                and self._last_odom_used != stamp_ns)
 
     # -- control -----------------------------------------------------------------------------
 
@@ -307,14 +388,21 @@ class TrackingCore:
         if self.phase != Phase.TRACK:
             self._resume()
         e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
-        out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
-                          self.gains.k_e, self.gains.k_mu)
+        gains = self.gains
+        if isinstance(gains, Gains):
+            out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
+                              gains.k_e, gains.k_mu)
+            if self.alpha_rate is not None:  # alpha' is the cascade law's
+                out = self.alpha_rate.apply(odom_stamp, out, ref.omega, gains.k_mu)
+        else:
+            out = evaluate_law(gains, e_x, e_y, e_theta, ref.v, ref.omega, ref.dv,
+                               ref.domega)
         self.monitor.update(ref.t, out)
-        v, omega, saturated = out.v, out.omega, ''
+        v, omega, saturated = out.v, out.omega * self.omega_scale, ''
         if not (math.isfinite(v) and math.isfinite(omega)):
             self.dropped['output:non_finite'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
-        elif self.limits.active:
+        elif self._limited:
             v, omega, saturated = self._limit(v, omega, command_stamp)
         return self._step(ControlStep(command_stamp, v, omega, out, saturated), odom_stamp)
 
@@ -370,7 +458,9 @@ class TrackingCore:
             self._phase_since = at_ns
             self._goal = None
             last = self.references.at(latest) if latest is not None else None
-            if self.end.behavior == 'hold' and last is not None and self.odom is not None:
+            # Holding regulates with the cascade law's gains; a baseline law stops instead.
+            if self.end.behavior == 'hold' and last is not None and self.odom is not None \
+                    and isinstance(self.gains, Gains):
                 self.phase = Phase.HOLD
                 self._goal = (last.x, last.y, last.theta)
             else:
@@ -383,13 +473,15 @@ class TrackingCore:
             self.phase = Phase.DONE
         if self.phase == Phase.DONE:
             return None
-        if self.phase == Phase.HOLD and self._goal is not None and self.odom is not None:
+        gains = self.gains
+        if self.phase == Phase.HOLD and self._goal is not None and self.odom is not None \
+                and isinstance(gains, Gains):
             _, x, y, theta = self.odom
             v, omega, e_x, e_y, e_theta = hold_command(x, y, theta, self._goal,
-                                                       self.gains.k_e, self.gains.k_mu)
+                                                       gains.k_e, gains.k_mu)
             law = _NO_LAW._replace(v=v, omega=omega, e_x=e_x, e_y=e_y, e_theta=e_theta)
             saturated = ''
-            if self.limits.active:
+            if self._limited:
                 v, omega, saturated = self._limit(v, omega, command_stamp)
             return self._step(ControlStep(command_stamp, v, omega, law, saturated, Phase.HOLD),
                               odom_stamp)
@@ -424,6 +516,13 @@ class TrackingCore:
         status = self.monitor.status(stale=stale, dropped=self.dropped_total, saturated=saturated)
         status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
+        status.values['resent'] = str(self.resent)
+        # The stamps this controller has reached (ns; -1: none yet), so that a stalled
+        # lockstep run can tell which peer did not answer (run/watcher.py).
+        status.values['odom_stamp'] = str(self.odom[0] if self.odom else -1)
+        status.values['reference_stamp'] = str(
+            -1 if self._last_ref_stamp is None else self._last_ref_stamp)
+        status.values['command_stamp'] = str(self.last_step.stamp_ns if self.last_step else -1)
         status.values['phase'] = self.phase
         if self.phase == Phase.TRACK:
             return status

@@ -18,6 +18,8 @@ Publishes
   `reference_trajectory/status` (diagnostic_msgs/DiagnosticStatus), whose `received` value
   counts them (`unicycle-tracking send` waits for it to go up).
 Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time).
+A tick it has already answered (the plant re-sent a step) is skipped and counted as `resent`:
+no sample is ever published twice (the transient-local QoS already delivered it).
 Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time t = 0
 is the moment the controller (`start_with`, a lifecycle node) is active, so the robot is
 asked to follow the trajectory from when it may move; it ends after `duration`.
@@ -40,9 +42,10 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from ..core.config import ReferenceConfig
 from ..core.law import Gains
 from ..core.profiles import ReferenceSample
-from ..core.scenario import PARAMETERS, profile_from_params
+from ..core.scenario import profile_from_params
 from ..core.trajectory import (
     Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
     TrajectoryManager, duration_ns)
@@ -55,27 +58,26 @@ from ..ros.trajectory_msgs import multidof_input, path_input, path_message
 
 __all__ = ['ReferenceGenerator', 'main']
 
-STATE_RETRY = 1.0  # s: ask start_with's state again when an answer has not come
+# Seconds a get_state request to start_with may go unanswered before it is sent again.
+STATE_RETRY = 1.0
 
 
 class ReferenceGenerator(Node):
     """Samples the profile and publishes each sample with its accelerations."""
 
-    PARAMETERS = (*profile_parameter_names(), 'mode', 'reference_rate', 'odom_frame_id',
-                  'start_with')
-    # Trajectories at run time: the untimed Path's timing, and the gains and reading of the
-    # bounds for the start-jump warning.
-    TRAJECTORY_PARAMETERS = ('trajectory.initial', 'trajectory.v_max', 'trajectory.accel_max',
-                             'trajectory.v_min', 'gains.k_e', 'gains.k_mu', 'monitor.q1_factor')
+    PARAMETERS = tuple(dict.fromkeys((*profile_parameter_names(),
+                                      *ReferenceConfig.parameter_names())))
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_generator', **kwargs)
-        declare_parameters(self, self.PARAMETERS + self.TRAJECTORY_PARAMETERS)
-        params = parameter_values(self, self.PARAMETERS + self.TRAJECTORY_PARAMETERS)
-        self.profile = profile_from_params(params, where=f'node {self.get_name()}')
-        self.mode = params.get('mode', 'lockstep')
-        self.duration = float(params.get('duration', 20.0))
-        self.frame_id = params.get('odom_frame_id', 'odom')
+        declare_parameters(self, self.PARAMETERS)
+        params = parameter_values(self, self.PARAMETERS)
+        where = f'node {self.get_name()}'
+        self.profile = profile_from_params(params, where=where)
+        self.config = config = ReferenceConfig.from_params(params, where=where)
+        self.mode = config.mode
+        self.duration = config.duration
+        self.frame_id = config.odom_frame_id
         qos = control_qos(self.mode)
         self.reference_pub = self.create_publisher(Odometry, 'reference', qos)
         self.accel_pub = self.create_publisher(AccelStamped, 'reference/accel', qos)
@@ -84,7 +86,7 @@ class ReferenceGenerator(Node):
         self.tickers: list[Ticker] = []
         self.start_ns: int | None = None
         self.published = 0
-        self.trajectories = self._trajectory_manager(params)
+        self.trajectories = self._trajectory_manager(config)
         self.path_pub = self.create_publisher(Path, 'reference_path', LATCHED_QOS)
         self._path_key: tuple[int, int] | None = None
         self.last_sample: ReferenceSample | None = None
@@ -97,16 +99,18 @@ class ReferenceGenerator(Node):
         self.create_subscription(Path, 'reference_trajectory/path', self._on_path, CONTROL_QOS)
         # The scenario's profile plays first (lockstep at once; realtime when start_with is
         # active), unless trajectory.initial is none or a received trajectory came first.
-        self.profile_pending = params.get('trajectory.initial', 'profile') == 'profile'
-        if self.mode == 'lockstep' and self.profile_pending:
-            self._start_profile(0)  # profile time = sim time
+        self.profile_pending = config.trajectory_initial == 'profile'
+        self.answered_ns: int | None = None  # lockstep: the last /clock stamp answered
+        self.resent = 0  # lockstep: /clock ticks skipped because they were answered already
+        if self.mode == 'lockstep':
+            if self.profile_pending:
+                self._start_profile(0)  # profile time = sim time
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
             self.create_subscription(Clock, '/clock', self._on_clock, qos, raw=True)
         else:
-            rate = float(params.get('reference_rate', 100.0))
-            self.tickers.append(Ticker(1.0 / rate, self._on_tick))
-            start_with = str(params.get('start_with', 'tracking_controller'))
+            self.tickers.append(Ticker(1.0 / config.reference_rate, self._on_tick))
+            start_with = config.start_with
             self.state_client = self.create_client(
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None
@@ -117,6 +121,14 @@ class ReferenceGenerator(Node):
             stamp_ns = decode_clock(data)
         except CdrError:
             return
+        if self.answered_ns is not None and stamp_ns <= self.answered_ns:
+            self.resent += 1
+            if stamp_ns < self.answered_ns:
+                self.get_logger().warning(
+                    f'/clock went back to {stamp_ns * 1e-9:.3f} s after '
+                    f'{self.answered_ns * 1e-9:.3f} s: ignored', throttle_duration_sec=1.0)
+            return
+        self.answered_ns = stamp_ns
         self._publish_at(stamp_ns)
 
     # -- the timeline (core.trajectory) ----------------------------------------------------
@@ -126,15 +138,12 @@ class ReferenceGenerator(Node):
         """The trajectories the generator plays."""
         return self.trajectories.timeline
 
-    def _trajectory_manager(self, params: dict[str, Any]) -> TrajectoryManager:
-        def get(name: str) -> Any:
-            return params.get(name, PARAMETERS[name].default)
-
-        timing = PathTiming(get('trajectory.v_max'), get('trajectory.accel_max'),
-                            get('trajectory.v_min'))
+    def _trajectory_manager(self, config: ReferenceConfig) -> TrajectoryManager:
+        timing = PathTiming(config.trajectory_v_max, config.trajectory_accel_max,
+                            config.trajectory_v_min)
         return TrajectoryManager(self.frame_id, timing=timing,
-                                 gains=Gains(get('gains.k_e'), get('gains.k_mu')),
-                                 q1_factor=get('monitor.q1_factor'))
+                                 gains=Gains(config.k_e, config.k_mu),
+                                 q1_factor=config.q1_factor)
 
     def _start_profile(self, start_ns: int) -> None:
         """Put the scenario's profile on the timeline from start_ns for `duration`."""
@@ -236,10 +245,9 @@ class ReferenceGenerator(Node):
             result = future.result()
             if result is not None and result.current_state.id == State.PRIMARY_STATE_ACTIVE:
                 return True
-        if future is not None and not future.done() \
-                and time.monotonic() - self.state_asked > STATE_RETRY:
-            # The answer was lost (a service's reply path can match after its request path):
-            # ask again rather than wait for it forever.
+        if future is not None and not future.done() and \
+                time.monotonic() - self.state_asked > STATE_RETRY:
+            # A request or its response can be lost while DDS matches the endpoints: ask again.
             self.state_client.remove_pending_request(future)
             self.state_future = None
         if self.state_future is None and self.state_client.service_is_ready():

@@ -1,5 +1,11 @@
 """tracking_controller: the cascade law (19)-(23) with its bound monitor, as a lifecycle node.
 
+`law: cascade | kanayama | linear_cascade` (read-only, default cascade) picks the law; each
+law's gains are `gains.*` parameters (k_e, k_mu; k_x, k_y, k_theta; c1, c2, c3), the active
+law's settable at run time and validated. A baseline's unset gains are matched to k_e
+(core.laws.matched_gains). The bound monitor evaluates the paper's bounds for cascade only;
+for a baseline it reports that they do not apply.
+
 Subscribes `odom` (nav_msgs/Odometry), `reference` (nav_msgs/Odometry) and `reference/accel`
 (geometry_msgs/AccelStamped); publishes `cmd_vel` (TwistStamped, or Twist with cmd_vel_type:
 twist), `tracking/error` (geometry_msgs/Vector3Stamped: e_x, e_y, e_theta), `tracking/state`
@@ -28,15 +34,18 @@ from typing import Any, Sequence
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
+from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
-from ..core.controller import CommandLimits, ControlStep, TrackingCore
-from ..core.ending import EndConfig, Phase
+from ..core.config import ControllerConfig
+from ..core.controller import ControlStep, TrackingCore
+from ..core.ending import Phase
 from ..core.errors import CoreError
-from ..core.law import Gains
+from ..core.laws import LAWS, make_gains
 from ..core.monitor import ERROR, MonitorStatus
 from ..core.scenario import scenario_from_params
 from ..ros.cdr import (
@@ -49,13 +58,9 @@ from ..ros.runner import Ticker, run_node
 
 __all__ = ['TrackingController', 'main']
 
-_OWN = ('gains.k_e', 'gains.k_mu', 'envelope.from_profile', 'envelope.v_r_min',
-        'envelope.v_r_max', 'envelope.omega_r_max', 'monitor.q1_factor', 'mode',
-        'cmd_vel_type', 'base_frame_id', 'control_trigger', 'control_rate', 'odom_timeout',
-        'autostart', 'anchor_to_robot', 'publish_state', 'limits.v_max', 'limits.omega_max',
-        'limits.accel_max', 'limits.alpha_max')
-# The end of the trajectory (core.ending).
-_END = ('end_behavior', 'end_hold_time', 'end_zero_time', 'reference_timeout')
+_GAIN_PARAMETERS = tuple(f'gains.{gain}' for spec in LAWS.values() for gain in spec.gain_names)
+_OWN = ('law', *_GAIN_PARAMETERS, 'envelope.from_profile', 'envelope.v_r_min',
+        'envelope.v_r_max', 'envelope.omega_r_max', *ControllerConfig.parameter_names())
 # Free-running: how often the controller checks whether the announced end has passed, so that
 # it stops at the end itself rather than at the next odometry after it (s).
 END_CHECK_PERIOD = 0.005
@@ -64,29 +69,35 @@ END_CHECK_PERIOD = 0.005
 class TrackingController(LifecycleNode):
     """Thin ROS wrapper over core.controller.TrackingCore."""
 
-    PARAMETERS = (*profile_parameter_names(), *_OWN, *_END)
+    PARAMETERS = (*profile_parameter_names(), *_OWN)
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('tracking_controller', **kwargs)
+        # rclpy raises RCLError out of the spin loop for a transition that is invalid in the
+        # current state (activate while active, ...), which would end the node: refuse it.
+        self._serve_change_state = self._service_change_state.callback
+        self._service_change_state.callback = self._on_change_state
         declare_parameters(self, self.PARAMETERS)
         params = parameter_values(self, self.PARAMETERS)
-        scenario = scenario_from_params(params, source=f'node {self.get_name()}')
-        self.mode = params.get('mode', 'lockstep')
-        self.stamped = params.get('cmd_vel_type', 'twist_stamped') == 'twist_stamped'
-        self.base_frame = params.get('base_frame_id', 'base_link')
-        self.odom_timeout = float(params.get('odom_timeout', 0.5))
-        self.publish_state = bool(params.get('publish_state', True))
-        self.anchor_to_robot = bool(params.get('anchor_to_robot', False))
+        where = f'node {self.get_name()}'
+        scenario = scenario_from_params(params, source=where)
+        self.config = config = ControllerConfig.from_params(params, where=where)
+        self.mode = config.mode
+        self.stamped = config.stamped
+        self.base_frame = config.base_frame_id
+        self.odom_timeout = config.odom_timeout
+        self.publish_state = config.publish_state
+        self.state_every = config.publish_state_every
+        self._state_due = 0  # commands until the next state outputs (0: with this one)
+        self.anchor_to_robot = config.anchor_to_robot
+        self.law = scenario.law
+        gains = scenario.law_gains
         self.core = TrackingCore(
-            scenario.gains, scenario.envelope,
-            q1_factor=float(params.get('monitor.q1_factor', 1.0)),
-            limits=CommandLimits(*(float(params.get(f'limits.{n}', float('inf')))
-                                   for n in ('v_max', 'omega_max', 'accel_max', 'alpha_max'))),
-            exact_alignment=self.mode == 'lockstep',
-            end=EndConfig(str(params.get('end_behavior', 'stop')),
-                          float(params.get('end_hold_time', 2.0)),
-                          float(params.get('end_zero_time', 1.0))),
-            reference_timeout=float(params.get('reference_timeout', 0.5)))
+            gains, scenario.envelope, q1_factor=config.q1_factor,
+            limits=config.limits, exact_alignment=self.mode == 'lockstep',
+            stamp_tolerance=self.odom_timeout, alpha_dot=config.alpha_dot_config,
+            omega_scale=config.omega_scale, end=config.end,
+            reference_timeout=config.reference_timeout)
         self._phase_seen = Phase.TRACK
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
@@ -97,6 +108,7 @@ class TrackingController(LifecycleNode):
         self._level_key: tuple[object, ...] | None = None  # see _report_if_changed
         self._key_level = -1
         self.commands = 0
+        self.resent_answered = 0  # re-sent steps answered again with the cached command
         qos = control_qos(self.mode)
         self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel',
                                              qos)
@@ -118,16 +130,39 @@ class TrackingController(LifecycleNode):
         if self.mode != 'lockstep':
             self.tickers.append(Ticker(0.05, self._watchdog))
             self.tickers.append(Ticker(END_CHECK_PERIOD, self._check_end))
-            if params.get('control_trigger', 'odom') == 'timer':
-                self.tickers.append(Ticker(1.0 / float(params.get('control_rate', 50.0)),
-                                           self._control))
-        self.trigger_on_odom = self.mode == 'lockstep' or \
-            params.get('control_trigger', 'odom') == 'odom'
-        if params.get('autostart', False):
+            if config.control_trigger == 'timer':
+                self.tickers.append(Ticker(1.0 / config.control_rate, self._control))
+        self.trigger_on_odom = self.mode == 'lockstep' or config.control_trigger == 'odom'
+        named = ', '.join(f'{n} = {v:g}' for n, v in zip(type(gains).names, gains.values()))
+        bounds = '' if self.core.monitor.applies else "; the paper's bounds do not apply"
+        self.get_logger().info(f'law {self.law} ({LAWS[self.law].title}): {named}{bounds}')
+        if config.autostart:
             self.trigger_configure()
             self.trigger_activate()
 
     # -- lifecycle -------------------------------------------------------------------------
+
+    def _on_change_state(self, request: ChangeState.Request, response: ChangeState.Response
+                         ) -> ChangeState.Response:
+        """Serve change_state: a transition invalid in the current state is refused, logged."""
+        transition = request.transition
+        available = [(tid, label) for tid, label, *_ in self._state_machine.available_transitions]
+        valid = any(label == transition.label if transition.label else tid == transition.id
+                    for tid, label in available)
+        if valid:
+            try:
+                return self._serve_change_state(request, response)
+            except _rclpy.RCLError as exc:  # not expected once checked; never let it end the node
+                reason = ' '.join(str(exc).split())
+        else:
+            reason = 'valid now: ' + (', '.join(f'{label} ({tid})' for tid, label in available)
+                                      or 'none')
+        state = self._state_machine.current_state[1]
+        asked = transition.label or f'id {transition.id}'
+        self.get_logger().warning(f'refused lifecycle transition {asked} in state {state}: '
+                                  f'{reason}')
+        response.success = False
+        return response
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
@@ -137,6 +172,8 @@ class TrackingController(LifecycleNode):
         if self.anchor_to_robot:
             self.core.request_anchor()
         self.get_logger().info('activated: commanding motion')
+        if self.mode == 'lockstep':
+            self._control()  # a step that arrived before activation is answered now
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -155,7 +192,8 @@ class TrackingController(LifecycleNode):
         self.active = False
         self.send_zero()
         self.cmd_pub.wait_for_all_acked(timeout=_seconds(0.5))
-        self.get_logger().info(f'exit: zero command sent after {self.commands} commands')
+        self.get_logger().info(f'exit: zero command sent after {self.commands} commands '
+                               f'({self.resent_answered} re-sent steps answered again)')
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -165,16 +203,14 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['odom:malformed'] += 1
             return
-        if self.mode != 'lockstep':
-            age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
-            if age > self.odom_timeout:
-                self.core.dropped['odom:stale'] += 1
-                return
-        reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw))
-        if reason == 'duplicate' and self.mode == 'lockstep':
-            self._resend(stamp_ns)  # the plant re-sent a step whose answer was lost
+        # Realtime: odometry more than odom_timeout behind or ahead of the clock is dropped.
+        reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw), now_ns=self._now())
+        if reason == 'resent':
+            if self.mode == 'lockstep':
+                self._resend(stamp_ns)  # the plant re-sent a step: its answer was late or lost
             return
         if reason:
+            self._warn_future('odom', reason, stamp_ns)
             self._report_if_changed()
             return
         self.odom_received = time.monotonic()
@@ -190,8 +226,10 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['reference:malformed'] += 1
             return
-        self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega)
-        if self.mode == 'lockstep':
+        reason = self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega,
+                                                 now_ns=self._now())
+        self._warn_future('reference', reason, stamp_ns)
+        if self.mode == 'lockstep' and self.core.completes(stamp_ns):
             self._control()
 
     def _on_accel(self, data: bytes) -> None:
@@ -200,8 +238,9 @@ class TrackingController(LifecycleNode):
         except CdrError:
             self.core.dropped['reference_accel:malformed'] += 1
             return
-        self.core.accept_reference_accel(stamp_ns, dv, domega)
-        if self.mode == 'lockstep':
+        reason = self.core.accept_reference_accel(stamp_ns, dv, domega, now_ns=self._now())
+        self._warn_future('reference/accel', reason, stamp_ns)
+        if self.mode == 'lockstep' and self.core.completes(stamp_ns):
             self._control()
 
     def _on_reference_path(self, msg: Path) -> None:
@@ -212,6 +251,17 @@ class TrackingController(LifecycleNode):
             self.get_logger().info(f'trajectory of {len(msg.poses)} poses, ending at '
                                    f't = {end_ns * 1e-9:.2f} s')
         self.core.set_trajectory(end_ns, time_to_ns(msg.header.stamp))
+
+    def _now(self) -> int | None:
+        """Return the node clock for the stamp checks: realtime only (lockstep stamps are time)."""
+        return None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
+
+    def _warn_future(self, topic: str, reason: str, stamp_ns: int) -> None:
+        if reason == 'future':
+            ahead = (stamp_ns - self.get_clock().now().nanoseconds) * 1e-9
+            self.get_logger().warning(
+                f'{topic} stamped {ahead:.3f} s ahead of the node clock (> odom_timeout = '
+                f'{self.odom_timeout:g} s): dropped', throttle_duration_sec=1.0)
 
     # -- control ---------------------------------------------------------------------------
 
@@ -257,23 +307,46 @@ class TrackingController(LifecycleNode):
         self.cmd_pub.publish(self._command(step.v, step.omega, step.stamp_ns))
         self.commands += 1
         if self.publish_state and step.phase == Phase.TRACK:
-            law = step.law
-            odom_stamp = self.core.odom[0] if self.core.odom else step.stamp_ns
-            self.error_pub.publish(self.error_codec.encode(odom_stamp, law.e_x, law.e_y,
-                                                           law.e_theta))
-            bounds = self.core.monitor.bounds
-            e_norm = math.hypot(law.e_x, law.e_y)
-            self.state_pub.publish(self.state_codec.encode([
-                odom_stamp * 1e-9, law.e_x, law.e_y, law.e_theta, law.mu, law.alpha, law.D,
-                law.N, step.v, step.omega, law.alpha_dot, e_norm, bounds.s - e_norm,
-                bounds.mu0_bound - abs(law.mu), float(max(self.last_level, 0)),
-                1.0 if step.saturated else 0.0, float(self.core.dropped_total)]))
+            if self._state_due == 0:
+                self._state_due = self.state_every - 1
+                self._publish_state(step)
+            else:
+                self._state_due -= 1
         self._report_if_changed()
 
+    def _publish_state(self, step: ControlStep) -> None:
+        law = step.law
+        core = self.core
+        odom_stamp = core.odom[0] if core.odom else step.stamp_ns
+        e_x, e_y = law.e_x, law.e_y
+        self.error_pub.publish(self.error_codec.encode(odom_stamp, e_x, e_y, law.e_theta))
+        bounds = core.monitor.bounds
+        e_norm = math.hypot(e_x, e_y)
+        # Without bounds (a baseline law) the margins are NaN, as mu, alpha and D are.
+        s_margin = bounds.s - e_norm if bounds else math.nan
+        mu_margin = bounds.mu0_bound - abs(law.mu) if bounds else math.nan
+        self.state_pub.publish(self.state_codec.encode_values(
+            odom_stamp * 1e-9, e_x, e_y, law.e_theta, law.mu, law.alpha, law.D, law.N, step.v,
+            step.omega, law.alpha_dot, e_norm, s_margin, mu_margin,
+            float(max(self.last_level, 0)),
+            1.0 if step.saturated else 0.0, float(core.dropped_total)))
+
     def _resend(self, stamp_ns: int) -> None:
+        """Answer a re-sent step: the cached command, or the first one if none went out."""
         last = self.core.last_step
-        if self.active and last is not None and last.stamp_ns == stamp_ns:
-            self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
+        self.get_logger().info(
+            f'lockstep: step at t = {stamp_ns * 1e-9:.3f} s re-sent by the plant '
+            f'({self.core.resent} so far)', throttle_duration_sec=1.0)
+        if not self.active:
+            return
+        if last is not None and last.stamp_ns == stamp_ns:
+            # Only a stamped command can be told apart from the next step's answer; a plain
+            # Twist sent twice would be taken by the plant as the answer to the next step.
+            if self.stamped:
+                self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
+                self.resent_answered += 1
+        else:
+            self._control()  # e.g. the step came before activation: it is answered now
 
     def send_zero(self) -> None:
         """Publish a zero command, stamped now."""
@@ -297,28 +370,36 @@ class TrackingController(LifecycleNode):
     # -- parameters ------------------------------------------------------------------------
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        gains = {'gains.k_e': self.core.gains.k_e, 'gains.k_mu': self.core.gains.k_mu}
+        current = self.core.gains
+        gains = {f'gains.{n}': v for n, v in zip(type(current).names, current.values())}
         for param in params:
             if param.name in gains:
                 if param.type_ != Parameter.Type.DOUBLE:
                     return SetParametersResult(
                         successful=False, reason=f'{param.name} must be a double')
                 gains[param.name] = param.value
+            elif param.name in _GAIN_PARAMETERS:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'{param.name} is not a gain of the running law {self.law}')
             elif param.name == 'odom_timeout':
                 if not (isinstance(param.value, float) and param.value > 0):
                     return SetParametersResult(successful=False,
                                                reason='odom_timeout must be a double > 0')
         try:
-            new = Gains(gains['gains.k_e'], gains['gains.k_mu'])
+            new = make_gains(self.law, {k.removeprefix('gains.'): v for k, v in gains.items()})
         except CoreError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         if new != self.core.gains:
             self.core.set_gains(new)
-            self.get_logger().info(f'gains changed to k_e = {new.k_e:g}, k_mu = {new.k_mu:g}; '
-                                   f'bounds recomputed (s = {self.core.monitor.bounds.s:.3f})')
+            named = ', '.join(f'{n} = {v:g}' for n, v in zip(type(new).names, new.values()))
+            bounds = self.core.monitor.bounds
+            self.get_logger().info(
+                f'gains changed to {named}; ' + (f'bounds recomputed (s = {bounds.s:.3f})'
+                                                  if bounds else 'no bounds apply'))
         for param in params:
             if param.name == 'odom_timeout':
-                self.odom_timeout = float(param.value)
+                self.odom_timeout = self.core.stamp_tolerance = float(param.value)
         return SetParametersResult(successful=True)
 
     # -- diagnostics -----------------------------------------------------------------------

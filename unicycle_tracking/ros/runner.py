@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 from dataclasses import dataclass, field
+import math
 import os
 import signal
 import sys
@@ -33,12 +34,16 @@ from rclpy.signals import SignalHandlerOptions
 from ..bag.errors import BagError
 from ..core.errors import CoreError
 
-__all__ = ['NodeStack', 'Ticker', 'private_context', 'run_node', 'spin_until']
+__all__ = ['PARENT_GONE', 'NodeStack', 'Ticker', 'private_context', 'run_node', 'spin_until']
 
 # Raised by rclpy when an override does not fit a declared parameter's type or range.
 ParameterException = (InvalidParameterTypeException, InvalidParameterValueException)
 
 IDLE_WAKE = 0.1
+# `unicycle-tracking run` has the kernel send this to the nodes that should outlive it by a
+# grace (the recorder, to record the controller's zero command) if it dies, even by SIGKILL.
+PARENT_GONE = signal.SIGUSR1
+LINGER_DRAIN = 0.2
 
 
 @dataclass
@@ -81,17 +86,22 @@ def spin_until(
     run_node and of the launch-free tests.
     """
     tickers: list[Ticker] = [t for node in nodes for t in getattr(node, 'tickers', ())]
-    deadline = None if timeout is None else time.monotonic() + timeout
+    deadline = math.inf if timeout is None else time.monotonic() + timeout
+    # A ticker's next_due changes only when it runs, so the earliest one is recomputed only
+    # after the tickers ran: between events (thousands per second in lockstep) the loop
+    # compares one number.
+    next_due = -math.inf
+    monotonic = time.monotonic
     while not done() and not _Stop.requested:
-        now = time.monotonic()
-        if deadline is not None and now >= deadline:
+        now = monotonic()
+        if now >= deadline:
             break
-        wait = IDLE_WAKE
-        for ticker in tickers:
-            ticker.run_if_due(now)
-            wait = min(wait, ticker.next_due - now)
-        if deadline is not None:
-            wait = min(wait, deadline - now)
+        if now >= next_due:
+            next_due = math.inf
+            for ticker in tickers:
+                ticker.run_if_due(now)
+                next_due = min(next_due, ticker.next_due)
+        wait = min(IDLE_WAKE, next_due - now, deadline - now)
         executor.spin_once(timeout_sec=max(0.0, wait))
     return done()
 
@@ -100,23 +110,48 @@ def _request_stop(signum: int, frame: FrameType | None) -> None:
     _Stop.requested = signal.Signals(signum).name
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Create the node, spin it until SIGINT/SIGTERM, shut down in order; return the status."""
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
+             linger: float = 0.0) -> int:
+    """Create the node, spin it until SIGINT/SIGTERM, shut down in order; return the status.
+
+    With `linger` > 0 the node also stops `linger` seconds after PARENT_GONE arrives, or
+    sooner: LINGER_DRAIN seconds after its `quiet()` (if it has one) first returns True.
+    """
     rclpy.init(args=list(sys.argv if args is None else args),
                signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _request_stop)
     signal.signal(signal.SIGTERM, _request_stop)
+    stop_at = [float('inf')]
+    gone_at = [float('inf')]
+    if linger > 0.0:
+        def parent_gone(signum: int, frame: FrameType | None) -> None:
+            gone_at[0] = min(gone_at[0], time.monotonic())
+            stop_at[0] = min(stop_at[0], gone_at[0] + linger)
+
+        signal.signal(PARENT_GONE, parent_gone)
     node: Node | None = None
     status = 0
     try:
         node = factory()
         executor = EventsExecutor()
         executor.add_node(node)
-        spin_until(executor, [node], lambda: not rclpy.ok())
+        quiet = getattr(node, 'quiet', None)
+
+        def done() -> bool:
+            now = time.monotonic()
+            if stop_at[0] > now + LINGER_DRAIN and stop_at[0] < float('inf') \
+                    and callable(quiet) and quiet():
+                stop_at[0] = now + LINGER_DRAIN  # take what is still queued, then stop
+            return not rclpy.ok() or now >= stop_at[0]
+
+        spin_until(executor, [node], done)
+        if gone_at[0] < float('inf'):
+            node.get_logger().info(f'parent process gone: stopped '
+                                   f'{time.monotonic() - gone_at[0]:.2f} s after it')
     except KeyboardInterrupt:
         pass
-    except (CoreError, BagError, ParameterException) as exc:
-        print(f'error: {exc}', file=sys.stderr)
+    except (CoreError, BagError, *ParameterException) as exc:
+        print(f'error: {_one_line(exc)}', file=sys.stderr)
         status = 1
     finally:
         if node is not None:
@@ -126,6 +161,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def _one_line(exc: BaseException) -> str:
+    """Return an exception's message on one line (rclpy's may span several)."""
+    return ' '.join(str(exc).split())
 
 
 @contextlib.contextmanager
