@@ -166,7 +166,8 @@ def test_without_run_json_the_topics_are_found_by_type(tmp_path: Path,
     out = capsys.readouterr().out
     assert ('topics    odom /diff_drive_controller/odom, reference /reference, cmd_vel '
             '/diff_drive_controller/cmd_vel (found by type in the bag)') in out
-    assert 'samples 103' in out
+    # Odometry every 20 ms from 0 s to the reference's end (2 s): 2 / 0.02 + 1.
+    assert 'samples 101' in out
 
 
 def test_two_odometry_topics_without_run_json_need_a_flag(
@@ -196,12 +197,12 @@ def test_odometry_before_and_after_the_trajectory_is_reported_apart(
     bag = write_bag(tmp_path / 'run', STACK)
     data = inspect_bag(bag, k_e=0.5, k_mu=3.3).as_dict()
     health = data['health']
-    # Odometry every 20 ms from -1 s: 50 samples before 0; after the end at 2 s the reader
-    # extrapolates 0.05 s (2.02, 2.04 s are tracked), so 2.06 ... 3.0 s: 48 after.
+    # Odometry every 20 ms from -1 s: 50 samples before 0; past the end at 2 s nothing is
+    # tracked (the trajectory has ended), so 2.02 ... 3.0 s: 50 after.
     assert (health['odom_before_reference'], health['odom_after_reference'],
-            health['missing_reference']) == (50, 48, 0)
+            health['missing_reference']) == (50, 50, 0)
     assert not any('had no reference' in w for w in data['warnings'])
     assert main(['inspect', str(bag), '--k-e', '0.5', '--k-mu', '3.3']) == 0
     out = capsys.readouterr().out
-    assert ('not tracked: 50 odometry samples before the trajectory started, 48 after it '
+    assert ('not tracked: 50 odometry samples before the trajectory started, 50 after it '
             'ended') in out

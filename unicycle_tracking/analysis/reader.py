@@ -204,7 +204,9 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                                        and math.isfinite(th)):
             continue  # a re-sent lockstep step, or a pose the controller also dropped
         last_stamp = stamp
-        ref = buffer.at(stamp)
+        # Past the last reference sample the trajectory has ended (the controller stops or
+        # holds, core.ending): not tracked, so not extrapolated either.
+        ref = buffer.at(stamp) if stamp <= last_ref else None
         if ref is None:
             if stamp < first_ref:
                 before += 1
