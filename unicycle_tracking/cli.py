@@ -102,7 +102,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenario_path=path, scenario_name=scenario.name, overrides=overrides,
         realtime=args.realtime, record=not args.no_record, bag_dir=Path(args.bag_dir),
         network=args.network, plant=args.plant, odom_topic=args.odom_topic,
-        cmd_vel_topic=args.cmd_vel_topic, cmd_vel_type=args.cmd_vel_type)
+        cmd_vel_topic=args.cmd_vel_topic, cmd_vel_type=args.cmd_vel_type,
+        record_topics=tuple(_topic_names(args.record_topic or [], '--record-topic')))
     try:
         outcome = run_scenario(options, scenario, domain=os.environ.get('ROS_DOMAIN_ID'))
     except (LauncherError, RunError) as exc:
@@ -121,6 +122,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     return status
 
 
+def _topic_names(topics: list[str], flag: str) -> list[str]:
+    """Check topic names given on the command line (one-line error for a bad one)."""
+    import re
+
+    for topic in topics:
+        if not re.fullmatch(r'~?/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*', topic):
+            raise UserError(f'{flag} {topic!r}: not a valid ROS topic name')
+    return topics
+
+
 def cmd_bag_repair(args: argparse.Namespace) -> int:
     """Recover a bag whose recorder was killed."""
     from .bag import BagError, repair_bag
@@ -136,17 +147,64 @@ def cmd_bag_repair(args: argparse.Namespace) -> int:
 def cmd_inspect(args: argparse.Namespace) -> int:
     """Print the metrics, bounds and loop health of a recorded bag."""
     from .analysis.inspect import inspect_bag
-    from .analysis.reader import TopicNames
 
-    names = TopicNames(args.odom_topic, args.reference_topic, args.reference_accel_topic,
-                       args.cmd_vel_topic)
+    # Only the flags given replace topics: the rest come from run.json, else the bag's types.
+    overrides = {role: value for role, value in (
+        ('odom', args.odom_topic), ('reference', args.reference_topic),
+        ('reference_accel', args.reference_accel_topic), ('cmd_vel', args.cmd_vel_topic))
+        if value is not None}
     inspection = inspect_bag(args.bag, scenario=args.scenario, k_e=args.k_e, k_mu=args.k_mu,
-                             names=names, salvage=args.salvage)
+                             salvage=args.salvage, topic_overrides=overrides)
     if args.csv:
         inspection.write_csv(args.csv)
     if args.plots:
         inspection.write_plots(args.plots)
     print(json.dumps(inspection.as_dict(), indent=2) if args.json else inspection.table())
+    return 0
+
+
+def cmd_send(args: argparse.Namespace) -> int:
+    """Publish a trajectory file (or an empty trajectory) to a running reference generator."""
+    from .core.trajectory_files import Samples, load_samples
+    from .tools import ToolError
+    from .tools.send import send_samples
+
+    if args.stop:
+        if args.file is not None:
+            raise UserError('give FILE or --stop, not both')
+        samples = Samples([], [], [], [])
+    elif args.file is None:
+        raise UserError('give the trajectory FILE to send (or --stop for an empty one)')
+    else:
+        samples = load_samples(args.file, robot=args.robot, step=args.step)
+    if args.timeout <= 0:
+        raise UserError(f'--timeout must be > 0, got {args.timeout:g}')
+    if args.delay is not None and args.at is not None:
+        raise UserError('give --delay or --at, not both')
+    try:
+        result = send_samples(samples, frame_id=args.frame, as_path=args.as_path == 'path',
+                              untimed=args.untimed, delay=args.delay, at=args.at,
+                              empty=args.stop,
+                              namespace=args.namespace, timeout=args.timeout)
+    except ToolError as exc:
+        raise UserError(str(exc)) from None
+    if not result.accepted:
+        raise UserError(f'the reference generator {result.message}')
+    print(result.message)
+    return 0
+
+
+def cmd_activate(args: argparse.Namespace) -> int:
+    """Configure and activate a lifecycle node (the controller), waiting for it."""
+    from .tools import ToolError
+    from .tools.activate import activate_node
+
+    if not args.timeout > 0:
+        raise UserError(f'--timeout must be > 0, got {args.timeout:g}')
+    try:
+        print(activate_node(args.node, timeout=args.timeout))
+    except ToolError as exc:
+        raise UserError(str(exc)) from None
     return 0
 
 
@@ -267,6 +325,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--cmd-vel-topic', default='cmd_vel', help='command topic')
     run.add_argument('--plots', action='store_true',
                      help='also write the figures of the run beside its bag')
+    run.add_argument('--record-topic', action='append', metavar='T',
+                     help="also record topic T (repeatable): a base's ground truth, /tf, /imu")
     run.add_argument('--cmd-vel-type', choices=('twist', 'twist_stamped'),
                      help='command message type (default: the scenario, else twist_stamped)')
     run.set_defaults(func=cmd_run)
@@ -281,14 +341,47 @@ def build_parser() -> argparse.ArgumentParser:
                               'run.json beside the bag)')
     inspect.add_argument('--k-e', dest='k_e', type=float, help='k_e (overrides the source)')
     inspect.add_argument('--k-mu', dest='k_mu', type=float, help='k_mu (overrides the source)')
-    inspect.add_argument('--odom-topic', default='/odom', help='default /odom')
-    inspect.add_argument('--reference-topic', default='/reference', help='default /reference')
-    inspect.add_argument('--reference-accel-topic', default='/reference/accel',
-                         help='default /reference/accel')
-    inspect.add_argument('--cmd-vel-topic', default='/cmd_vel', help='default /cmd_vel')
+    topics_help = ' (default: run.json beside the bag, else found by type in the bag)'
+    inspect.add_argument('--odom-topic', help='odometry topic' + topics_help)
+    inspect.add_argument('--reference-topic', help='reference topic' + topics_help)
+    inspect.add_argument('--reference-accel-topic', help='reference accelerations' + topics_help)
+    inspect.add_argument('--cmd-vel-topic', help='command topic' + topics_help)
     inspect.add_argument('--salvage', action='store_true',
                          help='inspect a repaired temporary copy of an unfinished bag')
     inspect.set_defaults(func=cmd_inspect)
+
+    send = sub.add_parser('send', help='publish a trajectory file to a running stack')
+    send.add_argument('file', metavar='FILE', nargs='?',
+                      help='a CSV (simulator or profile columns) or a YAML scenario (its profile)')
+    send.add_argument('--robot', action='store_true',
+                      help="a simulator CSV: send the robot's path (x, y, theta, v, omega), not "
+                           'the reference')
+    send.add_argument('--step', type=float, metavar='S',
+                      help='a YAML profile: sample every S seconds (default: its dt)')
+    send.add_argument('--delay', type=float, metavar='S',
+                      help='start S seconds from now (default: stamp zero, i.e. on receipt)')
+    send.add_argument('--at', type=float, metavar='T',
+                      help="start at T (seconds on the stack's clock, e.g. the epoch)")
+    send.add_argument('--as', dest='as_path', choices=('multidof', 'path'), default='multidof',
+                      help='trajectory_msgs/MultiDOFJointTrajectory (default) or nav_msgs/Path')
+    send.add_argument('--untimed', action='store_true',
+                      help='with --as path: zero pose stamps (timed by trajectory.v_max, '
+                           'accel_max)')
+    send.add_argument('--stop', action='store_true',
+                      help='send an empty trajectory: the robot stops (end behaviour)')
+    send.add_argument('--frame', default='odom', help='frame_id (default odom)')
+    send.add_argument('--namespace', default='', help="the stack's namespace (default none)")
+    send.add_argument('--timeout', type=float, default=20.0, metavar='S',
+                      help='wait this long for the generator and its answer (default 20)')
+    send.set_defaults(func=cmd_send)
+
+    activate = sub.add_parser('activate',
+                              help='configure and activate the controller (lifecycle), waiting')
+    activate.add_argument('--node', default='tracking_controller',
+                          help='the lifecycle node (default tracking_controller)')
+    activate.add_argument('--timeout', type=float, default=30.0, metavar='S',
+                          help='give up after S seconds (default 30)')
+    activate.set_defaults(func=cmd_activate)
 
     compare = sub.add_parser('compare', help='run a scenario under each tracking law, side '
                                              'by side')

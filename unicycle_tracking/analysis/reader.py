@@ -28,8 +28,8 @@ from ..core.profiles import ReferenceSample
 from ..core.simulator import SimResult
 from ..core.state import state_fields
 
-__all__ = ['GAP_FACTOR', 'BagReadError', 'ControllerReport', 'RunData', 'TopicNames',
-           'TopicStats', 'load_run']
+__all__ = ['GAP_FACTOR', 'BagReadError', 'ControllerReport', 'EndOfRun', 'RunData', 'TopicNames',
+           'TopicStats', 'end_of_run', 'load_run']
 
 # A receipt interval longer than this many times the topic's median interval is a gap.
 GAP_FACTOR = 2.0
@@ -106,7 +106,9 @@ class RunData:
     # Receipt statistics of every topic of the bag (those without messages have count 0).
     topics: dict[str, TopicStats] = field(default_factory=dict)
     latencies: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    missing_reference: int = 0
+    missing_reference: int = 0  # odometry inside the reference's span without a sample
+    before_reference: int = 0  # odometry before the first reference (before activation)
+    after_reference: int = 0  # odometry after the reference ended
     # Odometry messages with a finite pose, and how many distinct stamps they carry.
     odom_messages: int = 0
     distinct_odom_stamps: int = 0
@@ -119,6 +121,51 @@ class RunData:
     warnings: list[str] = field(default_factory=list)
     # The controller's time under an active command limit, as its diagnostics last said.
     saturated_time: float = 0.0
+    end: EndOfRun | None = None
+
+
+@dataclass(frozen=True)
+class EndOfRun:
+    """What happened after the last reference sample (the end of the trajectory).
+
+    Stamps in ns. stop_ns: the first zero command stamped after the end (None: none was);
+    driving: non-zero commands stamped after the first odometry past the end (the command
+    answering the last odometry before the end may be stamped after the end);
+    moved: odometry path length after the end (m), from the pose interpolated at the end.
+    """
+
+    reference_end_ns: int
+    stop_ns: int | None
+    driving: int
+    moved: float
+    odom_after: int
+
+
+def end_of_run(odom: list[tuple[int, float, float, float, int]], reference_end_ns: int,
+               cmds: list[tuple[int, float, float, int]]) -> EndOfRun:
+    """Measure the stop after the end of the reference from odometry and commands (sorted)."""
+    after = [c for c in cmds if c[0] > reference_end_ns]
+    stop = next((c[0] for c in after if c[1] == 0.0 and c[2] == 0.0), None)
+    first_odom = next((o[0] for o in odom if o[0] > reference_end_ns), None)
+    driving = 0 if first_odom is None else sum(
+        1 for c in after if c[0] > first_odom and (c[1], c[2]) != (0.0, 0.0))
+    points: list[tuple[float, float]] = []
+    count = 0
+    previous = None
+    for stamp, x, y, _, _ in odom:
+        if not (math.isfinite(x) and math.isfinite(y)):
+            continue
+        if stamp > reference_end_ns:
+            if not points and previous is not None:
+                s = (reference_end_ns - previous[0]) / (stamp - previous[0])
+                points.append((previous[1] + s * (x - previous[1]),
+                               previous[2] + s * (y - previous[2])))
+            points.append((x, y))
+            count += 1
+        else:
+            previous = (stamp, x, y)
+    moved = sum(math.dist(a, b) for a, b in zip(points, points[1:]))
+    return EndOfRun(reference_end_ns, stop, driving, moved, count)
 
 
 def _stamp(msg: Any) -> int:
@@ -235,16 +282,24 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     cmd_stamps = [c[0] for c in cmds]
     rows: list[tuple[float, float, float, float, ReferenceSample, Any]] = []
     latencies: list[int] = []
-    missing_ref = 0
+    missing_ref = before = after = 0
+    first_ref, last_ref = min(refs), max(refs)
     last_stamp = None
     for stamp, x, y, th, log_ns in odom:
         if stamp == last_stamp or not (math.isfinite(x) and math.isfinite(y)
                                        and math.isfinite(th)):
             continue  # a re-sent lockstep step, or a pose the controller also dropped
         last_stamp = stamp
-        ref = buffer.at(stamp)
+        # Past the last reference sample the trajectory has ended (the controller stops or
+        # holds, core.ending): not tracked, so not extrapolated either.
+        ref = buffer.at(stamp) if stamp <= last_ref else None
         if ref is None:
-            missing_ref += 1
+            if stamp < first_ref:
+                before += 1
+            elif stamp > last_ref:
+                after += 1
+            else:
+                missing_ref += 1
             continue
         e_x, e_y, e_th = tracking_error(x, y, th, ref.x, ref.y, ref.theta)
         out = cascade_law(e_x, e_y, e_th, ref.v, ref.omega, ref.dv, ref.domega,
@@ -265,11 +320,13 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     rows = [((stamp - t0) * 1e-9, *rest) for stamp, *rest in rows]
     return RunData(result=SimResult.from_rows(rows), t0_ns=t0, topics=topics,
                    latencies=np.asarray(latencies, dtype=float) * 1e-9,
-                   missing_reference=missing_ref, odom_messages=len(odom_stamps),
+                   missing_reference=missing_ref, before_reference=before,
+                   after_reference=after, odom_messages=len(odom_stamps),
                    distinct_odom_stamps=len(set(odom_stamps)),
                    odom_non_finite=odom_non_finite,
                    controller=_controller_report(state_dropped, diag),
-                   node_warnings=node_warnings, saturated_time=saturated)
+                   node_warnings=node_warnings, saturated_time=saturated,
+                   end=end_of_run(odom, max(refs), cmds))
 
 
 def _level(level: Any) -> int:

@@ -7,7 +7,8 @@ or a node's ROS parameters as ros.parameters.parameter_values reads them, which 
 values equal to their default) and uses the schema default for whatever is not given; every
 value is checked against the schema (type, range, choices) in `__post_init__`.
 
-The recorder's parameters (topics, bag_path, flush_interval) are its own, not scenario keys:
+The recorder's parameters (topics, extra_topics, bag_path, flush_interval) are its own (the
+schema lists topics, extra_topics and flush_interval only so that files can set them):
 RecorderConfig holds and checks them the same way.
 """
 
@@ -20,6 +21,7 @@ from typing import Any, Mapping, Self
 from .alpha_rate import AlphaDotConfig
 from .controller import CommandLimits
 from .diffdrive import DiffDriveConfig, OdomSchedule
+from .ending import EndConfig
 from .errors import ConfigError
 from .scenario import PARAMETERS, check_value
 from .simulator import StartPose
@@ -128,6 +130,15 @@ class ReferenceConfig(NodeConfig):
     odom_frame_id: str = param('odom_frame_id')
     reference_rate: float = param('reference_rate')
     start_with: str = param('start_with')
+    # Trajectories received at run time (core.trajectory): the untimed Path's timing, and
+    # the gains and reading of the bounds for the start-jump warning.
+    trajectory_initial: str = param('trajectory.initial')
+    trajectory_v_max: float = param('trajectory.v_max')
+    trajectory_accel_max: float = param('trajectory.accel_max')
+    trajectory_v_min: float = param('trajectory.v_min')
+    k_e: float = param('gains.k_e')
+    k_mu: float = param('gains.k_mu')
+    q1_factor: float = param('monitor.q1_factor')
 
 
 @dataclass(frozen=True)
@@ -153,11 +164,20 @@ class ControllerConfig(NodeConfig):
     alpha_dot_time_constant: float = param('alpha_dot_time_constant')
     alpha_dot_max_gap: float = param('alpha_dot_max_gap')
     omega_scale: float = param('omega_scale')
+    end_behavior: str = param('end_behavior')
+    end_hold_time: float = param('end_hold_time')
+    end_zero_time: float = param('end_zero_time')
+    reference_timeout: float = param('reference_timeout')
 
     @property
     def stamped(self) -> bool:
         """Whether cmd_vel is geometry_msgs/TwistStamped (else Twist)."""
         return self.cmd_vel_type == 'twist_stamped'
+
+    @property
+    def end(self) -> EndConfig:
+        """The end-of-trajectory behaviour (core.ending)."""
+        return EndConfig(self.end_behavior, self.end_hold_time, self.end_zero_time)
 
     @property
     def limits(self) -> CommandLimits:
@@ -236,7 +256,8 @@ class BaseConfig(NodeConfig):
 # The stack's topics, recorded by default (relative names resolve in the node's namespace).
 RECORDER_TOPICS: tuple[str, ...] = (
     'reference', 'reference/accel', 'odom', 'cmd_vel', '/clock', '/diagnostics',
-    'tracking/state', 'tracking/error',
+    'tracking/state', 'tracking/error', 'reference_path', 'reference_trajectory',
+    'reference_trajectory/path', 'reference_trajectory/status',
 )
 # `topics: ['all']` records every (non-hidden) topic.
 ALL_TOPICS = 'all'
@@ -253,6 +274,7 @@ class RecorderConfig:
     bag_path: str
     topics: tuple[str, ...] = RECORDER_TOPICS
     flush_interval: float = 0.25
+    extra_topics: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         topics = self.topics
@@ -264,6 +286,12 @@ class RecorderConfig:
         if ALL_TOPICS in topics and tuple(topics) != (ALL_TOPICS,):
             raise ConfigError(f"parameter topics: use ['{ALL_TOPICS}'] alone, "
                               f'got {list(topics)!r}')
+        extra = self.extra_topics
+        if not isinstance(extra, (list, tuple)) or \
+                not all(isinstance(t, str) and t and t != ALL_TOPICS for t in extra):
+            raise ConfigError('parameter extra_topics must be a list of topic names, '
+                              f'got {list(extra)!r}')
+        object.__setattr__(self, 'extra_topics', tuple(extra))
         if not isinstance(self.bag_path, str) or not self.bag_path.strip():
             raise ConfigError('parameter bag_path is required (a new or empty directory)')
         flush = self.flush_interval
@@ -272,6 +300,13 @@ class RecorderConfig:
             object.__setattr__(self, 'flush_interval', flush)
         if not isinstance(flush, float) or not math.isfinite(flush) or not 0.0 <= flush <= 60.0:
             raise ConfigError(f'parameter flush_interval must be in [0, 60] s, got {flush!r}')
+
+    @property
+    def recorded(self) -> tuple[str, ...]:
+        """The topics to record: topics, then the extra_topics not among them."""
+        if self.record_all:
+            return self.topics
+        return self.topics + tuple(t for t in self.extra_topics if t not in self.topics)
 
     @property
     def record_all(self) -> bool:

@@ -16,6 +16,9 @@ re-sent lockstep step (the plant repeats a step whose answer did not come), coun
 
 The law is the one the gains belong to (core/laws.py): the cascade law is called directly
 (the hot path), a baseline through the registry; the bound monitor covers the cascade only.
+
+Past the end of the trajectory the controller stops or holds the final pose (core.ending);
+`set_trajectory` tells it where the current trajectory ends.
 """
 
 from __future__ import annotations
@@ -29,10 +32,11 @@ from typing import NamedTuple
 from .alignment import MAX_EXTRAPOLATION, ReferenceBuffer
 from .alpha_rate import AlphaDotConfig, MeasuredAlphaRate
 from .bounds import DEFAULT_Q1_FACTOR
+from .ending import EndConfig, Phase, hold_command
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
 from .laws import LawGains, evaluate_law
-from .monitor import BoundMonitor, MonitorStatus
+from .monitor import OK, WARN, BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
 
 __all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'quaternion_yaw']
@@ -93,13 +97,23 @@ class CommandLimits:
 
 
 class ControlStep(NamedTuple):
-    """One control decision: the command to send and what it came from."""
+    """One control decision: the command to send and what it came from.
+
+    phase is core.ending.Phase: 'track' (law is the cascade law's output), 'hold' (law holds
+    the error to the final pose in e_x, e_y, e_theta, NaN elsewhere) or 'stop' (zero; law is
+    all NaN).
+    """
 
     stamp_ns: int
     v: float
     omega: float
     law: LawOutput
     saturated: str
+    phase: str = Phase.TRACK
+
+
+_NAN = math.nan
+_NO_LAW = LawOutput(0.0, 0.0, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, False)
 
 
 class TrackingCore:
@@ -117,11 +131,14 @@ class TrackingCore:
         stamp_tolerance: float = math.inf,
         alpha_dot: AlphaDotConfig | None = None,
         omega_scale: float = 1.0,
+        end: EndConfig | None = None,
+        reference_timeout: float = 0.5,
     ) -> None:
         self.gains = gains
         # Seconds a stamp may lie ahead of (or, for odometry, behind) the clock passed in.
         self.stamp_tolerance = stamp_tolerance
         self.limits = limits or CommandLimits()  # the property below keeps _limited with it
+        self.end = end or EndConfig()
         self.monitor = BoundMonitor(gains, envelope, q1_factor=q1_factor)
         self.references = ReferenceBuffer(max_extrapolation=max_extrapolation)
         self.exact_alignment = exact_alignment
@@ -139,6 +156,20 @@ class TrackingCore:
         self._last_ref_stamp: int | None = None
         self._anchor_pending = False
         self.anchor: tuple[float, float, float, float, float] | None = None
+        # The anchor's sample stamp, and from where on (a later trajectory) it no longer applies.
+        self._anchor_stamp: int | None = None
+        self._anchor_until: int | None = None
+        self._newest_start: int | None = None
+        self._reference_timeout_ns = round(max(reference_timeout, max_extrapolation) * 1e9)
+        # The end of the trajectory (core.ending): where it ends (None: not announced), the
+        # phase, and when the end was reached and the stop commanded (stamps, ns).
+        self.trajectory_end_ns: int | None = None
+        self.phase = Phase.TRACK
+        self.end_reason = ''
+        self.ended_ns: int | None = None
+        self.stopped_ns: int | None = None
+        self._phase_since = 0
+        self._goal: tuple[float, float, float] | None = None
         # alpha_dot: measured replaces the analytic alpha' (core.alpha_rate); None: analytic.
         self.alpha_rate = MeasuredAlphaRate(alpha_dot) if alpha_dot is not None and \
             alpha_dot.mode == 'measured' else None
@@ -162,23 +193,29 @@ class TrackingCore:
         """Anchor the reference to the robot from the next reference sample on.
 
         That sample is mapped onto the robot's latest pose, and every later sample by the
-        same rigid motion of the plane. Until odometry has arrived, reference samples are
-        not buffered.
+        same rigid motion of the plane, until a trajectory that starts after it takes over
+        (see set_trajectory): trajectories received later are in the odometry frame as sent.
+        Until odometry has arrived, reference samples are not buffered.
         """
         self._anchor_pending = True
         self.anchor = None
+        self._anchor_stamp = self._anchor_until = None
         self.references.clear()
         if self.alpha_rate is not None:
             self.alpha_rate.reset()
 
-    def _anchored(self, x: float, y: float, theta: float) -> tuple[float, float, float] | None:
+    def _anchored(self, stamp_ns: int, x: float, y: float, theta: float
+                  ) -> tuple[float, float, float] | None:
         if self._anchor_pending:
             if self.odom is None:
                 return None
             _, robot_x, robot_y, robot_theta = self.odom
             self.anchor = (robot_theta - theta, x, y, robot_x, robot_y)
             self._anchor_pending = False
-        if self.anchor is None:
+            self._anchor_stamp = stamp_ns
+            self._cut_anchor()
+        if self.anchor is None or (self._anchor_until is not None
+                                   and stamp_ns >= self._anchor_until):
             return x, y, theta
         turn, x0, y0, robot_x, robot_y = self.anchor
         c, s = math.cos(turn), math.sin(turn)
@@ -194,6 +231,24 @@ class TrackingCore:
         self.monitor.set_gains(gains)
         if self.alpha_rate is not None:
             self.alpha_rate.reset()  # alpha steps with k_e: not motion
+
+    def set_trajectory(self, end_ns: int | None, newest_start_ns: int | None = None) -> None:
+        """Take the end stamp of the current trajectory (None: not announced).
+
+        newest_start_ns: where the newest trajectory in it starts (reference_path's stamp);
+        one that starts after the anchor was set is not anchored (see request_anchor).
+        """
+        self.trajectory_end_ns = end_ns
+        if newest_start_ns is not None:
+            self._newest_start = newest_start_ns
+            self._cut_anchor()
+
+    def _cut_anchor(self) -> None:
+        start, anchored = self._newest_start, self._anchor_stamp
+        if self.anchor is None or start is None or anchored is None or start <= anchored:
+            return
+        self._anchor_until = start if self._anchor_until is None else \
+            min(self._anchor_until, start)
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -255,7 +310,7 @@ class TrackingCore:
                   or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
             return self._reject('reference', reason)
-        anchored = self._anchored(x, y, theta)
+        anchored = self._anchored(stamp_ns, x, y, theta)
         if anchored is None:
             return ''  # waiting for odometry to anchor to; not an input error
         x, y, theta = anchored
@@ -313,16 +368,25 @@ class TrackingCore:
 
         Returns None when there is no odometry yet, no reference at that stamp, or the step
         for this odometry stamp was already computed. `stamp_ns` stamps the command (the
-        odometry's stamp when None, as lockstep needs).
+        odometry's stamp when None, as lockstep needs). Past the end of the trajectory the
+        step is the end behaviour's (see core.ending), and None once its zero hold is over.
         """
         if self.odom is None:
             return None
         odom_stamp, x, y, theta = self.odom
         if self._last_odom_used == odom_stamp:
             return None
+        command_stamp = odom_stamp if stamp_ns is None else stamp_ns
+        if self.phase != Phase.TRACK and odom_stamp <= self._phase_since:
+            return None  # odometry from before the end was noticed (end_due)
+        ended = self._end_reason(odom_stamp)
+        if ended:
+            return self._end_step(odom_stamp, command_stamp, ended, odom_stamp)
         ref = self.references.at(odom_stamp, exact=self.exact_alignment)
         if ref is None:
             return None
+        if self.phase != Phase.TRACK:
+            self._resume()
         e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
         gains = self.gains
         if isinstance(gains, Gains):
@@ -334,25 +398,105 @@ class TrackingCore:
             out = evaluate_law(gains, e_x, e_y, e_theta, ref.v, ref.omega, ref.dv,
                                ref.domega)
         self.monitor.update(ref.t, out)
-        command_stamp = odom_stamp if stamp_ns is None else stamp_ns
         v, omega, saturated = out.v, out.omega * self.omega_scale, ''
         if not (math.isfinite(v) and math.isfinite(omega)):
             self.dropped['output:non_finite'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
         elif self._limited:
-            previous = None
-            dt = 0.0
-            if self.sent is not None:
-                previous = (self.sent[1], self.sent[2])
-                dt = (command_stamp - self.sent[0]) * 1e-9
-            v, omega, saturated = self.limits.apply(v, omega, previous, dt)
-            if saturated and previous is not None:
-                self.saturated_time += max(0.0, dt)
-        step = ControlStep(command_stamp, v, omega, out, saturated)
+            v, omega, saturated = self._limit(v, omega, command_stamp)
+        return self._step(ControlStep(command_stamp, v, omega, out, saturated), odom_stamp)
+
+    def _limit(self, v: float, omega: float, command_stamp: int) -> tuple[float, float, str]:
+        previous = None
+        dt = 0.0
+        if self.sent is not None:
+            previous = (self.sent[1], self.sent[2])
+            dt = (command_stamp - self.sent[0]) * 1e-9
+        v, omega, saturated = self.limits.apply(v, omega, previous, dt)
+        if saturated and previous is not None:
+            self.saturated_time += max(0.0, dt)
+        return v, omega, saturated
+
+    def _step(self, step: ControlStep, odom_stamp: int | None) -> ControlStep:
         self.last_step = step
-        self.sent = (command_stamp, v, omega)
-        self._last_odom_used = odom_stamp
+        self.sent = (step.stamp_ns, step.v, step.omega)
+        if odom_stamp is not None:
+            self._last_odom_used = odom_stamp
         return step
+
+    def end_due(self, now_ns: int) -> ControlStep | None:
+        """Return the end behaviour's first step if the announced end has passed by now_ns.
+
+        Free-running, the controller calls this between odometry messages (every few ms), so
+        that it stops at the end itself rather than at the next odometry past it.
+        """
+        end = self.trajectory_end_ns
+        if self.phase != Phase.TRACK or end is None or now_ns <= end or self.odom is None:
+            return None
+        return self._end_step(now_ns, now_ns, 'complete', None)
+
+    # -- the end of the trajectory (core.ending) -------------------------------------------
+
+    def _end_reason(self, odom_stamp: int) -> str:
+        """Return 'complete' or 'lost' if the trajectory has ended at odom_stamp, else ''."""
+        end = self.trajectory_end_ns
+        if end is not None and odom_stamp > end:
+            return 'complete'
+        latest = self.references.latest_stamp
+        if not self.exact_alignment and latest is not None \
+                and odom_stamp - latest > self._reference_timeout_ns:
+            return 'lost'
+        return ''
+
+    def _end_step(self, at_ns: int, command_stamp: int, reason: str,
+                  odom_stamp: int | None) -> ControlStep | None:
+        """Decide the step past the end at time at_ns (the odometry's stamp, or now)."""
+        if self.phase == Phase.TRACK:
+            latest = self.references.latest_stamp
+            self.end_reason = reason
+            self.ended_ns = self.trajectory_end_ns if reason == 'complete' else latest
+            self._phase_since = at_ns
+            self._goal = None
+            last = self.references.at(latest) if latest is not None else None
+            # Holding regulates with the cascade law's gains; a baseline law stops instead.
+            if self.end.behavior == 'hold' and last is not None and self.odom is not None \
+                    and isinstance(self.gains, Gains):
+                self.phase = Phase.HOLD
+                self._goal = (last.x, last.y, last.theta)
+            else:
+                self.phase = Phase.STOP
+        if self.phase == Phase.HOLD and \
+                (at_ns - self._phase_since) * 1e-9 >= self.end.hold_time:
+            self.phase, self._phase_since = Phase.STOP, at_ns
+        if self.phase == Phase.STOP and self.stopped_ns is not None \
+                and (at_ns - self._phase_since) * 1e-9 > self.end.zero_time:
+            self.phase = Phase.DONE
+        if self.phase == Phase.DONE:
+            return None
+        gains = self.gains
+        if self.phase == Phase.HOLD and self._goal is not None and self.odom is not None \
+                and isinstance(gains, Gains):
+            _, x, y, theta = self.odom
+            v, omega, e_x, e_y, e_theta = hold_command(x, y, theta, self._goal,
+                                                       gains.k_e, gains.k_mu)
+            law = _NO_LAW._replace(v=v, omega=omega, e_x=e_x, e_y=e_y, e_theta=e_theta)
+            saturated = ''
+            if self._limited:
+                v, omega, saturated = self._limit(v, omega, command_stamp)
+            return self._step(ControlStep(command_stamp, v, omega, law, saturated, Phase.HOLD),
+                              odom_stamp)
+        if self.stopped_ns is None:
+            self.stopped_ns = command_stamp
+        return self._step(ControlStep(command_stamp, 0.0, 0.0, _NO_LAW, '', Phase.STOP),
+                          odom_stamp)
+
+    def _resume(self) -> None:
+        """Track again (a trajectory covers the odometry); check its start anew."""
+        self.phase = Phase.TRACK
+        self.end_reason = ''
+        self.ended_ns = self.stopped_ns = None
+        self._goal = None
+        self.monitor.start = None
 
     def note_stop(self, stamp_ns: int) -> None:
         """Record that a zero command went out (activation, watchdog, deactivation).
@@ -379,4 +523,37 @@ class TrackingCore:
         status.values['reference_stamp'] = str(
             -1 if self._last_ref_stamp is None else self._last_ref_stamp)
         status.values['command_stamp'] = str(self.last_step.stamp_ns if self.last_step else -1)
-        return status
+        status.values['phase'] = self.phase
+        if self.phase == Phase.TRACK:
+            return status
+        return self._end_status(status)
+
+    def end_message(self) -> str:
+        """Return the one-line report of the end of the trajectory ('' while tracking)."""
+        if self.phase == Phase.TRACK:
+            return ''
+        at = f't = {self.ended_ns * 1e-9:.2f} s' if self.ended_ns is not None else 'its end'
+        if self.end_reason == 'lost':
+            what = f'reference lost: no sample since {at}'
+        else:
+            what = f'trajectory complete at {at}'
+        if self.phase == Phase.HOLD:
+            return f'{what}; holding the final pose for {self.end.hold_time:g} s'
+        stop = f' since t = {self.stopped_ns * 1e-9:.2f} s' if self.stopped_ns is not None else ''
+        return f'{what}; commanding zero{stop}' if self.phase == Phase.STOP else \
+            f'{what}; stopped{stop}'
+
+    def _end_status(self, status: MonitorStatus) -> MonitorStatus:
+        values = dict(status.values)
+        values['trajectory'] = 'lost' if self.end_reason == 'lost' else 'complete'
+        if self.ended_ns is not None:
+            values['trajectory_end_ns'] = str(self.ended_ns)
+        if self.stopped_ns is not None:
+            values['stopped_ns'] = str(self.stopped_ns)
+        end_level = WARN if self.end_reason == 'lost' else OK
+        message = self.end_message()
+        if status.level > end_level:  # e.g. stale odometry: that comes first
+            message = f'{status.message}; {message}'
+        elif status.level > OK:
+            values['also'] = '; '.join(v for v in (status.message, values.get('also')) if v)
+        return MonitorStatus(max(status.level, end_level), message, values)

@@ -214,6 +214,43 @@ _SPECS = [
               "commanded omega = the law's omega x omega_scale, before the limits: for a base "
               'that turns at 1 / omega_scale of its command (skid steer: effective track / '
               'the track its driver uses)', 0.1, 10.0, read_only=True),
+    # Trajectories received at run time (core/trajectory.py).
+    ParamSpec('trajectory.initial', 'string', 'profile',
+              "the generator's first trajectory: the scenario's profile, or none (wait for "
+              'reference_trajectory)', read_only=True, choices=('profile', 'none')),
+    ParamSpec('trajectory.v_max', 'double', 0.5,
+              'an untimed nav_msgs/Path is timed at up to this speed (m/s)', 1e-3, 1e3,
+              read_only=True),
+    ParamSpec('trajectory.accel_max', 'double', 0.5,
+              'an untimed nav_msgs/Path speeds up and slows down at this rate (m/s^2)', 1e-3,
+              1e3, read_only=True),
+    ParamSpec('trajectory.v_min', 'double', 0.05,
+              'an untimed nav_msgs/Path starts and ends at this speed (m/s; v_r > 0)', 1e-4,
+              1e3, read_only=True),
+    # The end of the trajectory (core/ending.py).
+    ParamSpec('end_behavior', 'string', 'stop',
+              'past the end of the trajectory: stop (command zero) or hold (regulate to the '
+              'final reference pose for end_hold_time, then stop)', read_only=True,
+              choices=('stop', 'hold')),
+    ParamSpec('end_hold_time', 'double', 2.0,
+              'end_behavior hold: how long to regulate to the final pose (s)', 0.0, 1e6,
+              read_only=True),
+    ParamSpec('reference_timeout', 'double', 0.5,
+              'realtime: a reference older than this (s) than the odometry is lost: the robot '
+              'stops as at the end of the trajectory', 1e-3, 1e3, read_only=True),
+    ParamSpec('end_zero_time', 'double', 1.0,
+              'after the stop, zero is published this long (s), then the controller is silent',
+              0.0, 1e6, read_only=True),
+    # The recorder (nodes/recorder.py declares these itself; listed so that files can set them).
+    ParamSpec('topics', 'string_array', None,
+              "recorder: the topics to record (default: the stack's; ['all'] records every "
+              'topic); this replaces the list, extra_topics adds to it', read_only=True),
+    ParamSpec('extra_topics', 'string_array', None,
+              "recorder: topics recorded besides `topics`, e.g. a base's ground truth, /tf or "
+              '/imu (run --record-topic adds to them)', read_only=True),
+    ParamSpec('flush_interval', 'double', 0.25,
+              'recorder: seconds between flushes to disk (the most a killed recorder loses)',
+              0.0, 60.0, read_only=True),
     # --- diff_drive_base: the realistic base (core/diffdrive.py; realtime only) ---------------
     ParamSpec('base.wheel_radius', 'double', 0.05, 'base: wheel radius r (m)', 1e-4, 10.0,
               read_only=True),

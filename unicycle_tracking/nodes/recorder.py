@@ -104,8 +104,9 @@ class Recorder(TickingNode):
     The recorder reports what it has recorded on ``~/status`` (see :data:`STATUS_PERIOD`).
 
     Parameters (read-only): ``topics`` (string array, default :data:`DEFAULT_TOPICS`;
-    ``['all']`` records every topic), ``bag_path`` (string, required: a new or empty
-    directory), ``flush_interval`` (double, seconds).
+    ``['all']`` records every topic), ``extra_topics`` (string array, recorded besides
+    ``topics``: a base's ground truth, ``/tf``, ``/imu``), ``bag_path`` (string, required: a new
+    or empty directory), ``flush_interval`` (double, seconds).
     """
 
     def __init__(self, node_name: str = 'recorder', **kwargs: Any) -> None:
@@ -129,7 +130,7 @@ class Recorder(TickingNode):
         self._flush_interval = self.config.flush_interval
         self._record_all = self.config.record_all
         self._wanted = set() if self._record_all else {
-            self._resolve(t) for t in self.config.topics}
+            self._resolve(t) for t in self.config.recorded}
         self._bag = BagWriter(self._bag_path, flush_interval=self._flush_interval)
         self._status_pub = self.create_publisher(
             DiagnosticArray, '~/status',
@@ -150,6 +151,11 @@ class Recorder(TickingNode):
         self.declare_parameter('topics', list(RecorderConfig.topics), ParameterDescriptor(
             description="Topics to record; ['all'] records every topic (graph re-checked).",
             read_only=True))
+        # An empty default, so that the parameter can be listed and got (ros2 param dump);
+        # rclpy types an empty list as a byte array, hence the dynamic typing.
+        self.declare_parameter('extra_topics', [], ParameterDescriptor(
+            description='Topics recorded besides topics (a base ground truth, /tf, /imu).',
+            read_only=True, dynamic_typing=True))
         self.declare_parameter('bag_path', '', ParameterDescriptor(
             description='Bag directory to create (required; must not exist or be empty).',
             read_only=True))
@@ -161,6 +167,7 @@ class Recorder(TickingNode):
         try:
             return RecorderConfig(
                 topics=self.get_parameter('topics').value,
+                extra_topics=tuple(self.get_parameter('extra_topics').value or ()),
                 bag_path=self.get_parameter('bag_path').value,
                 flush_interval=self.get_parameter('flush_interval').value)
         except ConfigError as exc:

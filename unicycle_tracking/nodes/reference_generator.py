@@ -1,10 +1,22 @@
-"""reference_generator: publishes the virtual robot (16) of a scenario's profile.
+"""reference_generator: the virtual robot (16), from the profile and received trajectories.
 
+Subscribes `reference_trajectory` (trajectory_msgs/MultiDOFJointTrajectory) and
+`reference_trajectory/path` (nav_msgs/Path): a received trajectory replaces the current one
+from its start time, one starting in the past is trimmed, an empty one ends the reference;
+a bad one is refused with its reason on /diagnostics and in the log, and the current one
+stays (core.trajectory). `trajectory.initial: none` waits for the first of them instead of
+playing the scenario's profile.
 Publishes
 - `reference` (nav_msgs/Odometry): pose in `odom_frame_id`, twist (v_r, omega_r) in the
   reference's own frame (child_frame_id `reference`);
 - `reference/accel` (geometry_msgs/AccelStamped): accel.linear.x = v_r', accel.angular.z =
-  omega_r', with the same stamp, for the controller's analytic alpha'.
+  omega_r', with the same stamp, for the controller's analytic alpha';
+- `reference_path` (nav_msgs/Path, latched): the current trajectory (core.trajectory), whose
+  last pose is where the reference ends: the controller stops there;
+- `/diagnostics`: each received trajectory, accepted (OK, or WARN for a start outside the
+  admissible region) or refused (WARN, with the reason); the same status, latched, on
+  `reference_trajectory/status` (diagnostic_msgs/DiagnosticStatus), whose `received` value
+  counts them (`unicycle-tracking send` waits for it to go up).
 Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time).
 A tick it has already answered (the plant re-sent a step) is skipped and counted as `resent`:
 no sample is ever published twice (the transient-local QoS already delivered it).
@@ -19,20 +31,29 @@ import math
 import time
 from typing import Any, Sequence
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
 from lifecycle_msgs.msg import State
 from lifecycle_msgs.srv import GetState
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..core.config import ReferenceConfig
+from ..core.law import Gains
+from ..core.profiles import ReferenceSample
 from ..core.scenario import profile_from_params
+from ..core.trajectory import (
+    Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
+    TrajectoryManager, duration_ns)
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
-from ..ros.qos import control_qos
+from ..ros.conversions import ns_to_time
+from ..ros.qos import CONTROL_QOS, LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.runner import Ticker, TickingNode, run_node
+from ..ros.trajectory_msgs import multidof_input, path_input, path_message
 
 __all__ = ['ReferenceGenerator', 'main']
 
@@ -65,9 +86,25 @@ class ReferenceGenerator(TickingNode):
         self.tickers: list[Ticker] = []
         self.start_ns: int | None = None
         self.published = 0
+        self.trajectories = self._trajectory_manager(config)
+        self.path_pub = self.create_publisher(Path, 'reference_path', LATCHED_QOS)
+        self._path_key: tuple[int, int] | None = None
+        self.last_sample: ReferenceSample | None = None
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', STATE_QOS)
+        self.status_pub = self.create_publisher(DiagnosticStatus, 'reference_trajectory/status',
+                                                LATCHED_QOS)
+        self.status_pub.publish(self._status(DiagnosticStatus.OK, 'no trajectory received'))
+        self.create_subscription(MultiDOFJointTrajectory, 'reference_trajectory',
+                                 self._on_multidof, CONTROL_QOS)
+        self.create_subscription(Path, 'reference_trajectory/path', self._on_path, CONTROL_QOS)
+        # The scenario's profile plays first (lockstep at once; realtime when start_with is
+        # active), unless trajectory.initial is none or a received trajectory came first.
+        self.profile_pending = config.trajectory_initial == 'profile'
         self.answered_ns: int | None = None  # lockstep: the last /clock stamp answered
         self.resent = 0  # lockstep: /clock ticks skipped because they were answered already
         if self.mode == 'lockstep':
+            if self.profile_pending:
+                self._start_profile(0)  # profile time = sim time
             if not self.get_parameter('use_sim_time').value:
                 self.set_parameters([Parameter('use_sim_time', value=True)])
             self.create_subscription(Clock, '/clock', self._on_clock, qos, raw=True)
@@ -78,14 +115,6 @@ class ReferenceGenerator(TickingNode):
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None
             self.state_asked_at = 0.0
-
-    def _publish(self, stamp_ns: int, t: float) -> None:
-        ref = self.profile.sample(t)
-        half = 0.5 * ref.theta
-        self.reference_pub.publish(self.reference_codec.encode(
-            stamp_ns, ref.x, ref.y, math.sin(half), math.cos(half), ref.v, ref.omega))
-        self.accel_pub.publish(self.accel_codec.encode(stamp_ns, ref.dv, ref.domega))
-        self.published += 1
 
     def _on_clock(self, data: bytes) -> None:
         try:
@@ -100,9 +129,109 @@ class ReferenceGenerator(TickingNode):
                     f'{self.answered_ns * 1e-9:.3f} s: ignored', throttle_duration_sec=1.0)
             return
         self.answered_ns = stamp_ns
-        t = stamp_ns * 1e-9
-        if t <= self.duration + 1e-9:
-            self._publish(stamp_ns, t)
+        self._publish_at(stamp_ns)
+
+    # -- the timeline (core.trajectory) ----------------------------------------------------
+
+    @property
+    def timeline(self) -> Timeline:
+        """The trajectories the generator plays."""
+        return self.trajectories.timeline
+
+    def _trajectory_manager(self, config: ReferenceConfig) -> TrajectoryManager:
+        timing = PathTiming(config.trajectory_v_max, config.trajectory_accel_max,
+                            config.trajectory_v_min)
+        return TrajectoryManager(self.frame_id, timing=timing,
+                                 gains=Gains(config.k_e, config.k_mu),
+                                 q1_factor=config.q1_factor)
+
+    def _start_profile(self, start_ns: int) -> None:
+        """Put the scenario's profile on the timeline from start_ns for `duration`."""
+        self.profile_pending = False
+        self.timeline.replace(Segment(start_ns, start_ns + duration_ns(self.duration),
+                                      self.profile, label='scenario profile'))
+        self._publish_path(start_ns)
+
+    # -- trajectories received at run time --------------------------------------------------
+
+    def _on_multidof(self, msg: MultiDOFJointTrajectory) -> None:
+        self._receive(lambda: multidof_input(msg))
+
+    def _on_path(self, msg: Path) -> None:
+        self._receive(lambda: path_input(msg))
+
+    def _receive(self, convert: Any) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        try:
+            inp: TrajectoryInput = convert()
+        except TrajectoryError as exc:
+            self.trajectories.received += 1
+            self.trajectories.refused += 1
+            self.trajectories.last = f'refused a trajectory: {exc}'
+            self._report(Decision(False, self.trajectories.last))
+            return
+        decision = self.trajectories.receive(inp, now_ns, self.last_sample)
+        if decision.accepted:
+            self.profile_pending = False
+            self._publish_path(now_ns)
+        self._report(decision)
+
+    def _report(self, decision: Decision) -> None:
+        """Log a received trajectory's fate and put it on /diagnostics."""
+        logger = self.get_logger()
+        level = DiagnosticStatus.OK
+        message = decision.message if not decision.accepted else f'accepted {decision.message}'
+        if not decision.accepted:
+            level = DiagnosticStatus.WARN
+            logger.warning(f'{message}; the current trajectory stays')
+        elif decision.warning:
+            level = DiagnosticStatus.WARN
+            message = f'{message}; {decision.warning}'
+            logger.warning(message)
+        else:
+            logger.info(message)
+        status = self._status(level, message)
+        self.status_pub.publish(status)
+        msg = DiagnosticArray()
+        msg.header.stamp = ns_to_time(self.get_clock().now().nanoseconds)
+        msg.status = [status]
+        self.diag_pub.publish(msg)
+
+    def _status(self, level: bytes, message: str) -> DiagnosticStatus:
+        m = self.trajectories
+        end = self.timeline.end_ns
+        values = [KeyValue(key='received', value=str(m.received)),
+                  KeyValue(key='accepted', value=str(m.accepted)),
+                  KeyValue(key='refused', value=str(m.refused)),
+                  KeyValue(key='end_ns', value='' if end is None else str(end))]
+        return DiagnosticStatus(level=level, name=f'{self.get_name()}: trajectory',
+                                message=message, hardware_id='unicycle_tracking', values=values)
+
+    def _publish_at(self, stamp_ns: int) -> None:
+        """Publish the timeline's sample at stamp_ns, if a trajectory plays then."""
+        segment = self.timeline.segment_at(stamp_ns)
+        if segment is None:
+            return
+        if self._path_key != (self.timeline.version, self._stretch_start(stamp_ns)):
+            self._publish_path(stamp_ns)  # a new stretch begins after a pause
+        sample = segment.sample(stamp_ns)
+        self.last_sample = sample
+        half = 0.5 * sample.theta
+        self.reference_pub.publish(self.reference_codec.encode(
+            stamp_ns, sample.x, sample.y, math.sin(half), math.cos(half), sample.v,
+            sample.omega))
+        self.accel_pub.publish(self.accel_codec.encode(stamp_ns, sample.dv, sample.domega))
+        self.published += 1
+
+    def _stretch_start(self, stamp_ns: int) -> int:
+        stretch = self.timeline.stretch(stamp_ns)
+        return stretch[0].start_ns if stretch else -1
+
+    def _publish_path(self, stamp_ns: int) -> None:
+        """Publish the current stretch of the timeline on reference_path (latched)."""
+        self._path_key = (self.timeline.version, self._stretch_start(stamp_ns))
+        header_ns, poses = self.timeline.path(stamp_ns)
+        self.path_pub.publish(path_message(self.frame_id, header_ns, poses))
 
     def _ready_to_start(self) -> bool:
         """Whether the controller is active (or, without start_with, listening)."""
@@ -128,14 +257,11 @@ class ReferenceGenerator(TickingNode):
 
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        if self.start_ns is None:
-            if not self._ready_to_start():
-                return
+        if self.profile_pending and self._ready_to_start():
             self.start_ns = now_ns
             self.get_logger().info('realtime: the reference starts now (t = 0)')
-        t = (now_ns - self.start_ns) * 1e-9
-        if t <= self.duration:
-            self._publish(now_ns, t)
+            self._start_profile(now_ns)
+        self._publish_at(now_ns)
 
 
 def main(args: Sequence[str] | None = None) -> int:

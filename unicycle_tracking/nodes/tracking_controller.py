@@ -18,6 +18,11 @@ Lockstep mode: it answers each odometry stamp with the command for exactly that 
 soon as the reference sample of that stamp is there. Realtime mode: on each odometry (or at
 `control_rate`), with the reference aligned to the odometry's stamp (core.alignment); it
 stops the robot when odometry is older than `odom_timeout`.
+Past the end of the trajectory (the last pose of the latched `reference_path`, nav_msgs/Path,
+which the reference generator publishes; or, free-running, no reference sample for
+`reference_timeout`)
+it commands zero, or with `end_behavior: hold` regulates to the final pose first, publishes
+zero for `end_zero_time`, and reports "trajectory complete" (core.ending).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -38,6 +43,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ..core.config import ControllerConfig
 from ..core.controller import ControlStep, TrackingCore
+from ..core.ending import Phase
 from ..core.errors import CoreError
 from ..core.laws import LAWS, make_gains
 from ..core.monitor import ERROR, MonitorStatus
@@ -45,9 +51,9 @@ from ..core.scenario import scenario_from_params
 from ..ros.cdr import (
     CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
     decode_accel_stamped, encode_twist)
-from ..ros.conversions import STATE_FIELDS, ns_to_time
+from ..ros.conversions import STATE_FIELDS, ns_to_time, time_to_ns
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
-from ..ros.qos import STATE_QOS, control_qos
+from ..ros.qos import LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['TrackingController', 'main']
@@ -55,6 +61,9 @@ __all__ = ['TrackingController', 'main']
 _GAIN_PARAMETERS = tuple(f'gains.{gain}' for spec in LAWS.values() for gain in spec.gain_names)
 _OWN = ('law', *_GAIN_PARAMETERS, 'envelope.from_profile', 'envelope.v_r_min',
         'envelope.v_r_max', 'envelope.omega_r_max', *ControllerConfig.parameter_names())
+# Free-running: how often the controller checks whether the announced end has passed, so that
+# it stops at the end itself rather than at the next odometry after it (s).
+END_CHECK_PERIOD = 0.005
 
 
 class TrackingController(TickingNode, LifecycleNode):
@@ -87,14 +96,16 @@ class TrackingController(TickingNode, LifecycleNode):
             gains, scenario.envelope, q1_factor=config.q1_factor,
             limits=config.limits, exact_alignment=self.mode == 'lockstep',
             stamp_tolerance=self.odom_timeout, alpha_dot=config.alpha_dot_config,
-            omega_scale=config.omega_scale)
+            omega_scale=config.omega_scale, end=config.end,
+            reference_timeout=config.reference_timeout)
+        self._phase_seen = Phase.TRACK
         if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=True)])
         self.active = False
         self.odom_received = -float('inf')  # steady time of the last accepted odometry
         self.stale = ''
         self.last_level = -1
-        self._level_key: tuple[bool, ...] | None = None  # see _report_if_changed
+        self._level_key: tuple[object, ...] | None = None  # see _report_if_changed
         self._key_level = -1
         self.commands = 0
         self.resent_answered = 0  # re-sent steps answered again with the cached command
@@ -113,10 +124,12 @@ class TrackingController(TickingNode, LifecycleNode):
                                  raw=True)
         self.create_subscription(AccelStamped, 'reference/accel', self._on_accel, qos,
                                  raw=True)
+        self.create_subscription(Path, 'reference_path', self._on_reference_path, LATCHED_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.tickers = [Ticker(1.0, self._publish_diagnostics)]
         if self.mode != 'lockstep':
             self.tickers.append(Ticker(0.05, self._watchdog))
+            self.tickers.append(Ticker(END_CHECK_PERIOD, self._check_end))
             if config.control_trigger == 'timer':
                 self.tickers.append(Ticker(1.0 / config.control_rate, self._control))
         self.trigger_on_odom = self.mode == 'lockstep' or config.control_trigger == 'odom'
@@ -230,6 +243,15 @@ class TrackingController(TickingNode, LifecycleNode):
         if self.mode == 'lockstep' and self.core.completes(stamp_ns):
             self._control()
 
+    def _on_reference_path(self, msg: Path) -> None:
+        # The end of the current trajectory: its last pose; an empty path ends at its stamp.
+        stamp = msg.poses[-1].header.stamp if msg.poses else msg.header.stamp
+        end_ns = time_to_ns(stamp)
+        if end_ns != self.core.trajectory_end_ns:
+            self.get_logger().info(f'trajectory of {len(msg.poses)} poses, ending at '
+                                   f't = {end_ns * 1e-9:.2f} s')
+        self.core.set_trajectory(end_ns, time_to_ns(msg.header.stamp))
+
     def _now(self) -> int | None:
         """Return the node clock for the stamp checks: realtime only (lockstep stamps are time)."""
         return None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
@@ -248,8 +270,33 @@ class TrackingController(TickingNode, LifecycleNode):
             return
         stamp = None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
         step = self.core.compute(stamp)
+        if self.core.phase != self._phase_seen:
+            self._on_phase_change()
         if step is not None:
             self._send(step)
+
+    def _check_end(self) -> None:
+        if not self.active or self.stale:
+            return
+        step = self.core.end_due(self.get_clock().now().nanoseconds)
+        if step is not None:
+            self._on_phase_change()
+            self._send(step)
+
+    def _on_phase_change(self) -> None:
+        """Log the end of the trajectory (and a resumption), and report it at once."""
+        phase, self._phase_seen = self.core.phase, self.core.phase
+        logger = self.get_logger()
+        if phase == Phase.TRACK:
+            logger.info('a trajectory covers the odometry again: tracking')
+        elif phase == Phase.DONE:
+            logger.info(f'{self.core.end_message()}; zero hold over: silent until a new '
+                        'trajectory')
+        elif self.core.end_reason == 'lost':
+            logger.warning(self.core.end_message())
+        else:
+            logger.info(self.core.end_message())
+        self._publish_diagnostics()
 
     def _command(self, v: float, omega: float, stamp_ns: int) -> bytes:
         if self.stamped:
@@ -259,7 +306,7 @@ class TrackingController(TickingNode, LifecycleNode):
     def _send(self, step: ControlStep) -> None:
         self.cmd_pub.publish(self._command(step.v, step.omega, step.stamp_ns))
         self.commands += 1
-        if self.publish_state:
+        if self.publish_state and step.phase == Phase.TRACK:
             if self._state_due == 0:
                 self._state_due = self.state_every - 1
                 self._publish_state(step)
@@ -369,7 +416,7 @@ class TrackingController(TickingNode, LifecycleNode):
         step = core.last_step
         key = (bool(self.stale), monitor.samples > 0, monitor.d_ok, monitor.s_ok,
                monitor.start is None, bool(step.saturated) if step is not None else False,
-               core.dropped_total > 0)
+               core.dropped_total > 0, core.phase)
         if key == self._level_key and self.last_level == self._key_level:
             return
         status = self.status()
