@@ -273,3 +273,11 @@ def test_path_timing_is_validated() -> None:
         PathTiming(v_max=0.1, v_min=0.2)
     with pytest.raises(ConfigError, match='trajectory.accel_max must be finite and > 0'):
         PathTiming(accel_max=0.0)
+
+
+def test_a_malformed_message_is_counted_as_refused() -> None:
+    m = manager()
+    decision = m.refuse('point 1 has 2 transforms; one (the base) is expected')
+    assert not decision.accepted and decision.message == \
+        'refused a trajectory: point 1 has 2 transforms; one (the base) is expected'
+    assert (m.received, m.accepted, m.refused) == (1, 0, 1) and len(m.timeline) == 1

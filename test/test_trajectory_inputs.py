@@ -116,3 +116,36 @@ def test_path_round_trip_keeps_stamps_and_pose_frames() -> None:
     inp = path_input(msg)
     assert inp.frame_ids == ('odom', 'map') and inp.pose_stamps_ns == (0, 0)
     assert inp.theta == pytest.approx((0.0, math.pi / 2)) and not inp.use_heading
+
+
+@pytest.mark.parametrize('frame', ['odom', 'od', 'odom_frame_x', ''])
+@pytest.mark.parametrize('count', [0, 1, 2, 7])
+def test_the_path_codec_matches_rclpys_serialisation(frame: str, count: int) -> None:
+    # Every alignment phase: frames of 0 to 12 characters, 0 to 7 poses.
+    pytest.importorskip('nav_msgs')
+    from nav_msgs.msg import Path as PathMsg
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from unicycle_tracking.ros.path_codec import decode_path_span, encode_path
+    from unicycle_tracking.ros.trajectory_msgs import path_message
+
+    poses = [(10**9 * k + 7, 0.1 * k, -0.2 * k, 0.3 * k) for k in range(count)]
+    expected = path_message(frame, 123_456_789_012, poses)
+    data = encode_path(frame, 123_456_789_012, poses)
+    # Padding bytes are unspecified in CDR (rclpy leaves them as they were), so compare
+    # what the bytes mean, and their layout through the length.
+    assert deserialize_message(data, PathMsg) == expected
+    assert len(data) == len(serialize_message(expected))
+    last = poses[-1][0] if poses else 123_456_789_012
+    assert decode_path_span(serialize_message(expected)) == (123_456_789_012, count, last)
+    with pytest.raises(ValueError):
+        decode_path_span(data[:-8] if count else b'\x00\x00\x00\x00' + data[4:])
+
+
+def test_a_truncated_path_is_a_value_error() -> None:
+    from unicycle_tracking.ros.path_codec import decode_path_span, encode_path
+
+    data = encode_path('odom', 5, [(1, 0.0, 0.0, 0.0), (2, 1.0, 0.0, 0.0)])
+    for cut in (len(data) - 1, len(data) - 60, 20):
+        with pytest.raises(ValueError, match='truncated'):
+            decode_path_span(data[:cut])

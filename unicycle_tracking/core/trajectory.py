@@ -468,6 +468,13 @@ class TrajectoryManager:
         self.refused = 0
         self.last = ''
 
+    def refuse(self, reason: str) -> Decision:
+        """Count a trajectory refused before it could be read (a malformed message)."""
+        self.received += 1
+        self.refused += 1
+        self.last = f'refused a trajectory: {reason}'
+        return Decision(False, self.last)
+
     def receive(self, inp: TrajectoryInput, now_ns: int,
                 last: ReferenceSample | None = None) -> Decision:
         """Validate and apply a received trajectory; the timeline is unchanged if refused.

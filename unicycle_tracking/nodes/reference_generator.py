@@ -52,8 +52,9 @@ from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
 from ..ros.conversions import ns_to_time
 from ..ros.qos import CONTROL_QOS, LATCHED_QOS, STATE_QOS, control_qos
+from ..ros.path_codec import encode_path
 from ..ros.runner import Ticker, TickingNode, run_node
-from ..ros.trajectory_msgs import multidof_input, path_input, path_message
+from ..ros.trajectory_msgs import multidof_input, path_input
 
 __all__ = ['ReferenceGenerator', 'main']
 
@@ -164,11 +165,8 @@ class ReferenceGenerator(TickingNode):
         now_ns = self.get_clock().now().nanoseconds
         try:
             inp: TrajectoryInput = convert()
-        except TrajectoryError as exc:
-            self.trajectories.received += 1
-            self.trajectories.refused += 1
-            self.trajectories.last = f'refused a trajectory: {exc}'
-            self._report(Decision(False, self.trajectories.last))
+        except TrajectoryError as exc:  # a malformed message
+            self._report(self.trajectories.refuse(str(exc)))
             return
         decision = self.trajectories.receive(inp, now_ns, self.last_sample)
         if decision.accepted:
@@ -231,7 +229,7 @@ class ReferenceGenerator(TickingNode):
         """Publish the current stretch of the timeline on reference_path (latched)."""
         self._path_key = (self.timeline.version, self._stretch_start(stamp_ns))
         header_ns, poses = self.timeline.path(stamp_ns)
-        self.path_pub.publish(path_message(self.frame_id, header_ns, poses))
+        self.path_pub.publish(encode_path(self.frame_id, header_ns, poses))
 
     def _ready_to_start(self) -> bool:
         """Whether the controller is active (or, without start_with, listening)."""

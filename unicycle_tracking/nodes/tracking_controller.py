@@ -51,9 +51,10 @@ from ..core.scenario import scenario_from_params
 from ..ros.cdr import (
     CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
     decode_accel_stamped, encode_twist)
-from ..ros.conversions import STATE_FIELDS, ns_to_time, time_to_ns
+from ..ros.conversions import STATE_FIELDS, ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
 from ..ros.qos import LATCHED_QOS, STATE_QOS, control_qos
+from ..ros.path_codec import decode_path_span
 from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['TrackingController', 'main']
@@ -124,7 +125,8 @@ class TrackingController(TickingNode, LifecycleNode):
                                  raw=True)
         self.create_subscription(AccelStamped, 'reference/accel', self._on_accel, qos,
                                  raw=True)
-        self.create_subscription(Path, 'reference_path', self._on_reference_path, LATCHED_QOS)
+        self.create_subscription(Path, 'reference_path', self._on_reference_path, LATCHED_QOS,
+                                 raw=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.tickers = [Ticker(1.0, self._publish_diagnostics)]
         if self.mode != 'lockstep':
@@ -243,14 +245,17 @@ class TrackingController(TickingNode, LifecycleNode):
         if self.mode == 'lockstep' and self.core.completes(stamp_ns):
             self._control()
 
-    def _on_reference_path(self, msg: Path) -> None:
+    def _on_reference_path(self, data: bytes) -> None:
         # The end of the current trajectory: its last pose; an empty path ends at its stamp.
-        stamp = msg.poses[-1].header.stamp if msg.poses else msg.header.stamp
-        end_ns = time_to_ns(stamp)
+        try:
+            start_ns, count, end_ns = decode_path_span(data)
+        except ValueError:
+            self.core.dropped['reference_path:malformed'] += 1
+            return
         if end_ns != self.core.trajectory_end_ns:
-            self.get_logger().info(f'trajectory of {len(msg.poses)} poses, ending at '
+            self.get_logger().info(f'trajectory of {count} poses, ending at '
                                    f't = {end_ns * 1e-9:.2f} s')
-        self.core.set_trajectory(end_ns, time_to_ns(msg.header.stamp))
+        self.core.set_trajectory(end_ns, start_ns)
 
     def _now(self) -> int | None:
         """Return the node clock for the stamp checks: realtime only (lockstep stamps are time)."""

@@ -23,7 +23,6 @@ from .conversions import ns_to_time, time_to_ns
 
 __all__ = ['multidof_input', 'multidof_message', 'path_input', 'path_message']
 
-
 def _yaw(q: object, what: str) -> float:
     x, y, z, w = (float(getattr(q, k)) for k in ('x', 'y', 'z', 'w'))
     if not all(math.isfinite(c) for c in (x, y, z, w)):
