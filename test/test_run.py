@@ -36,6 +36,8 @@ TYPES = {
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
     '/tracking/state': 'std_msgs/msg/Float64MultiArray',
     '/tracking/error': 'geometry_msgs/msg/Vector3Stamped',
+    '/reference_path': 'nav_msgs/msg/Path',
+    '/reference_trajectory/status': 'diagnostic_msgs/msg/DiagnosticStatus',
 }
 
 
@@ -232,6 +234,12 @@ def assert_every_stamp_is_sim_time(bag: dict[str, list[tuple[int, object]]], *, 
             assert t == grid, topic
         elif topic == '/diagnostics':
             assert all(0 <= ns(m.header.stamp) <= end for m in msgs), topic  # type: ignore[attr-defined]
+        elif topic == '/reference_path':  # the trajectory, on the sim-time timeline
+            poses = [ns(p.header.stamp) for m in msgs for p in m.poses]  # type: ignore[attr-defined]
+            assert all(0 <= ns(m.header.stamp) <= end for m in msgs), topic  # type: ignore[attr-defined]
+            assert poses and min(poses) == 0 and max(poses) == end, topic
+        elif topic == '/reference_trajectory/status':
+            assert all(m.level == 0 for m in msgs), topic  # type: ignore[attr-defined]  # no stamp
         else:
             raise AssertionError(f'unexpected topic {topic} in the bag: check its stamps too')
     assert seen == set(TYPES), seen
