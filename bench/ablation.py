@@ -2,22 +2,19 @@
 
 Evidence for the report, not a target: each variant removes one piece of per-step work by
 patching the nodes inside the benchmark's processes only (the package is not changed), and
-runs interleaved with the unchanged stack (and, in one process, the same-flow floor of
-bench/lockstep.py). In one process:
-- `no_generator_clock_sub`, `no_controller_clock_sub`: that node's rclpy TimeSource does
-  not subscribe to /clock (use_sim_time stays true; its clock then stands still). Each of
-  those subscriptions costs a DDS delivery, an executor event and a Clock message object per
-  step;
-- `no_plant_clock_sub`: the same for the plant, which receives its own /clock back;
+runs interleaved with the unchanged stack (and, in one process, the floor with the same
+outputs of bench/lockstep.py). In one process:
+- `no_controller_clock_sub`: the controller's rclpy TimeSource does not subscribe to /clock
+  (use_sim_time stays true; its clock then stands still). That subscription costs a DDS
+  delivery, an executor event and a Clock message object per step. (The plant and the
+  generator have none since they stopped setting use_sim_time: docs/time.md.)
 - `no_state`: publish_state:=false (no tracking/error, tracking/state per step);
-- `no_status`: no per-step status() (the monitor's strings) for the diagnostics check;
-- `cached_reference`: the reference samples precomputed (no quadrature per step);
-- `plant_generator_clock_subs`: the plant's and the generator's together (the two nodes
-  whose clocks are never read in lockstep);
+- `no_status`: no per-step status check for the diagnostics;
+- `cached_reference`: the reference samples precomputed (no profile evaluation per step);
 - `all`: every removal at once.
-As three processes (each node through `python -m bench.ablation node NAME`, which is its
-executable's main() with the TimeSource subscription disabled for that process): `base`,
-`plant_generator_clock_subs`, `all_clock_subs`.
+As three processes (the controller through `python -m bench.ablation node NAME`, which is
+its executable's main() with the TimeSource subscription disabled for that process): `base`,
+`no_controller_clock_sub`.
 The cost of a piece is the CPU per step it saves: the executor thread's in one process, all
 processes' as processes (steadier here than wall-clock rates, which are reported too).
 """
@@ -33,20 +30,13 @@ from typing import Any
 from bench.common import (
     emit, executable, fmt, new_domain, ros_env, run_child, scenario_file, spread, time_left)
 
-VARIANTS = ('base', 'no_generator_clock_sub', 'no_controller_clock_sub', 'no_plant_clock_sub',
-            'plant_generator_clock_subs', 'no_state', 'no_status', 'cached_reference', 'all',
-            'floor')
-PROCESS_VARIANTS = {
-    'base': (), 'plant_generator_clock_subs': ('kinematic_plant', 'reference_generator'),
-    'all_clock_subs': ('kinematic_plant', 'reference_generator', 'tracking_controller')}
+VARIANTS = ('base', 'no_controller_clock_sub', 'no_state', 'no_status', 'cached_reference',
+            'all', 'floor')
+PROCESS_VARIANTS = {'base': (), 'no_controller_clock_sub': ('tracking_controller',)}
 REMOVALS = {
-    'no_generator_clock_sub': {'generator_clock_sub'},
     'no_controller_clock_sub': {'controller_clock_sub'},
-    'no_plant_clock_sub': {'plant_clock_sub'},
-    'plant_generator_clock_subs': {'plant_clock_sub', 'generator_clock_sub'},
     'no_state': {'state'}, 'no_status': {'status'}, 'cached_reference': {'reference'},
-    'all': {'generator_clock_sub', 'controller_clock_sub', 'plant_clock_sub', 'state', 'status',
-            'reference'},
+    'all': {'controller_clock_sub', 'state', 'status', 'reference'},
 }
 
 
@@ -69,19 +59,14 @@ def _run(variant: str, duration: float) -> dict[str, float]:
 
     with private_context() as ctx:
         try:
-            if 'plant_clock_sub' in removed:
-                time_source.TimeSource._subscribe_to_clock_topic = no_subscription  # type: ignore[method-assign]
             plant = KinematicPlant(context=ctx, cli_args=args)
-            time_source.TimeSource._subscribe_to_clock_topic = subscribe  # type: ignore[method-assign]
             if variant == 'floor':
                 nodes: list[Any] = [TrivialReference(context=ctx),
-                                    TrivialController(with_reference=True, context=ctx)]
+                                    TrivialController(with_reference=True, outputs=True,
+                                                      context=ctx)]
             else:
                 state = 'false' if 'state' in removed else 'true'
-                if 'generator_clock_sub' in removed:
-                    time_source.TimeSource._subscribe_to_clock_topic = no_subscription  # type: ignore[method-assign]
                 generator = ReferenceGenerator(context=ctx, cli_args=args)
-                time_source.TimeSource._subscribe_to_clock_topic = subscribe  # type: ignore[method-assign]
                 if 'controller_clock_sub' in removed:
                     time_source.TimeSource._subscribe_to_clock_topic = no_subscription  # type: ignore[method-assign]
                 controller = TrackingController(context=ctx, cli_args=[
@@ -195,7 +180,8 @@ def measure(quick: bool, work: Path) -> dict[str, Any]:
     for rep in range(proc_reps):
         if rep > 0 and time_left() < 150.0:
             break  # keep the suite within its time; fewer repetitions then
-        for variant in names[rep % 3:] + names[:rep % 3]:
+        shift = rep % len(names)
+        for variant in names[shift:] + names[:shift]:
             runs[variant].append(_processes(variant, 10.0, work, f'ablation-{variant}-{rep}'))
     procs = _summary(runs)
     for variant, rs in runs.items():
@@ -221,8 +207,8 @@ def rows(res: dict[str, Any]) -> list[tuple[str, str, str]]:
              f'base {fmt(v["base"]["cpu_us_per_step"]["median"])} µs/step '
              f'({fmt(v["base"]["steps_per_s"]["median"])} steps/s); {parts}; floor '
              f'{fmt(v["floor"]["cpu_us_per_step"]["median"])} µs/step', 'evidence'),
-            ('5. three processes without TimeSource /clock subscriptions: CPU of all '
-             'processes per step, steps/s (paired ×)', procs, 'evidence')]
+            ("5. three processes without the controller's TimeSource /clock subscription: CPU "
+             'of all processes per step, steps/s (paired ×)', procs, 'evidence')]
 
 
 def main() -> None:

@@ -121,6 +121,29 @@ def test_state_topics_come_with_every_command_or_every_nth() -> None:
     assert len(every4['cmds']) == len(full['cmds']) == 31
 
 
+def test_in_lockstep_only_the_nodes_that_read_their_clock_follow_clock() -> None:
+    # The plant makes sim time and the generator answers /clock raw: neither sets
+    # use_sim_time, so /clock has exactly two readers, the generator's own subscription and
+    # the controller's TimeSource (docs/time.md).
+    args = scenario_args('curvilinear', 'duration:=1.0')
+    with ros_context() as ctx:
+        plant = KinematicPlant(context=ctx, cli_args=args)
+        generator = ReferenceGenerator(context=ctx, cli_args=args)
+        controller = TrackingController(context=ctx, cli_args=args)
+        stack = Stack(ctx, [generator, controller, plant])
+        try:
+            def readers() -> list[str]:
+                return sorted(i.node_name for i in plant.get_subscriptions_info_by_topic('/clock'))
+
+            assert stack.spin_until(lambda: len(readers()) >= 2, timeout=30.0), readers()
+            stack.spin_for(0.5)  # anything else there would be discovered by now
+            assert readers() == ['reference_generator', 'tracking_controller']
+            assert [n.get_parameter('use_sim_time').value
+                    for n in (plant, generator, controller)] == [False, False, True]
+        finally:
+            stack.close()
+
+
 def test_start_outside_54_warns() -> None:
     # ||e(t0)|| = hypot(1.3, 1.3) = 1.84 m > 1.71 m (54) for the paper's envelope, which a
     # short run must give explicitly (its own envelope over 0.5 s would be wider).

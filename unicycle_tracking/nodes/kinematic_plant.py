@@ -5,7 +5,9 @@ publishes `odom` (nav_msgs/Odometry, frame_id odom, child_frame_id base_link, tw
 child frame: REP-105).
 Lockstep mode (default): the plant owns time. At step k it publishes `/clock` and `odom` at
 t_k = k dt, waits for the command stamped t_k (any Twist, for plain Twist), holds it over
-[t_k, t_k+1) on the exact arc, and only then advances. It starts once its peers are matched
+[t_k, t_k+1) on the exact arc, and only then advances. It does not set `use_sim_time`: its
+stamps are t_k itself (its /diagnostics too), so rclpy's TimeSource would only subscribe to
+its own /clock to hear it back every step (docs/time.md). It starts once its peers are matched
 (`wait_for_nodes` adds nodes that must listen first, such as the recorder). The lockstep
 QoS is transient local, so a reader that matches late still gets step 0 (ros/qos.py). A
 step without an answer after `lockstep_retry` seconds is re-sent, identical (a stalled or
@@ -27,13 +29,13 @@ from typing import Any, Sequence
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from ..core.config import PlantConfig
 from ..core.kinematics import integrate_arc
 from ..core.simulator import step_count, step_time_ns
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
+from ..ros.conversions import ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import STATE_QOS, control_qos
 from ..ros.runner import Ticker, TickingNode, run_node
@@ -84,8 +86,6 @@ class KinematicPlant(TickingNode):
         self.cmd_publishers: list[str] = []  # the nodes publishing cmd_vel, as last seen
         self.tickers: list[Ticker] = [Ticker(1.0, self.report)]
         if self.mode == 'lockstep':
-            if not self.get_parameter('use_sim_time').value:
-                self.set_parameters([Parameter('use_sim_time', value=True)])
             self.clock_pub = self.create_publisher(Clock, '/clock', qos)
             self.tickers.append(Ticker(WATCH_PERIOD, self._lockstep_watch))
             self._watched_at = time.monotonic()
@@ -201,6 +201,12 @@ class KinematicPlant(TickingNode):
 
     # -- diagnostics -----------------------------------------------------------------------
 
+    def now_ns(self) -> int:
+        """Return the time now: in lockstep the sim time this plant owns (its current step)."""
+        if self.mode == 'lockstep':
+            return step_time_ns(self.k, self.dt)
+        return self.get_clock().now().nanoseconds
+
     def report(self) -> None:
         """Publish the plant's status: WARN when cmd_vel has more than one publisher."""
         topic = self.cmd_sub.topic_name
@@ -215,7 +221,7 @@ class KinematicPlant(TickingNode):
             level, message = DiagnosticStatus.WARN, \
                 f'{len(names)} publishers on {topic}: {", ".join(names)}'
         msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = ns_to_time(self.now_ns())
         values = {'cmd_vel_publishers': ','.join(names), 'rejected': str(self.rejected)}
         if self.mode == 'lockstep':
             values.update(step=str(self.k), resent=str(self.resent), late=str(self.late))

@@ -17,7 +17,11 @@ Publishes
   admissible region) or refused (WARN, with the reason); the same status, latched, on
   `reference_trajectory/status` (diagnostic_msgs/DiagnosticStatus), whose `received` value
   counts them (`unicycle-tracking send` waits for it to go up).
-Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time).
+Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time),
+stamped with the stamp of that /clock message. It does not set `use_sim_time`: rclpy's
+TimeSource would add a second, typed subscription to the /clock it already receives raw
+(docs/time.md). Its "now" in lockstep (a run-time trajectory stamped zero, the stamps of its
+/diagnostics) is the last /clock stamp it answered.
 A tick it has already answered (the plant re-sent a step) is skipped and counted as `resent`:
 no sample is ever published twice (the transient-local QoS already delivered it).
 Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time t = 0
@@ -36,7 +40,6 @@ from geometry_msgs.msg import AccelStamped
 from lifecycle_msgs.msg import State
 from lifecycle_msgs.srv import GetState
 from nav_msgs.msg import Odometry, Path
-from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -106,8 +109,6 @@ class ReferenceGenerator(TickingNode):
         if self.mode == 'lockstep':
             if self.profile_pending:
                 self._start_profile(0)  # profile time = sim time
-            if not self.get_parameter('use_sim_time').value:
-                self.set_parameters([Parameter('use_sim_time', value=True)])
             self.create_subscription(Clock, '/clock', self._on_clock, qos, raw=True)
         else:
             self.tickers.append(Ticker(1.0 / config.reference_rate, self._on_tick))
@@ -161,8 +162,14 @@ class ReferenceGenerator(TickingNode):
     def _on_path(self, msg: Path) -> None:
         self._receive(lambda: path_input(msg))
 
+    def now_ns(self) -> int:
+        """Return the time now: in lockstep the last /clock stamp answered (sim time)."""
+        if self.mode == 'lockstep':
+            return self.answered_ns or 0
+        return self.get_clock().now().nanoseconds
+
     def _receive(self, convert: Any) -> None:
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self.now_ns()
         try:
             inp: TrajectoryInput = convert()
         except TrajectoryError as exc:  # a malformed message
@@ -191,7 +198,7 @@ class ReferenceGenerator(TickingNode):
         status = self._status(level, message)
         self.status_pub.publish(status)
         msg = DiagnosticArray()
-        msg.header.stamp = ns_to_time(self.get_clock().now().nanoseconds)
+        msg.header.stamp = ns_to_time(self.now_ns())
         msg.status = [status]
         self.diag_pub.publish(msg)
 
