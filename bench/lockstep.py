@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+import re
 import sys
 import time
 from typing import Any
@@ -121,7 +122,10 @@ def run_processes(argvs: dict[str, list[str]], env: dict[str, str], work: Path, 
     text = plant.text()
     (t0, _), = log_times(text, r'^lockstep: starting')[:1]
     (t1, last), = log_times(text, r'^lockstep: finished at step')[:1]
-    steps = int(last.rsplit(' ', 1)[1])
+    found = re.search(r'finished at step (\d+)', last)
+    if found is None:
+        raise RuntimeError(f"{tag}: no step count in the plant's line {last!r}")
+    steps = int(found.group(1))
     wall = t1 - t0
     cpu = {name: 1e6 * (cpu1[name] - cpu0[name]) / steps for name in procs}
     return {'steps': steps, 'wall_s': wall, 'steps_per_s': steps / wall, 'rtf': steps * DT / wall,
