@@ -102,7 +102,13 @@ def test_tracks_the_curvilinear_scenario() -> None:
             # Odometry vs reference is what the controller sees; it differs from the truth
             # by the encoders' drift, well under a millimetre here.
             assert max(e for t, e in odom if t >= 10.0) < 0.025
-            drift = math.dist(pose(loop.truth[-1])[:2], pose(loop.odom[-1])[:2])
+            # At one stamp (the base publishes both at each odometry tick): the newest message
+            # of each list may be a tick apart when the spy's two subscriptions lag differently.
+            odom_by_stamp = {time_to_ns(m.header.stamp): m for m in loop.odom}
+            last = next(m for m in reversed(loop.truth)
+                        if time_to_ns(m.header.stamp) in odom_by_stamp)
+            drift = math.dist(pose(last)[:2],
+                              pose(odom_by_stamp[time_to_ns(last.header.stamp)])[:2])
             print(f'odometry drift after {truth[-1][0]:.1f} s: {drift * 1e3:.3f} mm')
             assert drift < 1e-3
             # Published as a diff_drive_controller would: frames, covariance, a twist.
