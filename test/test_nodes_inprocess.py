@@ -126,11 +126,11 @@ def test_in_lockstep_only_the_nodes_that_read_their_clock_follow_clock() -> None
     # use_sim_time, so /clock has exactly two readers, the generator's own subscription and
     # the controller's TimeSource (docs/time.md).
     args = scenario_args('curvilinear', 'duration:=1.0')
-    with ros_context() as ctx:
+    with private_context() as ctx:
         plant = KinematicPlant(context=ctx, cli_args=args)
         generator = ReferenceGenerator(context=ctx, cli_args=args)
         controller = TrackingController(context=ctx, cli_args=args)
-        stack = Stack(ctx, [generator, controller, plant])
+        stack = NodeStack(ctx, [generator, controller, plant])
         try:
             def readers() -> list[str]:
                 return sorted(i.node_name for i in plant.get_subscriptions_info_by_topic('/clock'))
