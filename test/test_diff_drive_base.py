@@ -9,6 +9,7 @@ included.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import pytest
@@ -295,6 +296,8 @@ LIMITS = {'v_max': 1.5, 'omega_max': 1.0, 'accel_max': 1.0, 'alpha_max': 3.0}
 def limited_run() -> dict[str, Any]:
     """Run 4.1 for 4 s with command limits; return the commands, the truth, the core."""
     with private_context() as ctx:
+        # The controller activates (autostart) and sends its zero inside Loop(): not before.
+        before_ns = time.time_ns()
         loop = Loop(ctx, *(f'limits.{k}:={v}' for k, v in LIMITS.items()))
         try:
             loop.stack.spin_for(4.0)
@@ -304,6 +307,7 @@ def limited_run() -> dict[str, Any]:
             first = next(k for k, c in enumerate(cmds)
                          if (c.twist.linear.x, c.twist.angular.z) != (0.0, 0.0))
             return {'cmds': cmds, 'first': first, 'truth': list(loop.truth),
+                    'before_ns': before_ns,
                     'saturated_time': loop.controller.core.saturated_time}
         finally:
             loop.close()
@@ -332,7 +336,20 @@ def test_command_limits_hold_in_every_command(limited_run: dict[str, Any]) -> No
 
 
 def test_the_first_command_is_rate_limited_from_rest(limited_run: dict[str, Any]) -> None:
-    first = limited_run['cmds'][limited_run['first']].twist
-    # Any rate limit from rest over one control period (0.02 s) gives well under 0.1 * limit.
-    assert abs(first.linear.x) <= 0.1 * LIMITS['accel_max']
-    assert abs(first.angular.z) <= 0.1 * LIMITS['alpha_max']
+    # The law's first command is limited relative to rest: the zero command sent just before
+    # it (at activation, or by the watchdog while no odometry came), over the time between
+    # their stamps. That time is one control period on an idle machine; a stall of the
+    # machine lengthens it (0.18 s seen under load), and the allowed step with it. The
+    # activation's zero may come before the test's subscription matched: its stamp is then
+    # bounded below by the time just before the controller was made.
+    cmds, k = limited_run['cmds'], limited_run['first']
+    first = cmds[k]
+    rest_ns = limited_run['before_ns']
+    if k > 0:
+        rest = cmds[k - 1]
+        assert (rest.twist.linear.x, rest.twist.angular.z) == (0.0, 0.0)
+        rest_ns = time_to_ns(rest.header.stamp)
+    dt = (time_to_ns(first.header.stamp) - rest_ns) * 1e-9
+    assert 0.0 < dt < 2.0, dt
+    assert abs(first.twist.linear.x) <= LIMITS['accel_max'] * dt + 1e-9
+    assert abs(first.twist.angular.z) <= LIMITS['alpha_max'] * dt + 1e-9

@@ -322,6 +322,10 @@ class GraphWatcher:
         k = self.clock_ns if self.clock_ns is not None else 0
         stalled = time.monotonic() - (self.advanced_at or time.monotonic())
         head = f'lockstep stalled at t = {k * 1e-9:.3f} s (no new step for {stalled:.1f} s): '
+        if self.clock_ns is None:
+            # No step was ever published (the plant stopped before its first /clock, e.g.
+            # right after logging 'lockstep: starting'): nobody else had anything to answer.
+            return head + 'kinematic_plant did not step on: it published no /clock step'
         found = self._controller_status()
         if found is None:
             return head + 'tracking_controller did not answer and published no /diagnostics'
