@@ -4,17 +4,16 @@ Evidence for the report, not a target: each variant removes one piece of per-ste
 patching the nodes inside the benchmark's processes only (the package is not changed), and
 runs interleaved with the unchanged stack (and, in one process, the floor with the same
 outputs of bench/lockstep.py). In one process:
-- `no_controller_clock_sub`: the controller's rclpy TimeSource does not subscribe to /clock
-  (use_sim_time stays true; its clock then stands still). That subscription costs a DDS
-  delivery, an executor event and a Clock message object per step. (The plant and the
-  generator have none since they stopped setting use_sim_time: docs/time.md.)
+- `with_controller_clock_sub`: the controller with `use_sim_time:=true`, i.e. with the rclpy
+  TimeSource /clock subscription it had before it took its lockstep time from the odometry
+  stamps (docs/time.md): a DDS delivery, an executor event and a Clock message object per
+  step. Its "saving" is negative: the cost that change removed. (No node of the stack
+  sets use_sim_time in lockstep now.)
 - `no_state`: publish_state:=false (no tracking/error, tracking/state per step);
 - `no_status`: no per-step status check for the diagnostics;
 - `cached_reference`: the reference samples precomputed (no profile evaluation per step);
 - `all`: every removal at once.
-As three processes (the controller through `python -m bench.ablation node NAME`, which is
-its executable's main() with the TimeSource subscription disabled for that process): `base`,
-`no_controller_clock_sub`.
+As three processes: `base`, `with_controller_clock_sub`.
 The cost of a piece is the CPU per step it saves: the executor thread's in one process, all
 processes' as processes (steadier here than wall-clock rates, which are reported too).
 """
@@ -23,26 +22,23 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-import sys
 import time
 from typing import Any
 
 from bench.common import (
     emit, executable, fmt, new_domain, ros_env, run_child, scenario_file, spread, time_left)
 
-VARIANTS = ('base', 'no_controller_clock_sub', 'no_state', 'no_status', 'cached_reference',
+VARIANTS = ('base', 'with_controller_clock_sub', 'no_state', 'no_status', 'cached_reference',
             'all', 'floor')
-PROCESS_VARIANTS = {'base': (), 'no_controller_clock_sub': ('tracking_controller',)}
+# The nodes that get use_sim_time:=true in each three-process variant.
+PROCESS_VARIANTS = {'base': (), 'with_controller_clock_sub': ('tracking_controller',)}
 REMOVALS = {
-    'no_controller_clock_sub': {'controller_clock_sub'},
     'no_state': {'state'}, 'no_status': {'status'}, 'cached_reference': {'reference'},
-    'all': {'controller_clock_sub', 'state', 'status', 'reference'},
+    'all': {'state', 'status', 'reference'},
 }
 
 
 def _run(variant: str, duration: float) -> dict[str, float]:
-    import rclpy.time_source as time_source
-
     from bench.rosnodes import TrivialController, TrivialReference
     from unicycle_tracking.ros.runner import NodeStack, private_context
     from unicycle_tracking.nodes.kinematic_plant import KinematicPlant
@@ -52,41 +48,32 @@ def _run(variant: str, duration: float) -> dict[str, float]:
     removed = REMOVALS.get(variant, set())
     args = ['--ros-args', '--params-file', str(scenario_file('curvilinear')),
             '-p', f'duration:={duration}']
-    subscribe = time_source.TimeSource._subscribe_to_clock_topic
-
-    def no_subscription(self: Any) -> None:
-        return None
-
+    clock = ['-p', 'use_sim_time:=true'] if variant == 'with_controller_clock_sub' else []
     with private_context() as ctx:
-        try:
-            plant = KinematicPlant(context=ctx, cli_args=args)
-            if variant == 'floor':
-                nodes: list[Any] = [TrivialReference(context=ctx),
-                                    TrivialController(with_reference=True, outputs=True,
-                                                      context=ctx)]
-            else:
-                state = 'false' if 'state' in removed else 'true'
-                generator = ReferenceGenerator(context=ctx, cli_args=args)
-                if 'controller_clock_sub' in removed:
-                    time_source.TimeSource._subscribe_to_clock_topic = no_subscription  # type: ignore[method-assign]
-                controller = TrackingController(context=ctx, cli_args=[
-                    *args, '-p', 'autostart:=true', '-p', f'publish_state:={state}'])
-                nodes = [generator, controller]
-                if 'status' in removed:
-                    controller._report_if_changed = lambda: None  # type: ignore[method-assign]
-                if 'reference' in removed:
-                    steps = round(duration / 0.01)
-                    table = {round(k * 0.01 * 1e9): generator.profile.sample(k * 0.01)
-                             for k in range(steps + 1)}
+        plant = KinematicPlant(context=ctx, cli_args=args)
+        if variant == 'floor':
+            nodes: list[Any] = [TrivialReference(context=ctx),
+                                TrivialController(with_reference=True, outputs=True,
+                                                  context=ctx)]
+        else:
+            state = 'false' if 'state' in removed else 'true'
+            generator = ReferenceGenerator(context=ctx, cli_args=args)
+            controller = TrackingController(context=ctx, cli_args=[
+                *args, '-p', 'autostart:=true', '-p', f'publish_state:={state}', *clock])
+            nodes = [generator, controller]
+            if 'status' in removed:
+                controller._report_if_changed = lambda: None  # type: ignore[method-assign]
+            if 'reference' in removed:
+                steps = round(duration / 0.01)
+                table = {round(k * 0.01 * 1e9): generator.profile.sample(k * 0.01)
+                         for k in range(steps + 1)}
 
-                    class Cached:
-                        @staticmethod
-                        def sample(t: float) -> Any:
-                            return table[round(t * 1e9)]
+                class Cached:
+                    @staticmethod
+                    def sample(t: float) -> Any:
+                        return table[round(t * 1e9)]
 
-                    generator.profile = Cached()  # type: ignore[assignment]
-        finally:
-            time_source.TimeSource._subscribe_to_clock_topic = subscribe  # type: ignore[method-assign]
+                generator.profile = Cached()  # type: ignore[assignment]
         stack = NodeStack(ctx, [*nodes, plant])
         times: dict[str, float] = {}
 
@@ -118,20 +105,6 @@ def _child(args: argparse.Namespace) -> None:
     emit({'runs': runs})
 
 
-def _node(name: str, ros_args: list[str]) -> int:
-    """Run a package node as its executable does, without the TimeSource /clock subscription."""
-    import importlib
-
-    import rclpy.time_source as time_source
-
-    def no_subscription(self: Any) -> None:
-        return None
-
-    time_source.TimeSource._subscribe_to_clock_topic = no_subscription  # type: ignore[method-assign]
-    module = importlib.import_module(f'unicycle_tracking.nodes.{name}')
-    return int(module.main([sys.argv[0], *ros_args]))
-
-
 def _processes(variant: str, duration: float, work: Path, tag: str) -> dict[str, Any]:
     from bench.lockstep import run_processes
 
@@ -140,9 +113,8 @@ def _processes(variant: str, duration: float, work: Path, tag: str) -> dict[str,
     patched = PROCESS_VARIANTS[variant]
 
     def argv(name: str) -> list[str]:
-        if name in patched:
-            return [sys.executable, '-m', 'bench.ablation', 'node', name, *params]
-        return [str(executable(name)), *params]
+        return [str(executable(name)), *params,
+                *(['-p', 'use_sim_time:=true'] if name in patched else [])]
 
     argvs = {'reference_generator': argv('reference_generator'),
              'tracking_controller': [*argv('tracking_controller'), '-p', 'autostart:=true'],
@@ -207,14 +179,12 @@ def rows(res: dict[str, Any]) -> list[tuple[str, str, str]]:
              f'base {fmt(v["base"]["cpu_us_per_step"]["median"])} µs/step '
              f'({fmt(v["base"]["steps_per_s"]["median"])} steps/s); {parts}; floor '
              f'{fmt(v["floor"]["cpu_us_per_step"]["median"])} µs/step', 'evidence'),
-            ("5. three processes without the controller's TimeSource /clock subscription: CPU "
-             'of all processes per step, steps/s (paired ×)', procs, 'evidence')]
+            ('5. three processes, the controller without (base) and with its former TimeSource '
+             '/clock subscription: CPU of all processes per step, steps/s (paired ×)', procs,
+             'evidence')]
 
 
 def main() -> None:
-    argv = sys.argv[1:]
-    if argv[:1] == ['node']:
-        sys.exit(_node(argv[1], argv[2:]))
     parser = argparse.ArgumentParser()
     parser.add_argument('--reps', type=int, default=3)
     parser.add_argument('--duration', type=float, default=10.0)

@@ -122,9 +122,9 @@ def test_state_topics_come_with_every_command_or_every_nth() -> None:
 
 
 def test_in_lockstep_only_the_nodes_that_read_their_clock_follow_clock() -> None:
-    # The plant makes sim time and the generator answers /clock raw: neither sets
-    # use_sim_time, so /clock has exactly two readers, the generator's own subscription and
-    # the controller's TimeSource (docs/time.md).
+    # The plant makes sim time, the generator answers /clock raw and the controller takes
+    # its time from the odometry's stamps: none sets use_sim_time, so /clock has exactly one
+    # reader in the stack, the generator's own subscription (docs/time.md).
     args = scenario_args('curvilinear', 'duration:=1.0')
     with private_context() as ctx:
         plant = KinematicPlant(context=ctx, cli_args=args)
@@ -135,11 +135,11 @@ def test_in_lockstep_only_the_nodes_that_read_their_clock_follow_clock() -> None
             def readers() -> list[str]:
                 return sorted(i.node_name for i in plant.get_subscriptions_info_by_topic('/clock'))
 
-            assert stack.spin_until(lambda: len(readers()) >= 2, timeout=30.0), readers()
+            assert stack.spin_until(lambda: len(readers()) >= 1, timeout=30.0), readers()
             stack.spin_for(0.5)  # anything else there would be discovered by now
-            assert readers() == ['reference_generator', 'tracking_controller']
+            assert readers() == ['reference_generator']
             assert [n.get_parameter('use_sim_time').value
-                    for n in (plant, generator, controller)] == [False, False, True]
+                    for n in (plant, generator, controller)] == [False, False, False]
         finally:
             stack.close()
 

@@ -100,8 +100,6 @@ class TrackingController(TickingNode, LifecycleNode):
             omega_scale=config.omega_scale, end=config.end,
             reference_timeout=config.reference_timeout)
         self._phase_seen = Phase.TRACK
-        if self.mode == 'lockstep' and not self.get_parameter('use_sim_time').value:
-            self.set_parameters([Parameter('use_sim_time', value=True)])
         self.active = False
         self.odom_received = -float('inf')  # steady time of the last accepted odometry
         self.stale = ''
@@ -170,7 +168,7 @@ class TrackingController(TickingNode, LifecycleNode):
         self.active = True
         # Odometry has odom_timeout from now to arrive; the limits start from rest.
         self.odom_received = max(self.odom_received, time.monotonic())
-        self.core.note_stop(self.get_clock().now().nanoseconds)
+        self.core.note_stop(self.now_ns())
         if self.anchor_to_robot:
             self.core.request_anchor()
         self.get_logger().info('activated: commanding motion')
@@ -256,6 +254,18 @@ class TrackingController(TickingNode, LifecycleNode):
             self.get_logger().info(f'trajectory of {count} poses, ending at '
                                    f't = {end_ns * 1e-9:.2f} s')
         self.core.set_trajectory(end_ns, start_ns)
+
+    def now_ns(self) -> int:
+        """Return the time now: in lockstep the newest odometry stamp (sim time), else the clock.
+
+        In lockstep the plant's odometry carries sim time: every step's odom is stamped like
+        its /clock, so the controller needs no TimeSource subscription to /clock for its own
+        stamps (diagnostics, the zero at activation, deactivation and exit); see docs/time.md.
+        """
+        if self.mode == 'lockstep':
+            odom = self.core.odom
+            return odom[0] if odom is not None else 0
+        return self.get_clock().now().nanoseconds
 
     def _now(self) -> int | None:
         """Return the node clock for the stamp checks: realtime only (lockstep stamps are time)."""
@@ -355,7 +365,7 @@ class TrackingController(TickingNode, LifecycleNode):
 
     def send_zero(self) -> None:
         """Publish a zero command, stamped now."""
-        now = self.get_clock().now().nanoseconds
+        now = self.now_ns()
         self.cmd_pub.publish(self._command(0.0, 0.0, now))
         self.core.note_stop(now)
 
@@ -433,7 +443,7 @@ class TrackingController(TickingNode, LifecycleNode):
         status = status or self.status()
         self.last_level = status.level
         msg = DiagnosticArray()
-        msg.header.stamp = ns_to_time(self.get_clock().now().nanoseconds)
+        msg.header.stamp = ns_to_time(self.now_ns())
         values = [KeyValue(key=k, value=v) for k, v in status.values.items()]
         values.append(KeyValue(key='active', value=str(self.active)))
         msg.status = [DiagnosticStatus(level=bytes([status.level]),
