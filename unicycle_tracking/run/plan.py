@@ -128,8 +128,12 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
     if options.plant == 'kinematic':
         plant = [*common, *remaps]
         if not realtime:
-            # The run's own watcher follows /clock; the recorder must hear the first step.
-            waited = ['unicycle_tracking_run'] + (['recorder'] if bag_path is not None else [])
+            # The run's own watcher follows /clock; the recorder must hear the first step; and
+            # the generator, which answers it, by name: the other /clock readers alone would
+            # let the plant start before the generator's reader is matched, and a plant that
+            # then stalls (SIGSTOP) cannot hand it the transient-local step 0 late.
+            waited = ['unicycle_tracking_run', 'reference_generator'] \
+                + (['recorder'] if bag_path is not None else [])
             plant += ['-p', 'wait_for_nodes:=[' + ','.join(waited) + ']']
         specs.append(('kinematic_plant', plant))
     elif options.plant != 'none':
