@@ -41,8 +41,12 @@ bench-quick: setup $(VENV)/.stamp-test
 
 setup: install/.stamp-build
 
+# A sourced ROS 2 (rclpy on PYTHONPATH or in the system's site-packages) is used as it is; an
+# rclpy inside the venv that $(PYTHON) runs in (another checkout's activated .venv) is not: a
+# new venv never sees it, and --system-site-packages would give it the base interpreter's.
 $(VENV)/.stamp-venv:
-	@if $(PYTHON) -c 'import rclpy' 2>/dev/null; then \
+	@if $(PYTHON) -c 'import sys, rclpy; sys.exit(sys.prefix != sys.base_prefix and \
+			rclpy.__file__.startswith(sys.prefix))' 2>/dev/null; then \
 		echo "setup: system rclpy found; the venv sees the system site-packages"; \
 		$(PYTHON) -m venv --system-site-packages $(VENV); \
 	else \

@@ -1,37 +1,36 @@
 """The bag and analysis commands work on a machine without ROS, after `pip install .` alone.
 
 The package is pip-installed (a wheel built from a copy of the sources, as a user would)
-into a fresh venv that has no ROS wheels. Its other dependencies come from the test venv
-through a path entry, and so would the ROS wheels: the child's import system therefore
-refuses every ROS module (rclpy, the rcl/rmw/rosidl layers, every message package,
-ament_index_python). It runs outside the source tree with a bare environment (no
+into a fresh venv that has no ROS wheels. Its other dependencies come from where this
+interpreter has them (the test venv, and the base interpreter's site-packages when the venv
+sees the system's) through path entries, and so would the ROS wheels: the child's import
+system therefore refuses every ROS module (rclpy, the rcl/rmw/rosidl layers, every message
+package, ament_index_python). It runs outside the source tree with a bare environment (no
 PYTHONPATH, no AMENT_PREFIX_PATH), so the shipped scenarios must come from the install.
 The expectations are those of the same commands with ROS, in this process.
 """
 
 from __future__ import annotations
 
+import importlib.metadata
+import importlib.util
 import json
 import os
 from pathlib import Path
 import shutil
 import subprocess
 import sys
-import sysconfig
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
 import pytest
 
 from test_inspect import write_run_info, write_sim_bag
 from unicycle_tracking.cli import main
 from unicycle_tracking.core.scenario import load_scenario
 from unicycle_tracking.core.simulator import simulate_sampled
-
-# Known open defect (2026-12-16): in one of three fresh-clone CI runs the test venv had no
-# numpy ('No module named numpy'); cause not found yet. Non-strict until it is.
-pytestmark = pytest.mark.xfail(
-    strict=False, reason='test venv lacked numpy in 1 of 3 fresh-clone runs; under investigation')
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -83,6 +82,75 @@ sys.exit(main(sys.argv[1:]))
 SOURCES = ('setup.py', 'setup.cfg', 'package.xml', 'resource', 'config', 'unicycle_tracking')
 
 
+# Then a check that each runtime requirement of the package imports (its top-level modules).
+PROBE = BLOCKER + r'''
+import importlib, json
+
+failed = []
+for name in json.loads(sys.argv[1]):
+    try:
+        importlib.import_module(name)
+    except Exception as exc:
+        failed.append(f'{name}: {type(exc).__name__}: {exc}')
+if failed:
+    print('\n'.join(failed))
+    print('sys.path of the child:', *sys.path, sep='\n  ')
+    sys.exit(1)
+'''
+# The build (pip's setuptools backend, --no-build-isolation) runs in the child too.
+BUILD_REQUIREMENTS = ('setuptools', 'wheel')
+
+
+def bare_environment() -> dict[str, str]:
+    """Return the environment of the child's commands: no PYTHONPATH, no ROS variables."""
+    return {k: os.environ[k] for k in ('PATH', 'HOME', 'LANG', 'TMPDIR') if k in os.environ}
+
+
+def dependency_dirs(requirements: Iterable[str]) -> list[str]:
+    """Return the directories this interpreter imports `requirements` from, transitively.
+
+    Each distribution is found where this interpreter has it (importlib.metadata), not in
+    one assumed directory: a venv made with --system-site-packages (the Makefile's choice with
+    a sourced ROS 2) takes what the base interpreter already has (numpy,
+    typing_extensions...) from the base's site-packages, and pip installs only the rest
+    into the venv. In this interpreter's sys.path order, so the child sees the same versions.
+    """
+    pending = [(Requirement(text), frozenset({''})) for text in requirements]
+    seen: set[str] = set()
+    dirs: set[Path] = set()
+    while pending:
+        req, extras = pending.pop()
+        if req.marker is not None and not any(req.marker.evaluate({'extra': extra})
+                                              for extra in extras):
+            continue
+        name = canonicalize_name(req.name)
+        if name in seen:
+            continue
+        seen.add(name)
+        try:
+            dist = importlib.metadata.distribution(req.name)
+        except importlib.metadata.PackageNotFoundError:
+            pytest.fail(f'{req.name} (a requirement of the package or of its build) is not '
+                        f'installed for {sys.executable}', pytrace=False)
+        where = Path(str(dist.locate_file(''))).resolve()
+        if not where.is_dir():
+            pytest.fail(f'{req.name}: its directory {where} does not exist', pytrace=False)
+        dirs.add(where)
+        pending.extend((Requirement(text), frozenset({'', *req.extras}))
+                       for text in dist.requires or [])
+    order = [Path(entry or '.').resolve() for entry in sys.path]
+    return [str(d) for d in sorted(dirs, key=lambda d: order.index(d) if d in order
+                                   else len(order))]
+
+
+def top_level_modules(requirements: Iterable[str]) -> list[str]:
+    """Return the public top-level modules of the distributions `requirements` name."""
+    wanted = {canonicalize_name(Requirement(text).name) for text in requirements}
+    return sorted(module for module, dists in importlib.metadata.packages_distributions().items()
+                  if module.isidentifier() and not module.startswith('_')
+                  and wanted & {canonicalize_name(d) for d in dists})
+
+
 @pytest.fixture(scope='module')
 def venv(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Return the python of a fresh venv into which this package alone was pip-installed."""
@@ -102,11 +170,26 @@ def venv(tmp_path_factory: pytest.TempPathFactory) -> Path:
     purelib = subprocess.run([str(python), '-c', 'import sysconfig; print(sysconfig.get_paths()'
                               '["purelib"])'], check=True, capture_output=True, text=True,
                              timeout=60).stdout.strip()
-    # numpy, rosbags, mcap, matplotlib... from this venv (its ROS wheels are blocked).
-    Path(purelib, 'test-deps.pth').write_text(sysconfig.get_paths()['purelib'] + '\n')
+    pth = Path(purelib, 'test-deps.pth')
+    build = [name for name in BUILD_REQUIREMENTS
+             if importlib.util.find_spec(name) is not None]
+    pth.write_text(''.join(f'{d}\n' for d in dependency_dirs(build)))
     subprocess.run([sys.executable, '-m', 'pip', '--python', str(python), 'install', '-q',
                     '--disable-pip-version-check', '--no-deps', '--no-build-isolation',
                     '--no-index', str(src)], check=True, timeout=300, cwd=work)
+    # Then what the wheel just built requires, numpy, rosbags, mcap, matplotlib... (the ROS
+    # wheels beside them are blocked).
+    built = importlib.metadata.Distribution.at(
+        next(Path(purelib).glob('unicycle_tracking-*.dist-info')))
+    requires = built.requires or []
+    pth.write_text(''.join(f'{d}\n' for d in dependency_dirs(requires)))
+    probe = subprocess.run([str(python), '-c', PROBE, json.dumps(top_level_modules(requires))],
+                           cwd=work, env=bare_environment(), capture_output=True, text=True,
+                           timeout=120)
+    if probe.returncode != 0:
+        pytest.fail(f'the dependencies do not import in the child venv:\n'
+                    f'{probe.stdout}{probe.stderr}\n{pth} holds:\n{pth.read_text()}',
+                    pytrace=False)
     return python
 
 
@@ -114,8 +197,7 @@ def no_ros(venv: Path, args: list[str],
            tmp_path: Path) -> tuple[subprocess.CompletedProcess[str], dict[str, Any]]:
     """Run `unicycle-tracking ARGS` from the venv, ROS blocked; return the process, report."""
     report = tmp_path / f'report-{len(list(tmp_path.glob("report-*")))}.json'
-    env = {k: os.environ[k] for k in ('PATH', 'HOME', 'LANG', 'TMPDIR') if k in os.environ}
-    env['NO_ROS_REPORT'] = str(report)
+    env = {**bare_environment(), 'NO_ROS_REPORT': str(report)}
     proc = subprocess.run([str(venv), '-c', RUN, *args], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=120)
     assert report.exists(), proc.stderr
