@@ -230,11 +230,6 @@ def test_bad_odometry_is_dropped_and_stale_odometry_stops_the_robot() -> None:
             stack.close()
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    'known open defect: in the full suite on an idle machine the realtime reference never '
-    'starts here (no control step in 20 s); it passes alone. Suspected: a node left in this '
-    "process's domain by an earlier multi-process test answers start_with's get_state. "
-    'See the closing note of 2026-12-16.'))
 def test_free_running_loop_converges() -> None:
     # Realtime mode: timers at 100 Hz, reference aligned to odometry stamps. Faster gains
     # than Test 1 keep the test short: ||e|| decays like exp(-1.5 t).

@@ -36,7 +36,8 @@ from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['ReferenceGenerator', 'main']
 
-# Realtime: seconds to wait for the answer to a lifecycle get_state before asking again.
+# Realtime: seconds to wait for the answer to a lifecycle get_state before asking again (and
+# the longest wait between two questions while the client reports no server ready).
 STATE_TIMEOUT = 1.0
 
 
@@ -77,7 +78,7 @@ class ReferenceGenerator(TickingNode):
             self.state_client = self.create_client(
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None
-            self.state_asked_at = 0.0
+            self.state_asked_at = -math.inf  # steady time of the last question
 
     def _publish(self, stamp_ns: int, t: float) -> None:
         ref = self.profile.sample(t)
@@ -110,21 +111,38 @@ class ReferenceGenerator(TickingNode):
             return False
         if self.state_client is None:
             return True
+        now = time.monotonic()
         future = self.state_future
         if future is not None and future.done():
             self.state_future = None
             result = future.result()
             if result is not None and result.current_state.id == State.PRIMARY_STATE_ACTIVE:
                 return True
-        elif future is not None and time.monotonic() - self.state_asked_at > STATE_TIMEOUT:
+        elif future is not None and now - self.state_asked_at > STATE_TIMEOUT:
             # The response was lost (a service answers only a client it has matched within
             # 100 ms): ask again rather than wait for it for ever.
             self.state_client.remove_pending_request(future)
             self.state_future = None
-        if self.state_future is None and self.state_client.service_is_ready():
+        # Ask as soon as the client sees a server, and at least once per STATE_TIMEOUT even if
+        # it sees none: rmw_fastrtps reports no server ready while the domain's numbers of
+        # get_state request readers and response writers differ, as another node of that name
+        # (one never spun, one being discovered or leaving) makes them do for seconds. Only
+        # an active answer starts the reference; one that never comes costs a question.
+        if self.state_future is None and (self.state_client.service_is_ready()
+                                          or now - self.state_asked_at > STATE_TIMEOUT):
+            self._warn_if_shared(self.state_client.service_name)
             self.state_future = self.state_client.call_async(GetState.Request())
-            self.state_asked_at = time.monotonic()
+            self.state_asked_at = now
         return False
+
+    def _warn_if_shared(self, name: str) -> None:
+        """Warn when several servers answer to start_with's get_state (a shared domain)."""
+        servers = self.count_services(name)
+        if servers > 1:
+            self.get_logger().warning(
+                f'{servers} servers of {name} in this domain: the reference starts on the '
+                'first active answer (another stack in this ROS domain?)',
+                throttle_duration_sec=10.0)
 
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds

@@ -64,6 +64,17 @@ class TrackingController(TickingNode, LifecycleNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('tracking_controller', **kwargs)
+        try:
+            self._set_up()
+        except BaseException:
+            # A start-up that fails (a bad parameter) leaves no node behind: in a process that
+            # goes on (a test, a stack in one process) its lifecycle services would stay in
+            # the graph, unanswered, for as long as the traceback keeps the node.
+            self.destroy_node()
+            raise
+
+    def _set_up(self) -> None:
+        """Read and check the parameters, build the core, the publishers and subscriptions."""
         # rclpy raises RCLError out of the spin loop for a transition that is invalid in the
         # current state (activate while active, ...), which would end the node: refuse it.
         self._serve_change_state = self._service_change_state.callback
@@ -181,6 +192,21 @@ class TrackingController(TickingNode, LifecycleNode):
         self.cmd_pub.wait_for_all_acked(timeout=_seconds(0.5))
         self.get_logger().info(f'exit: zero command sent after {self.commands} commands '
                                f'({self.resent_answered} re-sent steps answered again)')
+
+    def destroy_node(self) -> None:
+        """Destroy the node and its lifecycle state machine, so that it leaves the graph now.
+
+        rclpy's LifecycleNode.destroy_node leaves the state machine, which owns the lifecycle
+        services (get_state, change_state...) and holds the node, to the garbage collector:
+        until the object is collected the node and its unanswered services stay in the
+        domain, and a reference generator's start_with handshake sees them. The attribute
+        goes too: rclpy reads a destroyed state machine without a check (a segfault), a
+        missing one raises AttributeError.
+        """
+        super().destroy_node()
+        if hasattr(self, '_state_machine'):
+            self._state_machine.destroy_when_not_in_use()
+            del self._state_machine
 
     # -- inputs ----------------------------------------------------------------------------
 
