@@ -79,6 +79,7 @@ class ReferenceGenerator(TickingNode):
                 GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
             self.state_future: Future | None = None
             self.state_asked_at = -math.inf  # steady time of the last question
+            self.shared_checked_at = -math.inf  # and of the last look for other servers
 
     def _publish(self, stamp_ns: int, t: float) -> None:
         ref = self.profile.sample(t)
@@ -130,13 +131,17 @@ class ReferenceGenerator(TickingNode):
         # an active answer starts the reference; one that never comes costs a question.
         if self.state_future is None and (self.state_client.service_is_ready()
                                           or now - self.state_asked_at > STATE_TIMEOUT):
-            self._warn_if_shared(self.state_client.service_name)
+            self._warn_if_shared(now)
             self.state_future = self.state_client.call_async(GetState.Request())
             self.state_asked_at = now
         return False
 
-    def _warn_if_shared(self, name: str) -> None:
-        """Warn when several servers answer to start_with's get_state (a shared domain)."""
+    def _warn_if_shared(self, now: float) -> None:
+        """Warn (a look per STATE_TIMEOUT) when start_with's get_state has several servers."""
+        if self.state_client is None or now - self.shared_checked_at < STATE_TIMEOUT:
+            return
+        self.shared_checked_at = now
+        name = self.state_client.service_name
         servers = self.count_services(name)
         if servers > 1:
             self.get_logger().warning(
