@@ -23,6 +23,7 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 
+from procutil import die_with_parent  # noqa: E402
 from stream_checks import check_stream, logged_count, step_stamps  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -107,7 +108,8 @@ class Run:
         self.bag_dir = tmp_path / 'bags'
         self.out = (tmp_path / 'run.out').open('w+')
         self.proc = subprocess.Popen([*command(), 'run', *args, '--bag-dir', str(self.bag_dir)],
-                                     stdout=self.out, stderr=subprocess.STDOUT)
+                                     stdout=self.out, stderr=subprocess.STDOUT,
+                                     preexec_fn=die_with_parent)
         self.kids: list[int] = []
 
     def output(self) -> str:

@@ -10,6 +10,8 @@ import sys
 import time
 from typing import Callable
 
+from procutil import die_with_parent
+
 __all__ = ['ROOT', 'RunProcess', 'alive', 'children_of', 'command', 'wait_for']
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -63,7 +65,8 @@ class RunProcess:
         self._out = out.open('w+')
         self.proc = subprocess.Popen([*command(), 'run', *args], stdout=self._out,
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     env=os.environ.copy() if env is None else env, cwd=ROOT)
+                                     env=os.environ.copy() if env is None else env, cwd=ROOT,
+                                     preexec_fn=die_with_parent)
         self.kids: list[int] = []
 
     def output(self) -> str:
