@@ -66,9 +66,12 @@ def test_a_paused_peer_forces_identical_resends_that_are_counted(
     stamps = step_stamps(steps, DT_NS)
     resent = logged_count(run.log('kinematic_plant'),
                           rf'finished at step {steps - 1} \((\d+) re-sent')
-    # PAUSE / (RETRY + the plant's 0.05 s watch period) re-sends at least, less one for the
-    # step that may have been answered just before the pause.
-    assert resent >= 2, resent
+    # The pause forces re-sends: PAUSE / (RETRY + the plant's 0.05 s watch period) of them
+    # on an idle machine, but how many fall inside it depends on when the plant's process
+    # runs (its watch skips a period after its own stall, so as not to call a queued answer
+    # missing); make stress once saw a single one. What is asserted below is what a re-send
+    # must not do, however many there were.
+    assert resent >= 1, resent
     answered = logged_count(run.log('tracking_controller'),
                             r'\((\d+) re-sent steps answered again\)')
     bag = read_bag(run.bag())
