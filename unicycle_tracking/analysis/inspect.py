@@ -832,12 +832,15 @@ def format_table(data: dict[str, Any]) -> str:
                 f"    {label:<26} (54) < {r['e0_bound']:.3f} {_n(r['e0_ok'])}, "
                 f"(55) < {r['mu0_bound']:.3f} {_n(r['mu0_ok'])}, "
                 f"e_theta < {r['e_theta0_bound']:.3f} {_n(r['e_theta0_ok'])}")
+    # Columns as wide as the longest name (at least 20 and 36), so that none runs into the next.
+    width = max([20, *(len(topic) + 2 for topic in h['topics'])])
+    type_width = max([36, *(len(t['type'] or '-') + 2 for t in h['topics'].values())])
     lines += ['', 'loop health (receipt times of the recorder'
               + (', sim time)' if data['mode'] == 'lockstep' else ')'),
-              f"  {'topic':<20}{'type':<36}{'count':>7}{'rate Hz':>9}{'max gap s':>11}"
-              f"{'gaps':>6}"]
+              f"  {'topic':<{width}}{'type':<{type_width}}{'count':>7}{'rate Hz':>9}"
+              f"{'max gap s':>11}{'gaps':>6}"]
     for topic, t in h['topics'].items():
-        lines.append(f"  {topic:<20}{t['type'] or '-':<36}{t['count']:>7}"
+        lines.append(f"  {topic:<{width}}{t['type'] or '-':<{type_width}}{t['count']:>7}"
                      f"{_n(t['rate_hz'], '.1f'):>9}{_n(t['max_gap_s'], '.3f'):>11}"
                      f"{t['gaps']:>6}")
     ls = h['lockstep']
