@@ -231,3 +231,20 @@ def test_a_trajectory_received_after_the_anchor_is_not_anchored() -> None:
     assert (first.x, first.y, first.theta) == pytest.approx((2.0, -1.0, 0.7))
     assert (second.x, second.y) == pytest.approx((2.0 + math.cos(0.7), -1.0 + math.sin(0.7)))
     assert (third.x, third.y, third.theta) == (5.0, 0.0, 0.0)
+
+
+def test_free_running_sends_no_tracking_command_stamped_past_the_end() -> None:
+    # Odometry from before the end delivered late (a loaded host): the command would go out
+    # after the end, so it is the end behaviour's zero, stamped then, not a tracking command.
+    core = TrackingCore(GAINS, ENVELOPE)
+    for k in range(101):
+        feed(core, k * 10 * MS, LINE.sample(k * 0.01))
+    core.set_trajectory(1000 * MS)
+    odom(core, 990 * MS, 0.99, 0.0, 0.0)
+    assert core.compute(1000 * MS).phase == Phase.TRACK  # type: ignore[union-attr]
+    odom(core, 1000 * MS, 1.0, 0.0, 0.0)
+    step = core.compute(1004 * MS)
+    assert step is not None and (step.stamp_ns, step.v, step.omega, step.phase) == \
+        (1004 * MS, 0.0, 0.0, Phase.STOP)
+    assert (core.ended_ns, core.stopped_ns, core.end_reason) == (1000 * MS, 1004 * MS,
+                                                                  'complete')

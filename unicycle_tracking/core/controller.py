@@ -382,6 +382,12 @@ class TrackingCore:
         ended = self._end_reason(odom_stamp)
         if ended:
             return self._end_step(odom_stamp, command_stamp, ended, odom_stamp)
+        end = self.trajectory_end_ns
+        if end is not None and command_stamp > end and self.phase == Phase.TRACK:
+            # Realtime: the odometry is from before the announced end but the command would
+            # go out after it (a late delivery). No tracking command is stamped past the end:
+            # this is the end behaviour's first step, as end_due's between messages.
+            return self._end_step(command_stamp, command_stamp, 'complete', odom_stamp)
         ref = self.references.at(odom_stamp, exact=self.exact_alignment)
         if ref is None:
             return None
