@@ -4,6 +4,16 @@ A node stopped (SIGSTOP) for longer than `lockstep_retry` makes the plant re-sen
 The run must still be the pure simulation step for step, every topic must hold each step
 once plus exactly the re-sends its publisher reported, the reference generator must never
 publish a sample twice, and the controller must not report the repeats as dropped input.
+
+Two lengths of stop, because Fast DDS treats them differently. Its shared-memory transport
+declares a port dead when the port's listener has not moved for about a second (the
+watchdog of `healthy_check_timeout_ms`, 1000 ms, in every process that writes to it). The
+messages queued in a dead port are lost, and the reliable protocol repairs them at the
+writer's next periodic heartbeat. Measured here with two bare rclpy processes
+(`docs/time_and_alignment.md`): after a stop of 1.5 s or 3 s the first delivery came 2.2-2.3 s after
+SIGCONT in 3 of 9 trials, and at once otherwise. A stop of 0.8 s stays below the
+watchdog, so the re-sends, not the transport's repair, bring the run back. The stop of
+2 s proves that the stack survives the repair too, with a stall timeout above it.
 """
 
 from __future__ import annotations
@@ -28,36 +38,43 @@ from test_run import (  # noqa: E402,F401  (run_factory is a fixture)
 
 pytestmark = pytest.mark.ros
 
-RETRY = 0.2
-PAUSE = 1.2
 DURATION = 10.0
 DT_NS = 10_000_000
 
 
-def scenario(tmp_path: Path) -> Path:
+def scenario(tmp_path: Path, retry: float = 0.1) -> Path:
     """straight_test1 with a short lockstep_retry, so that a pause forces several re-sends."""
     source = load_scenario('straight_test1').source
     text = Path(source).read_text()
     assert '    dt: 0.01\n' in text
     path = tmp_path / 'retry.yaml'
-    path.write_text(text.replace('    dt: 0.01\n', f'    dt: 0.01\n    lockstep_retry: {RETRY}\n'))
+    path.write_text(text.replace('    dt: 0.01\n', f'    dt: 0.01\n    lockstep_retry: {retry}\n'))
     return path
 
 
-@pytest.mark.parametrize('paused,cmd_type', [('tracking_controller', 'twist_stamped'),
-                                             ('reference_generator', 'twist_stamped'),
-                                             ('tracking_controller', 'twist')])
+# (stop s, lockstep_retry s): below the SHM watchdog, re-sent every 0.1 s; above it, with
+# a stall timeout of 5 x 1.5 s = 7.5 s over the 2 s stop and the 2.3 s repair.
+SHORT, LONG = (0.8, 0.1), (2.0, 1.5)
+
+
+@pytest.mark.parametrize('paused,cmd_type,stop', [
+    ('tracking_controller', 'twist_stamped', SHORT),
+    ('reference_generator', 'twist_stamped', SHORT),
+    ('tracking_controller', 'twist', SHORT),
+    ('reference_generator', 'twist_stamped', LONG),
+], ids=['controller-stamped', 'generator-stamped', 'controller-twist', 'generator-long-stop'])
 def test_a_paused_peer_forces_identical_resends_that_are_counted(
         run_factory: object,  # noqa: F811 (the fixture imported above)
-        tmp_path: Path, paused: str, cmd_type: str) -> None:
-    path = scenario(tmp_path)
+        tmp_path: Path, paused: str, cmd_type: str, stop: tuple[float, float]) -> None:
+    pause, retry = stop
+    path = scenario(tmp_path, retry)
     run = run_factory(str(path), '--duration', str(DURATION),  # type: ignore[operator]
                       '--cmd-vel-type', cmd_type)
     assert wait_for(run.started, 60.0), run.output()
     pid = run.child(paused)
     os.kill(pid, signal.SIGSTOP)
     try:
-        time.sleep(PAUSE)  # the fault itself: the peer does not answer for PAUSE seconds
+        time.sleep(pause)  # the fault itself: the peer does not answer for pause seconds
     finally:
         os.kill(pid, signal.SIGCONT)
     assert run.proc.wait(timeout=120) == 0, run.output()
@@ -66,7 +83,7 @@ def test_a_paused_peer_forces_identical_resends_that_are_counted(
     stamps = step_stamps(steps, DT_NS)
     resent = logged_count(run.log('kinematic_plant'),
                           rf'finished at step {steps - 1} \((\d+) re-sent')
-    # The pause forces re-sends: PAUSE / (RETRY + the plant's 0.05 s watch period) of them
+    # The pause forces re-sends: pause / (retry + the plant's 0.05 s watch period) of them
     # on an idle machine, but how many fall inside it depends on when the plant's process
     # runs (its watch skips a period after its own stall, so as not to call a queued answer
     # missing); make stress once saw a single one. What is asserted below is what a re-send

@@ -28,9 +28,13 @@ __all__ = ['GraphWatcher']
 
 READY_TIMEOUT = 60.0
 # Lockstep watchdog: sim time stalled for this many lockstep_retry periods, and at least
-# STALL_MIN seconds (a loaded machine can pause a healthy run for a second or two).
+# STALL_MIN seconds. A loaded machine can pause a healthy run for a second or two, and a
+# process stopped for more than about 1 s has its Fast DDS shared-memory port declared dead
+# by its peers: the messages queued in it are lost, and the reliable protocol repairs them
+# at the writer's next periodic heartbeat, measured 2.2-2.3 s after the process resumed
+# (docs/time_and_alignment.md). 5 s covers a 2 s stop and that repair.
 STALL_RETRIES = 5
-STALL_MIN = 3.0
+STALL_MIN = 5.0
 # Seconds a service call may take before it is asked again (its response may be lost).
 CALL_TIMEOUT = 3.0
 # The controller publishes /diagnostics at 1 Hz: older than this, it is not responding.
