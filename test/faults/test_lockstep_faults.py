@@ -10,10 +10,10 @@ declares a port dead when the port's listener has not moved for about a second (
 watchdog of `healthy_check_timeout_ms`, 1000 ms, in every process that writes to it). The
 messages queued in a dead port are lost, and the reliable protocol repairs them at the
 writer's next periodic heartbeat. Measured here with two bare rclpy processes
-(`docs/time_and_alignment.md`): after a stop of 1.5 s or 3 s the first delivery came 2.2-2.3 s after
-SIGCONT in 3 of 9 trials, and at once otherwise. A stop of 0.8 s stays below the
-watchdog, so the re-sends, not the transport's repair, bring the run back. The stop of
-2 s proves that the stack survives the repair too, with a stall timeout above it.
+(docs/time_and_alignment.md): after a stop of 1.5 s or 3 s the first delivery came
+2.2-2.3 s after SIGCONT in 3 of 9 trials, and at once otherwise. A stop of 0.8 s stays
+below the watchdog, so the re-sends, not the transport's repair, bring the run back. The
+stop of 2 s proves that the stack survives the repair too, with a stall timeout above it.
 """
 
 from __future__ import annotations
