@@ -26,6 +26,8 @@ from bench.common import (
     scenario_file, spread, wait_for)
 
 TARGETS = ('node', 'floor_raw', 'floor_typed')
+# Targets of issue 14: the node's p50 latency over the raw floor's, per layout.
+RATIO_MAX = {'inproc': 1.5, 'processes': 1.25}
 SCENARIO = 'curvilinear'
 DT_NS = 10_000_000
 
@@ -274,8 +276,9 @@ def measure(quick: bool, work: Path) -> dict[str, Any]:
         r['ratio_p50_groups'] = spread(r['group_ratio_p50'])
         r['ratio_p50_typed_floor'] = r['node']['p50_us'] / r['floor_typed']['p50_us']
         r['added_p50_us'] = r['node']['p50_us'] - r['floor_raw']['p50_us']
-    out['target'] = {'ratio_p50_max': 1.30}
-    out['met'] = all(out[layout]['ratio_p50'] <= 1.30 for layout in ('inproc', 'processes'))
+    out['target'] = {'ratio_p50_max': dict(RATIO_MAX)}
+    out['met'] = all(out[layout]['ratio_p50'] <= RATIO_MAX[layout]
+                     for layout in ('inproc', 'processes'))
     return out
 
 
@@ -297,7 +300,8 @@ def rows(res: dict[str, Any]) -> list[tuple[str, str, str]]:
             f'4. raw ping-pong floor, {label}: p50 / p99 (message objects: p50)',
             f'{r["floor_raw"]["p50_us"]:.0f} / {r["floor_raw"]["p99_us"]:.0f} µs '
             f'({r["floor_typed"]["p50_us"]:.0f} µs)', ''))
-        met = 'met' if r['ratio_p50'] <= 1.30 else 'MISSED'
+        limit = RATIO_MAX[layout]
+        met = 'met' if r['ratio_p50'] <= limit else 'MISSED'
         if layout == 'processes':
             cpu = r['responder_cpu_us_per_ping']
             result.append((
@@ -308,7 +312,7 @@ def rows(res: dict[str, Any]) -> list[tuple[str, str, str]]:
         rr = r['ratio_p50_groups']
         result.append((
             f'4. node / floor at p50, {label} (range over 5 groups of rounds)',
-            f'{r["ratio_p50"]:.2f} ({rr["min"]:.2f}–{rr["max"]:.2f})', f'≤ 1.30: {met}'))
+            f'{r["ratio_p50"]:.2f} ({rr["min"]:.2f}–{rr["max"]:.2f})', f'≤ {limit:.2f}: {met}'))
     return result
 
 
