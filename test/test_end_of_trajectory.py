@@ -177,8 +177,10 @@ def test_manual_wiring_the_end_of_the_trajectory_is_reported() -> None:
             end_ns = ref.start_ns + 10**9
             assert controller.core.ended_ns == end_ns
             zeros = [c for c in cmds if stamp_ns(c) > end_ns]
-            # Zero for end_zero_time (0.3 s) at the odometry's 100 Hz, then silence.
-            assert 20 <= len(zeros) <= 40
+            # Zero for end_zero_time (0.3 s) at the odometry's 100 Hz, then silence: 30 on an
+            # idle host. The plant's ticker skips the ticks a scheduling stall (20-150 ms
+            # here) swallows, so fewer is no fault; more than 40 would be a longer hold.
+            assert 10 <= len(zeros) <= 40
             assert all(c.twist.linear.x == 0.0 for c in zeros)
             count = len(cmds)
             stack.spin_for(0.5)
