@@ -34,9 +34,15 @@ def command() -> list[str]:
 
 def state_of(stack: NodeStack, client: Any) -> int:
     assert stack.spin_until(client.service_is_ready, 30.0)
-    future = client.call_async(GetState.Request())
-    assert stack.spin_until(future.done, 10.0)
-    return int(future.result().current_state.id)
+    # A response can be lost: the server answers only a client whose response reader it has
+    # matched (rmw_fastrtps), which a stalled server process may not have yet. Ask again.
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        future = client.call_async(GetState.Request())
+        if stack.spin_until(future.done, 2.0):
+            return int(future.result().current_state.id)
+        client.remove_pending_request(future)
+    raise AssertionError('no answer from get_state in 30 s')
 
 
 def test_activate_a_real_controller_process(tmp_path: Path) -> None:

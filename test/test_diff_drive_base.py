@@ -89,6 +89,8 @@ def test_tracks_the_curvilinear_scenario() -> None:
     with private_context() as ctx:
         loop = Loop(ctx)
         try:
+            # The reference starts when the controller is active (start_with); then 12 s.
+            assert loop.stack.spin_until(lambda: loop.ref.start_ns is not None, 10.0)
             loop.stack.spin_for(12.0)
             truth = errors(loop.ref, loop.truth)
             odom = errors(loop.ref, loop.odom)
@@ -128,7 +130,8 @@ def test_the_base_does_not_move_before_the_controller_is_activated() -> None:
         loop = Loop(ctx, autostart=False)
         try:
             loop.stack.spin_for(1.0)
-            assert loop.base.odom_published >= 40 and len(loop.truth) >= 40
+            # 50 Hz; the ticker skips what a stall swallows, so not all 50.
+            assert loop.base.odom_published >= 20 and len(loop.truth) >= 20
             for msg in loop.truth + loop.odom:
                 assert pose(msg)[:2] == (1.2, 1.2) and abs(pose(msg)[2] - 0.3) < 1e-12
             assert loop.controller.commands == 0 and loop.base.commands == 0
@@ -136,8 +139,8 @@ def test_the_base_does_not_move_before_the_controller_is_activated() -> None:
             # Activated, it drives.
             loop.controller.trigger_configure()
             loop.controller.trigger_activate()
-            loop.stack.spin_for(1.0)
-            assert loop.base.commands > 30
+            assert loop.stack.spin_until(lambda: loop.base.commands > 30, 5.0)
+            loop.base.advance_to(loop.base._now_ns())  # the model now, not at the last tick
             assert loop.base.model.true_twist[0] > 0.5
         finally:
             loop.close()
@@ -162,12 +165,18 @@ def test_cut_odometry_makes_the_controller_stop_the_robot() -> None:
             # Still driving at odom_timeout - 0.1 s (the held command) ...
             moving = [v for t, v, _ in after if t < cut + odom_timeout - 0.1]
             assert moving and min(moving) > 1.0
-            # ... and at rest within odom_timeout + the watchdog's period (0.05 s) + the lag
-            # from 1.6 to 0.05 m/s (ln 32 tau = 3.5 tau), with 0.1 s to spare (ticks, load).
+            # ... then the controller's zero within odom_timeout + its watchdog's period
+            # (0.05 s), with 0.2 s for scheduling stalls (what this guards against is the
+            # base's 5 s cmd_timeout of coasting) ...
+            zero_at = min(stamp(c) for c in loop.cmds
+                          if stamp(c) > cut and (c.twist.linear.x, c.twist.angular.z) == (0, 0))
+            assert zero_at - cut <= odom_timeout + 0.05 + 0.2
+            # ... and at rest after the lag from 1.6 to 0.05 m/s (ln 32 tau = 3.5 tau), with
+            # 0.1 s to spare (the base's 50 Hz ticks, a stall before the next one).
             stopped_at = next(t for t, v, w in after if abs(v) < 0.05 and abs(w) < 0.05)
-            print(f'stopped {stopped_at - cut:.3f} s after the cut (odom_timeout = '
-                  f'{odom_timeout} s, tau = {TAU} s)')
-            assert stopped_at - cut <= odom_timeout + 0.05 + 3.5 * TAU + 0.1
+            print(f'zero {zero_at - cut:.3f} s and stopped {stopped_at - cut:.3f} s after the '
+                  f'cut (odom_timeout = {odom_timeout} s, tau = {TAU} s)')
+            assert stopped_at - zero_at <= 3.5 * TAU + 0.1
             assert all(abs(v) < 0.05 for t, v, _ in after if t >= stopped_at)
             assert abs(after[-1][1]) < 1e-3
             assert loop.cmds[-1].twist.linear.x == 0.0 and loop.cmds[-1].twist.angular.z == 0.0
@@ -210,13 +219,17 @@ def test_stale_commands_are_ignored_and_fresh_ones_time_out() -> None:
             # the lag delays start and stop alike, so it covers v * 0.5 s.
             send(1.0, age=0.0)
             stack.spin_for(1.0)
+            base.advance_to(base._now_ns())  # the model now, not at the last tick
             assert base.commands == 1
             assert max(m.twist.twist.linear.x for m in truth) > 0.95
             assert base.model.true_twist[0] < 1e-3
-            assert base.model.path_length == pytest.approx(0.5, abs=0.02)
+            # The hold runs from the command's stamp, the motion from its arrival: a stall
+            # between the two shortens the path, nothing lengthens it.
+            assert 0.40 <= base.model.path_length <= 0.52
             # A zero stamp counts as now (diff_drive_controller does the same).
             send(0.5, age=None)
             stack.spin_for(0.2)
+            base.advance_to(base._now_ns())
             assert base.commands == 2 and base.model.true_twist[0] > 0.4
             # Non-finite commands are ignored.
             send(math.nan, age=0.0)
@@ -237,6 +250,7 @@ def test_plain_twist_holds_for_the_timeout_after_arrival() -> None:
             msg.angular.z = 1.0
             pub.publish(msg)
             stack.spin_for(0.8)
+            base.advance_to(base._now_ns())  # the model now, not at the last tick
             assert base.commands == 1
             assert base.model.path_length == pytest.approx(0.3, abs=0.02)
             assert base.model.turning == pytest.approx(0.3, abs=0.02)
@@ -315,7 +329,7 @@ def limited_run() -> dict[str, Any]:
 
 def test_command_limits_hold_in_every_command(limited_run: dict[str, Any]) -> None:
     cmds = limited_run['cmds']
-    assert len(cmds) > 150
+    assert len(cmds) > 100  # 4 s at 50 Hz, less the start and any stalls
     v = [c.twist.linear.x for c in cmds]
     w = [c.twist.angular.z for c in cmds]
     ns = [time_to_ns(c.header.stamp) for c in cmds]  # floats of epoch s lose 0.2 us

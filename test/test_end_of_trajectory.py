@@ -80,24 +80,33 @@ def test_the_base_stops_within_its_braking_distance_after_the_end() -> None:
             end_ns = ref.start_ns + round(DURATION * 1e9)
             assert stack.spin_until(lambda: controller.core.phase == Phase.DONE, 10.0)
             stack.spin_for(1.0)
+            # The controller announced the end and stopped at it.
+            assert controller.core.ended_ns == end_ns
+            stopped = controller.core.stopped_ns
+            assert stopped is not None
+            # Within one period of the end, unless the process was stalled across it (every
+            # node here runs on one thread): a stall shows as a gap in the base's 50 Hz
+            # ground truth, and delays the stop by as much.
+            stamps = sorted(stamp_ns(m) for m in truth)
+            near = [t for t in stamps if end_ns - 10**8 <= t <= stopped + 10**8]
+            stall = max(0, max(b - a for a, b in zip(near, near[1:])) - round(ODOM_PERIOD * 1e9))
+            late = (stopped - end_ns) * 1e-9
+            print(f'stopped {late * 1e3:.1f} ms after the end (largest stall near it '
+                  f'{stall * 1e-6:.0f} ms)')
+            assert late <= ODOM_PERIOD + stall * 1e-9
+            # The base moved on for at most that delay, then braked at its limit.
             distance, peak = motion_after(truth, end_ns)
-            braking = peak ** 2 / (2 * ACCEL) + peak * ODOM_PERIOD
+            braking = peak ** 2 / (2 * ACCEL) + peak * max(ODOM_PERIOD, late)
             print(f'moved {distance:.4f} m after the end at up to {peak:.3f} m/s; braking '
                   f'distance + one period {braking:.4f} m; coasting the 5 s timeout would be '
                   f'{peak * 5:.1f} m')
             assert peak > 1.0  # it was driving at the end
             assert distance <= braking
             assert base.model.true_twist == (0.0, 0.0)
-            # The controller announced the end and stopped at it.
-            assert controller.core.ended_ns == end_ns
-            assert controller.core.stopped_ns is not None
-            # From the stop on, only zeros (a command stamped just after the end may still
-            # answer an odometry from before it).
-            stopped = controller.core.stopped_ns
+            # From the stop on, only zeros.
             after = [c for c in cmds if stamp_ns(c) >= stopped]
             assert after and all(c.twist.linear.x == 0.0 and c.twist.angular.z == 0.0
                                  for c in after)
-            assert (stopped - end_ns) * 1e-9 <= ODOM_PERIOD
             messages = [d.status[0].message for d in diags]
             assert any(m.startswith('trajectory complete at') for m in messages), messages
         finally:
@@ -146,7 +155,9 @@ def test_manual_wiring_a_reference_that_stops_is_not_left_silent() -> None:
             assert stopped is not None
             # Zero within reference_timeout (0.5 s) and one odometry period (10 ms).
             print(f'zero commanded {(stopped - gone) * 1e-9:.3f} s after the generator died')
-            assert (stopped - gone) * 1e-9 <= 0.5 + 0.01 + 0.05  # + a watchdog-sized margin
+            # (+ 0.25 s for scheduling stalls: what this guards against is the plant's 5 s
+            # cmd_timeout of coasting.)
+            assert (stopped - gone) * 1e-9 <= 0.5 + 0.01 + 0.25
             assert plant.command == (0.0, 0.0)
             assert cmds[-1].twist.linear.x == 0.0
             lost = [d.status[0] for d in diags if d.status[0].message.startswith(

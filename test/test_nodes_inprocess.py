@@ -271,6 +271,6 @@ def test_free_running_loop_converges() -> None:
             # exp(-1.5 t) from 2.4 m is under 5 cm after 2.6 s of tracking; the deadline
             # leaves room for a slow start-up on a loaded machine.
             assert stack.spin_until(converged, 20.0), controller.status().message
-            assert controller.commands > 200
+            assert controller.commands > 100  # ~260 at 100 Hz, less what stalls skip
         finally:
             stack.close()

@@ -141,16 +141,22 @@ def test_two_trajectories_in_turn_then_the_stop(tmp_path: Path) -> None:
             assert paths and stamp(paths[-1].poses[-1]) == end
 
             # The robot followed: from 0.3 m beside the line to the line, then on the circle.
-            by_stamp = {stamp(m): m for m in refs}
+            # The error of the last odometry at or before t, against the reference in closed
+            # form at the odometry's own stamp (the line, then the circle; its end after it).
+            def reference_at(t_ns: int) -> tuple[float, float, float]:
+                t_ns = min(max(t_ns, s1), end)
+                if t_ns < s2:
+                    return LINE_SPEED * (t_ns - s1) / S, 0.0, 0.0
+                return integrate_arc(CIRCLE['x0'], CIRCLE['y0'], 0.0, CIRCLE['v'],
+                                     CIRCLE['omega'], (t_ns - s2) / S)
 
             def error_at(t_ns: int) -> float:
-                o = min(odom, key=lambda m: abs(stamp(m) - t_ns))
-                r = by_stamp[min(by_stamp, key=lambda s: abs(s - stamp(o)))]
-                q, qr = o.pose.pose, r.pose.pose
+                o = max((m for m in odom if stamp(m) <= t_ns), key=stamp)
+                q = o.pose.pose
+                r_x, r_y, r_theta = reference_at(stamp(o))
                 e_x, e_y, _ = tracking_error(
                     q.position.x, q.position.y, 2 * math.atan2(q.orientation.z, q.orientation.w),
-                    qr.position.x, qr.position.y,
-                    2 * math.atan2(qr.orientation.z, qr.orientation.w))
+                    r_x, r_y, r_theta)
                 return math.hypot(e_x, e_y)
 
             start = error_at(s1)
