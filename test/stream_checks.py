@@ -69,6 +69,8 @@ def first_reference_has_odometry(odom: Sequence[int], refs: Sequence[int],
     assert len(before) >= 10, f'{len(before)} odometry samples before the reference started'
     assert any(s > r0 for s in odom), 'no odometry after the reference started'
     age = r0 - max(before)
-    assert age <= JITTER_PERIODS * period_ns, \
+    # At least 0.3 s: a stall (20-150 ms here) over r0 leaves the last odometry before it
+    # that old; the fault this guards against is a reference started without odometry.
+    assert age <= max(JITTER_PERIODS * period_ns, 300_000_000), \
         f'odometry {age * 1e-6:.1f} ms old at the first reference sample'
     return age

@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 import signal
 import subprocess
+import time
 
 import pytest
 
@@ -91,7 +92,17 @@ def test_an_invalid_transition_is_refused_and_the_controller_keeps_controlling(
             return bool(call(change, request).success)  # type: ignore[attr-defined]
 
         def state() -> int:
-            return int(call(get, GetState.Request()).current_state.id)  # type: ignore[attr-defined]
+            # The first call can lose its response (the server answers only a client whose
+            # response reader it has matched, which a stalled process may not have yet):
+            # ask again. Transitions are not re-sent; a state() call comes before the first.
+            deadline = time.monotonic() + 30.0
+            while True:
+                future = get.call_async(GetState.Request())
+                if stack.spin_until(future.done, 2.0):
+                    return int(future.result().current_state.id)  # type: ignore[union-attr]
+                get.remove_pending_request(future)
+                assert time.monotonic() < deadline, 'no answer from get_state in 30 s'
+
 
         def controls(k: int) -> TwistStamped:
             """Send the reference and the odometry of step k; return the command for it."""
