@@ -49,6 +49,15 @@ def lockstep_core(end: EndConfig | None = None, **options: object) -> TrackingCo
     return core
 
 
+def free_running_core() -> TrackingCore:
+    """Return a free-running core with the line's samples every 10 ms up to its end at 1 s."""
+    core = TrackingCore(GAINS, ENVELOPE)
+    for k in range(101):
+        feed(core, k * 10 * MS, LINE.sample(k * 0.01))
+    core.set_trajectory(1000 * MS)
+    return core
+
+
 def test_stop_commands_zero_at_the_first_step_past_the_end_and_holds_zero() -> None:
     core = lockstep_core(EndConfig('stop', zero_time=0.05))
     # At the end itself the law still tracks (the reference has that sample).
@@ -194,10 +203,7 @@ def test_bad_end_configuration(kwargs: dict[str, object], match: str) -> None:
 
 
 def test_free_running_stops_at_the_announced_end_between_odometry_messages() -> None:
-    core = TrackingCore(GAINS, ENVELOPE)
-    for k in range(101):
-        feed(core, k * 10 * MS, LINE.sample(k * 0.01))
-    core.set_trajectory(1000 * MS)
+    core = free_running_core()
     odom(core, 990 * MS, 0.99, 0.0, 0.0)
     assert core.compute(991 * MS).phase == Phase.TRACK  # type: ignore[union-attr]
     assert core.end_due(1000 * MS) is None  # at the end itself: still the trajectory
@@ -236,10 +242,7 @@ def test_a_trajectory_received_after_the_anchor_is_not_anchored() -> None:
 def test_free_running_sends_no_tracking_command_stamped_past_the_end() -> None:
     # Odometry from before the end delivered late (a loaded host): the command would go out
     # after the end, so it is the end behaviour's zero, stamped then, not a tracking command.
-    core = TrackingCore(GAINS, ENVELOPE)
-    for k in range(101):
-        feed(core, k * 10 * MS, LINE.sample(k * 0.01))
-    core.set_trajectory(1000 * MS)
+    core = free_running_core()
     odom(core, 990 * MS, 0.99, 0.0, 0.0)
     assert core.compute(1000 * MS).phase == Phase.TRACK  # type: ignore[union-attr]
     odom(core, 1000 * MS, 1.0, 0.0, 0.0)
