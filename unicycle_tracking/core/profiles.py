@@ -19,6 +19,7 @@ from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
+from .csv_columns import read_csv_columns
 from .errors import ProfileError
 from .kinematics import integrate_arc
 
@@ -817,21 +818,8 @@ class TrajectoryFile(Profile):
     @classmethod
     def from_csv(cls, path: str) -> TrajectoryFile:
         """Read a CSV file with a header naming t, x, y, theta and optionally v, omega."""
-        import csv
-
-        try:
-            with open(path, newline='', encoding='utf-8') as stream:
-                # Keep each row's line number in the file (comment lines are skipped).
-                rows = [(number, next(csv.reader([line]), []))
-                        for number, line in enumerate(stream, start=1)
-                        if line.strip() and not line.startswith('#')]
-        except OSError as exc:
-            raise ProfileError(f'{path}: cannot read the trajectory file: {exc.strerror}') from exc
-        except UnicodeDecodeError as exc:
-            raise ProfileError(f'{path}: not a UTF-8 text file ({exc.reason})') from None
-        if not rows:
-            raise ProfileError(f'{path}: the trajectory file is empty')
-        header = [name.strip() for name in rows[0][1]]
+        columns = read_csv_columns(path, ProfileError, what='trajectory file')
+        header = list(columns)
         missing = [name for name in ('t', 'x', 'y', 'theta') if name not in header]
         if missing:
             raise ProfileError(
@@ -840,17 +828,6 @@ class TrajectoryFile(Profile):
         unknown = [name for name in header if name not in ('t', 'x', 'y', 'theta', 'v', 'omega')]
         if unknown:
             raise ProfileError(f'{path}: unknown column(s) {", ".join(unknown)}')
-        columns: dict[str, list[float]] = {name: [] for name in header}
-        for number, row in rows[1:]:
-            if len(row) != len(header):
-                raise ProfileError(
-                    f'{path}:{number}: expected {len(header)} fields, got {len(row)}')
-            for name, text in zip(header, row):
-                try:
-                    columns[name].append(float(text))
-                except ValueError:
-                    raise ProfileError(
-                        f'{path}:{number}: {name} = {text.strip()!r} is not a number') from None
         return cls(
             columns['t'], columns['x'], columns['y'], columns['theta'],
             v=columns.get('v'), omega=columns.get('omega'), source=path)

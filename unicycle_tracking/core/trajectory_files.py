@@ -12,11 +12,11 @@ Times are shifted so that the first sample is at t = 0 (the trajectory starts at
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 from typing import NamedTuple
 
+from .csv_columns import read_csv_columns
 from .errors import CoreError
 
 __all__ = ['Samples', 'TrajectoryFileError', 'load_samples']
@@ -43,32 +43,6 @@ class Samples(NamedTuple):
     source: str = ''
 
 
-def _read_csv(path: Path) -> dict[str, list[float]]:
-    try:
-        with path.open(newline='', encoding='utf-8') as stream:
-            rows = [(number, row) for number, row in enumerate(csv.reader(stream), start=1)
-                    if row and not row[0].lstrip().startswith('#')]
-    except OSError as exc:
-        raise TrajectoryFileError(f'{path}: cannot read the file: {exc.strerror}') from None
-    except UnicodeDecodeError as exc:
-        raise TrajectoryFileError(f'{path}: not a UTF-8 text file ({exc.reason})') from None
-    if not rows:
-        raise TrajectoryFileError(f'{path}: the file is empty')
-    header = [name.strip() for name in rows[0][1]]
-    columns: dict[str, list[float]] = {name: [] for name in header}
-    for number, row in rows[1:]:
-        if len(row) != len(header):
-            raise TrajectoryFileError(f'{path}:{number}: expected {len(header)} fields, '
-                                      f'got {len(row)}')
-        for name, text in zip(header, row):
-            try:
-                columns[name].append(float(text))
-            except ValueError:
-                raise TrajectoryFileError(
-                    f'{path}:{number}: {name} = {text.strip()!r} is not a number') from None
-    return columns
-
-
 def load_samples(path: str | Path, *, robot: bool = False, step: float | None = None
                  ) -> Samples:
     """Read a trajectory file (see the module docstring) into Samples."""
@@ -79,7 +53,7 @@ def load_samples(path: str | Path, *, robot: bool = False, step: float | None = 
         return _from_scenario(path, step)
     if path.suffix != '.csv':
         raise TrajectoryFileError(f'{path}: expected a .csv or a .yaml file')
-    columns = _read_csv(path)
+    columns = read_csv_columns(path, TrajectoryFileError)
     if all(name in columns for name in SIM_REFERENCE):
         names = SIM_ROBOT if robot else SIM_REFERENCE
         what = 'the robot columns' if robot else 'the reference columns'
