@@ -420,7 +420,7 @@ class Inspection:
     @property
     def mode(self) -> str | None:
         """Return 'lockstep', 'realtime' or None (unknown)."""
-        return _mode(self.source, self.run)
+        return _mode(self.source, self.run, self.names.odom)
 
     def start_check(self, reading: str = 'printed') -> dict[str, Any] | None:
         """Return the start check of one reading as plain data (None without bounds)."""
@@ -601,11 +601,19 @@ def inspect_bag(
     return inspection
 
 
-def _mode(source: GainSource, run: RunData) -> str | None:
+def _mode(source: GainSource, run: RunData, odom_topic: str) -> str | None:
+    """Return 'lockstep' or 'realtime' as run.json (or the scenario) says, else a guess.
+
+    The guess: lockstep when the bag has one /clock message per odometry message (the
+    plant publishes /clock with each step's odometry, and only in lockstep). A simulator's
+    /clock (Gazebo's, at its own rate) beside the odometry does not make a run lockstep.
+    """
     if source.realtime is not None:
         return 'realtime' if source.realtime else 'lockstep'
-    if '/clock' in run.topics:
-        return 'lockstep'  # the plant publishes /clock only in lockstep
+    clock, odom = run.topics.get('/clock'), run.topics.get(odom_topic)
+    if clock is not None and odom is not None and odom.count > 0 \
+            and abs(clock.count - odom.count) <= max(2, 0.02 * odom.count):
+        return 'lockstep'
     return None
 
 
@@ -704,7 +712,7 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     s = bounds['printed'].s if bounds else None
     metrics = tracking_metrics(r.t, r.e_x, r.e_y, r.e_theta, r.mu, r.D, r.v, r.omega, s=s)
     samples = len(r.t)
-    mode = _mode(source, run)
+    mode = _mode(source, run, names.odom)
     lockstep = None
     if mode == 'lockstep' and source.dt and source.duration:
         expected = step_count(source.duration, source.dt) + 1
@@ -743,6 +751,11 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     if run.odom_non_finite:
         warnings.append(f'{run.odom_non_finite} odometry poses were not finite and were '
                         'skipped')
+    repeated = run.odom_messages - run.distinct_odom_stamps
+    if repeated and mode != 'lockstep':  # in lockstep a repeat is a re-sent step
+        warnings.append(f'{repeated} of {run.odom_messages} odometry messages repeat an '
+                        'earlier stamp and were skipped (is the odometry stamped per message?)')
+    warnings.extend(run.warnings)
     return Inspection(bag=bag if bag.is_dir() else bag.parent, inspected=target,
                       source=source, names=names, run=run, metrics=metrics, health=health,
                       bounds=bounds, warnings=warnings)
@@ -819,7 +832,7 @@ def format_table(data: dict[str, Any]) -> str:
     v = b['first_violation']
     lines.append('  first violation: none' if v is None else
                  f"  first violation: {v['condition']} fails at t = {v['t']:.2f} s "
-                 f"(value {v['value']:.4g})")
+                 f"(value {_n(v['value'], '.4g')})")
     start = b['start']
     if start is not None:
         lines.append(f"  start: ||e(t0)|| {start['e0_norm']:.3f} m, |mu(t0)| "

@@ -122,6 +122,9 @@ class RunData:
     # The controller's time under an active command limit, as its diagnostics last said.
     saturated_time: float = 0.0
     end: EndOfRun | None = None
+    # Messages skipped on the needed topics, by '<topic>: <reason>' (non-finite, undecodable,
+    # not a unit quaternion, ...): each is a warning of inspect.
+    skipped: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -172,11 +175,6 @@ def _stamp(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
-def _yaw(q: Any) -> float:
-    yaw = quaternion_yaw(q.x, q.y, q.z, q.w)
-    return math.nan if yaw is None else yaw
-
-
 def load_run(bag: str | Path, gains: Gains, *, names: TopicNames | None = None) -> RunData:
     """Read the four topics of a bag and recompute the run with `gains`.
 
@@ -206,57 +204,156 @@ def load_run(bag: str | Path, gains: Gains, *, names: TopicNames | None = None) 
         reader.close()
 
 
+# The message types inspect reads on its four topics (a cmd_vel may be stamped or not).
+NEEDED_TYPES = {
+    'odom': ('nav_msgs/msg/Odometry',), 'reference': ('nav_msgs/msg/Odometry',),
+    'reference_accel': ('geometry_msgs/msg/AccelStamped',),
+    'cmd_vel': ('geometry_msgs/msg/TwistStamped', 'geometry_msgs/msg/Twist'),
+}
+_FLAGS = {'odom': '--odom-topic', 'reference': '--reference-topic',
+          'reference_accel': '--reference-accel-topic', 'cmd_vel': '--cmd-vel-topic'}
+# A reference gap longer than this (s), and than REFERENCE_GAP_FACTOR reference intervals, is
+# a gap in the trajectory: the odometry inside it is not tracked (as the controller, which
+# stops after reference_timeout, 0.5 s by default, without a sample), not interpolated across.
+REFERENCE_GAP_MIN = 0.5
+REFERENCE_GAP_FACTOR = 10.0
+
+
+def _check_types(types: dict[str, str], names: TopicNames, path: Path) -> None:
+    """Refuse a needed topic of another type, naming the type needed and the flag."""
+    for role, needed in NEEDED_TYPES.items():
+        topic = getattr(names, role)
+        msgtype = types.get(topic)
+        if msgtype is not None and msgtype not in needed:
+            raise BagReadError(
+                f'{path}: {topic} is {msgtype}; inspect needs {" or ".join(needed)} there '
+                f'(choose another topic with {_FLAGS[role]})')
+
+
+def _span(stamps: Sequence[int]) -> str:
+    return f'{min(stamps) * 1e-9:.3f} to {max(stamps) * 1e-9:.3f} s' if stamps else 'none'
+
+
+class _Skips:
+    """Messages skipped while reading, by topic and reason (e.g. '/odom: non-finite pose')."""
+
+    def __init__(self) -> None:
+        self.counts: dict[str, int] = {}
+
+    def add(self, topic: str, reason: str) -> None:
+        key = f'{topic}: {reason}'
+        self.counts[key] = self.counts.get(key, 0) + 1
+
+    @staticmethod
+    def warning(key: str, n: int) -> str:
+        """Return e.g. '/odom: 3 messages skipped (undecodable)'."""
+        topic, reason = key.split(': ', 1)
+        return f'{topic}: {n} message{"s" if n > 1 else ""} skipped ({reason})'
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
 def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     present = {c.topic: c for c in reader.connections}
     missing = [t for t in (names.odom, names.reference) if t not in present]
     if missing:
+        flags = ' or '.join(_FLAGS[role] for role in ('odom', 'reference')
+                            if getattr(names, role) in missing)
         raise BagReadError(f'{path}: the bag has no {", ".join(missing)} topic '
-                           f'(it has: {", ".join(sorted(present)) or "none"})')
+                           f'(it has: {", ".join(sorted(present)) or "none"}; '
+                           f'name the topic with {flags})')
     types = {c.topic: c.msgtype for c in reader.connections}
+    _check_types(types, names, path)
+    skips = _Skips()
     odom: list[tuple[int, float, float, float, int]] = []
     odom_stamps: list[int] = []
+    odom_all_stamps: list[int] = []
     odom_non_finite = 0
     refs: dict[int, list[float]] = {}
+    ref_all_stamps: list[int] = []
     accels: dict[int, tuple[float, float]] = {}
     cmds: list[tuple[int, float, float, int]] = []
+    unstamped_cmd = False
+    last_odom: tuple[int, int] | None = None  # (receipt, stamp) of the latest odometry
     receipts: dict[str, list[int]] = {}
     state_dropped: int | None = None
     diag: dict[str, int] = {}
     saturated = 0.0
     node_warnings: dict[str, str] = {}
+    needed = {names.odom, names.reference, names.reference_accel, names.cmd_vel}
     for conn, log_ns, raw in reader.messages():
-        receipts.setdefault(conn.topic, []).append(log_ns)
-        if conn.topic == names.odom:
+        topic = conn.topic
+        receipts.setdefault(topic, []).append(log_ns)
+        if topic not in needed and topic not in (STATE_TOPIC, DIAGNOSTICS_TOPIC):
+            continue
+        try:
             msg = reader.deserialize(raw, conn.msgtype)
+        except Exception:  # noqa: BLE001 - rosbags raises several types for bad bytes
+            skips.add(topic, 'undecodable')
+            continue
+        if topic == names.odom:
             p = msg.pose.pose
             q = p.orientation
-            if all(math.isfinite(v) for v in (p.position.x, p.position.y, q.x, q.y, q.z, q.w)):
-                odom_stamps.append(_stamp(msg))
-            else:
+            stamp = _stamp(msg)
+            odom_all_stamps.append(stamp)
+            if not _finite(p.position.x, p.position.y, q.x, q.y, q.z, q.w):
                 odom_non_finite += 1
-            odom.append((_stamp(msg), p.position.x, p.position.y, _yaw(q), log_ns))
-        elif conn.topic == names.reference:
-            msg = reader.deserialize(raw, conn.msgtype)
+                skips.add(topic, 'non-finite pose')
+                continue
+            yaw = quaternion_yaw(q.x, q.y, q.z, q.w)
+            if yaw is None:
+                skips.add(topic, 'orientation not a unit quaternion')
+                continue
+            odom_stamps.append(stamp)
+            odom.append((stamp, p.position.x, p.position.y, yaw, log_ns))
+            last_odom = (log_ns, stamp)
+        elif topic == names.reference:
             p = msg.pose.pose
-            refs[_stamp(msg)] = [p.position.x, p.position.y, _yaw(p.orientation),
-                                 msg.twist.twist.linear.x, msg.twist.twist.angular.z]
-        elif conn.topic == names.reference_accel:
-            msg = reader.deserialize(raw, conn.msgtype)
+            q = p.orientation
+            twist = msg.twist.twist
+            stamp = _stamp(msg)
+            ref_all_stamps.append(stamp)
+            if not _finite(p.position.x, p.position.y, q.x, q.y, q.z, q.w, twist.linear.x,
+                           twist.angular.z):
+                skips.add(topic, 'non-finite sample')
+                continue
+            yaw = quaternion_yaw(q.x, q.y, q.z, q.w)
+            if yaw is None:
+                skips.add(topic, 'orientation not a unit quaternion')
+                continue
+            refs[stamp] = [p.position.x, p.position.y, yaw, twist.linear.x, twist.angular.z]
+        elif topic == names.reference_accel:
+            if not _finite(msg.accel.linear.x, msg.accel.angular.z):
+                skips.add(topic, 'non-finite sample')
+                continue
             accels[_stamp(msg)] = (msg.accel.linear.x, msg.accel.angular.z)
-        elif conn.topic == names.cmd_vel:
-            msg = reader.deserialize(raw, conn.msgtype)
-            twist = msg.twist if hasattr(msg, 'header') else msg
-            stamp = _stamp(msg) if hasattr(msg, 'header') else log_ns
+        elif topic == names.cmd_vel:
+            stamped = hasattr(msg, 'header')
+            twist = msg.twist if stamped else msg
+            if not _finite(twist.linear.x, twist.angular.z):
+                skips.add(topic, 'non-finite command')
+                continue
+            if stamped:
+                stamp = _stamp(msg)
+            elif last_odom is not None:
+                # A Twist has no stamp: it is placed on the odometry's clock by its receipt,
+                # after the latest odometry received before it (the recorder's clock and the
+                # stamps may differ: sim-time stamps and wall-clock receipts, say).
+                unstamped_cmd = True
+                stamp = last_odom[1] + (log_ns - last_odom[0])
+            else:
+                skips.add(topic, 'unstamped command before any odometry')
+                continue
             cmds.append((stamp, twist.linear.x, twist.angular.z, log_ns))
-        elif conn.topic == STATE_TOPIC and conn.msgtype == 'std_msgs/msg/Float64MultiArray':
-            msg = reader.deserialize(raw, conn.msgtype)
+        elif topic == STATE_TOPIC and conn.msgtype == 'std_msgs/msg/Float64MultiArray':
             fields = state_fields(msg.layout.dim[0].label if msg.layout.dim else '')
             index = fields.index('dropped') if 'dropped' in fields else None
             if index is not None and index < len(msg.data) and math.isfinite(msg.data[index]):
                 state_dropped = max(state_dropped or 0, int(msg.data[index]))
-        elif conn.topic == DIAGNOSTICS_TOPIC \
+        elif topic == DIAGNOSTICS_TOPIC \
                 and conn.msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
-            msg = reader.deserialize(raw, conn.msgtype)
             for status in msg.status:
                 for kv in status.values:
                     if (kv.key == 'dropped' or kv.key.startswith('dropped_')) \
@@ -267,14 +364,15 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                             saturated = max(saturated, float(kv.value))
                 if not status.name.endswith('bound monitor') and _level(status.level) >= 1:
                     node_warnings[status.name] = status.message
-    if not odom or not refs:
-        raise BagReadError(f'{path}: {names.odom} or {names.reference} has no messages')
+    _check_usable(path, names, odom, odom_all_stamps, refs, ref_all_stamps, skips)
     odom.sort()
     buffer = ReferenceBuffer(capacity=len(refs) + 2)  # MAX_EXTRAPOLATION, as the controller
-    for stamp in sorted(refs):
+    ref_stamps = sorted(refs)
+    for stamp in ref_stamps:
         x, y, th, v, w = refs[stamp]
         dv, dw = accels.get(stamp, (0.0, 0.0))
         buffer.add(stamp, ReferenceSample(stamp * 1e-9, x, y, th, v, w, dv, dw))
+    gap_ns = _reference_gap_ns(ref_stamps)
     # By stamp, then by receipt: of two commands with one stamp (the controller's last
     # command and the zero command it sends on exit) the first one received is the
     # law's; sorting whole tuples would pick the smaller v, i.e. the stop command.
@@ -283,16 +381,17 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     rows: list[tuple[float, float, float, float, ReferenceSample, Any]] = []
     latencies: list[int] = []
     missing_ref = before = after = 0
-    first_ref, last_ref = min(refs), max(refs)
+    first_ref, last_ref = ref_stamps[0], ref_stamps[-1]
     last_stamp = None
     for stamp, x, y, th, log_ns in odom:
-        if stamp == last_stamp or not (math.isfinite(x) and math.isfinite(y)
-                                       and math.isfinite(th)):
-            continue  # a re-sent lockstep step, or a pose the controller also dropped
+        if stamp == last_stamp:
+            continue  # a re-sent lockstep step (or a repeated stamp: counted by inspect)
         last_stamp = stamp
         # Past the last reference sample the trajectory has ended (the controller stops or
         # holds, core.ending): not tracked, so not extrapolated either.
-        ref = buffer.at(stamp) if stamp <= last_ref else None
+        ref = buffer.at(stamp) if first_ref <= stamp <= last_ref else None
+        if ref is not None and _in_gap(ref_stamps, stamp, gap_ns):
+            ref = None
         if ref is None:
             if stamp < first_ref:
                 before += 1
@@ -310,7 +409,15 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
             latencies.append(cmds[i][3] - log_ns)
         rows.append((stamp, x, y, th, ref, out))
     if not rows:
-        raise BagReadError(f'{path}: no odometry sample has a reference at its stamp')
+        raise BagReadError(
+            f'{path}: no odometry sample has a reference at its stamp (odometry stamped '
+            f'{_span(odom_stamps)}, the reference {_span(ref_stamps)}: '
+            'are both stamped on the same clock?)')
+    warnings = [skips.warning(key, n) for key, n in skips.counts.items()
+                if not key.endswith(': non-finite pose')]  # inspect reports those itself
+    if unstamped_cmd:
+        warnings.append(f'{names.cmd_vel} is an unstamped Twist: each command is matched by '
+                        'its receipt after the latest odometry')
     topics = {topic: TopicStats.from_receipts(types.get(topic), receipts[topic])
               for topic in sorted(receipts)}
     for topic, msgtype in types.items():
@@ -325,8 +432,42 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                    distinct_odom_stamps=len(set(odom_stamps)),
                    odom_non_finite=odom_non_finite,
                    controller=_controller_report(state_dropped, diag),
-                   node_warnings=node_warnings, saturated_time=saturated,
-                   end=end_of_run(odom, max(refs), cmds))
+                   node_warnings=node_warnings, warnings=warnings, saturated_time=saturated,
+                   end=end_of_run(odom, last_ref, cmds), skipped=dict(skips.counts))
+
+
+def _check_usable(path: Path, names: TopicNames, odom: list[Any], odom_stamps: list[int],
+                  refs: dict[int, Any], ref_stamps: list[int], skips: _Skips) -> None:
+    """Refuse a bag whose odometry or reference gives nothing to track, saying why."""
+    for topic, usable, stamps in ((names.odom, odom, odom_stamps),
+                                  (names.reference, refs, ref_stamps)):
+        if len(stamps) > 1 and len(set(stamps)) == 1:
+            raise BagReadError(
+                f'{path}: the {len(stamps)} messages on {topic} all carry the stamp '
+                f'{stamps[0] * 1e-9:.9g} s: their header stamps are not set (inspect needs '
+                'stamped messages)')
+        if not usable:
+            why = [f'{n} {key.split(": ", 1)[1]}' for key, n in skips.counts.items()
+                   if key.startswith(f'{topic}: ')]
+            raise BagReadError(
+                f'{path}: {topic} has no usable messages'
+                + (f' ({len(stamps)} received: {", ".join(why)})' if why else ''))
+
+
+def _reference_gap_ns(ref_stamps: list[int]) -> int:
+    """Return the interval (ns) beyond which two reference samples bound a gap."""
+    if len(ref_stamps) < 3:
+        return 2 ** 62
+    median = float(np.median(np.diff(np.asarray(ref_stamps, dtype=np.int64))))
+    return round(max(REFERENCE_GAP_MIN * 1e9, REFERENCE_GAP_FACTOR * median))
+
+
+def _in_gap(ref_stamps: list[int], stamp: int, gap_ns: int) -> bool:
+    """Whether stamp lies strictly between two reference samples more than gap_ns apart."""
+    i = bisect.bisect_left(ref_stamps, stamp)
+    if i == 0 or i == len(ref_stamps) or ref_stamps[i] == stamp:
+        return False
+    return ref_stamps[i] - ref_stamps[i - 1] > gap_ns
 
 
 def _level(level: Any) -> int:

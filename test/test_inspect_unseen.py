@@ -1,0 +1,312 @@
+"""`inspect` on bags this stack did not record: bad values, unset stamps, other clocks, gaps.
+
+Each bag holds one simulated run (simulate_sampled) written message by message, then damaged
+in one way. The expectation is the same run's clean bag: inspect must skip exactly the
+damaged messages, say so, and give the clean bag's numbers for the rest; or refuse the bag
+with a message that names the cause.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+import pytest
+from rosbags.typesys import Stores, get_typestore
+
+from unicycle_tracking.analysis.inspect import InspectError, inspect_bag
+from unicycle_tracking.bag import BagWriter
+from unicycle_tracking.cli import main
+from unicycle_tracking.core.scenario import load_scenario
+from unicycle_tracking.core.simulator import SimResult, simulate_sampled, step_time_ns
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+T = TS.types
+SCENARIO = 'curvilinear'
+DURATION = 12.0
+DT_NS = 10_000_000
+GAINS = ('--k-e', '0.5', '--k-mu', '3.3')
+WALL_NS = 1_765_000_000_000_000_000  # the recorder's clock in wall time (2025-12)
+
+
+class Record(NamedTuple):
+    topic: str
+    msgtype: str
+    log_ns: int
+    msg: Any  # a message object, or raw CDR bytes
+
+
+def _time(ns: int) -> Any:
+    return T['builtin_interfaces/msg/Time'](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _header(ns: int) -> Any:
+    return T['std_msgs/msg/Header'](stamp=_time(ns), frame_id='odom')
+
+
+def _vec(x: float = 0.0, z: float = 0.0) -> Any:
+    return T['geometry_msgs/msg/Vector3'](x=x, y=0.0, z=z)
+
+
+def _pose(x: float, y: float, theta: float) -> Any:
+    return T['geometry_msgs/msg/Pose'](
+        position=T['geometry_msgs/msg/Point'](x=x, y=y, z=0.0),
+        orientation=T['geometry_msgs/msg/Quaternion'](
+            x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)))
+
+
+def _odometry(ns: int, x: float, y: float, theta: float, v: float, w: float) -> Any:
+    twist = T['geometry_msgs/msg/Twist'](linear=_vec(v), angular=_vec(z=w))
+    return T['nav_msgs/msg/Odometry'](
+        header=_header(ns), child_frame_id='base_link',
+        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=_pose(x, y, theta),
+                                                       covariance=np.zeros(36)),
+        twist=T['geometry_msgs/msg/TwistWithCovariance'](twist=twist, covariance=np.zeros(36)))
+
+
+def records(result: SimResult, *, twist_cmd: bool = False) -> list[Record]:
+    """Return the run as a real robot's bag would hold it: log time = stamp, command 2 ms on."""
+    sc = load_scenario(SCENARIO)
+    out = []
+    for k in range(len(result.t)):
+        ns = step_time_ns(k, 0.01)
+        ref = sc.profile.sample(result.t[k])
+        out.append(Record('/reference', 'nav_msgs/msg/Odometry', ns, _odometry(
+            ns, result.x_r[k], result.y_r[k], result.theta_r[k], result.v_r[k],
+            result.omega_r[k])))
+        out.append(Record('/reference/accel', 'geometry_msgs/msg/AccelStamped', ns,
+                          T['geometry_msgs/msg/AccelStamped'](
+                              header=_header(ns), accel=T['geometry_msgs/msg/Accel'](
+                                  linear=_vec(ref.dv), angular=_vec(z=ref.domega)))))
+        out.append(Record('/odom', 'nav_msgs/msg/Odometry', ns, _odometry(
+            ns, result.x[k], result.y[k], result.theta[k], result.v[k], result.omega[k])))
+        twist = T['geometry_msgs/msg/Twist'](linear=_vec(result.v[k]),
+                                             angular=_vec(z=result.omega[k]))
+        if twist_cmd:
+            out.append(Record('/cmd_vel', 'geometry_msgs/msg/Twist', ns + 2_000_000, twist))
+        else:
+            out.append(Record('/cmd_vel', 'geometry_msgs/msg/TwistStamped', ns + 2_000_000,
+                              T['geometry_msgs/msg/TwistStamped'](header=_header(ns),
+                                                                  twist=twist)))
+    return out
+
+
+def write(path: Path, recs: list[Record]) -> Path:
+    with BagWriter(path) as bag:
+        for topic, msgtype in dict.fromkeys((r.topic, r.msgtype) for r in recs):
+            bag.add_topic(topic, msgtype)
+        for r in sorted(recs, key=lambda r: r.log_ns):
+            data = r.msg if isinstance(r.msg, bytes) else bytes(TS.serialize_cdr(r.msg, r.msgtype))
+            bag.write(r.topic, r.log_ns, data)
+    return path
+
+
+def damaged(recs: list[Record], topic: str, every: int,
+            change: Callable[[Record], Record | None]) -> tuple[list[Record], int]:
+    """Apply change to every `every`-th message of topic; return the records and the count."""
+    out, seen, hit = [], 0, 0
+    for r in recs:
+        if r.topic == topic:
+            seen += 1
+            if seen % every == 0:
+                hit += 1
+                new = change(r)
+                if new is not None:
+                    out.append(new)
+                continue
+        out.append(r)
+    return out, hit
+
+
+def inspected(bag: Path) -> dict[str, Any]:
+    return inspect_bag(bag, k_e=0.5, k_mu=3.3).as_dict()
+
+
+@pytest.fixture(scope='module')
+def sim() -> SimResult:
+    sc = load_scenario(SCENARIO, duration=DURATION)
+    return simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
+
+
+@pytest.fixture(scope='module')
+def clean(tmp_path_factory: pytest.TempPathFactory, sim: SimResult) -> dict[str, Any]:
+    return inspected(write(tmp_path_factory.mktemp('clean') / 'bag', records(sim)))
+
+
+def _set_ref_x(value: float) -> Callable[[Record], Record]:
+    def change(r: Record) -> Record:
+        r.msg.pose.pose.position.x = value
+        return r
+    return change
+
+
+@pytest.mark.parametrize('value', [math.nan, math.inf])
+def test_non_finite_reference_samples_are_skipped_and_counted(
+        tmp_path: Path, sim: SimResult, clean: dict[str, Any], value: float,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    recs, hit = damaged(records(sim), '/reference', 100, _set_ref_x(value))
+    bag = write(tmp_path / 'bag', recs)
+    data = inspected(bag)
+    # Their odometry is inside the trajectory: tracked against the neighbours' interpolation.
+    assert data['tracking']['samples'] == clean['tracking']['samples']
+    assert data['tracking']['max_e'] == pytest.approx(clean['tracking']['max_e'], abs=1e-9)
+    assert data['tracking']['iae'] == pytest.approx(clean['tracking']['iae'], rel=1e-4)
+    assert data['bounds']['within_s'] is True and data['bounds']['d_positive'] is True
+    assert data['envelope_source'] == clean['envelope_source']
+    assert f'/reference: {hit} messages skipped (non-finite sample)' in data['warnings']
+    # The table prints (it crashed on a null violation value before).
+    assert main(['inspect', str(bag), *GAINS]) == 0
+    assert 'non-finite sample' in capsys.readouterr().out
+
+
+def test_invalid_odometry_orientation_and_bad_commands_are_counted(
+        tmp_path: Path, sim: SimResult, clean: dict[str, Any]) -> None:
+    def zero_quaternion(r: Record) -> Record:
+        r.msg.pose.pose.orientation = T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0,
+                                                                        w=0.0)
+        return r
+
+    def nan_command(r: Record) -> Record:
+        r.msg.twist.linear.x = math.nan
+        return r
+
+    recs, quats = damaged(records(sim), '/odom', 50, zero_quaternion)
+    recs, cmds = damaged(recs, '/cmd_vel', 70, nan_command)
+    data = inspected(write(tmp_path / 'bag', recs))
+    assert data['tracking']['samples'] == clean['tracking']['samples'] - quats
+    warnings = data['warnings']
+    assert f'/odom: {quats} messages skipped (orientation not a unit quaternion)' in warnings
+    assert f'/cmd_vel: {cmds} messages skipped (non-finite command)' in warnings
+    # A NaN command no longer erases the command metrics: peak v is the clean one (the
+    # skipped commands' odometry samples take the next command, as an unanswered one does).
+    assert data['tracking']['peak_v'] == pytest.approx(clean['tracking']['peak_v'], abs=1e-9)
+    assert math.isfinite(data['tracking']['effort'])
+
+
+def test_an_undecodable_message_is_skipped_not_the_whole_bag(
+        tmp_path: Path, sim: SimResult, clean: dict[str, Any]) -> None:
+    def truncate(r: Record) -> Record:
+        return r._replace(msg=bytes(TS.serialize_cdr(r.msg, r.msgtype))[:40])
+
+    recs, hit = damaged(records(sim), '/odom', 400, truncate)
+    data = inspected(write(tmp_path / 'bag', recs))
+    assert hit == 3
+    assert data['tracking']['samples'] == clean['tracking']['samples'] - hit
+    assert '/odom: 3 messages skipped (undecodable)' in data['warnings']
+
+
+def test_a_needed_topic_of_another_type_is_named_with_the_flag(tmp_path: Path,
+                                                               sim: SimResult) -> None:
+    def as_pose(r: Record) -> Record:
+        return r._replace(msgtype='geometry_msgs/msg/PoseStamped',
+                          msg=T['geometry_msgs/msg/PoseStamped'](header=r.msg.header,
+                                                                 pose=r.msg.pose.pose))
+
+    recs = [as_pose(r) if r.topic == '/reference' else r for r in records(sim)]
+    with pytest.raises(InspectError) as info:
+        inspected(write(tmp_path / 'bag', recs))
+    assert '/reference is geometry_msgs/msg/PoseStamped; inspect needs ' \
+           'nav_msgs/msg/Odometry there (choose another topic with --reference-topic)' \
+           in str(info.value)
+
+
+@pytest.mark.parametrize('topics', [('/odom',), ('/odom', '/reference', '/reference/accel',
+                                                 '/cmd_vel')])
+def test_unset_header_stamps_are_refused(tmp_path: Path, sim: SimResult,
+                                         topics: tuple[str, ...]) -> None:
+    def unstamped(r: Record) -> Record:
+        if r.topic in topics and hasattr(r.msg, 'header'):
+            r.msg.header.stamp = _time(0)
+        return r
+
+    recs = [unstamped(r) for r in records(sim)]
+    with pytest.raises(InspectError) as info:
+        inspected(write(tmp_path / 'bag', recs))
+    count = len(sim.t)
+    assert f'the {count} messages on /odom all carry the stamp 0 s: their header stamps ' \
+           'are not set' in str(info.value)
+
+
+def test_an_unstamped_twist_is_placed_by_its_receipt_on_the_odometrys_clock(
+        tmp_path: Path, sim: SimResult, clean: dict[str, Any]) -> None:
+    """Sim-time stamps, wall-clock receipts (ros2 bag record beside Gazebo), Twist commands."""
+    recs = [r._replace(log_ns=r.log_ns + WALL_NS) for r in records(sim, twist_cmd=True)]
+    data = inspected(write(tmp_path / 'bag', recs))
+    tr, ref = data['tracking'], clean['tracking']
+    for key in ('samples', 'peak_v', 'peak_omega', 'effort', 'max_e'):
+        assert tr[key] == pytest.approx(ref[key], rel=1e-9), key
+    latency = data['health']['latency_s']
+    assert latency['p50'] == pytest.approx(0.002, abs=1e-6)  # the 2 ms written above
+    assert latency['max'] == pytest.approx(0.002, abs=1e-6)
+    assert any('unstamped Twist' in w for w in data['warnings'])
+
+
+def test_odometry_in_a_reference_gap_is_not_tracked(tmp_path: Path, sim: SimResult,
+                                                    clean: dict[str, Any]) -> None:
+    """4 s without reference (a stalled generator): no interpolation across it."""
+    gap = (8_000_000_000, 12_000_000_000)  # exclusive: samples at 8 s and 12 s stay
+    recs = [r for r in records(sim)
+            if not (r.topic.startswith('/reference') and gap[0] < r.log_ns < gap[1])]
+    data = inspected(write(tmp_path / 'bag', recs))
+    inside = sum(1 for t in sim.t if gap[0] < round(t * 1e9) < gap[1])
+    assert inside == 399
+    assert data['health']['missing_reference'] == inside
+    assert data['tracking']['samples'] == clean['tracking']['samples'] - inside
+    assert f'{inside} odometry samples inside the trajectory had no reference at their ' \
+           'stamp and were skipped' in data['warnings']
+    # A short gap (a lost sample or two, 30 ms) is still interpolated across.
+    short = [r for r in records(sim) if not (r.topic.startswith('/reference')
+                                             and 5_000_000_000 < r.log_ns < 5_030_000_000)]
+    assert inspected(write(tmp_path / 'short', short))['health']['missing_reference'] == 0
+
+
+def test_repeated_odometry_stamps_are_said_outside_lockstep(tmp_path: Path, sim: SimResult,
+                                                            clean: dict[str, Any]) -> None:
+    recs = records(sim)
+    recs += [r._replace(log_ns=r.log_ns + 1) for r in recs if r.topic == '/odom']
+    data = inspected(write(tmp_path / 'bag', recs))
+    assert data['tracking']['samples'] == clean['tracking']['samples']
+    n = len(sim.t)
+    assert f'{n} of {2 * n} odometry messages repeat an earlier stamp and were skipped ' \
+           '(is the odometry stamped per message?)' in data['warnings']
+
+
+def test_a_simulators_clock_does_not_make_a_bag_lockstep(tmp_path: Path,
+                                                         sim: SimResult) -> None:
+    """Gazebo's /clock at 1 kHz beside 100 Hz odometry: mode unknown, not lockstep."""
+    clock = [Record('/clock', 'rosgraph_msgs/msg/Clock', ns, T['rosgraph_msgs/msg/Clock'](
+        clock=_time(ns))) for ns in range(0, round(DURATION * 1e9) + 1, 1_000_000)]
+    data = inspected(write(tmp_path / 'gazebo', records(sim) + clock))
+    assert data['mode'] is None
+    per_step = [Record('/clock', 'rosgraph_msgs/msg/Clock', step_time_ns(k, 0.01),
+                       T['rosgraph_msgs/msg/Clock'](clock=_time(step_time_ns(k, 0.01))))
+                for k in range(len(sim.t))]
+    assert inspected(write(tmp_path / 'lockstep', records(sim) + per_step))['mode'] == 'lockstep'
+
+
+def test_stamps_on_two_clocks_name_both_spans(tmp_path: Path, sim: SimResult) -> None:
+    recs = [r._replace(msg=_restamped(r.msg, WALL_NS)) if r.topic == '/odom' else r
+            for r in records(sim)]
+    with pytest.raises(InspectError) as info:
+        inspected(write(tmp_path / 'bag', recs))
+    message = str(info.value)
+    assert 'no odometry sample has a reference at its stamp (odometry stamped ' \
+           '1765000000.000 to 1765000012.000 s, the reference 0.000 to 12.000 s: are both ' \
+           'stamped on the same clock?)' in message
+
+
+def _restamped(msg: Any, offset_ns: int) -> Any:
+    stamp = msg.header.stamp
+    msg.header.stamp = _time(stamp.sec * 1_000_000_000 + stamp.nanosec + offset_ns)
+    return msg
+
+
+def test_a_missing_topic_names_the_flag(tmp_path: Path, sim: SimResult) -> None:
+    recs = [r._replace(topic='/planner/ref') if r.topic == '/reference' else r
+            for r in records(sim)]
+    with pytest.raises(InspectError, match=r'the bag has no /reference topic \(it has: .*'
+                                           r'/planner/ref.*; name the topic with '
+                                           r'--reference-topic\)'):
+        inspect_bag(write(tmp_path / 'bag', recs), k_e=0.5, k_mu=3.3)
