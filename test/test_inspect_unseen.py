@@ -310,3 +310,72 @@ def test_a_missing_topic_names_the_flag(tmp_path: Path, sim: SimResult) -> None:
                                            r'/planner/ref.*; name the topic with '
                                            r'--reference-topic\)'):
         inspect_bag(write(tmp_path / 'bag', recs), k_e=0.5, k_mu=3.3)
+
+
+# -- storage: what rosbag2 writes besides plain MCAP --------------------------------------
+
+def write_rosbag2(path: Path, recs: list[Record], *, storage: str, compressed: bool) -> Path:
+    """Write the records with rosbags' own rosbag2 Writer (as `ros2 bag record` would)."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+
+    plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+    writer = Writer(path, version=9, storage_plugin=plugin)
+    if compressed:  # --compression-mode file --compression-format zstd
+        writer.set_compression(CompressionMode.FILE, CompressionFormat.ZSTD)
+    with writer:
+        conns = {topic: writer.add_connection(topic, msgtype, typestore=TS)
+                 for topic, msgtype in dict.fromkeys((r.topic, r.msgtype) for r in recs)}
+        for r in sorted(recs, key=lambda r: r.log_ns):
+            writer.write(conns[r.topic], r.log_ns, bytes(TS.serialize_cdr(r.msg, r.msgtype)))
+    return path
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_a_file_compressed_bag_is_read(tmp_path: Path, sim: SimResult, clean: dict[str, Any],
+                                       storage: str) -> None:
+    bag = write_rosbag2(tmp_path / 'bag', records(sim), storage=storage, compressed=True)
+    (file,) = [p for p in bag.iterdir() if p.name != 'metadata.yaml']
+    assert file.name.endswith('.zstd')
+    for path in (bag, file):  # the folder, or the bag's file
+        data = inspected(path)
+        assert data['tracking']['samples'] == clean['tracking']['samples']
+        assert data['tracking']['iae'] == pytest.approx(clean['tracking']['iae'], rel=1e-12)
+
+
+def test_an_sqlite_bags_file_is_read_as_its_folder(tmp_path: Path, sim: SimResult,
+                                                   clean: dict[str, Any]) -> None:
+    bag = write_rosbag2(tmp_path / 'bag', records(sim), storage='sqlite3', compressed=False)
+    (db3,) = bag.glob('*.db3')
+    assert inspected(db3)['tracking']['samples'] == clean['tracking']['samples']
+
+
+def test_a_finished_mcap_without_statistics_is_not_called_unfinished(
+        tmp_path: Path, sim: SimResult, clean: dict[str, Any]) -> None:
+    """Another writer may leave the summary's statistics out; the file still ends finished."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer as McapWriter
+
+    bag = write(tmp_path / 'bag', records(sim))
+    (file,) = bag.glob('*.mcap')
+    plain = file.with_suffix('.tmp')
+    with file.open('rb') as src, plain.open('wb') as dst:
+        reader, out = make_reader(src), McapWriter(dst, use_statistics=False)
+        out.start(profile='ros2', library='test')
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages():
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = out.register_schema(schema.name, schema.encoding,
+                                                         schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = out.register_channel(
+                    channel.topic, channel.message_encoding, schemas.get(channel.schema_id, 0),
+                    channel.metadata)
+            out.add_message(channels[channel.id], message.log_time, message.data,
+                            message.publish_time)
+        out.finish()
+    plain.replace(file)
+    with file.open('rb') as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and summary.statistics is None
+    assert inspected(bag)['tracking']['samples'] == clean['tracking']['samples']

@@ -133,11 +133,17 @@ def run_info_path(bag: Path) -> Path:
     return bag.parent / f'{bag.name}.logs' / 'run.json'
 
 
+# Bag files rosbags reads that are not plain MCAP: SQLite, and files compressed whole
+# (`ros2 bag record --compression-mode file`).
+OTHER_STORAGE = ('.db3', '.db3.zstd', '.mcap.zstd')
+
+
 def _mcap_state(file: Path) -> str:
     """Return 'ok', 'empty', 'not-mcap', 'unreadable' or 'unfinished' for one .mcap file.
 
-    Finished means the file ends with the footer magic and has a summary with statistics,
-    which is what a recorder that was killed never writes.
+    Finished means the file ends with the footer magic and a summary that reads (perhaps
+    without statistics: a writer may leave them out), which is what a recorder that was
+    killed never writes.
     """
     from mcap.reader import make_reader
 
@@ -156,12 +162,12 @@ def _mcap_state(file: Path) -> str:
                 return 'unfinished'
             stream.seek(0)
             try:
-                summary = make_reader(stream).get_summary()
+                make_reader(stream).get_summary()  # None: a finished file without summary
             except Exception:  # mcap raises several types for a damaged summary
                 return 'unfinished'
     except OSError:
         return 'unreadable'
-    return 'ok' if summary is not None and summary.statistics is not None else 'unfinished'
+    return 'ok'
 
 
 def locate_bag(path: str | Path) -> tuple[Path, str]:
@@ -174,6 +180,9 @@ def locate_bag(path: str | Path) -> tuple[Path, str]:
     path = Path(path)
     if not path.exists():
         raise InspectError(f'{path}: no such bag')
+    if path.is_file() and path.suffix != '.mcap' and (path.parent / 'metadata.yaml').exists() \
+            and path.name.endswith(OTHER_STORAGE):
+        return path.parent, _folder_state(path.parent)  # a file of an SQLite or compressed bag
     if path.is_file():
         state = _mcap_state(path)
         if state == 'empty':
@@ -196,8 +205,8 @@ def _folder_state(bag: Path) -> str:
     files = sorted(p for p in bag.glob('*.mcap') if p.is_file())
     has_meta = (bag / 'metadata.yaml').exists()
     if not files:
-        if has_meta and any(bag.glob('*.db3')):
-            return 'ok'  # an SQLite bag: rosbags reads it
+        if has_meta and any(p.name.endswith(OTHER_STORAGE) for p in bag.iterdir()):
+            return 'ok'  # an SQLite bag, or a file-compressed one: rosbags reads them
         others = ', '.join(sorted(p.name for p in bag.iterdir())[:5])
         raise InspectError(f'{bag}: not a bag: no .mcap file in the folder (it has: {others})')
     for file in files:
