@@ -314,8 +314,13 @@ def test_a_missing_topic_names_the_flag(tmp_path: Path, sim: SimResult) -> None:
 
 # -- storage: what rosbag2 writes besides plain MCAP --------------------------------------
 
-def write_rosbag2(path: Path, recs: list[Record], *, storage: str, compressed: bool) -> Path:
-    """Write the records with rosbags' own rosbag2 Writer (as `ros2 bag record` would)."""
+def write_rosbag2(path: Path, recs: list[Record], *, storage: str = 'mcap',
+                  compressed: bool = False, custom: tuple[str, str] | None = None) -> Path:
+    """Write the records with rosbags' own rosbag2 Writer (as `ros2 bag record` would).
+
+    custom: (definition, RIHS01 hash) of an extra topic /wheel_ticks of a custom type, with
+    three messages of raw bytes.
+    """
     from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 
     plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
@@ -327,7 +332,30 @@ def write_rosbag2(path: Path, recs: list[Record], *, storage: str, compressed: b
                  for topic, msgtype in dict.fromkeys((r.topic, r.msgtype) for r in recs)}
         for r in sorted(recs, key=lambda r: r.log_ns):
             writer.write(conns[r.topic], r.log_ns, bytes(TS.serialize_cdr(r.msg, r.msgtype)))
+        if custom is not None:
+            ticks = writer.add_connection('/wheel_ticks', 'my_robot_msgs/msg/WheelTicks',
+                                          msgdef=custom[0], rihs01=custom[1])
+            for k in range(3):
+                writer.write(ticks, k * 1_000_000_000, b'\x00\x01\x00\x00' + bytes(8))
     return path
+
+
+@pytest.mark.parametrize('definition, digest', [
+    # A definition whose hash is not the one recorded (the publisher's package version
+    # differed from the recording host's), and one that does not parse.
+    ('int32 left\nint32 right\n', 'RIHS01_' + 'ab' * 32),
+    ('int32 left\nthis is not a field\n', 'RIHS01_' + 'ab' * 32),
+])
+def test_a_topic_of_a_custom_type_the_bag_cannot_describe_does_not_refuse_the_bag(
+        tmp_path: Path, sim: SimResult, clean: dict[str, Any], definition: str,
+        digest: str) -> None:
+    bag = write_rosbag2(tmp_path / 'bag', records(sim), custom=(definition, digest))
+    data = inspected(bag)
+    assert data['tracking']['samples'] == clean['tracking']['samples']
+    assert data['tracking']['iae'] == pytest.approx(clean['tracking']['iae'], rel=1e-12)
+    (note,) = [w for w in data['warnings'] if 'message definitions' in w]
+    assert note.endswith('read with the standard ROS 2 Jazzy types; not read: '
+                         '/wheel_ticks (my_robot_msgs/msg/WheelTicks)')
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])

@@ -189,19 +189,69 @@ def load_run(bag: str | Path, gains: Gains, *, names: TopicNames | None = None) 
     path = Path(bag)
     if not path.exists():
         raise BagReadError(f'{path}: no such bag')
+    notes: list[str] = []
+    reader: Any
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
         reader.open()
     except (ReaderError, Exception) as exc:  # rosbags raises several types for bad files
-        hint = ''
-        if path.is_dir() and any(path.glob('*.mcap')) and not (path / 'metadata.yaml').exists():
-            hint = ' (no metadata.yaml: if the recorder was killed, run `unicycle-tracking ' \
-                   'bag repair` first)'
-        raise BagReadError(f'{path}: cannot read the bag: {exc}{hint}') from None
+        # AnyReader builds its types from every definition in the bag: one topic of a type
+        # it cannot build (a custom message whose definition does not parse, or whose hash
+        # does not match it) refuses the whole bag. The topics read here are standard types.
+        reader = _StandardTypesReader.open_or_none(path)
+        if reader is None:
+            hint = ''
+            if path.is_dir() and any(path.glob('*.mcap')) \
+                    and not (path / 'metadata.yaml').exists():
+                hint = ' (no metadata.yaml: if the recorder was killed, run ' \
+                       '`unicycle-tracking bag repair` first)'
+            raise BagReadError(f'{path}: cannot read the bag: {exc}{hint}') from None
+        error = ' '.join(str(exc).split()) or type(exc).__name__
+        others = sorted(f'{c.topic} ({c.msgtype})' for c in reader.connections
+                        if c.msgtype not in reader.typestore.fielddefs)
+        notes.append(f'the message definitions in the bag could not all be used ({error}): '
+                     'read with the standard ROS 2 Jazzy types'
+                     + (f'; not read: {", ".join(others)}' if others else ''))
     try:
-        return _read(reader, gains, names, path)
+        run = _read(reader, gains, names, path)
     finally:
         reader.close()
+    run.warnings[:0] = notes
+    return run
+
+
+class _StandardTypesReader:
+    """A rosbag2 bag read with the standard ROS 2 Jazzy types, not the bag's definitions.
+
+    The interface of AnyReader that _read uses: connections, messages(), deserialize().
+    """
+
+    def __init__(self, reader: Any, typestore: Any) -> None:
+        self._reader = reader
+        self.typestore = typestore
+        self.connections = list(reader.connections)
+
+    @classmethod
+    def open_or_none(cls, path: Path) -> _StandardTypesReader | None:
+        """Return the bag opened, or None if it does not open this way either."""
+        from rosbags.rosbag2 import Reader
+        from rosbags.typesys import Stores, get_typestore
+
+        try:
+            reader = Reader(path)
+            reader.open()
+        except Exception:  # noqa: BLE001 - the caller reports AnyReader's error
+            return None
+        return cls(reader, get_typestore(Stores.ROS2_JAZZY))
+
+    def messages(self) -> Any:
+        return self._reader.messages()
+
+    def deserialize(self, raw: bytes, msgtype: str) -> Any:
+        return self.typestore.deserialize_cdr(raw, msgtype)
+
+    def close(self) -> None:
+        self._reader.close()
 
 
 # The message types inspect reads on its four topics (a cmd_vel may be stamped or not).
