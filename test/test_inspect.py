@@ -292,6 +292,10 @@ def test_topic_stats_by_hand() -> None:
     assert stats.count == 5 and stats.gaps == 1
     assert stats.rate_hz == pytest.approx(4 / 0.06)
     assert stats.max_gap_s == pytest.approx(0.03)
+    # Each message twice (received together): the zero intervals do not make the median.
+    doubled = TopicStats.from_receipts(None, [t for t in (0, 10, 20, 50, 60)
+                                              for t in (t * ms, t * ms)])
+    assert doubled.count == 10 and doubled.gaps == 1
     assert TopicStats.from_receipts(None, [5]) == TopicStats(None, 1, None, None, 0)
     two = TopicStats.from_receipts(None, [0, 40 * ms])
     assert (two.rate_hz, two.max_gap_s, two.gaps) == (pytest.approx(25.0), pytest.approx(0.04),

@@ -858,7 +858,9 @@ def format_table(data: dict[str, Any]) -> str:
     width = max([20, *(len(topic) + 2 for topic in h['topics'])])
     type_width = max([36, *(len(t['type'] or '-') + 2 for t in h['topics'].values())])
     lines += ['', 'loop health (receipt times of the recorder'
-              + (', sim time)' if data['mode'] == 'lockstep' else ')'),
+              + (', on the sim clock, which it receives in bursts: a gap here is the '
+                 "recorder's, missed steps are counted below)" if data['mode'] == 'lockstep'
+                 else ')'),
               f"  {'topic':<{width}}{'type':<{type_width}}{'count':>7}{'rate Hz':>9}"
               f"{'max gap s':>11}{'gaps':>6}"]
     for topic, t in h['topics'].items():

@@ -57,7 +57,7 @@ class TopicStats:
 
     rate_hz is (count - 1) over the span of receipts and max_gap_s the longest interval
     (None below two messages); gaps counts the intervals longer than GAP_FACTOR times the
-    topic's median interval (0 below three messages).
+    median of the topic's non-zero intervals (0 below three messages).
     """
 
     type: str | None
@@ -73,10 +73,10 @@ class TopicStats:
         intervals = np.diff(arr) * 1e-9
         span = float(arr[-1] - arr[0]) * 1e-9 if len(arr) > 1 else 0.0
         gaps = 0
-        if intervals.size >= 2:
-            median = float(np.median(intervals))
-            if median > 0.0:
-                gaps = int(np.count_nonzero(intervals > GAP_FACTOR * median))
+        positive = intervals[intervals > 0.0]  # messages received together count once
+        if intervals.size >= 2 and positive.size:
+            median = float(np.median(positive))
+            gaps = int(np.count_nonzero(intervals > GAP_FACTOR * median))
         return cls(msgtype, int(len(arr)),
                    float((len(arr) - 1) / span) if span > 0.0 else None,
                    float(intervals.max()) if intervals.size else None, gaps)
@@ -205,6 +205,9 @@ def load_run(bag: str | Path, gains: Gains, *, names: TopicNames | None = None) 
                     and not (path / 'metadata.yaml').exists():
                 hint = ' (no metadata.yaml: if the recorder was killed, run ' \
                        '`unicycle-tracking bag repair` first)'
+            elif 'files are missing' in str(exc):
+                hint = ' (metadata.yaml names other files than the folder has: ' \
+                       '`unicycle-tracking bag repair` rewrites it)'
             raise BagReadError(f'{path}: cannot read the bag: {exc}{hint}') from None
         error = ' '.join(str(exc).split()) or type(exc).__name__
         others = sorted(f'{c.topic} ({c.msgtype})' for c in reader.connections
