@@ -166,7 +166,7 @@ BAD_FILES = {
     'k_mu-negative': (GOOD.replace('k_mu: 3.3', 'k_mu: -3.3'), ['gains.k_mu', '-3.3']),
     'sin-lengths': (TERMS, ['profile.v_r.sin_amplitude', 'equal lengths', '2, 1']),
     'node-conflict': (GOOD + 'tracking_controller:\n  ros__parameters:\n    duration: 5.0\n'
-                      'recorder:\n  ros__parameters:\n    duration: 6.0\n',
+                      'reference_generator:\n  ros__parameters:\n    duration: 6.0\n',
                       ['duration is 10.0 in /** but 5.0 in tracking_controller']),
     'stray-profile-key': (GOOD.replace('omega: 1.0', 'omega: 1.0\n      period: 30.0'),
                           ['profile.period does not apply to profile.type constant_twist']),
@@ -221,8 +221,35 @@ def test_unknown_scenario_name() -> None:
 
 def test_same_value_in_two_node_sections_is_fine(tmp_path: Path) -> None:
     text = GOOD + ('tracking_controller:\n  ros__parameters:\n    duration: 10.0\n'
-                   'recorder:\n  ros__parameters:\n    duration: 10.0\n')
+                   'reference_generator:\n  ros__parameters:\n    duration: 10.0\n')
     assert load_scenario(write(tmp_path, text)).duration == 10.0
+
+
+@pytest.mark.parametrize('section, key, message', [
+    # A node reads its section and /** only: gains under the plant would change nothing in
+    # `run` while simulate, which merges the sections, used them.
+    ('kinematic_plant', 'gains: {k_e: 2.0}', 'kinematic_plant: gains.k_e is not a parameter '
+     'of kinematic_plant, which would ignore it; reference_generator and tracking_controller '
+     'read it: put it under /** or their sections'),
+    ('tracking_controller', 'start: {x: -1.0}', 'tracking_controller: start.x is not a '
+     'parameter of tracking_controller, which would ignore it; kinematic_plant and '
+     'diff_drive_base read it: put it under /** or their sections'),
+    ('recorder', 'duration: 10.0', 'recorder: duration is not a parameter of recorder'),
+])
+def test_a_key_in_the_section_of_a_node_that_does_not_read_it_is_refused(
+        tmp_path: Path, section: str, key: str, message: str) -> None:
+    text = GOOD + f'{section}:\n  ros__parameters:\n    {key}\n'
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(write(tmp_path, text))
+    assert message in str(info.value)
+
+
+def test_a_nodes_own_keys_in_its_section_load(tmp_path: Path) -> None:
+    base = GOOD.split('    start:')[0]  # no start and no gains in /**
+    text = base + ('tracking_controller:\n  ros__parameters:\n    gains: {k_e: 0.7}\n'
+                   'kinematic_plant:\n  ros__parameters:\n    start: {x: -1.0}\n')
+    scenario = load_scenario(write(tmp_path, text))
+    assert scenario.gains.k_e == 0.7 and scenario.start.x == -1.0
 
 
 # ---------------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ from .controller import CommandLimits
 from .diffdrive import DiffDriveConfig, OdomSchedule
 from .ending import EndConfig
 from .errors import ConfigError
+from .laws import LAWS
 from .scenario import PARAMETERS, check_value
 from .simulator import StartPose
 
@@ -33,6 +34,7 @@ __all__ = [
     'PlantConfig',
     'RECORDER_TOPICS',
     'RecorderConfig',
+    'node_parameters',
     'ReferenceConfig',
     'param',
 ]
@@ -312,3 +314,27 @@ class RecorderConfig:
     def record_all(self) -> bool:
         """Whether every topic is recorded."""
         return self.topics == (ALL_TOPICS,)
+
+
+def node_parameters() -> dict[str, frozenset[str]]:
+    """Return the schema parameters each node declares: what its section of a file can hold.
+
+    A node reads its own section and /** only, and ignores keys it does not declare; so a key
+    in another node's section (gains under kinematic_plant) would change nothing in a run,
+    while the offline tools, which merge the sections, would use it. The loader refuses it
+    (core.scenario.load_parameter_file). test_config checks this table against the nodes'
+    own PARAMETERS.
+    """
+    profile = ('scenario', 'dt', 'duration',
+               *(name for name in PARAMETERS if name.startswith('profile.')))
+    gains = (f'gains.{gain}' for spec in LAWS.values() for gain in spec.gain_names)
+    envelope = ('envelope.from_profile', 'envelope.v_r_min', 'envelope.v_r_max',
+                'envelope.omega_r_max')
+    return {
+        'reference_generator': frozenset((*profile, *ReferenceConfig.parameter_names())),
+        'kinematic_plant': frozenset(PlantConfig.parameter_names()),
+        'tracking_controller': frozenset((*profile, 'law', *gains, *envelope,
+                                          *ControllerConfig.parameter_names())),
+        'diff_drive_base': frozenset(BaseConfig.parameter_names()),
+        'recorder': frozenset(('topics', 'extra_topics', 'bag_path', 'flush_interval')),
+    }

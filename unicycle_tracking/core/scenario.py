@@ -503,8 +503,25 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
             if spec is None:
                 raise ScenarioError(f'{where}: unknown key {name!r}' + _suggest(name))
             flat[name] = check_value(spec, value, where)
+            if key != '/**':
+                _check_reader(key, name, where)
         sections[key] = flat
     return sections
+
+
+def _check_reader(node: str, name: str, where: str) -> None:
+    """Refuse a key in the section of a node that does not read it (it would be ignored)."""
+    from .config import node_parameters
+
+    readers = node_parameters()
+    if name in readers[node]:
+        return
+    others = [n for n, names in readers.items() if name in names]
+    raise ScenarioError(
+        f'{where}: {name} is not a parameter of {node}, which would ignore it; '
+        + (f'{" and ".join(others)} read{"s" if len(others) == 1 else ""} it: put it under /** '
+           f'or {"their sections" if len(others) > 1 else "its section"}' if others
+           else 'no node reads it: put it under /** (the offline tools read it there)'))
 
 
 def _suggest(name: str) -> str:
