@@ -700,14 +700,14 @@ def scenario_from_params(
     try:
         gains = Gains(g('gains.k_e'), g('gains.k_mu'))
         start = StartPose(g('start.x'), g('start.y'), g('start.theta'))
+        # Past its last row a file has no reference (the generator would fail there), with
+        # or without the envelope taken from it.
+        if isinstance(profile, TrajectoryFile) and duration > profile.t_end + 1e-9:
+            raise ScenarioError(
+                f'{source}: duration ({duration} s) is longer than the trajectory file '
+                f'({profile.t_end:g} s)')
         if g('envelope.from_profile'):
-            horizon = duration
-            if isinstance(profile, TrajectoryFile):
-                if duration > profile.t_end + 1e-9:
-                    raise ScenarioError(
-                        f'{source}: duration ({duration} s) is longer than the trajectory file '
-                        f'({profile.t_end:g} s)')
-            envelope = profile.envelope(horizon)
+            envelope = profile.envelope(duration)
         else:
             envelope = Envelope(g('envelope.v_r_min'), g('envelope.v_r_max'),
                                 g('envelope.omega_r_max'))

@@ -104,6 +104,13 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
     log_dir = (bag_path.parent / f'{name}.logs') if bag_path else None
     realtime = options.realtime or options.plant == 'none'
     common = ['--params-file', str(options.scenario_path.resolve())]
+    trajectory = scenario.params.get('profile.path')
+    if scenario.params.get('profile.type') == 'file' and trajectory \
+            and not Path(trajectory).is_absolute():
+        # A node resolves a relative path against its working directory; the scenario means
+        # its own folder (as the offline tools read it): hand the nodes that file.
+        common += _param('profile.path',
+                         str((options.scenario_path.parent / trajectory).resolve()))
     for key, value in options.overrides.items():
         common += _param(key, value)
     common += _param('mode', 'realtime' if realtime else 'lockstep')
