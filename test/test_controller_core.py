@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from unicycle_tracking.core.controller import CommandLimits, TrackingCore, quaternion_yaw
+from unicycle_tracking.core.controller import (
+    LIMIT_INTERVALS, LIMIT_PERIOD_DEFAULT, CommandLimits, TrackingCore, quaternion_yaw)
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.kinematics import integrate_arc, wrap_angle
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
@@ -377,6 +378,44 @@ def test_core_applies_the_accel_limit_between_successive_commands() -> None:
         previous = step.v
     assert core.status().values['saturated_time'] == '0.030'
     assert 'command limited (accel)' in core.status().message
+
+
+def _command_at(core: TrackingCore, stamp: int) -> float:
+    """Command the robot 3 m behind a reference at 1.6 m/s (law: v = D = 3.1) at stamp."""
+    feed_reference(core, stamp, ReferenceSample(stamp * 1e-9, 0.0, 0.0, 0.0, 1.6, 0.0, 0.0,
+                                                0.0))
+    core.accept_odometry(stamp, -3.0, 0.0, yaw_quaternion(0.0))
+    step = core.compute()
+    assert step is not None and step.law.v == pytest.approx(1.6 + 0.5 * 3.0)
+    return step.v
+
+
+def test_the_rate_limits_act_over_one_control_period_not_over_a_pause() -> None:
+    """After a pause the robot still holds its last command: no jump (a robot at rest)."""
+    accel_max = 1.0
+    core = make_core(exact_alignment=True, limits=CommandLimits(accel_max=accel_max))
+    # Activation: zero sent at t0; the reference comes 0.7 s later (the manual wiring).
+    core.note_stop(0)
+    t = 700_000_000
+    v = _command_at(core, t)
+    assert v == pytest.approx(accel_max * LIMIT_PERIOD_DEFAULT)  # not 0.7 m/s at once
+    for _ in range(6):  # 50 Hz commands: 20 mm/s more each
+        t += 20_000_000
+        previous, v = v, _command_at(core, t)
+        assert v - previous == pytest.approx(accel_max * 0.02)
+    # The trajectory ends: zero; a new one 4.2 s later starts from rest again.
+    core.note_stop(t + 10_000_000)
+    t += 4_200_000_000
+    v = _command_at(core, t)
+    assert v == pytest.approx(accel_max * 0.02)
+    # The control rate drops to 10 Hz: within LIMIT_INTERVALS commands the period follows.
+    steps = []
+    for _ in range(LIMIT_INTERVALS):
+        t += 100_000_000
+        previous, v = v, _command_at(core, t)
+        steps.append(v - previous)
+    assert steps[-1] == pytest.approx(accel_max * 0.1)
+    assert steps[0] == pytest.approx(accel_max * 0.02)  # one slow interval is not the period
 
 
 def test_core_clamps_v_max_and_names_it() -> None:

@@ -23,7 +23,7 @@ Past the end of the trajectory the controller stops or holds the final pose (cor
 
 from __future__ import annotations
 
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 import math
 from math import isfinite
@@ -42,6 +42,10 @@ from .profiles import Envelope, ReferenceSample
 __all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'quaternion_yaw']
 
 QUATERNION_TOLERANCE = 1e-3
+# The rate limits act over one control period: the median of the last LIMIT_INTERVALS
+# intervals between commands, LIMIT_PERIOD_DEFAULT (s) before the first (TrackingCore._limit).
+LIMIT_INTERVALS = 5
+LIMIT_PERIOD_DEFAULT = 0.02
 
 
 def quaternion_yaw(qx: float, qy: float, qz: float, qw: float) -> float | None:
@@ -147,6 +151,8 @@ class TrackingCore:
         self.odom: tuple[int, float, float, float] | None = None
         self._odom_raw: tuple[float, ...] | None = None  # the accepted pose as received
         self.last_step: ControlStep | None = None
+        # The latest intervals between commands (s): the control period of the rate limits.
+        self._intervals: deque[float] = deque(maxlen=LIMIT_INTERVALS)
         # The last command sent, (stamp_ns, v, omega): the base of the rate limits.
         self.sent: tuple[int, float, float] | None = None
         self._last_odom_used: int | None = None
@@ -413,17 +419,32 @@ class TrackingCore:
         return self._step(ControlStep(command_stamp, v, omega, out, saturated), odom_stamp)
 
     def _limit(self, v: float, omega: float, command_stamp: int) -> tuple[float, float, str]:
+        """Apply the limits; the rate limits over at most one control period (see below).
+
+        The change a command may make is accel_max (alpha_max) times the time since the last
+        command, but at most one control period: the median of the last LIMIT_INTERVALS
+        intervals between commands (LIMIT_PERIOD_DEFAULT before there are any). After a
+        pause in commanding (waiting for the reference after activation, a new trajectory
+        after the end, a stall) the robot has held its last command, zero, all along: the
+        pause is no time in which it could have accelerated.
+        """
         previous = None
         dt = 0.0
         if self.sent is not None:
             previous = (self.sent[1], self.sent[2])
-            dt = (command_stamp - self.sent[0]) * 1e-9
+            intervals = self._intervals
+            period = sorted(intervals)[len(intervals) // 2] if intervals \
+                else LIMIT_PERIOD_DEFAULT
+            dt = min((command_stamp - self.sent[0]) * 1e-9, period)
         v, omega, saturated = self.limits.apply(v, omega, previous, dt)
         if saturated and previous is not None:
             self.saturated_time += max(0.0, dt)
         return v, omega, saturated
 
     def _step(self, step: ControlStep, odom_stamp: int | None) -> ControlStep:
+        last = self.last_step
+        if last is not None and step.stamp_ns > last.stamp_ns:
+            self._intervals.append((step.stamp_ns - last.stamp_ns) * 1e-9)
         self.last_step = step
         self.sent = (step.stamp_ns, step.v, step.omega)
         if odom_stamp is not None:
