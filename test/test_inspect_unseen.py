@@ -407,3 +407,53 @@ def test_a_finished_mcap_without_statistics_is_not_called_unfinished(
         summary = make_reader(stream).get_summary()
     assert summary is not None and summary.statistics is None
     assert inspected(bag)['tracking']['samples'] == clean['tracking']['samples']
+
+
+# -- an anchored run (anchor_to_robot: the controller moves the reference onto the robot) --
+
+def _diagnostics(ns: int, values: dict[str, str]) -> Record:
+    status = T['diagnostic_msgs/msg/DiagnosticStatus'](
+        level=0, name='tracking_controller: bound monitor', message='OK',
+        hardware_id='unicycle_tracking',
+        values=[T['diagnostic_msgs/msg/KeyValue'](key=k, value=v) for k, v in values.items()])
+    return Record('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', ns,
+                  T['diagnostic_msgs/msg/DiagnosticArray'](header=_header(ns), status=[status]))
+
+
+def test_an_anchored_run_is_measured_against_the_reference_the_controller_tracked(
+        tmp_path: Path, sim: SimResult, clean: dict[str, Any]) -> None:
+    """The robot far from the origin: the bag's /reference is the unanchored one."""
+    from unicycle_tracking.core.controller import TrackingCore, anchored_pose
+    from unicycle_tracking.core.profiles import Envelope
+
+    # The controller's own anchor: the first reference sample onto the robot's pose.
+    core = TrackingCore(load_scenario(SCENARIO).gains, Envelope(1.0, 2.0, 1.0))
+    core.request_anchor()
+    robot = (100.0, -50.0, 3.0)
+    half = robot[2] / 2.0
+    assert core.accept_odometry(0, robot[0], robot[1], (0.0, 0.0, math.sin(half),
+                                                        math.cos(half))) == ''
+    x_r, y_r, theta_r = sim.x_r[0], sim.y_r[0], sim.theta_r[0]
+    assert core.accept_reference_pose(0, x_r, y_r, (0.0, 0.0, math.sin(theta_r / 2),
+                                                    math.cos(theta_r / 2)), 1.0, 0.0) == ''
+    values = core.status().values
+    assert core.anchor is not None and values['anchor_stamp'] == '0'
+    assert values['anchor_until'] == '-1'
+
+    def moved(r: Record) -> Record:  # the robot as it drove: the run, under the anchor
+        if r.topic == '/odom':
+            p = r.msg.pose.pose
+            theta = 2.0 * math.atan2(p.orientation.z, p.orientation.w)
+            x, y, th = anchored_pose(core.anchor, p.position.x, p.position.y, theta)
+            r.msg.pose.pose = _pose(x, y, th)
+        return r
+
+    recs = [moved(r) for r in records(sim)]
+    unanchored = inspected(write(tmp_path / 'plain', recs))
+    assert unanchored['tracking']['max_e'] > 100.0  # what inspect said before
+    recs.append(_diagnostics(500_000_000, values))
+    data = inspected(write(tmp_path / 'anchored', recs))
+    for key in ('samples', 'max_e', 'iae', 'settle_5cm', 'settle_1cm', 'max_mu', 'min_D'):
+        assert data['tracking'][key] == pytest.approx(clean['tracking'][key], abs=1e-6), key
+    assert any('anchored to the robot (1 anchor on /diagnostics)' in w
+               for w in data['warnings'])

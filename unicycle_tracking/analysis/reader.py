@@ -21,7 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..core.alignment import ReferenceBuffer
-from ..core.controller import quaternion_yaw
+from ..core.controller import anchored_pose, quaternion_yaw
 from ..core.errors import CoreError
 from ..core.law import Gains, cascade_law, tracking_error
 from ..core.profiles import ReferenceSample
@@ -335,6 +335,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     diag: dict[str, int] = {}
     saturated = 0.0
     node_warnings: dict[str, str] = {}
+    anchors: dict[int, Anchor] = {}
     needed = {names.odom, names.reference, names.reference_accel, names.cmd_vel}
     for conn, log_ns, raw in reader.messages():
         topic = conn.topic
@@ -415,9 +416,15 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                     elif kv.key == 'saturated_time':
                         with contextlib.suppress(ValueError):
                             saturated = max(saturated, float(kv.value))
-                if not status.name.endswith('bound monitor') and _level(status.level) >= 1:
+                if status.name.endswith('bound monitor'):
+                    anchor = _anchor_of({kv.key: kv.value for kv in status.values})
+                    if anchor is not None:
+                        anchors[anchor[0]] = anchor
+                elif _level(status.level) >= 1:
                     node_warnings[status.name] = status.message
     _check_usable(path, names, odom, odom_all_stamps, refs, ref_all_stamps, skips)
+    if anchors:
+        refs = _anchored(refs, anchors)
     odom.sort()
     buffer = ReferenceBuffer(capacity=len(refs) + 2)  # MAX_EXTRAPOLATION, as the controller
     ref_stamps = sorted(refs)
@@ -468,6 +475,11 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
             'are both stamped on the same clock?)')
     warnings = [skips.warning(key, n) for key, n in skips.counts.items()
                 if not key.endswith(': non-finite pose')]  # inspect reports those itself
+    if anchors:
+        warnings.append(f'the reference was anchored to the robot ({len(anchors)} '
+                        f'anchor{"s" if len(anchors) > 1 else ""} on {DIAGNOSTICS_TOPIC}): the '
+                        'errors are against the anchored reference, as the controller tracked '
+                        f'it; {names.reference} in the bag is the unanchored one')
     if unstamped_cmd:
         warnings.append(f'{names.cmd_vel} is an unstamped Twist: each command is matched by '
                         'its receipt after the latest odometry')
@@ -487,6 +499,37 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                    controller=_controller_report(state_dropped, diag),
                    node_warnings=node_warnings, warnings=warnings, saturated_time=saturated,
                    end=end_of_run(odom, last_ref, cmds), skipped=dict(skips.counts))
+
+
+# (anchor_stamp, until or None, (turn, x0, y0, robot_x, robot_y)): see TrackingCore.status.
+Anchor = tuple[int, int | None, tuple[float, float, float, float, float]]
+
+
+def _anchor_of(values: dict[str, str]) -> Anchor | None:
+    """Return the anchor a controller status reports, or None (none, or malformed)."""
+    try:
+        turn, x0, y0, robot_x, robot_y = (float(v) for v in values['anchor'].split())
+        stamp, until = int(values['anchor_stamp']), int(values['anchor_until'])
+    except (KeyError, ValueError):
+        return None
+    if not _finite(turn, x0, y0, robot_x, robot_y):
+        return None
+    return stamp, None if until < 0 else until, (turn, x0, y0, robot_x, robot_y)
+
+
+def _anchored(refs: dict[int, list[float]], anchors: dict[int, Anchor]
+              ) -> dict[int, list[float]]:
+    """Map each reference sample as the controller did: by the newest anchor before it."""
+    starts = sorted(anchors)
+    out = {}
+    for stamp, (x, y, theta, v, w) in refs.items():
+        i = bisect.bisect_right(starts, stamp) - 1
+        if i >= 0:
+            _, until, anchor = anchors[starts[i]]
+            if until is None or stamp < until:
+                x, y, theta = anchored_pose(anchor, x, y, theta)
+        out[stamp] = [x, y, theta, v, w]
+    return out
 
 
 def _check_usable(path: Path, names: TopicNames, odom: list[Any], odom_stamps: list[int],

@@ -39,7 +39,7 @@ from .laws import LawGains, evaluate_law
 from .monitor import OK, WARN, BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
 
-__all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'quaternion_yaw']
+__all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'anchored_pose', 'quaternion_yaw']
 
 QUATERNION_TOLERANCE = 1e-3
 # The rate limits act over one control period: the median of the last LIMIT_INTERVALS
@@ -56,6 +56,19 @@ def quaternion_yaw(qx: float, qy: float, qz: float, qw: float) -> float | None:
     # w^2 + x^2 - y^2 - z^2 equals 1 - 2 (y^2 + z^2) for a unit quaternion, and keeps the
     # yaw exact for the slightly non-unit ones that the tolerance accepts (atan2 is scale-free).
     return math.atan2(2.0 * (qw * qz + qx * qy), qw * qw + qx * qx - qy * qy - qz * qz)
+
+
+def anchored_pose(anchor: tuple[float, float, float, float, float], x: float, y: float,
+                  theta: float) -> tuple[float, float, float]:
+    """Return a reference pose moved by an anchor (turn, x0, y0, robot_x, robot_y).
+
+    The rigid motion of the plane that takes (x0, y0) onto the robot's (robot_x, robot_y)
+    and turns headings by `turn` (TrackingCore.request_anchor).
+    """
+    turn, x0, y0, robot_x, robot_y = anchor
+    c, s = math.cos(turn), math.sin(turn)
+    return (robot_x + c * (x - x0) - s * (y - y0), robot_y + s * (x - x0) + c * (y - y0),
+            theta + turn)
 
 
 @dataclass(frozen=True)
@@ -223,10 +236,7 @@ class TrackingCore:
         if self.anchor is None or (self._anchor_until is not None
                                    and stamp_ns >= self._anchor_until):
             return x, y, theta
-        turn, x0, y0, robot_x, robot_y = self.anchor
-        c, s = math.cos(turn), math.sin(turn)
-        return (robot_x + c * (x - x0) - s * (y - y0), robot_y + s * (x - x0) + c * (y - y0),
-                theta + turn)
+        return anchored_pose(self.anchor, x, y, theta)
 
     def set_gains(self, gains: LawGains) -> None:
         """Switch to new gains of the same law; the bounds are recomputed."""
@@ -551,6 +561,14 @@ class TrackingCore:
             -1 if self._last_ref_stamp is None else self._last_ref_stamp)
         status.values['command_stamp'] = str(self.last_step.stamp_ns if self.last_step else -1)
         status.values['phase'] = self.phase
+        if self.anchor is not None and self._anchor_stamp is not None:
+            # The rigid motion the reference is tracked under (request_anchor), so that a
+            # recorded run can be measured against what the controller tracked: from the
+            # sample stamped anchor_stamp on, until anchor_until (-1: no end).
+            status.values['anchor'] = ' '.join(repr(float(v)) for v in self.anchor)
+            status.values['anchor_stamp'] = str(self._anchor_stamp)
+            status.values['anchor_until'] = str(
+                -1 if self._anchor_until is None else self._anchor_until)
         if self.phase == Phase.TRACK:
             return status
         return self._end_status(status)
