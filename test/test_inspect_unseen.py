@@ -457,3 +457,78 @@ def test_an_anchored_run_is_measured_against_the_reference_the_controller_tracke
         assert data['tracking'][key] == pytest.approx(clean['tracking'][key], abs=1e-6), key
     assert any('anchored to the robot (1 anchor on /diagnostics)' in w
                for w in data['warnings'])
+
+
+# -- what the controller reported, and commands that did not drive the robot --------------
+
+def test_the_controllers_odometry_drops_and_errors_are_warnings(tmp_path: Path, sim: SimResult
+                                                                ) -> None:
+    """A base whose clock is 0.3 s ahead: the controller dropped odometry and stopped."""
+    recs = records(sim) + [
+        _diagnostics(3_000_000_000, {'dropped': '659', 'dropped_odom:future': '659'}),
+        _diagnostics_error(4_000_000_000, 'odometry stale: none fresh for 0.27 s > '
+                                          'odom_timeout = 0.25 s; commanding zero'),
+        _diagnostics_error(5_000_000_000, 'odometry stale: none fresh for 1.27 s > '
+                                          'odom_timeout = 0.25 s; commanding zero')]
+    warnings = inspected(write(tmp_path / 'bag', recs))['warnings']
+    assert 'the controller dropped 659 /odom messages: stamped more than odom_timeout ahead ' \
+           "of the controller's clock (check the clocks: chrony)" in warnings
+    # One warning per kind of error, the first: not one per diagnostics message.
+    assert [w for w in warnings if 'ERROR' in w] == [
+        'the controller reported ERROR at t = 4.00 s: odometry stale: none fresh for 0.27 s '
+        '> odom_timeout = 0.25 s; commanding zero']
+
+
+def _diagnostics_error(ns: int, message: str) -> Record:
+    record = _diagnostics(ns, {})
+    status = record.msg.status[0]
+    status.level, status.message = 2, message
+    return record
+
+
+def _zero_commands(r: Record) -> Record:
+    if r.topic == '/cmd_vel':
+        r.msg.twist.linear.x = r.msg.twist.angular.z = 0.0
+    return r
+
+
+def test_commands_that_never_drove_the_robot_are_said(tmp_path: Path, sim: SimResult) -> None:
+    zeros = [_zero_commands(r) for r in records(sim)]
+    assert 'every command on /cmd_vel was zero: the robot was not driven (was its odometry ' \
+           'dropped, or stale? see above)' in inspected(write(tmp_path / 'zero', zeros))[
+               'warnings']
+
+    def parked(r: Record) -> Record:  # a base that ignores its commands
+        if r.topic == '/odom':
+            r.msg.pose.pose = _pose(sim.x[0], sim.y[0], sim.theta[0])
+        return r
+
+    data = inspected(write(tmp_path / 'parked', [parked(r) for r in records(sim)]))
+    (warning,) = [w for w in data['warnings'] if 'the robot moved' in w]
+    commanded = float(np.sum(np.abs(sim.v[:-1]) * np.diff(sim.t)))
+    assert warning == f'the robot moved 0.000 m while commanded {commanded:.3f} m: does the ' \
+                      'base receive /cmd_vel (its type, its remap)?'
+    clean = inspected(write(tmp_path / 'clean', records(sim)))['warnings']
+    assert not any('the robot moved' in w or 'every command' in w for w in clean)
+
+
+def test_a_run_stopped_before_the_reference_ended_is_not_a_missing_stop(
+        tmp_path: Path, sim: SimResult) -> None:
+    """Ctrl-C at 8 s: the last command is the controller's exit zero; the rest went on."""
+    stop = 8_000_000_000
+    recs = [r for r in records(sim) if not (r.topic == '/cmd_vel' and r.log_ns > stop)]
+    last = max(i for i, r in enumerate(recs) if r.topic == '/cmd_vel')
+    recs[last] = _zero_commands(recs[last])
+    end = step_time_ns(len(sim.t) - 1, 0.01)
+    recs += [Record('/odom', 'nav_msgs/msg/Odometry', ns, _odometry(
+        ns, sim.x[-1], sim.y[-1], sim.theta[-1], 0.0, 0.0))
+        for ns in range(end + DT_NS, end + 50 * DT_NS, DT_NS)]
+    data = inspected(write(tmp_path / 'bag', recs))
+    assert data['end']['odom_after_end'] == 49
+    assert not any('no zero command after the reference ended' in w for w in data['warnings'])
+    assert data['end']['stopped_before_end_t'] == pytest.approx(7.99, abs=1e-9)
+    # Without the zero, the same bag is a robot that was not stopped.
+    recs[last] = records(sim)[last]
+    assert recs[last].topic == '/cmd_vel'
+    data = inspected(write(tmp_path / 'driving', recs))
+    assert any('no zero command after the reference ended' in w for w in data['warnings'])

@@ -55,8 +55,9 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
 - end: {reference_end_t: the last reference sample, stop_t: the first zero command stamped
   after it (null: none), stop_delay_s: stop_t - reference_end_t, driving_after_end:
   non-zero commands stamped after the first odometry past the end, moved_after_end_m:
-  odometry path length after the end, odom_after_end: odometry samples after it}; times on
-  the tracking's t axis
+  odometry path length after the end, odom_after_end: odometry samples after it,
+  stopped_before_end_t: the controller's last command, a zero stamped before the end (the
+  run was stopped first; null otherwise)}; times on the tracking's t axis
 - warnings: [str]
 - outputs: {csv, plots: {name: path}} (only when written)
 """
@@ -82,7 +83,7 @@ from ..core.law import Gains
 from ..core.metrics import TrackingMetrics, tracking_metrics
 from ..core.profiles import Envelope
 from ..core.scenario import Scenario, load_scenario, resolve_scenario_path
-from ..core.simulator import step_count
+from ..core.simulator import SimResult, step_count
 
 __all__ = [
     'DEFAULT_Q1_FACTOR',
@@ -503,7 +504,8 @@ class Inspection:
                 'stop_delay_s': None if end.stop_ns is None
                 else (end.stop_ns - end.reference_end_ns) * 1e-9,
                 'driving_after_end': end.driving, 'moved_after_end_m': end.moved,
-                'odom_after_end': end.odom_after}
+                'odom_after_end': end.odom_after,
+                'stopped_before_end_t': t(end.stopped_before_end_ns)}
 
     # -- outputs ---------------------------------------------------------------------------
 
@@ -754,9 +756,14 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     for name, message in run.node_warnings.items():
         warnings.append(f'{name}: {message}')
     end = run.end
-    if end is not None and end.odom_after and end.stop_ns is None:
+    if end is not None and end.odom_after and end.stop_ns is None \
+            and end.stopped_before_end_ns is None:
         warnings.append(f'no zero command after the reference ended; the robot moved '
                         f'{end.moved:.3f} m after it (odometry)')
+    warnings.extend(_controller_warnings(run, names))
+    cmd_stats = run.topics.get(names.cmd_vel)
+    if cmd_stats is not None and cmd_stats.count:
+        warnings.extend(_motion_warnings(r, names))
     if run.odom_non_finite:
         warnings.append(f'{run.odom_non_finite} odometry poses were not finite and were '
                         'skipped')
@@ -768,6 +775,48 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     return Inspection(bag=bag if bag.is_dir() else bag.parent, inspected=target,
                       source=source, names=names, run=run, metrics=metrics, health=health,
                       bounds=bounds, warnings=warnings)
+
+
+# What the controller dropped, by reason, and what it means for a robot owner.
+DROP_HINTS = {
+    'stale': "stamped more than odom_timeout behind the controller's clock (check the clocks: "
+             'chrony, or odom_timeout)',
+    'future': "stamped more than odom_timeout ahead of the controller's clock (check the "
+              'clocks: chrony)',
+    'quaternion': 'an orientation that is not a unit quaternion',
+    'non_finite': 'NaN or Inf',
+    'duplicate': 'a stamp that did not advance',
+    'out_of_order': 'a stamp older than the last accepted one',
+}
+
+
+def _controller_warnings(run: RunData, names: TopicNames) -> list[str]:
+    """Say what the controller dropped and when it stopped the robot, from its reports."""
+    out = []
+    for key, n in run.controller.dropped_by_reason.items():
+        topic, _, reason = key.partition(':')
+        if n and topic == 'odom':
+            out.append(f'the controller dropped {n} {names.odom} messages: '
+                       f'{DROP_HINTS.get(reason, reason)}')
+    for stamp, message in run.controller_errors:
+        out.append(f'the controller reported ERROR at t = {(stamp - run.t0_ns) * 1e-9:.2f} s: '
+                   f'{message}')
+    return out
+
+
+def _motion_warnings(r: SimResult, names: TopicNames) -> list[str]:
+    """Say when the commands did not drive the robot: all zero, or the robot did not move."""
+    if len(r.t) < 2:
+        return []
+    commanded = float(np.sum(np.abs(r.v[:-1]) * np.diff(r.t)))  # distance commanded (m)
+    moved = float(np.sum(np.hypot(np.diff(r.x), np.diff(r.y))))
+    if not np.any(r.v) and not np.any(r.omega):
+        return [f'every command on {names.cmd_vel} was zero: the robot was not driven '
+                '(was its odometry dropped, or stale? see above)']
+    if commanded > 0.5 and moved < 0.05 * commanded:
+        return [f'the robot moved {moved:.3f} m while commanded {commanded:.3f} m: does the '
+                f'base receive {names.cmd_vel} (its type, its remap)?']
+    return []
 
 
 # ---------------------------------------------------------------------------------------
@@ -787,6 +836,9 @@ def _when(value: float | None) -> str:
 
 def _end_line(end: dict[str, Any]) -> str:
     line = f"end       the reference ended at t = {end['reference_end_t']:.2f} s"
+    if end.get('stopped_before_end_t') is not None:
+        line += (f"; the run was stopped before: the last command, zero, at "
+                 f"t = {end['stopped_before_end_t']:.3f} s")
     if not end['odom_after_end']:
         return line + ' (no odometry after it)'
     if end['stop_t'] is not None:

@@ -125,6 +125,9 @@ class RunData:
     # Messages skipped on the needed topics, by '<topic>: <reason>' (non-finite, undecodable,
     # not a unit quaternion, ...): each is a warning of inspect.
     skipped: dict[str, int] = field(default_factory=dict)
+    # The first ERROR of each kind the controller's bound monitor reported on /diagnostics
+    # (stamp ns, message): stale odometry (the robot stopped), D <= 0.
+    controller_errors: list[tuple[int, str]] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -142,6 +145,9 @@ class EndOfRun:
     driving: int
     moved: float
     odom_after: int
+    # The run was stopped before the reference ended: the controller's last command, a zero
+    # (its exit's), stamped before the end, and no command after it (None otherwise).
+    stopped_before_end_ns: int | None = None
 
 
 def end_of_run(odom: list[tuple[int, float, float, float, int]], reference_end_ns: int,
@@ -168,7 +174,10 @@ def end_of_run(odom: list[tuple[int, float, float, float, int]], reference_end_n
         else:
             previous = (stamp, x, y)
     moved = sum(math.dist(a, b) for a, b in zip(points, points[1:]))
-    return EndOfRun(reference_end_ns, stop, driving, moved, count)
+    stopped_before = None
+    if not after and cmds and cmds[-1][1] == 0.0 and cmds[-1][2] == 0.0:
+        stopped_before = cmds[-1][0]
+    return EndOfRun(reference_end_ns, stop, driving, moved, count, stopped_before)
 
 
 def _stamp(msg: Any) -> int:
@@ -336,6 +345,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     saturated = 0.0
     node_warnings: dict[str, str] = {}
     anchors: dict[int, Anchor] = {}
+    controller_errors: dict[str, tuple[int, str]] = {}  # the first of each kind, by stamp
     needed = {names.odom, names.reference, names.reference_accel, names.cmd_vel}
     for conn, log_ns, raw in reader.messages():
         topic = conn.topic
@@ -420,6 +430,9 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                     anchor = _anchor_of({kv.key: kv.value for kv in status.values})
                     if anchor is not None:
                         anchors[anchor[0]] = anchor
+                    if _level(status.level) >= 2:  # ERROR: stale odometry, D <= 0, ...
+                        kind = status.message.split(':', 1)[0]
+                        controller_errors.setdefault(kind, (_stamp(msg), status.message))
                 elif _level(status.level) >= 1:
                     node_warnings[status.name] = status.message
     _check_usable(path, names, odom, odom_all_stamps, refs, ref_all_stamps, skips)
@@ -498,7 +511,8 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                    odom_non_finite=odom_non_finite,
                    controller=_controller_report(state_dropped, diag),
                    node_warnings=node_warnings, warnings=warnings, saturated_time=saturated,
-                   end=end_of_run(odom, last_ref, cmds), skipped=dict(skips.counts))
+                   end=end_of_run(odom, last_ref, cmds), skipped=dict(skips.counts),
+                   controller_errors=sorted(controller_errors.values()))
 
 
 # (anchor_stamp, until or None, (turn, x0, y0, robot_x, robot_y)): see TrackingCore.status.

@@ -236,7 +236,7 @@ class TrackingController(TickingNode, LifecycleNode):
                 self._resend(stamp_ns)  # the plant re-sent a step: its answer was late or lost
             return
         if reason:
-            self._warn_future('odom', reason, stamp_ns)
+            self._warn_dropped_odometry(reason, stamp_ns)
             self._report_if_changed()
             return
         self.odom_received = time.monotonic()
@@ -296,6 +296,23 @@ class TrackingController(TickingNode, LifecycleNode):
     def _now(self) -> int | None:
         """Return the node clock for the stamp checks: realtime only (lockstep stamps are time)."""
         return None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
+
+    def _warn_dropped_odometry(self, reason: str, stamp_ns: int) -> None:
+        """Say why odometry is dropped (throttled): counts alone leave a robot owner guessing."""
+        if reason == 'future':
+            self._warn_future('odom', reason, stamp_ns)
+            return
+        if reason == 'stale':
+            behind = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
+            why = (f'stamped {behind:.3f} s behind the node clock (> odom_timeout = '
+                   f'{self.odom_timeout:g} s): check the clocks (chrony) or odom_timeout')
+        else:
+            why = {'non_finite': 'NaN or Inf in the pose',
+                   'quaternion': 'the orientation is not a unit quaternion',
+                   'duplicate': 'the stamp did not advance (unset or frozen stamps?)',
+                   'out_of_order': 'stamped before the last accepted odometry'}.get(reason,
+                                                                                   reason)
+        self.get_logger().warning(f'odom dropped: {why}', throttle_duration_sec=1.0)
 
     def _warn_future(self, topic: str, reason: str, stamp_ns: int) -> None:
         if reason == 'future':

@@ -196,7 +196,7 @@ def _execute(plan: RunPlan, log_dir: Path, out: IO[str]) -> int:
             # controller and the recorder.
             if 'kinematic_plant' in by_name:
                 children.start(by_name['kinematic_plant'])
-            watcher.wait_odometry(names, check)
+            watcher.wait_odometry(names, check, out)
             watcher.activate_controller(check)
         else:
             # Lockstep: the plant owns time and steps once the controller is active.

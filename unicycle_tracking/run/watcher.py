@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import sys
 import time
 from typing import IO, Any, Callable, Iterator, Mapping
@@ -27,6 +28,8 @@ from .plan import RunError, RunPlan
 __all__ = ['GraphWatcher']
 
 READY_TIMEOUT = 60.0
+# Realtime: after this long (s) without odometry, run says what it waits for and why.
+ODOM_WAIT_REPORT = 3.0
 # Lockstep watchdog: sim time stalled for this many lockstep_retry periods, and at least
 # STALL_MIN seconds. A loaded machine can pause a healthy run for a second or two, and a
 # process stopped for more than about 1 s has its Fast DDS shared-memory port declared dead
@@ -235,7 +238,45 @@ class GraphWatcher:
             self.spin(0.05)
         return future.result()
 
-    def wait_odometry(self, names: list[str], check: Callable[[], None]) -> None:
+    def odometry_problem(self) -> str:
+        """Say why the controller has no odometry yet, if the graph or its counts tell.
+
+        Best-effort publishers (the controller's reliable subscription never matches them),
+        no publisher at all, or odometry the controller received and dropped (its
+        /diagnostics count each reason: stale stamps, a quaternion off 1, ...).
+        """
+        topic = self.plan.odom_topic
+        publishers = self.node.get_publishers_info_by_topic(topic)
+        if not publishers:
+            return f'no node publishes {topic} (the topic name or remap, or the domain?)'
+        best_effort = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in publishers
+                             if i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT)
+        if best_effort and len(best_effort) == len(publishers):
+            return (f'{topic} is published best effort ({", ".join(best_effort)}); the '
+                    'controller subscribes reliable and never hears it: relay it with '
+                    'tools/odom_relay.py (README, "On a real robot")')
+        controller = self._controller_status()
+        if controller is None:
+            return ''
+        values = controller[1]
+        dropped = {key[len('dropped_odom:'):]: _int(value) for key, value in values.items()
+                   if key.startswith('dropped_odom:') and _int(value) > 0}
+        if not dropped:
+            return ''
+        hints = {'stale': "stamped more than odom_timeout behind this host's clock: check "
+                          'the clocks (chrony) or odom_timeout',
+                 'future': "stamped more than odom_timeout ahead of this host's clock: "
+                           'check the clocks (chrony)',
+                 'quaternion': 'an orientation that is not a unit quaternion',
+                 'non_finite': 'NaN or Inf in the pose',
+                 'duplicate': 'the stamp does not advance (unset or frozen stamps?)',
+                 'out_of_order': 'stamps that go back'}
+        reasons = '; '.join(f'{n} {hints.get(reason, reason)}'
+                            for reason, n in sorted(dropped.items()))
+        return f'the controller receives {topic} but drops it: {reasons}'
+
+    def wait_odometry(self, names: list[str], check: Callable[[], None],
+                      out: IO[str] | None = None) -> None:
         """Realtime: wait until odometry flows and the controller and the recorder hear it.
 
         Then the reference, which starts when the controller is active, has odometry from
@@ -253,7 +294,9 @@ class GraphWatcher:
         status_sub = self.node.create_subscription(
             DiagnosticArray, '/recorder/status', self._on_diagnostics,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        deadline = time.monotonic() + READY_TIMEOUT
+        started = time.monotonic()
+        deadline = started + READY_TIMEOUT
+        said = ''
         try:
             while True:
                 check()
@@ -267,9 +310,22 @@ class GraphWatcher:
                     missing.append(f'the recorder to record {topic}')
                 if not missing:
                     return
-                if time.monotonic() > deadline:
+                now = time.monotonic()
+                if now > deadline:
+                    problem = self.odometry_problem()
                     raise RunError(f'no odometry start-up within {READY_TIMEOUT:g} s: waited '
-                                   f'for {", ".join(missing)}')
+                                   f'for {", ".join(missing)}'
+                                   + (f'; {problem}' if problem else ''))
+                if out is not None and now - started > ODOM_WAIT_REPORT:
+                    # Say what is awaited, and why if the graph or the counts tell, once
+                    # per change: the wait can last READY_TIMEOUT.
+                    problem = self.odometry_problem()
+                    line = f'waiting for {", ".join(missing)}' \
+                        + (f': {problem}' if problem else '')
+                    kind = re.sub(r'\d+', '', line)  # not again for a count that grew
+                    if kind != said:
+                        print(line, file=out, flush=True)
+                        said = kind
                 self.spin(0.05)
         finally:
             self.node.destroy_subscription(odom_sub)
