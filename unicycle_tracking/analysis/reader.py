@@ -16,6 +16,7 @@ import contextlib
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
+import re
 from typing import Any, Sequence
 
 import numpy as np
@@ -431,7 +432,8 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                     if anchor is not None:
                         anchors[anchor[0]] = anchor
                     if _level(status.level) >= 2:  # ERROR: stale odometry, D <= 0, ...
-                        kind = status.message.split(':', 1)[0]
+                        # One per kind: the message without its numbers.
+                        kind = re.sub(r'[-+]?\d[\d.e+-]*', '#', status.message)
                         controller_errors.setdefault(kind, (_stamp(msg), status.message))
                 elif _level(status.level) >= 1:
                     node_warnings[status.name] = status.message

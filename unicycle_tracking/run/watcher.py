@@ -122,6 +122,7 @@ class GraphWatcher:
             DiagnosticArray, '/diagnostics',
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.cmd_publishers: list[str] = []
+        self.cmd_mismatch: list[tuple[str, str]] = []
         self.cmd_checked = 0.0
 
     def _on_clock(self, msg: object) -> None:
@@ -342,14 +343,32 @@ class GraphWatcher:
         return -1
 
     def check_cmd_vel(self, out: IO[str]) -> None:
-        """Warn (once per change) when cmd_vel has more than the controller as publisher."""
+        """Warn (once per change) when cmd_vel has more than the controller as publisher.
+
+        And when a subscriber takes another type than the controller publishes (a base that
+        expects a Twist, the controller publishing TwistStamped): DDS never connects the
+        two, so that base gets no command at all.
+        """
         topic = self.plan.cmd_vel_topic
-        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                       for i in self.node.get_publishers_info_by_topic(topic))
+        infos = self.node.get_publishers_info_by_topic(topic)
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos)
         if len(names) > 1 and names != self.cmd_publishers:
             print(f'warning: {len(names)} publishers on {topic}: {", ".join(names)} (only '
                   'the controller should command the robot)', file=out, flush=True)
         self.cmd_publishers = names
+        ours = {i.topic_type for i in infos if i.node_name == 'tracking_controller'}
+        if len(ours) == 1:
+            (published,) = ours
+            other = sorted({(i.topic_type, f'{i.node_namespace.rstrip("/")}/{i.node_name}')
+                            for i in self.node.get_subscriptions_info_by_topic(topic)
+                            if i.topic_type != published})
+            if other and other != self.cmd_mismatch:
+                flag = 'twist' if published.endswith('/TwistStamped') else 'twist_stamped'
+                print(f'warning: {topic}: ' + ', '.join(f'{n} subscribes {t}' for t, n in other)
+                      + f', but the controller publishes {published}: they never connect, so '
+                      f'{"that node gets" if len(other) == 1 else "those get"} no command '
+                      f'(run with --cmd-vel-type {flag})', file=out, flush=True)
+            self.cmd_mismatch = other
         if self.diag_pub is not None:
             from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
