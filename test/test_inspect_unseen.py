@@ -527,6 +527,12 @@ def test_a_run_stopped_before_the_reference_ended_is_not_a_missing_stop(
     assert data['end']['odom_after_end'] == 49
     assert not any('no zero command after the reference ended' in w for w in data['warnings'])
     assert data['end']['stopped_before_end_t'] == pytest.approx(7.99, abs=1e-9)
+    # A run that went to its end: the exit zero is stamped like the last step, not before.
+    whole = records(sim)
+    last_cmd = max(i for i, r in enumerate(whole) if r.topic == '/cmd_vel')
+    whole.append(_zero_commands(records(sim)[last_cmd])._replace(
+        log_ns=whole[last_cmd].log_ns + 1))
+    assert inspected(write(tmp_path / 'whole', whole))['end']['stopped_before_end_t'] is None
     # Without the zero, the same bag is a robot that was not stopped.
     recs[last] = records(sim)[last]
     assert recs[last].topic == '/cmd_vel'

@@ -62,7 +62,12 @@ def warned(bag: dict[str, list[tuple[int, object]]]) -> list[str]:
 def test_a_second_cmd_vel_publisher_is_a_warning(
         run_factory: object,  # noqa: F811 (the fixture imported above)
         tmp_path: Path, realtime: bool) -> None:
-    args = ['straight_test1', '--duration', '3'] + (['--realtime'] if realtime else [])
+    # Lockstep runs 3 s of sim time in about 1 s of wall time: too short for the plant's
+    # participant to discover the intruder on a loaded host (seen once: the run's watcher
+    # saw it, the plant did not). 12 s takes about 4 s.
+    duration = 3.0 if realtime else 12.0
+    args = ['straight_test1', '--duration', f'{duration:g}'] + \
+        (['--realtime'] if realtime else [])
     run = run_factory(*args)  # type: ignore[operator]
     assert intrude(run, realtime) == 0, run.output()
     text = run.output()
@@ -74,7 +79,7 @@ def test_a_second_cmd_vel_publisher_is_a_warning(
     assert f'kinematic_plant: cmd_vel: {expected}' in warned(bag)
     if not realtime:
         # The intruder's stamp-0 commands (v = 5 m/s) never reached the plant.
-        sc = load_scenario('straight_test1', duration=3.0)
+        sc = load_scenario('straight_test1', duration=duration)
         pure = simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt,
                                 duration=sc.duration)
         by_stamp = {stamp_ns(m.header.stamp): m for _, m in bag['/odom']}

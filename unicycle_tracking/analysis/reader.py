@@ -176,7 +176,8 @@ def end_of_run(odom: list[tuple[int, float, float, float, int]], reference_end_n
             previous = (stamp, x, y)
     moved = sum(math.dist(a, b) for a, b in zip(points, points[1:]))
     stopped_before = None
-    if not after and cmds and cmds[-1][1] == 0.0 and cmds[-1][2] == 0.0:
+    if not after and cmds and cmds[-1][1] == 0.0 and cmds[-1][2] == 0.0 \
+            and cmds[-1][0] < reference_end_ns:  # at the end: the last step's exit zero
         stopped_before = cmds[-1][0]
     return EndOfRun(reference_end_ns, stop, driving, moved, count, stopped_before)
 
