@@ -39,12 +39,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if out.is_dir():
         raise UserError(f'{out}: is a folder; give the CSV file to write')
     gains = scenario.law_gains  # the scenario's law (cascade unless `law:` says otherwise)
+    from .core.comparison import scenario_limits
+
+    limits = scenario_limits(scenario)  # as the controller applies them (and compare)
     if args.continuous:
+        if limits.active:
+            print(f'{scenario.name}: note: the limits.* of the scenario are not applied in '
+                  '--continuous (the sampled loop and the stack apply them)')
         result = simulate_continuous(scenario.profile, gains, scenario.start,
                                      duration=scenario.duration, sample_dt=scenario.dt)
     else:
         result = simulate_sampled(scenario.profile, gains, scenario.start,
-                                  dt=scenario.dt, duration=scenario.duration)
+                                  dt=scenario.dt, duration=scenario.duration, limits=limits)
     from .analysis.report import metrics_lines
 
     try:

@@ -138,8 +138,12 @@ def step_time_ns(k: int, dt: float) -> int:
 
 
 def step_count(duration: float, dt: float) -> int:
-    """Return the number of zero-order-hold steps of length dt in duration (rounded)."""
-    return int(round(duration / dt))
+    """Return the number of whole steps of length dt in duration.
+
+    Rounded down (with a margin for the rounding of duration / dt itself): a run never goes
+    past its duration, which for a trajectory file is its end.
+    """
+    return int(math.floor(duration / dt + 1e-9))
 
 
 def control(profile: Profile, gains: LawGains, t: float, x: float, y: float, theta: float
