@@ -443,3 +443,46 @@ def test_envelope_of_spiral_is_its_endpoints() -> None:
     assert envelope.v_r_min == pytest.approx(5.0 / 20.0, abs=1e-12)
     assert envelope.v_r_max == pytest.approx(1.0, abs=1e-12)
     assert envelope.omega_r_max == pytest.approx(1.2 + 1.0 / 5.0, abs=1e-12)
+
+
+# -- uneven samples: an interpolation that runs backwards between rows ------------------
+
+def _file(t: list[float], x: list[float], **options: float) -> TrajectoryFile:
+    return TrajectoryFile(t, x, [0.0] * len(t), [0.0] * len(t), source='f.csv', **options)
+
+
+def test_a_spline_that_runs_backwards_between_rows_is_refused() -> None:
+    """Rows where x always increases, with a slow 5 cm step between 1 m ones.
+
+    The quintic spline overshoots and turns back between the rows at 1 and 2 s: theta_r
+    would flip by pi there, and the law answer with a huge turn rate.
+    """
+    x = [0, 1, 1.05, 2.05, 4.05, 5.05, 6.05, 8.05, 9.05, 10.05, 12.05, 13.05, 13.35]
+    t = [float(k) for k in range(len(x))]
+    with pytest.raises(ProfileError, match=r'f.csv: the interpolated path runs backwards '
+                                           r'between the rows at t = 1 and 2 s'):
+        _file(t, x)
+    # Evenly sampled, the same kind of motion is accepted, and moves forwards throughout.
+    even = _file(t, [1.0 * k for k in range(len(x))])
+    dense = np.linspace(0.0, even.t_end, 5000)
+    assert np.all(even.twist(dense)[0] > 0.0)
+    assert np.all(np.abs([even.sample(float(s)).theta for s in dense[::50]]) < 1e-9)
+
+
+def test_a_stop_between_rows_is_named_as_a_stop() -> None:
+    t = [0.1 * k for k in range(30)]
+    x = [min(s, 1.0) if s < 1.5 else s - 0.5 for s in t]  # held at 1.0 from 1.0 to 1.5 s
+    with pytest.raises(ProfileError, match=r'the trajectory stops between the rows at '
+                                           r't = 1 and 1.1 s \(the same position twice\)'):
+        _file(t, x)
+
+
+def test_only_the_part_in_use_is_checked() -> None:
+    """A recording that ends at rest: accepted when the scenario's duration stops before."""
+    t = [0.1 * k for k in range(101)]
+    x = [s if s <= 8.0 else 8.0 + (s - 8.0) - (s - 8.0) ** 2 / 4.0 for s in t]  # v: 1 -> 0
+    with pytest.raises(ProfileError, match='v_r must be > 0'):
+        _file(t, x)
+    profile = _file(t, x, check_until=7.0)
+    assert profile.sample(7.0).v == pytest.approx(1.0, abs=1e-6)
+    assert profile.t_end == pytest.approx(10.0)

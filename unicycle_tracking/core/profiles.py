@@ -753,7 +753,13 @@ class TrajectoryFile(Profile):
         omega: Sequence[float] | None = None,
         source: str = 'trajectory',
         heading_tolerance: float = 0.2,
+        check_until: float | None = None,
     ) -> None:
+        """Interpolate the samples; check them over [0, check_until] (default: all of them).
+
+        check_until is the time the trajectory is used for (a scenario's duration, from
+        the first stamp): a recording that ends at rest after it is accepted.
+        """
         from scipy.interpolate import make_interp_spline
 
         self.source = source
@@ -786,16 +792,23 @@ class TrajectoryFile(Profile):
         self._px = make_interp_spline(tt, data['x'], k=5)
         self._py = make_interp_spline(tt, data['y'], k=5)
         self._x0 = float(data['x'][0])
-        self._check(tt, data, heading_tolerance)
+        until = self.t_end if check_until is None else min(float(check_until), self.t_end)
+        self._check(tt, data, heading_tolerance, until)
 
-    def _check(self, tt: np.ndarray, data: dict[str, np.ndarray], tolerance: float) -> None:
-        dense = np.linspace(0.0, self.t_end, max(1000, 20 * len(tt)))
+    def _check(self, tt: np.ndarray, data: dict[str, np.ndarray], tolerance: float,
+               until: float) -> None:
+        used = int(np.searchsorted(tt, until, side='right'))  # the rows up to `until`
+        # 20 points per interval (at most 2e6: a file of 1e6 rows), for the speed and for
+        # the direction of motion between rows.
+        dense = np.linspace(0.0, until, min(2_000_000, max(1000, 20 * used)))
         v, _ = self.twist(dense)
         if v.min() <= 1e-6:
             i = int(np.argmin(v))
             raise ProfileError(
                 f'{self.source}: the interpolated speed reaches {v[i]:.3g} m/s at '
                 f't = {dense[i] + self.t0:.3f} s; v_r must be > 0 (Assumption 1)')
+        self._check_forwards(tt, data, dense)
+        tt, data = tt[:used], {key: values[:used] for key, values in data.items()}
         heading = np.arctan2(self._py(tt, 1), self._px(tt, 1))
         gap = np.abs((data['theta'] - heading + np.pi) % (2 * np.pi) - np.pi)
         i = int(np.argmax(gap))
@@ -815,8 +828,36 @@ class TrajectoryFile(Profile):
                     f'{self.source}: {column} at t = {data["t"][i]:g} is '
                     f'{data[column][i]:g} {unit} but the path {verb} at {model[i]:.4g} {unit}')
 
+    def _check_forwards(self, tt: np.ndarray, data: dict[str, np.ndarray],
+                        dense: np.ndarray) -> None:
+        """Refuse an interpolation that runs backwards between two rows.
+
+        Uneven samples (a slow stretch, a stop) make the quintic spline overshoot: between
+        two rows it can turn back, where its heading flips by pi while the reference's
+        omega_r stays small, and the law answers with a huge turn rate. The direction of
+        motion must stay within 90 degrees of the chord from one row to the next.
+        """
+        i = np.clip(np.searchsorted(tt, dense, side='right') - 1, 0, len(tt) - 2)
+        chord_x = data['x'][i + 1] - data['x'][i]
+        chord_y = data['y'][i + 1] - data['y'][i]
+        forwards = self._px(dense, 1) * chord_x + self._py(dense, 1) * chord_y
+        bad = np.flatnonzero(forwards <= 0.0)
+        if not bad.size:
+            return
+        j, k = int(bad[0]), int(i[bad[0]])
+        rows = (f'between the rows at t = {data["t"][k]:g} and {data["t"][k + 1]:g} s')
+        if chord_x[j] == 0.0 and chord_y[j] == 0.0:
+            raise ProfileError(
+                f'{self.source}: the trajectory stops {rows} (the same position twice); '
+                'v_r must be > 0 (Assumption 1): split the trajectory at the stop')
+        raise ProfileError(
+            f'{self.source}: the interpolated path runs backwards {rows} (at '
+            f't = {dense[j] + self.t0:.3f} s): the samples are too uneven for the spline '
+            '(a slow stretch or a stop between fast ones); resample them evenly in time, or '
+            'split the trajectory at a stop')
+
     @classmethod
-    def from_csv(cls, path: str) -> TrajectoryFile:
+    def from_csv(cls, path: str, *, check_until: float | None = None) -> TrajectoryFile:
         """Read a CSV file with a header naming t, x, y, theta and optionally v, omega."""
         columns = read_csv_columns(path, ProfileError, what='trajectory file')
         header = list(columns)
@@ -830,7 +871,8 @@ class TrajectoryFile(Profile):
             raise ProfileError(f'{path}: unknown column(s) {", ".join(unknown)}')
         return cls(
             columns['t'], columns['x'], columns['y'], columns['theta'],
-            v=columns.get('v'), omega=columns.get('omega'), source=path)
+            v=columns.get('v'), omega=columns.get('omega'), source=path,
+            check_until=check_until)
 
     def _check_time(self, t: float) -> None:
         if not 0.0 <= t <= self.t_end + 1e-9:

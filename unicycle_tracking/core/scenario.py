@@ -680,7 +680,7 @@ def profile_from_params(
         path = Path(text)
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
-        return TrajectoryFile.from_csv(str(path))
+        return TrajectoryFile.from_csv(str(path), check_until=g('duration'))
     except ScenarioError:
         raise
     except CoreError as exc:
