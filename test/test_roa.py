@@ -257,6 +257,11 @@ def test_roa_of_a_baseline_law(capsys: pytest.CaptureFixture[str]) -> None:
     (['--workers', '0'], 'error: --workers must be >= 1, got 0'),
     (['--seed', '-1'], 'error: --seed must be >= 0, got -1'),
     (['--horizon', '0'], 'error: --horizon must be finite and at least dt = 0.01 s'),
+    # Too short for the smallest ray (k_e = 0.5: ln(0.126 / 0.01) + 2 over k_e = 9.1 s).
+    (['--horizon', '8', '--grid', '4,4,2', '--inside', '0', '--quiet'],
+     'error: the horizon (8 s) is too short for the rays: from the smallest radius, 0.126 m, '
+     'a run needs about 9.1 s at k_e = 0.5 to converge below 0.01 m; give --horizon 10 or '
+     'more'),
     (['--law', 'pid'], None),
 ])
 def test_roa_bad_input(args: list[str], message: str | None,
@@ -271,3 +276,31 @@ def test_roa_bad_input(args: list[str], message: str | None,
     assert main(['roa', 'straight_test1', *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith(message) and err.count('\n') == 1
+
+
+def test_reachable_radius_does_not_overflow_on_long_horizons() -> None:
+    from unicycle_tracking.core.roa import reachable_radius
+
+    assert reachable_radius(10.0, 0.5, 0.01) == pytest.approx(0.01 * math.exp(3.0))
+    assert math.isfinite(reachable_radius(1500.0, 0.5, 0.01))  # k_e T = 750: exp overflowed
+    assert reachable_radius(1e6, 0.5, 0.01) == reachable_radius(1500.0, 0.5, 0.01)
+
+
+def test_roa_of_a_trajectory_file_stays_within_the_file(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    """The default horizon (the far corner's) is longer than a 10 s file: capped at its end."""
+    from unicycle_tracking.cli import main
+
+    (tmp_path / 'line.csv').write_text('t,x,y,theta\n' + ''.join(
+        f'{0.5 * k:g},{0.5 * k:g},0,0\n' for k in range(21)))
+    path = tmp_path / 'line.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    dt: 0.01\n    duration: 10.0\n'
+                    '    profile: {type: file, path: line.csv}\n')
+    assert main(['roa', str(path), '--grid', '4,4,2', '--inside', '10', '--quiet',
+                 '--workers', '1', '--json']) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data['duration'] == pytest.approx(10.0)
+    assert main(['roa', str(path), '--grid', '4,4,2', '--horizon', '20']) == 2
+    assert capsys.readouterr().err == ('error: --horizon 20 s is longer than the trajectory '
+                                       'file (10 s)\n')

@@ -100,6 +100,12 @@ def run_roa(scenario: Scenario, gains: LawGains, *, shape: tuple[int, int, int] 
     grid = default_grid(bounds, scale=scale, shape=shape)
     horizon = duration if duration is not None else default_duration(
         scenario.duration, grid, scenario.gains.k_e, THRESHOLD)
+    end = getattr(scenario.profile, 't_end', None)  # a trajectory file ends
+    if end is not None and horizon > end + 1e-9:
+        if duration is not None:
+            raise RoaError(f'--horizon {duration:g} s is longer than the trajectory file '
+                           f'({end:g} s)')
+        horizon = end  # the far corner may then not converge in time: the rays say so
     t0 = time.perf_counter()
     reference = BatchReference.sample(scenario.profile, dt=scenario.dt, duration=horizon)
     spec = RoaSpec(reference, gains, scenario.gains, bounds, grid, inside=inside, seed=seed,

@@ -479,7 +479,8 @@ def run_sweep(spec: RoaSpec, mapper: Mapper | None = None) -> RoaResult:
 
 def reachable_radius(duration: float, k_e: float, threshold: float) -> float:
     """Invert default_duration: the largest ||e0|| that a horizon `duration` leaves time for."""
-    return threshold * math.exp(max(0.0, k_e * duration - 2.0))
+    # Capped: beyond e^700 the radius is no bound (a horizon of hours), and exp overflows.
+    return threshold * math.exp(min(700.0, max(0.0, k_e * duration - 2.0)))
 
 
 def ray_sweep(spec: RoaSpec, *, directions: int = 8, e_theta0: float = 0.0,
@@ -505,6 +506,13 @@ def ray_sweep(spec: RoaSpec, *, directions: int = 8, e_theta0: float = 0.0,
         horizon = float(spec.reference.t[-1])
         r_max = min(100.0 * max(e0_bounds),
                     reachable_radius(horizon, spec.cascade.k_e, spec.threshold))
+    if r_min > 0.0 and math.isfinite(r_max) and r_max <= r_min:
+        needed = (math.log(r_min / spec.threshold) + 2.0) / spec.cascade.k_e
+        raise ConfigError(
+            f'the horizon ({float(spec.reference.t[-1]):g} s) is too short for the rays: '
+            f'from the smallest radius, {r_min:.3g} m, a run needs about {needed:.1f} s at '
+            f'k_e = {spec.cascade.k_e:g} to converge below {spec.threshold:g} m; give '
+            f'--horizon {5.0 * math.ceil(needed / 5.0):g} or more')
     if not (0.0 < r_min < r_max and math.isfinite(r_max)):
         raise ConfigError(f'ray_sweep needs 0 < r_min < r_max, got {r_min}, {r_max}')
     radii = np.geomspace(r_min, r_max, count)
