@@ -210,3 +210,15 @@ def test_error_in_a_real_process(tmp_path: Path) -> None:
     assert_user_error(done.returncode, done.stderr, "unknown scenario 'nosuch'")
     assert done.returncode == 2
     assert done.stdout == ''
+
+
+def test_bounds_table_says_an_empty_condition(capsys: pytest.CaptureFixture[str]) -> None:
+    """real_base: 2 mu-bound < alpha_max in both readings (a start on the reference too)."""
+    assert main(['bounds', 'real_base']) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if 'e_theta(t0)' in line and '<' in line)
+    assert row.endswith('NO (empty) / NO (empty)')
+    assert 'the bounds' in out and 'guarantee no start for these gains and this envelope, ' \
+        'not even e = 0.' in out
+    # Every number stands apart from its neighbours, however wide.
+    assert re.search(r'\d-\d', row) is None

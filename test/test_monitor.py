@@ -113,6 +113,22 @@ def test_the_41_start_violates_55_as_the_proof_derives_it() -> None:
     assert '(54)' not in status.message
 
 
+def test_an_empty_e_theta_condition_is_said_as_such_even_for_a_start_on_the_reference(
+        ) -> None:
+    # The proof's reading of 4.1: 2 mu-bound - alpha_max = 2 (0.277) - 0.726 < 0: no start
+    # satisfies |e_theta(t0)| < it, not even e = 0, which (54) and (55) admit.
+    m = monitor(q1_factor=2.0)
+    bound = m.bounds.e_theta0_bound
+    assert bound < 0.0
+    m.update(0.0, law(0.0, 0.0, 0.0))
+    status = m.status()
+    assert status.level == WARN
+    assert status.message == ('the bounds guarantee no start for these gains and this '
+                              'envelope: the e_theta(t0) condition is empty (2 mu-bound - '
+                              f'alpha_max = {bound:.3f})')
+    assert m.start is not None and m.start.e0_ok and m.start.mu0_ok
+
+
 def test_start_outside_54_names_54() -> None:
     # e = (1.8, 0), omega_r = 0: N = 0, alpha = 0, mu = e_theta / 2 = 0; only (54) fails.
     m = monitor()

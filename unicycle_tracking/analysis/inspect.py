@@ -905,7 +905,8 @@ def format_table(data: dict[str, Any]) -> str:
             lines.append(
                 f"    {label:<26} (54) < {r['e0_bound']:.3f} {_n(r['e0_ok'])}, "
                 f"(55) < {r['mu0_bound']:.3f} {_n(r['mu0_ok'])}, "
-                f"e_theta < {r['e_theta0_bound']:.3f} {_n(r['e_theta0_ok'])}")
+                + (f"e_theta < {r['e_theta0_bound']:.3f} {_n(r['e_theta0_ok'])}"
+                   if r['e_theta0_bound'] > 0.0 else 'e_theta: empty (no start satisfies it)'))
     # Columns as wide as the longest name (at least 20 and 36), so that none runs into the next.
     width = max([20, *(len(topic) + 2 for topic in h['topics'])])
     type_width = max([36, *(len(t['type'] or '-') + 2 for t in h['topics'].values())])

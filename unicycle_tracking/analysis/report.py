@@ -76,16 +76,24 @@ def bounds_table(data: dict[str, Any]) -> str:
         f"v_r in [{env['v_r_min']:.4g}, {env['v_r_max']:.4g}] m/s, "
         f"|omega_r| <= {env['omega_r_max']:.4g} rad/s",
         '',
-        f"  {'bound':<22}{'proof':>9}{'printed':>10}{'paper':>8}{'start':>8}   start ok "
+        f"  {'bound':<22} {'proof':>8} {'printed':>9} {'paper':>7} {'start':>7}   start ok "
         '(proof / printed)',
     ]
+
+    def verdict(row: dict[str, Any], name: str) -> str:
+        if row[f'{name}_ok']:
+            return 'yes'
+        # |e_theta(t0)| < 2 mu-bound - alpha_max with a bound <= 0: no start satisfies it.
+        return 'NO (empty)' if row['key'] == 'e_theta0' and row[name] <= 0.0 else 'NO'
+
     for row in data['rows']:
         ok = ''
         if 'proof_ok' in row:
-            ok = f"{'yes' if row['proof_ok'] else 'NO'} / {'yes' if row['printed_ok'] else 'NO'}"
+            ok = f"{verdict(row, 'proof')} / {verdict(row, 'printed')}"
+        # One space between columns at least: a long number never runs into the next.
         lines.append(
-            f"  {row['label']:<22}{_num(row['proof']):>9}{_num(row['printed']):>10}"
-            f"{_num(row['paper'], 2):>8}{_num(row['start']):>8}   {ok}")
+            f"  {row['label']:<22} {_num(row['proof']):>8} {_num(row['printed']):>9}"
+            f" {_num(row['paper'], 2):>7} {_num(row['start']):>7}   {ok}")
     lines += [
         '',
         '  proof: q1 = 2 v_r_max as the proof derives it; printed: q1 = v_r_max, the only',
@@ -94,6 +102,12 @@ def bounds_table(data: dict[str, Any]) -> str:
         '  alpha_max = max |atan2(N, D)| over the box |e_x|, |e_y| < e0 bound / sqrt(2),',
         '  as in Sec. 4.',
     ]
+    empty = [name for name in ('proof', 'printed')
+             for row in data['rows'] if row['key'] == 'e_theta0' and row[name] <= 0.0]
+    if empty:
+        lines.append(f"  The e_theta(t0) condition is empty ({' and '.join(empty)}): "
+                     '2 mu-bound < alpha_max, so the bounds')
+        lines.append('  guarantee no start for these gains and this envelope, not even e = 0.')
     if not data['design_condition_k_mu_gt_k_e_over_2']:
         lines.append('  WARNING: k_mu <= k_e / 2 violates the design condition of the paper.')
     return '\n'.join(lines)

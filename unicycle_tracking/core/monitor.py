@@ -117,12 +117,18 @@ class BoundMonitor:
                 failed.append(f'||e(t0)|| = {st.e0_norm:.3f} >= {sb.e0_bound:.3f} (54)')
             if not st.mu0_ok:
                 failed.append(f'|mu(t0)| = {abs(st.mu0):.3f} >= {sb.mu0_bound:.3f} (55)')
-            if not st.e_theta0_ok:
+            empty = not st.e_theta0_ok and sb.e_theta0_bound <= 0.0
+            if not st.e_theta0_ok and not empty:
                 failed.append(f'|e_theta(t0)| = {abs(st.e_theta0):.3f} >= '
                               f'{sb.e_theta0_bound:.3f}')
             if failed:
                 problems.append(
                     (WARN, 'start outside the guaranteed region: ' + ', '.join(failed)))
+            if empty:
+                # 2 mu-bound - alpha_max <= 0: no start satisfies it, not even e = 0.
+                problems.append((WARN, 'the bounds guarantee no start for these gains and '
+                                       'this envelope: the e_theta(t0) condition is empty '
+                                       f'(2 mu-bound - alpha_max = {sb.e_theta0_bound:.3f})'))
         if saturated:
             problems.append((WARN, f'command limited ({saturated}): no exponential guarantee'))
         if dropped:
