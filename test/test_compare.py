@@ -215,3 +215,21 @@ def test_stack_records_one_bag_per_law_and_equals_the_simulator(tmp_path: Path) 
                 assert got == pytest.approx(want, abs=1e-9), (law, key)
             else:
                 assert got == want, (law, key)
+
+
+def test_json_of_a_diverged_run_is_strict_json(capsys: pytest.CaptureFixture[str]) -> None:
+    """A law that diverges gives NaN metrics: null in the JSON, which strict parsers take."""
+    import json
+
+    from unicycle_tracking.cli import main
+
+    assert main(['compare', 'curvilinear', '--laws', 'kanayama', '--gains',
+                 'kanayama:k_x=1e308', '--json']) == 0
+    text = capsys.readouterr().out
+    assert 'NaN' not in text and 'Infinity' not in text and 'null' in text
+
+    def refuse(constant: str) -> None:
+        raise ValueError(constant)
+
+    data = json.loads(text, parse_constant=refuse)
+    assert data  # parsed without NaN or Infinity

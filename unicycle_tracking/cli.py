@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 import sys
 from typing import Callable, Sequence
 
+from .analysis.jsonout import dumps
 from .core.errors import CoreError
 from .core.metrics import tracking_metrics
 from .core.scenario import SHIPPED_SCENARIOS, Scenario, load_scenario
@@ -84,7 +84,7 @@ def cmd_bounds(args: argparse.Namespace) -> int:
     from .analysis.report import bounds_data, bounds_table
 
     data = bounds_data(_scenario(args))
-    print(json.dumps(data, indent=2) if args.json else bounds_table(data))
+    print(dumps(data) if args.json else bounds_table(data))
     return 0
 
 
@@ -165,7 +165,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         inspection.write_csv(args.csv)
     if args.plots:
         inspection.write_plots(args.plots)
-    print(json.dumps(inspection.as_dict(), indent=2) if args.json else inspection.table())
+    print(dumps(inspection.as_dict()) if args.json else inspection.table())
     return 0
 
 
@@ -237,7 +237,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         runs = run_pure(scenario, gains)
         source = 'pure simulator (sampled data)'
     if args.json:
-        print(json.dumps(comparison_data(runs), indent=2))
+        print(dumps(comparison_data(runs)))
     else:
         print(comparison_table(scenario, runs, source))
     if args.plots:
@@ -274,7 +274,7 @@ def cmd_roa(args: argparse.Namespace) -> int:
         path = write_roa_figure(report, args.plots)
         report.data['figure'] = str(path)
         print(f'figure: {path}', file=talk)
-    print(json.dumps(report.data, indent=2) if args.json else report.table())
+    print(dumps(report.data) if args.json else report.table())
     return 0
 
 

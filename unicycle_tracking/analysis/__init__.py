@@ -4,6 +4,7 @@
 - `inspect`: metrics, bounds and loop health of a bag;
 - `plots`: the paper-style figures;
 - `report`: plain-text and JSON summaries;
+- `jsonout`: strict JSON for --json (nan and inf as null);
 - `reproduce`: the paper's four scenarios through the stack, REPORT.md.
 """
 

@@ -74,6 +74,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .jsonout import plain
 from .reader import (
     GAP_FACTOR, BagReadError, ControllerReport, RunData, TopicNames, TopicStats, load_run)
 from ..bag.writer import MCAP_MAGIC
@@ -390,21 +391,6 @@ class LoopHealth:
 # ---------------------------------------------------------------------------------------
 # The inspection.
 
-def _clean(value: Any) -> Any:
-    """Return value as plain JSON data (floats, not numpy; nan/inf as null)."""
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    return value
-
-
 @dataclass
 class Inspection:
     """A recorded run, its metrics and its loop health; `as_dict()` is the JSON."""
@@ -488,7 +474,7 @@ class Inspection:
         }
         if self.outputs:
             data['outputs'] = self.outputs
-        cleaned: dict[str, Any] = _clean(data)
+        cleaned: dict[str, Any] = plain(data)
         return cleaned
 
     def end_data(self) -> dict[str, Any] | None:

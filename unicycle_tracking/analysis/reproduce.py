@@ -28,7 +28,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 import datetime as _dt
 import io
-import json
 import math
 from pathlib import Path
 import time
@@ -43,6 +42,7 @@ from ..core.metrics import decay_rate
 from ..core.paper import PRINTED_BOUNDS
 from ..core.scenario import Scenario, load_scenario, resolve_scenario_path
 from .inspect import Inspection, inspect_bag
+from .jsonout import dumps
 from .report import bounds_data, bounds_table
 
 __all__ = [
@@ -779,7 +779,7 @@ def write_report(out_dir: Path, result: ReproduceResult,
         'beyond_figures': {n: {f: str(p.relative_to(out_dir)) for f, p in figs.items()}
                            for n, figs in result.beyond_figures.items()},
     }
-    (out_dir / 'reproduce.json').write_text(json.dumps(data, indent=2) + '\n',
+    (out_dir / 'reproduce.json').write_text(dumps(data) + '\n',
                                             encoding='utf-8')
     return report
 
