@@ -93,3 +93,11 @@ def test_run_time_predicates() -> None:
     assert d_positive(1e-9) and not d_positive(0.0) and not d_positive(-0.1)
     assert within_s(2.0, 2.12) and not within_s(2.12, 2.12)
     assert not d_positive(math.nan) and not within_s(math.nan, 1.0)
+
+
+def test_gains_out_of_any_range_are_an_error_not_a_traceback() -> None:
+    from unicycle_tracking.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r'the bounds cannot be computed for k_e = 1e\+20, '
+                                          r'k_mu = 3.3 with this envelope'):
+        compute_bounds(Gains(1e20, 3.3), Envelope(1.5, 1.5, 0.5))

@@ -105,7 +105,13 @@ def compute_bounds(gains: Gains, envelope: Envelope, *,
     scale = k_e * s / q1
     rate = q2 / k_mu
     mu0_bound = _fixed_point(scale, rate)
-    delta = math.exp(rate * mu0_bound)
+    try:
+        delta = math.exp(rate * mu0_bound)
+    except OverflowError:
+        raise ConfigError(
+            f'the bounds cannot be computed for k_e = {k_e:g}, k_mu = {k_mu:g} with this '
+            f'envelope: delta = exp({rate:.3g} mu0) overflows (gains far outside any '
+            'practical range)') from None
     e0_bound = s / delta
     alpha_max = _alpha_max(k_e, envelope, e0_bound / math.sqrt(2.0))
     return BoundReport(

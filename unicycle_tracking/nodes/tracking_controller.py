@@ -417,7 +417,12 @@ class TrackingController(TickingNode, LifecycleNode):
             return
         age = time.monotonic() - self.odom_received
         if age > self.odom_timeout:
-            if not self.stale:
+            if not self.stale and self.core.odom is None:
+                # Activated before the base's odometry came (activate right after start-up):
+                # the robot was never commanded, so this is a wait, not a failure to report.
+                self.get_logger().warning(f'no odometry yet {self.odom_timeout:g} s after '
+                                          'activation: commanding zero until it comes')
+            elif not self.stale:
                 self.get_logger().error(f'no fresh odometry for {self.odom_timeout:g} s: '
                                         'stopping the robot')
             self.stale = f'odometry stale: none fresh for {min(age, 1e9):.2f} s > ' \
