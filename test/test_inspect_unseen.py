@@ -538,3 +538,24 @@ def test_a_run_stopped_before_the_reference_ended_is_not_a_missing_stop(
     assert recs[last].topic == '/cmd_vel'
     data = inspected(write(tmp_path / 'driving', recs))
     assert any('no zero command after the reference ended' in w for w in data['warnings'])
+
+
+def test_the_end_is_the_announced_one_when_the_bag_has_the_reference_path(
+        tmp_path: Path, sim: SimResult) -> None:
+    """The controller stops at reference_path's last pose; the last sample came 20 ms before.
+
+    The command answering the odometry just before the end, stamped after the last sample
+    but before the announced end, is not a command 'after the end'.
+    """
+    recs = [r for r in records(sim) if not (r.topic.startswith('/reference')
+                                            and r.log_ns > 11_980_000_000)]
+    end_ns = 12_000_000_000
+    pose = T['geometry_msgs/msg/PoseStamped'](header=_header(end_ns), pose=_pose(0, 0, 0))
+    recs.append(Record('/reference_path', 'nav_msgs/msg/Path', 0, T['nav_msgs/msg/Path'](
+        header=_header(0), poses=[pose])))
+    data = inspected(write(tmp_path / 'bag', recs))
+    assert data['end']['reference_end_t'] == pytest.approx(12.0)
+    assert data['end']['driving_after_end'] == 0
+    without = [r for r in recs if r.topic != '/reference_path']
+    end = inspected(write(tmp_path / 'without', without))['end']
+    assert end['reference_end_t'] == pytest.approx(11.98)  # the last sample

@@ -348,7 +348,12 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     node_warnings: dict[str, str] = {}
     anchors: dict[int, Anchor] = {}
     controller_errors: dict[str, tuple[int, str]] = {}  # the first of each kind, by stamp
+    # The generator's latched nav_msgs/Path: its last pose is the end the controller stops at.
+    path_topic = f'{names.reference}_path'
+    announced_end: tuple[int, int] | None = None  # (receipt, end stamp) of the newest path
     needed = {names.odom, names.reference, names.reference_accel, names.cmd_vel}
+    if types.get(path_topic) == 'nav_msgs/msg/Path':
+        needed.add(path_topic)
     for conn, log_ns, raw in reader.messages():
         topic = conn.topic
         receipts.setdefault(topic, []).append(log_ns)
@@ -413,6 +418,9 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                 skips.add(topic, 'unstamped command before any odometry')
                 continue
             cmds.append((stamp, twist.linear.x, twist.angular.z, log_ns))
+        elif topic == path_topic:
+            if msg.poses and (announced_end is None or log_ns >= announced_end[0]):
+                announced_end = (log_ns, _stamp(msg.poses[-1]))
         elif topic == STATE_TOPIC and conn.msgtype == 'std_msgs/msg/Float64MultiArray':
             fields = state_fields(msg.layout.dim[0].label if msg.layout.dim else '')
             index = fields.index('dropped') if 'dropped' in fields else None
@@ -514,7 +522,8 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                    odom_non_finite=odom_non_finite,
                    controller=_controller_report(state_dropped, diag),
                    node_warnings=node_warnings, warnings=warnings, saturated_time=saturated,
-                   end=end_of_run(odom, last_ref, cmds), skipped=dict(skips.counts),
+                   end=end_of_run(odom, _end_of_reference(last_ref, announced_end), cmds),
+                   skipped=dict(skips.counts),
                    controller_errors=sorted(controller_errors.values()))
 
 
@@ -565,6 +574,18 @@ def _check_usable(path: Path, names: TopicNames, odom: list[Any], odom_stamps: l
             raise BagReadError(
                 f'{path}: {topic} has no usable messages'
                 + (f' ({len(stamps)} received: {", ".join(why)})' if why else ''))
+
+
+def _end_of_reference(last_sample_ns: int, announced: tuple[int, int] | None) -> int:
+    """Return where the trajectory ended, as the controller saw it.
+
+    That is the announced end (the last pose of reference_path, where the controller stops)
+    if it lies within a second after the last sample; else the last sample (a bag without
+    the path, or a run stopped before the end).
+    """
+    if announced is not None and last_sample_ns <= announced[1] <= last_sample_ns + 10 ** 9:
+        return announced[1]
+    return last_sample_ns
 
 
 def _reference_gap_ns(ref_stamps: list[int]) -> int:
