@@ -319,6 +319,25 @@ def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+def _pose_of(msg: Any, topic: str, skips: _Skips, non_finite: str, *also: float
+             ) -> tuple[float, float, float] | None:
+    """Return (x, y, yaw) of an Odometry, or None with the reason counted in skips.
+
+    `also` are values that must be finite too (the reference's twist); `non_finite` names
+    the reason when one is not.
+    """
+    p = msg.pose.pose
+    q = p.orientation
+    if not _finite(p.position.x, p.position.y, q.x, q.y, q.z, q.w, *also):
+        skips.add(topic, non_finite)
+        return None
+    yaw = quaternion_yaw(q.x, q.y, q.z, q.w)
+    if yaw is None:
+        skips.add(topic, 'orientation not a unit quaternion')
+        return None
+    return p.position.x, p.position.y, yaw
+
+
 def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     present = {c.topic: c for c in reader.connections}
     missing = [t for t in (names.odom, names.reference) if t not in present]
@@ -334,7 +353,6 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     odom: list[tuple[int, float, float, float, int]] = []
     odom_stamps: list[int] = []
     odom_all_stamps: list[int] = []
-    odom_non_finite = 0
     refs: dict[int, list[float]] = {}
     ref_all_stamps: list[int] = []
     accels: dict[int, tuple[float, float]] = {}
@@ -365,36 +383,22 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
             skips.add(topic, 'undecodable')
             continue
         if topic == names.odom:
-            p = msg.pose.pose
-            q = p.orientation
             stamp = _stamp(msg)
             odom_all_stamps.append(stamp)
-            if not _finite(p.position.x, p.position.y, q.x, q.y, q.z, q.w):
-                odom_non_finite += 1
-                skips.add(topic, 'non-finite pose')
-                continue
-            yaw = quaternion_yaw(q.x, q.y, q.z, q.w)
-            if yaw is None:
-                skips.add(topic, 'orientation not a unit quaternion')
+            pose = _pose_of(msg, topic, skips, 'non-finite pose')
+            if pose is None:
                 continue
             odom_stamps.append(stamp)
-            odom.append((stamp, p.position.x, p.position.y, yaw, log_ns))
+            odom.append((stamp, *pose, log_ns))
             last_odom = (log_ns, stamp)
         elif topic == names.reference:
-            p = msg.pose.pose
-            q = p.orientation
-            twist = msg.twist.twist
             stamp = _stamp(msg)
             ref_all_stamps.append(stamp)
-            if not _finite(p.position.x, p.position.y, q.x, q.y, q.z, q.w, twist.linear.x,
-                           twist.angular.z):
-                skips.add(topic, 'non-finite sample')
-                continue
-            yaw = quaternion_yaw(q.x, q.y, q.z, q.w)
-            if yaw is None:
-                skips.add(topic, 'orientation not a unit quaternion')
-                continue
-            refs[stamp] = [p.position.x, p.position.y, yaw, twist.linear.x, twist.angular.z]
+            twist = msg.twist.twist
+            pose = _pose_of(msg, topic, skips, 'non-finite sample',
+                            twist.linear.x, twist.angular.z)
+            if pose is not None:
+                refs[stamp] = [*pose, twist.linear.x, twist.angular.z]
         elif topic == names.reference_accel:
             if not _finite(msg.accel.linear.x, msg.accel.angular.z):
                 skips.add(topic, 'non-finite sample')
@@ -446,6 +450,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                         controller_errors.setdefault(kind, (_stamp(msg), status.message))
                 elif _level(status.level) >= 1:
                     node_warnings[status.name] = status.message
+    odom_non_finite = skips.counts.get(f'{names.odom}: non-finite pose', 0)
     _check_usable(path, names, odom, odom_all_stamps, refs, ref_all_stamps, skips)
     if anchors:
         refs = _anchored(refs, anchors)
