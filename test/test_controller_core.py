@@ -418,6 +418,27 @@ def test_the_rate_limits_act_over_one_control_period_not_over_a_pause() -> None:
     assert steps[0] == pytest.approx(accel_max * 0.02)  # one slow interval is not the period
 
 
+def test_the_first_period_is_the_loops_own_and_a_burst_does_not_shorten_it() -> None:
+    accel_max = 1.0
+    # Lockstep at dt = 0.05: the first limited step may change by accel_max * 0.05, as
+    # simulate_sampled allows (not by the 20 ms default).
+    core = make_core(exact_alignment=True, limits=CommandLimits(accel_max=accel_max),
+                     control_period=0.05)
+    core.note_stop(0)
+    v = _command_at(core, 50_000_000)
+    assert v == pytest.approx(accel_max * 0.05)
+    # 50 Hz, then a stall whose queued odometry comes as a burst (0.2 ms apart), then 50 Hz:
+    # the burst's intervals are not the period, so the robot is not held near its command.
+    core = make_core(exact_alignment=True, limits=CommandLimits(accel_max=accel_max))
+    core.note_stop(0)
+    t, v = 0, 0.0
+    for gap in [20_000_000] * 5 + [300_000_000] + [200_000] * 3 + [20_000_000] * 2:
+        t += gap
+        previous, v = v, _command_at(core, t)
+        assert v - previous <= accel_max * gap * 1e-9 + 1e-12  # never beyond the interval
+    assert v - previous == pytest.approx(accel_max * 0.02)
+
+
 def test_core_clamps_v_max_and_names_it() -> None:
     core = make_core(exact_alignment=True, limits=CommandLimits(v_max=1.0, omega_max=0.2))
     feed_reference(core, 0, PROFILE41.sample(0.0))

@@ -559,3 +559,35 @@ def test_the_end_is_the_announced_one_when_the_bag_has_the_reference_path(
     without = [r for r in recs if r.topic != '/reference_path']
     end = inspected(write(tmp_path / 'without', without))['end']
     assert end['reference_end_t'] == pytest.approx(11.98)  # the last sample
+
+
+def test_an_unstamped_twist_answers_the_latest_odometry_even_when_receipts_lag(
+        tmp_path: Path, sim: SimResult, clean: dict[str, Any]) -> None:
+    """A lockstep recorder on the sim clock logs odometry k at t(k-1) and its command at t(k).
+
+    Adding the receipt gap to the odometry's stamp would place command k at t(k+1).
+    """
+    # Logged on a clock one step behind for odometry k (at t(k-1) + 10 ms shift), command k
+    # at t(k) + 10 ms, like odometry k+1, after which it still comes (it caused it).
+    shift = {'/odom': 0, '/cmd_vel': 8_000_000}
+    recs = [r._replace(log_ns=r.log_ns + shift.get(r.topic, 10_000_000))
+            for r in records(sim, twist_cmd=True)]
+    data = inspected(write(tmp_path / 'bag', recs))
+    for key in ('samples', 'peak_v', 'peak_omega', 'effort'):
+        assert data['tracking'][key] == pytest.approx(clean['tracking'][key], rel=1e-12), key
+
+
+def test_a_duration_off_the_step_grid_is_not_a_stop_before_the_end(tmp_path: Path,
+                                                                   sim: SimResult) -> None:
+    """reference_path ends at the duration (12.005 s); the last step and its zero at 12 s."""
+    recs = records(sim)
+    last_cmd = max(i for i, r in enumerate(recs) if r.topic == '/cmd_vel')
+    recs.append(_zero_commands(records(sim)[last_cmd])._replace(
+        log_ns=recs[last_cmd].log_ns + 1))
+    pose = T['geometry_msgs/msg/PoseStamped'](header=_header(12_005_000_000),
+                                             pose=_pose(0, 0, 0))
+    recs.append(Record('/reference_path', 'nav_msgs/msg/Path', 0, T['nav_msgs/msg/Path'](
+        header=_header(0), poses=[pose])))
+    end = inspected(write(tmp_path / 'bag', recs))['end']
+    assert end['reference_end_t'] == pytest.approx(12.005)
+    assert end['stopped_before_end_t'] is None

@@ -303,4 +303,5 @@ def test_roa_of_a_trajectory_file_stays_within_the_file(tmp_path: Path,
     assert data['duration'] == pytest.approx(10.0)
     assert main(['roa', str(path), '--grid', '4,4,2', '--horizon', '20']) == 2
     assert capsys.readouterr().err == ('error: --horizon 20 s is longer than the trajectory '
-                                       'file (10 s)\n')
+                                       'file is used for (duration 10 s, of 10 s in the '
+                                       'file): raise duration\n')

@@ -52,7 +52,9 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
       them on /tracking/state and /diagnostics (nulls when it did not);
     node_warnings: {status name: message} of the last WARN or ERROR of each /diagnostics
       status other than the controller's bound monitor (e.g. a second cmd_vel publisher)}
-- end: {reference_end_t: the last reference sample, stop_t: the first zero command stamped
+- end: {reference_end_t: where the trajectory ended (the last pose of reference_path when
+  the bag has it, as the controller stops there; else the last reference sample), stop_t:
+  the first zero command stamped
   after it (null: none), stop_delay_s: stop_t - reference_end_t, driving_after_end:
   non-zero commands stamped after the first odometry past the end, moved_after_end_m:
   odometry path length after the end, odom_after_end: odometry samples after it,
@@ -785,6 +787,8 @@ def _controller_warnings(run: RunData, names: TopicNames) -> list[str]:
             out.append(f'the controller dropped {n} {names.odom} messages: '
                        f'{DROP_HINTS.get(reason, reason)}')
     for stamp, message in run.controller_errors:
+        if stamp < run.t0_ns:
+            continue  # before tracking: waiting for the first odometry after activation
         out.append(f'the controller reported ERROR at t = {(stamp - run.t0_ns) * 1e-9:.2f} s: '
                    f'{message}')
     return out

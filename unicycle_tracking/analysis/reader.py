@@ -152,8 +152,13 @@ class EndOfRun:
 
 
 def end_of_run(odom: list[tuple[int, float, float, float, int]], reference_end_ns: int,
-               cmds: list[tuple[int, float, float, int]]) -> EndOfRun:
-    """Measure the stop after the end of the reference from odometry and commands (sorted)."""
+               cmds: list[tuple[int, float, float, int]],
+               last_sample_ns: int | None = None) -> EndOfRun:
+    """Measure the stop after the end of the reference from odometry and commands (sorted).
+
+    last_sample_ns: the last reference sample (default: the end). A last command that is a
+    zero stamped before it means the run was stopped before the reference ended.
+    """
     after = [c for c in cmds if c[0] > reference_end_ns]
     stop = next((c[0] for c in after if c[1] == 0.0 and c[2] == 0.0), None)
     first_odom = next((o[0] for o in odom if o[0] > reference_end_ns), None)
@@ -176,8 +181,9 @@ def end_of_run(odom: list[tuple[int, float, float, float, int]], reference_end_n
             previous = (stamp, x, y)
     moved = sum(math.dist(a, b) for a, b in zip(points, points[1:]))
     stopped_before = None
+    last = reference_end_ns if last_sample_ns is None else last_sample_ns
     if not after and cmds and cmds[-1][1] == 0.0 and cmds[-1][2] == 0.0 \
-            and cmds[-1][0] < reference_end_ns:  # at the end: the last step's exit zero
+            and cmds[-1][0] < last:  # at the last sample: the last step's exit zero
         stopped_before = cmds[-1][0]
     return EndOfRun(reference_end_ns, stop, driving, moved, count, stopped_before)
 
@@ -413,11 +419,11 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
             if stamped:
                 stamp = _stamp(msg)
             elif last_odom is not None:
-                # A Twist has no stamp: it is placed on the odometry's clock by its receipt,
-                # after the latest odometry received before it (the recorder's clock and the
-                # stamps may differ: sim-time stamps and wall-clock receipts, say).
+                # A Twist has no stamp: it answers the latest odometry received before it,
+                # and takes that odometry's stamp (the recorder's clock and the stamps may
+                # differ: sim-time stamps and wall-clock receipts, say).
                 unstamped_cmd = True
-                stamp = last_odom[1] + (log_ns - last_odom[0])
+                stamp = last_odom[1]
             else:
                 skips.add(topic, 'unstamped command before any odometry')
                 continue
@@ -510,8 +516,8 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                         'errors are against the anchored reference, as the controller tracked '
                         f'it; {names.reference} in the bag is the unanchored one')
     if unstamped_cmd:
-        warnings.append(f'{names.cmd_vel} is an unstamped Twist: each command is matched by '
-                        'its receipt after the latest odometry')
+        warnings.append(f'{names.cmd_vel} is an unstamped Twist: each command is taken as '
+                        'the answer to the latest odometry received before it')
     topics = {topic: TopicStats.from_receipts(types.get(topic), receipts[topic])
               for topic in sorted(receipts)}
     for topic, msgtype in types.items():
@@ -527,7 +533,8 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                    odom_non_finite=odom_non_finite,
                    controller=_controller_report(state_dropped, diag),
                    node_warnings=node_warnings, warnings=warnings, saturated_time=saturated,
-                   end=end_of_run(odom, _end_of_reference(last_ref, announced_end), cmds),
+                   end=end_of_run(odom, _end_of_reference(last_ref, announced_end), cmds,
+                                  last_ref),
                    skipped=dict(skips.counts),
                    controller_errors=sorted(controller_errors.values()))
 
@@ -572,7 +579,8 @@ def _check_usable(path: Path, names: TopicNames, odom: list[Any], odom_stamps: l
             raise BagReadError(
                 f'{path}: the {len(stamps)} messages on {topic} all carry the stamp '
                 f'{stamps[0] * 1e-9:.9g} s: their header stamps are not set (inspect needs '
-                'stamped messages)')
+                'stamped messages); or, in lockstep, the plant re-sent its first step '
+                'all along: was the controller ever activated?')
         if not usable:
             why = [f'{n} {key.split(": ", 1)[1]}' for key, n in skips.counts.items()
                    if key.startswith(f'{topic}: ')]

@@ -29,6 +29,7 @@ import numpy as np
 from ..core.batch import BatchReference
 from ..core.errors import CoreError
 from ..core.laws import LawGains
+from ..core.profiles import TrajectoryFile
 from ..core.roa import (
     DEFAULT_CHUNK, DEFAULT_SHAPE, READINGS, RoaChunk, RoaResult, RoaSpec, default_duration,
     default_grid, flag_bit, ray_sweep, run_chunk, start_flags)
@@ -100,12 +101,13 @@ def run_roa(scenario: Scenario, gains: LawGains, *, shape: tuple[int, int, int] 
     grid = default_grid(bounds, scale=scale, shape=shape)
     horizon = duration if duration is not None else default_duration(
         scenario.duration, grid, scenario.gains.k_e, THRESHOLD)
-    end = getattr(scenario.profile, 't_end', None)  # a trajectory file ends
-    if end is not None and horizon > end + 1e-9:
+    if isinstance(scenario.profile, TrajectoryFile) and horizon > scenario.duration + 1e-9:
+        # A file is checked (v_r > 0, forwards) over the scenario's duration only.
         if duration is not None:
-            raise RoaError(f'--horizon {duration:g} s is longer than the trajectory file '
-                           f'({end:g} s)')
-        horizon = end  # the far corner may then not converge in time: the rays say so
+            raise RoaError(f'--horizon {duration:g} s is longer than the trajectory file is '
+                           f'used for (duration {scenario.duration:g} s, of '
+                           f'{scenario.profile.t_end:g} s in the file): raise duration')
+        horizon = scenario.duration  # the far corner may not converge in it: the rays say
     t0 = time.perf_counter()
     reference = BatchReference.sample(scenario.profile, dt=scenario.dt, duration=horizon)
     spec = RoaSpec(reference, gains, scenario.gains, bounds, grid, inside=inside, seed=seed,

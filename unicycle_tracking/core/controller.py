@@ -43,7 +43,8 @@ __all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'anchored_pose', 'qua
 
 QUATERNION_TOLERANCE = 1e-3
 # The rate limits act over one control period: the median of the last LIMIT_INTERVALS
-# intervals between commands, LIMIT_PERIOD_DEFAULT (s) before the first (TrackingCore._limit).
+# intervals between commands, the configured period (LIMIT_PERIOD_DEFAULT, s, if none) before
+# the first (TrackingCore._limit).
 LIMIT_INTERVALS = 5
 LIMIT_PERIOD_DEFAULT = 0.02
 
@@ -150,6 +151,7 @@ class TrackingCore:
         omega_scale: float = 1.0,
         end: EndConfig | None = None,
         reference_timeout: float = 0.5,
+        control_period: float | None = None,
     ) -> None:
         self.gains = gains
         # Seconds a stamp may lie ahead of (or, for odometry, behind) the clock passed in.
@@ -166,6 +168,12 @@ class TrackingCore:
         self.last_step: ControlStep | None = None
         # The latest intervals between commands (s): the control period of the rate limits.
         self._intervals: deque[float] = deque(maxlen=LIMIT_INTERVALS)
+        # The period the rate limits assume before any interval was seen: the loop's own
+        # (dt in lockstep, 1 / control_rate on a timer), else LIMIT_PERIOD_DEFAULT.
+        self.control_period = LIMIT_PERIOD_DEFAULT if control_period is None \
+            else float(control_period)
+        if not (math.isfinite(self.control_period) and self.control_period > 0.0):
+            raise ConfigError(f'control_period must be finite and > 0, got {control_period!r}')
         # The last command sent, (stamp_ns, v, omega): the base of the rate limits.
         self.sent: tuple[int, float, float] | None = None
         self._last_odom_used: int | None = None
@@ -433,28 +441,34 @@ class TrackingCore:
 
         The change a command may make is accel_max (alpha_max) times the time since the last
         command, but at most one control period: the median of the last LIMIT_INTERVALS
-        intervals between commands (LIMIT_PERIOD_DEFAULT before there are any). After a
-        pause in commanding (waiting for the reference after activation, a new trajectory
-        after the end, a stall) the robot has held its last command, zero, all along: the
-        pause is no time in which it could have accelerated.
+        intervals between commands (control_period before there are any). After a pause in
+        commanding (waiting for the reference after activation, a new trajectory after the
+        end, a stall) the robot has held its last command, zero, all along: the pause is no
+        time in which it could have accelerated. The period only ever shortens the time
+        (never beyond the actual interval), so it need only bound a regular interval: a
+        burst of commands a stall queued (far shorter intervals) is not recorded in it.
         """
         previous = None
         dt = 0.0
         if self.sent is not None:
             previous = (self.sent[1], self.sent[2])
-            intervals = self._intervals
-            period = sorted(intervals)[len(intervals) // 2] if intervals \
-                else LIMIT_PERIOD_DEFAULT
+            period = self._period()
             dt = min((command_stamp - self.sent[0]) * 1e-9, period)
         v, omega, saturated = self.limits.apply(v, omega, previous, dt)
         if saturated and previous is not None:
             self.saturated_time += max(0.0, dt)
         return v, omega, saturated
 
+    def _period(self) -> float:
+        intervals = self._intervals
+        return sorted(intervals)[len(intervals) // 2] if intervals else self.control_period
+
     def _step(self, step: ControlStep, odom_stamp: int | None) -> ControlStep:
         last = self.last_step
         if last is not None and step.stamp_ns > last.stamp_ns:
-            self._intervals.append((step.stamp_ns - last.stamp_ns) * 1e-9)
+            interval = (step.stamp_ns - last.stamp_ns) * 1e-9
+            if interval >= 0.25 * self._period():  # not a burst after a stall
+                self._intervals.append(interval)
         self.last_step = step
         self.sent = (step.stamp_ns, step.v, step.omega)
         if odom_stamp is not None:

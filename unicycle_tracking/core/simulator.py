@@ -159,7 +159,7 @@ def simulate_sampled(
     profile: Profile, gains: LawGains, start: StartPose, *, dt: float, duration: float,
     limits: CommandLimits | None = None,
 ) -> SimResult:
-    """Run the sampled-data loop: samples at t_k = k dt for k = 0..round(duration / dt).
+    """Run the sampled-data loop: samples at t_k = k dt for k = 0..step_count(duration, dt).
 
     With limits (and any of them finite), (v, omega) in the result are the limited commands
     that the robot was driven with, and `saturated` marks the samples where a limit acted.

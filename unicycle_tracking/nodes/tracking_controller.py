@@ -109,7 +109,9 @@ class TrackingController(TickingNode, LifecycleNode):
             limits=config.limits, exact_alignment=self.mode == 'lockstep',
             stamp_tolerance=self.odom_timeout, alpha_dot=config.alpha_dot_config,
             omega_scale=config.omega_scale, end=config.end,
-            reference_timeout=config.reference_timeout)
+            reference_timeout=config.reference_timeout,
+            control_period=scenario.dt if self.mode == 'lockstep'
+            else 1.0 / config.control_rate if config.control_trigger == 'timer' else None)
         self._phase_seen = Phase.TRACK
         self.active = False
         self.odom_received = -float('inf')  # steady time of the last accepted odometry
