@@ -193,7 +193,8 @@ def test_send_reports_a_refused_trajectory(tmp_path: Path) -> None:
             assert proc.returncode == 2
             assert err.strip() == ("error: the reference generator refused "
                                    "MultiDOFJointTrajectory 1: frame_id 'map' is not the "
-                                   "odometry frame 'odom'"), err
+                                   "odometry frame 'odom' (no tf2 here: transform it before "
+                                   "sending)"), err
             assert len(ref.timeline) == 0 and ref.trajectories.refused == 1
         finally:
             stack.close()

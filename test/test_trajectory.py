@@ -237,7 +237,7 @@ def test_a_refused_trajectory_leaves_the_timeline_as_it_was() -> None:
     decision = m.receive(circle_input(frame_ids=('map',)), NOW)
     assert not decision.accepted
     assert decision.message == "refused trajectory 1: frame_id 'map' is not the odometry " \
-        "frame 'odom'"
+        "frame 'odom' (no tf2 here: transform it before sending)"
     assert (m.timeline.segments, m.timeline.version) == before
     assert (m.received, m.accepted, m.refused) == (1, 0, 1)
 
@@ -249,11 +249,12 @@ def test_accepted_trajectories_and_the_start_jump_warning() -> None:
     # A circle starting where the current reference is: no warning.
     near = circle_input(stamp_ns=NOW, x=tuple(on_it.x + x for x in circle_input().x),
                         y=tuple(on_it.y + y for y in circle_input().y))
-    decision = m.receive(near, NOW)
+    robot = (on_it.x, on_it.y, on_it.theta)  # the robot is on the current reference
+    decision = m.receive(near, NOW, robot)
     assert decision.accepted and decision.warning == ''
     assert decision.message.startswith('trajectory 1: 21 points, from t = 1000.000 to 1010.000')
     # One starting 3 m away: accepted, with a warning naming (54).
-    far = m.receive(circle_input(stamp_ns=NOW + S), NOW)
+    far = m.receive(circle_input(stamp_ns=NOW + S), NOW, robot)
     assert far.accepted and '(54)' in far.warning and 'admissible region' in far.warning
     assert m.timeline.end_ns == NOW + 11 * S
     # An empty one stops it now.
@@ -262,8 +263,8 @@ def test_accepted_trajectories_and_the_start_jump_warning() -> None:
     assert stop.accepted and m.timeline.end_ns == NOW + 2 * S
 
 
-def test_start_jump_is_silent_without_a_current_reference() -> None:
-    assert start_jump(None, plan(circle_input(stamp_ns=NOW)), Gains(0.5, 3.3)) == ''
+def test_start_jump_is_silent_without_the_robot_pose() -> None:
+    assert start_jump(None, plan(circle_input(stamp_ns=NOW)), Gains(0.5, 3.3)) == ('', '')
 
 
 def test_path_timing_is_validated() -> None:
@@ -279,5 +280,5 @@ def test_a_malformed_message_is_counted_as_refused() -> None:
     m = manager()
     decision = m.refuse('point 1 has 2 transforms; one (the base) is expected')
     assert not decision.accepted and decision.message == \
-        'refused a trajectory: point 1 has 2 transforms; one (the base) is expected'
+        'refused trajectory 1: point 1 has 2 transforms; one (the base) is expected'
     assert (m.received, m.accepted, m.refused) == (1, 0, 1) and len(m.timeline) == 1

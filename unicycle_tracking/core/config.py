@@ -138,9 +138,25 @@ class ReferenceConfig(NodeConfig):
     trajectory_v_max: float = param('trajectory.v_max')
     trajectory_accel_max: float = param('trajectory.accel_max')
     trajectory_v_min: float = param('trajectory.v_min')
+    trajectory_blend_time: float = param('trajectory.blend_time')
+    trajectory_max_start_error: float = param('trajectory.max_start_error')
+    trajectory_retime: bool = param('trajectory.retime')
+    goal_tolerance_xy: float = param('goal_tolerance.xy')
+    goal_tolerance_yaw: float = param('goal_tolerance.yaw')
+    goal_time_tolerance: float = param('goal_time_tolerance')
+    # A received trajectory's reference must fit the limits the controller applies.
+    v_max: float = param('limits.v_max')
+    omega_max: float = param('limits.omega_max')
+    accel_max: float = param('limits.accel_max')
+    alpha_max: float = param('limits.alpha_max')
     k_e: float = param('gains.k_e')
     k_mu: float = param('gains.k_mu')
     q1_factor: float = param('monitor.q1_factor')
+
+    @property
+    def limits(self) -> CommandLimits:
+        """The limits a received trajectory's reference must fit (limits.*)."""
+        return CommandLimits(self.v_max, self.omega_max, self.accel_max, self.alpha_max)
 
 
 @dataclass(frozen=True)

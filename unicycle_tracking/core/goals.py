@@ -132,8 +132,16 @@ class GoalTracker:
         events.append(GoalEvent(goal, f'goal {goal_id} accepted'))
         return events
 
+    def stop_goal(self, goal_id: int, label: str, stop_ns: int, now_ns: int) -> GoalEvent:
+        """Record an empty trajectory: its goal (stop the reference) succeeds at once."""
+        goal = Goal(goal_id, label, 'succeeded', end_ns=stop_ns,
+                    detail=f'the reference ends at t = {stop_ns * 1e-9:.3f} s',
+                    decided_ns=now_ns)
+        self._add(goal)
+        return GoalEvent(goal, f'goal {goal_id} succeeded: {goal.detail}')
+
     def stopped(self, stop_ns: int, now_ns: int, goal_id: int) -> list[GoalEvent]:
-        """An empty trajectory (goal_id) ends the reference at stop_ns."""
+        """Record that an empty trajectory (goal_id) ends the reference at stop_ns."""
         return self._cut(stop_ns, now_ns, 'stopped', f'by an empty trajectory (goal {goal_id})')
 
     def _cut(self, at_ns: int, now_ns: int, state: str, why: str) -> list[GoalEvent]:

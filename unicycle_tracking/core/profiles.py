@@ -15,7 +15,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 import math
 import sys
-from typing import Callable, NamedTuple, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -733,6 +733,9 @@ class FigureEight(Profile):
 # ---------------------------------------------------------------------------------------
 # A time-stamped trajectory file, interpolated by a quintic spline of (x, y).
 
+REST_SPEED = 1e-3  # m/s: TrajectoryFile(allow_rest=True) checks no heading slower than this
+
+
 class TrajectoryFile(Profile):
     """A trajectory given as samples (t, x, y, theta[, v, omega]), e.g. from a CSV file.
 
@@ -754,11 +757,18 @@ class TrajectoryFile(Profile):
         source: str = 'trajectory',
         heading_tolerance: float = 0.2,
         check_until: float | None = None,
+        allow_rest: bool = False,
+        end_derivatives: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
     ) -> None:
         """Interpolate the samples; check them over [0, check_until] (default: all of them).
 
         check_until is the time the trajectory is used for (a scenario's duration, from
         the first stamp): a recording that ends at rest after it is accepted.
+        allow_rest: the speed may reach zero (a planner's trajectory from rest to rest,
+        which core.retime then plays at v_r >= v_min); the heading and twist checks skip the
+        samples at rest (slower than REST_SPEED), where the direction of motion is not
+        defined. end_derivatives: ((x', y', x'', y'') at the first sample, the same at the
+        last), imposed on the splines instead of the not-a-knot ends (a planner's rest).
         """
         from scipy.interpolate import make_interp_spline
 
@@ -789,9 +799,16 @@ class TrajectoryFile(Profile):
         self.t0 = float(data['t'][0])
         self.t_end = float(data['t'][-1]) - self.t0
         tt = data['t'] - self.t0
-        self._px = make_interp_spline(tt, data['x'], k=5)
-        self._py = make_interp_spline(tt, data['y'], k=5)
+        bc_x: Any = None
+        bc_y: Any = None
+        if end_derivatives is not None:
+            (x1, y1, x2, y2), (x1e, y1e, x2e, y2e) = end_derivatives
+            bc_x = ([(1, x1), (2, x2)], [(1, x1e), (2, x2e)])
+            bc_y = ([(1, y1), (2, y2)], [(1, y1e), (2, y2e)])
+        self._px = make_interp_spline(tt, data['x'], k=5, bc_type=bc_x)
+        self._py = make_interp_spline(tt, data['y'], k=5, bc_type=bc_y)
         self._x0 = float(data['x'][0])
+        self.allow_rest = allow_rest
         until = self.t_end if check_until is None else min(float(check_until), self.t_end)
         self._check(tt, data, heading_tolerance, until)
 
@@ -801,14 +818,19 @@ class TrajectoryFile(Profile):
         # 20 points per interval (at most 2e6: a file of 1e6 rows), for the speed and for
         # the direction of motion between rows.
         dense = np.linspace(0.0, until, min(2_000_000, max(1000, 20 * used)))
-        v, _ = self.twist(dense)
-        if v.min() <= 1e-6:
+        v = np.hypot(self._px(dense, 1), self._py(dense, 1))
+        if v.min() <= 1e-6 and not self.allow_rest:
             i = int(np.argmin(v))
             raise ProfileError(
                 f'{self.source}: the interpolated speed reaches {v[i]:.3g} m/s at '
                 f't = {dense[i] + self.t0:.3f} s; v_r must be > 0 (Assumption 1)')
         self._check_forwards(tt, data, dense)
         tt, data = tt[:used], {key: values[:used] for key, values in data.items()}
+        if self.allow_rest:  # the checks below need a direction of motion
+            moving = np.hypot(self._px(tt, 1), self._py(tt, 1)) > REST_SPEED
+            tt, data = tt[moving], {key: values[moving] for key, values in data.items()}
+            if not tt.size:
+                return
         heading = np.arctan2(self._py(tt, 1), self._px(tt, 1))
         gap = np.abs((data['theta'] - heading + np.pi) % (2 * np.pi) - np.pi)
         i = int(np.argmax(gap))
@@ -840,8 +862,12 @@ class TrajectoryFile(Profile):
         i = np.clip(np.searchsorted(tt, dense, side='right') - 1, 0, len(tt) - 2)
         chord_x = data['x'][i + 1] - data['x'][i]
         chord_y = data['y'][i + 1] - data['y'][i]
-        forwards = self._px(dense, 1) * chord_x + self._py(dense, 1) * chord_y
-        bad = np.flatnonzero(forwards <= 0.0)
+        vx, vy = self._px(dense, 1), self._py(dense, 1)
+        forwards = vx * chord_x + vy * chord_y
+        backwards = forwards <= 0.0
+        if self.allow_rest:  # at rest there is no direction; moving, it must be forwards
+            backwards &= np.hypot(vx, vy) > REST_SPEED
+        bad = np.flatnonzero(backwards)
         if not bad.size:
             return
         j, k = int(bad[0]), int(i[bad[0]])

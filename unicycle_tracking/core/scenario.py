@@ -225,8 +225,29 @@ _SPECS = [
               'an untimed nav_msgs/Path speeds up and slows down at this rate (m/s^2)', 1e-3,
               1e3, read_only=True),
     ParamSpec('trajectory.v_min', 'double', 0.05,
-              'an untimed nav_msgs/Path starts and ends at this speed (m/s; v_r > 0)', 1e-4,
-              1e3, read_only=True),
+              'the slowest reference speed (m/s; v_r > 0): an untimed nav_msgs/Path starts and '
+              'ends at it, and the slower stretches of a received trajectory (a start or an '
+              'end at rest) are played at it (core/retime.py)', 1e-4, 1e3, read_only=True),
+    ParamSpec('trajectory.blend_time', 'double', 1.0,
+              'a trajectory that replaces the playing one is blended onto from the current '
+              'reference over this long (s; 0: it jumps; core/splice.py)', 0.0, 60.0,
+              read_only=True),
+    ParamSpec('trajectory.max_start_error', 'double', 1.0,
+              "a trajectory whose start is farther than this from the robot's odometry is "
+              'refused (m; inf: not checked)', 0.0, INF, read_only=True, unlimited=True),
+    ParamSpec('trajectory.retime', 'bool', False,
+              'a received trajectory that needs more than limits.* is played slower until it '
+              'fits (uniform time scaling), instead of being refused', read_only=True),
+    ParamSpec('goal_tolerance.xy', 'double', 0.05,
+              "a trajectory succeeded when the robot's odometry comes within this distance of "
+              'its final pose (m) within goal_time_tolerance after its end', 0.0, 1e3,
+              read_only=True),
+    ParamSpec('goal_tolerance.yaw', 'double', 0.1,
+              '...and within this heading of its final pose (rad)', 0.0, math.pi,
+              read_only=True),
+    ParamSpec('goal_time_tolerance', 'double', 1.0,
+              'how long after its end a trajectory may take to reach goal_tolerance (s), '
+              'else it missed', 0.0, 1e3, read_only=True),
     # The end of the trajectory (core/ending.py).
     ParamSpec('end_behavior', 'string', 'stop',
               'past the end of the trajectory: stop (command zero) or hold (regulate to the '

@@ -41,12 +41,20 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from .bounds import check_start, compute_bounds
+from .controller import CommandLimits
 from .errors import ConfigError, CoreError, ProfileError
-from .law import Gains, cascade_law, tracking_error
-from .profiles import Profile, ReferenceSample, TrajectoryFile
+from .goals import GoalEvent, GoalTolerance, GoalTracker
+from .kinematics import wrap_angle
+from .law import Gains, cascade_law, pose_from_error, tracking_error
+from .profiles import REST_SPEED, Profile, ReferenceSample, TrajectoryFile
+from .retime import (
+    Peaks, floor_speed, limit_violations, peaks, project_on_polyline, speed_profile_times,
+    time_scale)
+from .splice import Blend, extended
 
 __all__ = [
-    'PATH_MAX_POSES', 'PATH_STEP', 'Decision', 'PathPose', 'PathTiming', 'Segment', 'Timeline',
+    'PATH_MAX_POSES', 'PATH_STEP', 'Acceptance', 'Decision', 'PathPose', 'PathTiming',
+    'Segment', 'Timeline',
     'TrajectoryError', 'TrajectoryInput', 'TrajectoryManager', 'duration_ns', 'plan_segment',
     'start_jump', 'trapezoid_times']
 
@@ -125,11 +133,15 @@ class Timeline:
         segment = self.segment_at(stamp_ns)
         return None if segment is None else segment.sample(stamp_ns)
 
-    def replace(self, segment: Segment) -> None:
-        """Let segment replace everything planned from its start on."""
+    def replace(self, segment: Segment, *following: Segment) -> None:
+        """Let segment, and the contiguous segments after it, replace what is planned.
+
+        Everything planned from segment's start on is replaced.
+        """
         self.segments = [s.truncated(segment.start_ns) for s in self.segments
                          if s.start_ns < segment.start_ns]
         self.segments.append(segment)
+        self.segments.extend(following)
         self.version += 1
 
     def stop_at(self, stamp_ns: int) -> None:
@@ -189,6 +201,7 @@ def duration_ns(seconds: float) -> int:
 # ---------------------------------------------------------------------------------------
 # Received trajectories.
 
+
 class TrajectoryError(CoreError, ValueError):
     """A received trajectory is refused; the message is the one-line reason."""
 
@@ -199,8 +212,10 @@ class TrajectoryInput:
 
     stamp_ns: the header stamp (the start; 0 means now). frame_ids: the header's frame and
     any non-empty frame of its poses. Exactly one timing: time_from_start (s, per point, a
-    MultiDOFJointTrajectory), or pose_stamps_ns (absolute, a Path; all zero: to be timed by
-    PathTiming). v, omega: the points' twist when given (checked against the spline).
+    MultiDOFJointTrajectory), or pose_stamps_ns (absolute, a Path; all zero, or all equal
+    as Nav2's planners stamp them: untimed, to be timed by PathTiming). v, omega: the
+    points' twist when given (checked against the spline; a rest at an end is imposed on
+    it); dv, domega: their accelerations when given (used only at a rest end).
     use_heading: whether theta is checked against the path's direction (not for a Path,
     whose orientations planners often leave unset or set to the goal's).
     """
@@ -216,16 +231,27 @@ class TrajectoryInput:
     omega: tuple[float, ...] | None = None
     use_heading: bool = True
     kind: str = 'trajectory'
+    dv: tuple[float, ...] | None = None
+    domega: tuple[float, ...] | None = None
 
     @property
     def empty(self) -> bool:
         """Whether the trajectory has no points (it stops the robot)."""
         return not self.x
 
+    @property
+    def untimed(self) -> bool:
+        """Whether it is a Path whose pose stamps give no timing (all zero or all equal)."""
+        stamps = self.pose_stamps_ns
+        return self.time_from_start is None and (not stamps or len(set(stamps)) == 1)
+
 
 @dataclass(frozen=True)
 class PathTiming:
-    """The time parameterisation of an untimed Path: speeds v_min..v_max, accel_max."""
+    """The time parameterisation of an untimed Path: speeds v_min..v_max, accel_max.
+
+    v_min is also the speed floor of every received trajectory (core.retime).
+    """
 
     v_max: float = 0.5
     accel_max: float = 0.5
@@ -239,6 +265,31 @@ class PathTiming:
         if self.v_min > self.v_max:
             raise ConfigError(f'trajectory.v_min ({self.v_min}) is above trajectory.v_max '
                               f'({self.v_max})')
+
+
+@dataclass(frozen=True)
+class Acceptance:
+    """How received trajectories are accepted and spliced (parameters trajectory.*, limits.*).
+
+    limits: the reference's v_r, omega_r and their rates must fit limits.* (inf: none), or,
+    with retime, the trajectory is played slower until it does (core.retime.time_scale).
+    blend_time (s): the splice onto a trajectory that replaces the playing one (core.splice;
+    0: a jump). max_start_error (m): a trajectory whose start is farther than this from the
+    robot's odometry is refused (inf: not checked).
+    """
+
+    limits: CommandLimits = CommandLimits()
+    retime: bool = False
+    blend_time: float = 1.0
+    max_start_error: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.blend_time) and self.blend_time >= 0.0):
+            raise ConfigError(f'trajectory.blend_time must be finite and >= 0 (s), got '
+                              f'{self.blend_time!r}')
+        if math.isnan(self.max_start_error) or self.max_start_error <= 0.0:
+            raise ConfigError(f'trajectory.max_start_error must be > 0 (m; inf: not checked), '
+                              f'got {self.max_start_error!r}')
 
 
 def trapezoid_times(s: np.ndarray, length: float, timing: PathTiming) -> np.ndarray:
@@ -268,14 +319,26 @@ def trapezoid_times(s: np.ndarray, length: float, timing: PathTiming) -> np.ndar
 
 
 class Decision(NamedTuple):
-    """What receive() made of a trajectory: accepted or not, a message, a warning."""
+    """What receive() made of a trajectory: accepted or not, a message, a warning.
+
+    goal_id: the trajectory's id (the received count); events: the goals it decided
+    (core.goals: its own acceptance or refusal, and the goals it replaced or stopped).
+    """
 
     accepted: bool
     message: str
     warning: str = ''
+    goal_id: int = 0
+    events: tuple[GoalEvent, ...] = ()
 
 
 MIN_POINTS = 6  # a quintic spline needs 6
+# A trajectory that starts this close to the playing reference (m, rad, m/s) is not blended.
+SPLICE_TOLERANCE = 1e-3
+# A path whose direction turns by more than this between two chords turns back (a cusp).
+CUSP_ANGLE = 2.0 * math.pi / 3.0
+# A heading this far from the direction of motion is driving backwards.
+REVERSE_ANGLE = 0.75 * math.pi
 
 
 def _densify(t: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray
@@ -304,29 +367,31 @@ PATH_SAMPLE = 0.05  # s between the samples of a timed Path
 PATH_SAMPLES_MAX = 20_000
 
 
-def _timed_path(x: np.ndarray, y: np.ndarray, timing: PathTiming
+def _timed_path(x: np.ndarray, y: np.ndarray, timing: PathTiming, v_start: float | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return (t, x, y) samples of an untimed path, timed by the trapezoid (PathTiming).
+    """Return (t, x, y) samples of an untimed path (distinct consecutive poses), timed.
 
     The poses are joined by a spline in their chord length s (quintic from 6 poses on, of
     lower degree below), so corners are rounded; it is sampled every PATH_SAMPLE seconds of
-    the trapezoid's t(s), finely enough for the ramps.
+    the speed profile's t(s) (core.retime.speed_profile_times: from v_start, by default
+    v_min, up to v_max at accel_max and down to v_min at its end), finely enough for the
+    ramps.
     """
     chords = np.hypot(np.diff(x), np.diff(y))
-    if np.any(chords <= 0.0):
-        i = int(np.argmax(chords <= 0.0))
-        raise TrajectoryError(f'poses {i} and {i + 1} coincide; an untimed path needs '
-                              'distinct poses')
     s = np.concatenate([[0.0], np.cumsum(chords)])
     length = float(s[-1])
     k = min(5, len(s) - 1)
     px, py = make_interp_spline(s, x, k=k), make_interp_spline(s, y, k=k)
-    total = float(trapezoid_times(np.array([length]), length, timing)[0])
+    v0 = timing.v_min if v_start is None else v_start
+    coarse = np.linspace(0.0, length, 2001)
+    total = float(speed_profile_times(coarse, length, v0, timing.v_min, timing.v_max,
+                                      timing.accel_max)[-1])
     count = int(min(PATH_SAMPLES_MAX, max(MIN_POINTS, math.ceil(total / PATH_SAMPLE) + 1)))
     # Invert t(s) on a fine grid of s (t is strictly increasing in s).
     fine = np.linspace(0.0, length, 20 * count)
-    t = np.linspace(0.0, total, count)
-    at = np.interp(t, trapezoid_times(fine, length, timing), fine)
+    times = speed_profile_times(fine, length, v0, timing.v_min, timing.v_max, timing.accel_max)
+    t = np.linspace(0.0, float(times[-1]), count)
+    at = np.interp(t, times, fine)
     return t, np.asarray(px(at), dtype=float), np.asarray(py(at), dtype=float)
 
 
@@ -338,18 +403,194 @@ def _tangents(t: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
     return np.gradient(x, t), np.gradient(y, t)
 
 
+class _Points(NamedTuple):
+    """A received trajectory's points after the checks: planner time t (s from its base)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    v: np.ndarray | None
+    omega: np.ndarray | None
+    dv: np.ndarray | None
+    domega: np.ndarray | None
+    number: np.ndarray  # each point's number in the message
+
+    def take(self, keep: np.ndarray) -> _Points:
+        return _Points(*[None if a is None else a[keep] for a in self])  # type: ignore[arg-type]
+
+    def scaled(self, k: float) -> _Points:
+        """Return the points played k times slower (uniform time scaling)."""
+        if k == 1.0:
+            return self
+        def div(a: np.ndarray | None, p: int) -> np.ndarray | None:
+            return None if a is None else a / k ** p
+        return self._replace(t=self.t * k, v=div(self.v, 1), omega=div(self.omega, 1),
+                             dv=div(self.dv, 2), domega=div(self.domega, 2))
+
+
+def _drop_repeats(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Return the mask of the poses kept: each pose that repeats the one before is dropped."""
+    keep = np.ones(len(x), dtype=bool)
+    keep[1:] = (np.diff(x) != 0.0) | (np.diff(y) != 0.0)
+    return keep
+
+
+def _drop_holds(points: _Points) -> tuple[_Points, int]:
+    """Drop the points of a hold at either end (the same position as the next/previous).
+
+    A trajectory that waits at its first position starts with the last of those points; one
+    that waits at its last position ends with the first. A repeated position between
+    moving points (a stop in the middle) is refused: the spline cannot stop there.
+    """
+    same = (np.diff(points.x) == 0.0) & (np.diff(points.y) == 0.0)
+    n = len(points.x)
+    first = 0
+    while first < n - 1 and same[first]:
+        first += 1
+    last = n - 1
+    while last > first and same[last - 1]:
+        last -= 1
+    if last == first:
+        raise TrajectoryError('every point is at the same position: a trajectory must move')
+    inner = np.flatnonzero(same[first:last]) + first
+    if inner.size:
+        i = int(inner[0])
+        raise TrajectoryError(
+            f'points {points.number[i]} and {points.number[i + 1]} are at the same position '
+            '(a stop in the middle); split the trajectory at the stop')
+    return points.take(np.arange(first, last + 1)), n - (last - first + 1)
+
+
+def _check_cusps(x: np.ndarray, y: np.ndarray, number: np.ndarray) -> None:
+    """Refuse a path that turns back (a cusp: a reversing manoeuvre)."""
+    dx, dy = np.diff(x), np.diff(y)
+    if len(dx) < 2:
+        return
+    turn = np.abs(np.arctan2(dx[:-1] * dy[1:] - dy[:-1] * dx[1:],
+                             dx[:-1] * dx[1:] + dy[:-1] * dy[1:]))
+    bad = np.flatnonzero(turn > CUSP_ANGLE)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise TrajectoryError(
+            f'reverse motion at point {number[i]} is not supported (the path turns back by '
+            f'{math.degrees(float(turn[i - 1])):.0f} degrees there)')
+
+
+def _rest_derivatives(p: _Points, v_min: float
+                      ) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
+    """Return the spline's end derivatives where the given twist says an end is at rest.
+
+    (x', y', x'', y'') at each end from the given v, omega (and v', omega' when given; else
+    v' from the given speeds by finite differences), so that a planner's rest is kept by
+    the spline instead of its not-a-knot ends. None without a twist or without a rest.
+    """
+    if p.v is None or p.omega is None or len(p.t) < MIN_POINTS:
+        return None
+    if min(abs(float(p.v[0])), abs(float(p.v[-1]))) >= v_min:
+        return None
+    speed, turn = p.v, p.omega
+    dv = p.dv if p.dv is not None else np.gradient(speed, p.t)
+
+    def at(i: int) -> tuple[float, ...]:
+        c, s = math.cos(p.theta[i]), math.sin(p.theta[i])
+        v, w, a = float(speed[i]), float(turn[i]), float(dv[i])
+        return v * c, v * s, a * c - v * w * s, a * s + v * w * c
+    return at(0), at(-1)
+
+
+def _fit(p: _Points, label: str, use_heading: bool, v_min: float) -> TrajectoryFile:
+    """Return the planned trajectory through the points (rest allowed), after its checks."""
+    t, x, y, theta, v = p.t, p.x, p.y, p.theta, p.v
+    omega = p.omega
+    ends = _rest_derivatives(p, v_min)
+    if len(t) < MIN_POINTS:
+        vx, vy = _tangents(t, x, y, theta, v)
+        t, x, y, vx, vy = _densify(t, x, y, vx, vy)
+        theta = np.arctan2(vy, vx)
+        v = np.hypot(vx, vy) if v is not None else None
+        omega = None
+    try:
+        planned = TrajectoryFile(
+            t.tolist(), x.tolist(), y.tolist(), theta.tolist(),
+            v=None if v is None else v.tolist(), omega=None if omega is None else omega.tolist(),
+            source=label, heading_tolerance=math.pi + 0.1, allow_rest=True,
+            end_derivatives=ends)
+    except ProfileError as exc:
+        raise TrajectoryError(str(exc)) from None
+    tt = p.t - p.t[0]
+    vx, vy = planned._px(tt, 1), planned._py(tt, 1)
+    moving = np.hypot(vx, vy) > REST_SPEED
+    if use_heading and moving.any():
+        gap = np.abs((p.theta - np.arctan2(vy, vx) + np.pi) % (2 * np.pi) - np.pi)
+        gap = np.where(moving, gap, 0.0)
+        i = int(np.argmax(gap > 0.2))  # the first point off its direction of motion
+        if gap[i] > REVERSE_ANGLE:
+            raise TrajectoryError(
+                f'reverse motion at point {p.number[i]} is not supported (its heading is '
+                f'{gap[i]:.2f} rad from its direction of motion)')
+        if gap[i] > 0.2:
+            raise TrajectoryError(
+                f'theta at point {p.number[i]} (t = {p.t[i]:g} s) differs from the path '
+                f'direction by {gap[i]:.3f} rad; a unicycle moves along its heading')
+    # A cusp with the speed through zero at a point: the direction of motion flips.
+    dense = np.linspace(0.0, planned.t_end, max(1000, 20 * len(t)))
+    dx, dy = planned._px(dense, 1), planned._py(dense, 1)
+    speed = np.hypot(dx, dy)
+    flips = np.flatnonzero((dx[:-1] * dx[1:] + dy[:-1] * dy[1:] < 0.0)
+                           & (speed[:-1] > 0.0) & (speed[1:] > 0.0))
+    if flips.size:
+        at = float(dense[flips[0]]) + float(p.t[0])
+        i = int(np.argmin(np.abs(p.t - at)))
+        raise TrajectoryError(f'reverse motion at point {p.number[i]} is not supported (the '
+                              f'trajectory turns back at t = {at:.3f} s)')
+    return planned
+
+
+def _played(p: _Points, label: str, use_heading: bool, timing: PathTiming
+            ) -> TrajectoryFile:
+    """Return the trajectory as played: the planned one with its slow stretches at v_min."""
+    planned = _fit(p, label, use_heading, timing.v_min)
+    dense = np.linspace(0.0, planned.t_end, max(1000, 20 * len(p.t)))
+    if float(np.hypot(planned._px(dense, 1), planned._py(dense, 1)).min()) >= timing.v_min:
+        return planned
+    t, x, y, t0 = floor_speed(planned._px, planned._py, planned.t_end, timing.v_min)
+    theta = np.arctan2(np.gradient(y), np.gradient(x))
+    try:
+        return TrajectoryFile((t + planned.t0).tolist(), x.tolist(), y.tolist(), theta.tolist(),
+                              source=label, heading_tolerance=math.pi + 0.1)
+    except ProfileError as exc:
+        raise TrajectoryError(f'{exc} (after playing its slow stretches at trajectory.v_min)') \
+            from None
+
+
+def _peaks(profile: TrajectoryFile) -> Peaks:
+    grid = np.linspace(0.0, profile.t_end, max(2001, min(200_001, int(profile.t_end * 200))))
+    return peaks(grid, *profile.twist_and_rates(grid))
+
+
 def plan_segment(inp: TrajectoryInput, *, now_ns: int, frame_id: str, timing: PathTiming,
-                 label: str = 'trajectory') -> Segment:
+                 label: str = 'trajectory', acceptance: Acceptance | None = None,
+                 continue_from: ReferenceSample | None = None,
+                 notes: list[str] | None = None) -> Segment:
     """Validate a non-empty trajectory and return its Segment on the timeline (trimmed).
 
+    Rest at the ends is allowed: slow stretches are played at timing.v_min (core.retime).
+    An untimed Path continues from continue_from (the reference playing now, if any): from
+    its point nearest that reference, at that reference's speed. `acceptance` gives the
+    limits the reference must fit (or is time-scaled to, with retime). Notes on what was
+    changed (dropped repeats, retiming) are appended to `notes`.
     Raises TrajectoryError with the reason it is refused.
     """
+    rules = acceptance or Acceptance()
+    notes = [] if notes is None else notes
     for frame in inp.frame_ids:
         if frame != frame_id:
-            raise TrajectoryError(f'frame_id {frame!r} is not the odometry frame {frame_id!r}')
+            raise TrajectoryError(f'frame_id {frame!r} is not the odometry frame {frame_id!r} '
+                                  '(no tf2 here: transform it before sending)')
     n = len(inp.x)
     columns = {'x': inp.x, 'y': inp.y, 'theta': inp.theta, 'v': inp.v, 'omega': inp.omega,
-               'time_from_start': inp.time_from_start}
+               'dv': inp.dv, 'domega': inp.domega, 'time_from_start': inp.time_from_start}
     for name, values in columns.items():
         if values is None:
             continue
@@ -360,46 +601,89 @@ def plan_segment(inp: TrajectoryInput, *, now_ns: int, frame_id: str, timing: Pa
             raise TrajectoryError(f'{name} is not finite at point {bad[0]}')
     if n < 2:
         raise TrajectoryError(f'a trajectory needs at least 2 points, got {n}')
-    x, y, theta = (np.asarray(a, dtype=float) for a in (inp.x, inp.y, inp.theta))
-    v = None if inp.v is None else np.asarray(inp.v, dtype=float)
-    omega = None if inp.omega is None else np.asarray(inp.omega, dtype=float)
+
+    def arr(a: Sequence[float] | None) -> np.ndarray | None:
+        return None if a is None else np.asarray(a, dtype=float)
+    points = _Points(np.zeros(n), np.asarray(inp.x, dtype=float),
+                     np.asarray(inp.y, dtype=float), np.asarray(inp.theta, dtype=float),
+                     arr(inp.v), arr(inp.omega), arr(inp.dv), arr(inp.domega), np.arange(n))
+    if points.v is not None and np.any(points.v < 0.0):
+        i = int(np.argmax(points.v < 0.0))
+        raise TrajectoryError(f'reverse motion at point {i} is not supported (v = '
+                              f'{points.v[i]:g} m/s)')
     base_ns = inp.stamp_ns if inp.stamp_ns != 0 else now_ns
+    use_heading = inp.use_heading
     if inp.time_from_start is not None:
         t = np.asarray(inp.time_from_start, dtype=float)
         _check_increasing(t, 'time_from_start', [f'{value:g} s' for value in t])
         if t[0] < 0.0:
             raise TrajectoryError(f'time_from_start is negative at point 0 ({t[0]:g} s)')
+        points = points._replace(t=t)
+    elif inp.untimed:
+        keep = _drop_repeats(points.x, points.y)
+        points = points.take(keep)
+        if not keep.all():
+            notes.append(f'{int((~keep).sum())} repeated poses dropped')
+        if len(points.x) < 2:
+            raise TrajectoryError('the path has fewer than 2 distinct poses')
+        _check_cusps(points.x, points.y, points.number)
+        x, y, v_start = points.x, points.y, None
+        if continue_from is not None:
+            i, u, cx, cy = project_on_polyline(x, y, continue_from.x, continue_from.y)
+            x, y = np.concatenate([[cx], x[i + 1:]]), np.concatenate([[cy], y[i + 1:]])
+            if len(x) > 1 and x[0] == x[1] and y[0] == y[1]:
+                x, y = x[1:], y[1:]
+            if len(x) < 2:
+                raise TrajectoryError('the path ends where the current reference is: nothing '
+                                      'is left to follow')
+            v_start = min(timing.v_max, max(timing.v_min, continue_from.v))
+            notes.append(f'continues from path point {i} (+{u:.2f}) at {v_start:.2f} m/s')
+        base_ns = now_ns
+        t, x, y = _timed_path(x, y, timing, v_start)
+        points = _Points(t, x, y, np.zeros_like(t), None, None, None, None,
+                         np.zeros(len(t), dtype=int))
+        use_heading = False
     else:
         stamps = inp.pose_stamps_ns or (0,) * n
         zero = [stamp == 0 for stamp in stamps]
-        if all(zero):
-            t, x, y = _timed_path(x, y, timing)
-            theta = np.zeros_like(t)  # not checked (use_heading is false for a Path)
-            v = omega = None
-        elif any(zero):
+        if any(zero):
             raise TrajectoryError(f'pose stamps: {sum(zero)} of {n} are zero; stamp every pose, '
                                   'or none (to time the path by trajectory.v_max and '
                                   'trajectory.accel_max)')
-        else:
-            t_ns = np.asarray(stamps, dtype=np.int64)
-            _check_increasing(t_ns, 'pose stamps', [f'{stamp * 1e-9:.3f} s' for stamp in stamps])
-            base_ns = int(t_ns[0])
-            t = (t_ns - t_ns[0]) * 1e-9
-    start_ns = base_ns + round(float(t[0]) * 1e9)
-    if len(t) < MIN_POINTS:
-        vx, vy = _tangents(t, x, y, theta, v)
-        t, x, y, vx, vy = _densify(t, x, y, vx, vy)
-        theta = np.arctan2(vy, vx)
-        v = np.hypot(vx, vy) if v is not None else None
-        omega = None
-    try:
-        profile = TrajectoryFile(t.tolist(), x.tolist(), y.tolist(), theta.tolist(),
-                                 v=None if v is None else v.tolist(),
-                                 omega=None if omega is None else omega.tolist(), source=label,
-                                 heading_tolerance=0.2 if inp.use_heading else math.pi + 0.1)
-    except ProfileError as exc:
-        raise TrajectoryError(str(exc)) from None
+        t_ns = np.asarray(stamps, dtype=np.int64)
+        _check_increasing(t_ns, 'pose stamps', [f'{stamp * 1e-9:.3f} s' for stamp in stamps])
+        base_ns = int(t_ns[0])
+        points = points._replace(t=(t_ns - t_ns[0]) * 1e-9)
+    if inp.time_from_start is not None or not inp.untimed:
+        points, held = _drop_holds(points)
+        if held:
+            notes.append(f'{held} points of a hold at its ends dropped')
+    profile = _played(points, label, use_heading, timing)
+    limits = rules.limits
+    if limits.active:
+        found = _peaks(profile)
+        over = limit_violations(found, limits, profile.t0)
+        if over and rules.retime:
+            scale = time_scale(found, limits) * 1.001
+            for _ in range(4):  # the speed floor can move the peaks: scale until it fits
+                profile = _played(points.scaled(scale), label, use_heading, timing)
+                found = _peaks(profile)
+                over = limit_violations(found, limits, profile.t0)
+                if not over:
+                    break
+                scale *= time_scale(found, limits) * 1.001
+            if not over:
+                notes.append(f'retimed {scale:.2f} times slower to fit limits.*')
+            else:
+                over = [f'even {scale:.2f} times slower it ' + over[0]] + over[1:]
+        if over:
+            hint = '' if rules.retime else ' (trajectory.retime: true plays it slower to fit)'
+            raise TrajectoryError('; '.join(over) + hint)
+    start_ns = base_ns + round(profile.t0 * 1e9)
     end_ns = start_ns + round(profile.t_end * 1e9)
+    if profile.t0 > float(points.t[0]) + 1e-9:
+        notes.append(f'starts {profile.t0 - float(points.t[0]):.2f} s after its first point, '
+                     f'at trajectory.v_min')
     if end_ns < now_ns:
         raise TrajectoryError(f'the trajectory ends in the past ({(now_ns - end_ns) * 1e-9:.3f} s '
                               'ago)')
@@ -417,96 +701,232 @@ def _check_increasing(values: np.ndarray, name: str, shown: Sequence[str]) -> No
                               f'({shown[i]}, {shown[i + 1]})')
 
 
-def start_jump(current: ReferenceSample | None, segment: Segment, gains: Gains,
-               q1_factor: float = 1.0) -> str:
-    """Return a warning if segment starts outside the admissible region around current.
+def start_jump(robot: tuple[float, float, float] | None, segment: Segment, gains: Gains,
+               q1_factor: float = 1.0) -> tuple[str, str]:
+    """Return (warning, note) on the robot's start against the bounds' admissible region.
 
-    current stands for the robot (it tracks the current reference). The error is the
-    tracking error (17) of current against the new trajectory at its (trimmed) start, and it
-    is checked against (54), (55) and the e_theta(t0) bound for the gains and the new
-    trajectory's own envelope. '' when admissible or when there is no current reference.
+    The error is the tracking error (17) of the robot's pose against the new trajectory at
+    its (trimmed) start, checked against (54), (55) and the e_theta(t0) bound for the gains
+    and the new trajectory's own envelope. The warning names each condition the start
+    violates; where a condition is empty for these gains and envelope (its bound <= 0:
+    no start is admissible) it is a note instead, as the bound monitor says it. ('', '')
+    when admissible or without a robot pose.
     """
-    if current is None:
-        return ''
+    if robot is None:
+        return '', ''
     first = segment.sample(segment.start_ns)
     try:
         envelope = segment.profile.envelope(
             max((segment.end_ns - segment.start_ns) * 1e-9, 1e-3) + segment.offset)
     except CoreError:
-        return ''
-    e_x, e_y, e_theta = tracking_error(current.x, current.y, current.theta, first.x, first.y,
-                                       first.theta)
+        return '', ''
+    e_x, e_y, e_theta = tracking_error(*robot, first.x, first.y, first.theta)
     law = cascade_law(e_x, e_y, e_theta, first.v, first.omega, first.dv, first.domega,
                       gains.k_e, gains.k_mu)
     bounds = compute_bounds(gains, envelope, q1_factor=q1_factor)
     check = check_start(bounds, e_x, e_y, e_theta, law.mu)
     if check.ok:
-        return ''
+        return '', ''
     failed = []
+    empty = []
     if not check.e0_ok:
         failed.append(f'||e|| = {check.e0_norm:.3f} >= {bounds.e0_bound:.3f} (54)')
     if not check.mu0_ok:
         failed.append(f'|mu| = {abs(check.mu0):.3f} >= {bounds.mu0_bound:.3f} (55)')
     if not check.e_theta0_ok:
-        failed.append(f'|e_theta| = {abs(e_theta):.3f} >= {bounds.e_theta0_bound:.3f}')
-    return ('the trajectory starts outside the admissible region around the current '
-            'reference: ' + ', '.join(failed) + '; no exponential guarantee from its start')
+        if bounds.e_theta0_bound <= 0.0:
+            empty.append('e_theta(t0)')
+        else:
+            failed.append(f'|e_theta| = {abs(e_theta):.3f} >= {bounds.e_theta0_bound:.3f}')
+    note = ''
+    if empty:
+        note = (f"the bounds admit no start for these gains and this trajectory's envelope "
+                f'(its {", ".join(empty)} condition is empty: v_r,min = '
+                f'{envelope.v_r_min:.3g} m/s)')
+    warning = ''
+    if failed:
+        warning = ('the robot starts outside the admissible region of the trajectory: '
+                   + ', '.join(failed) + '; no exponential guarantee from its start')
+    return warning, note
 
 
 class TrajectoryManager:
     """The generator's timeline and the rules for trajectories received at run time."""
 
     def __init__(self, frame_id: str, *, timing: PathTiming | None = None,
-                 gains: Gains | None = None, q1_factor: float = 1.0) -> None:
+                 gains: Gains | None = None, q1_factor: float = 1.0,
+                 acceptance: Acceptance | None = None,
+                 tolerance: GoalTolerance | None = None) -> None:
         self.frame_id = frame_id
         self.timing = timing or PathTiming()
+        self.acceptance = acceptance or Acceptance()
         self.gains = gains
         self.q1_factor = q1_factor
         self.timeline = Timeline()
+        self.goals = GoalTracker(tolerance)
         self.received = 0
         self.accepted = 0
         self.refused = 0
         self.last = ''
 
-    def refuse(self, reason: str) -> Decision:
+    def refuse(self, reason: str, now_ns: int = 0, kind: str = 'trajectory') -> Decision:
         """Count a trajectory refused before it could be read (a malformed message)."""
         self.received += 1
         self.refused += 1
-        self.last = f'refused a trajectory: {reason}'
-        return Decision(False, self.last)
+        label = f'{kind} {self.received}'
+        self.last = f'refused {label}: {reason}'
+        event = self.goals.refused(self.received, label, reason, now_ns)
+        return Decision(False, self.last, goal_id=self.received, events=(event,))
+
+    def begin(self) -> int:
+        """Count a received trajectory; return its goal id."""
+        self.received += 1
+        return self.received
+
+    def plan(self, inp: TrajectoryInput, now_ns: int, goal_id: int,
+             current: ReferenceSample | None = None) -> tuple[Segment, list[str]]:
+        """Plan a non-empty trajectory without touching the timeline (a worker may call it).
+
+        current: the reference playing at now_ns, from which an untimed path continues.
+        Returns the segment and the notes on it; raises TrajectoryError.
+        """
+        notes: list[str] = []
+        segment = plan_segment(inp, now_ns=now_ns, frame_id=self.frame_id, timing=self.timing,
+                               label=f'{inp.kind} {goal_id}', acceptance=self.acceptance,
+                               continue_from=current if inp.untimed else None, notes=notes)
+        return segment, notes
 
     def receive(self, inp: TrajectoryInput, now_ns: int,
-                last: ReferenceSample | None = None) -> Decision:
+                robot: tuple[float, float, float] | None = None) -> Decision:
         """Validate and apply a received trajectory; the timeline is unchanged if refused.
 
-        The start-jump warning compares the new trajectory's start with the timeline's
-        reference at that time, or with `last` (the last sample published) where nothing
-        plays then; with neither it is skipped.
+        robot: the robot's latest pose (x, y, theta) in the odometry frame, for
+        max_start_error and the start check; without it neither is checked.
         """
-        self.received += 1
-        label = f'{inp.kind} {self.received}'
+        return self.complete(inp, self.begin(), now_ns, robot)
+
+    def complete(self, inp: TrajectoryInput, goal_id: int, now_ns: int,
+                 robot: tuple[float, float, float] | None = None,
+                 planned: tuple[Segment, list[str]] | TrajectoryError | None = None,
+                 received_ns: int | None = None) -> Decision:
+        """Apply trajectory goal_id (begin()), planned now or by a worker (plan()).
+
+        planned: plan()'s result or its error; None plans it here, with the timeline now.
+        received_ns: the now it was planned with; a trajectory stamped zero ("now") or an
+        untimed path starts when it is applied, not that much earlier (no trim).
+        """
+        label = f'{inp.kind} {goal_id}'
         try:
             if inp.empty:
                 stop = max(now_ns, inp.stamp_ns)
                 self.timeline.stop_at(stop)
-                decision = Decision(True, f'{label}: empty: the reference ends at '
-                                          f't = {stop * 1e-9:.3f} s')
-            else:
-                segment = plan_segment(inp, now_ns=now_ns, frame_id=self.frame_id,
-                                       timing=self.timing, label=label)
-                current = self.timeline.sample(segment.start_ns) or last
-                warning = start_jump(current, segment, self.gains, self.q1_factor) \
-                    if self.gains is not None else ''
-                self.timeline.replace(segment)
-                trimmed = f', trimmed by {segment.offset:.3f} s' if segment.offset else ''
-                decision = Decision(
-                    True, f'{label}: {len(inp.x)} points, from t = {segment.start_ns * 1e-9:.3f} '
-                          f'to {segment.end_ns * 1e-9:.3f} s{trimmed}', warning)
+                events = self.goals.stopped(stop, now_ns, goal_id)
+                events.append(self.goals.stop_goal(goal_id, label, stop, now_ns))
+                self.accepted += 1
+                message = f'{label}: empty: the reference ends at t = {stop * 1e-9:.3f} s'
+                self.last = f'accepted {message}'
+                return Decision(True, message, goal_id=goal_id, events=tuple(events))
+            if planned is None:
+                planned = self.plan(inp, now_ns, goal_id, self.timeline.sample(now_ns))
+            if isinstance(planned, TrajectoryError):
+                raise planned
+            segment, notes = planned
+            delay = 0 if received_ns is None else now_ns - received_ns
+            if delay > 0 and (inp.stamp_ns == 0 or inp.untimed):
+                segment = Segment(segment.start_ns + delay, segment.end_ns + delay,
+                                  segment.profile, segment.offset, segment.label)
+            return self.apply(inp, segment, now_ns, robot, list(notes), goal_id)
         except TrajectoryError as exc:
             self.refused += 1
             self.last = f'refused {label}: {exc}'
-            return Decision(False, self.last)
+            event = self.goals.refused(goal_id, label, str(exc), now_ns)
+            return Decision(False, self.last, goal_id=goal_id, events=(event,))
+
+    def apply(self, inp: TrajectoryInput, segment: Segment, now_ns: int,
+              robot: tuple[float, float, float] | None, notes: list[str], goal_id: int
+              ) -> Decision:
+        """Check a planned segment against the robot, splice it in and record its goal.
+
+        Raises TrajectoryError (the timeline unchanged).
+        """
+        label = segment.label
+        if segment.start_ns < now_ns:  # planned a moment ago (a worker): trim to now
+            if segment.end_ns < now_ns:
+                raise TrajectoryError('the trajectory ended while it was being planned')
+            segment = Segment(now_ns, segment.end_ns, segment.profile,
+                              segment.offset + (now_ns - segment.start_ns) * 1e-9, label)
+        first = segment.sample(segment.start_ns)
+        limit = self.acceptance.max_start_error
+        robot, where = self._robot_at(robot, now_ns, segment.start_ns)
+        if robot is not None and math.isfinite(limit):
+            distance = math.hypot(first.x - robot[0], first.y - robot[1])
+            if distance > limit:
+                raise TrajectoryError(
+                    f'its start ({first.x:.3f}, {first.y:.3f}) is {distance:.3f} m from the '
+                    f'robot{where} ({robot[0]:.3f}, {robot[1]:.3f}); '
+                    f'trajectory.max_start_error is {limit:g} m')
+        warning, note = start_jump(robot, segment, self.gains, self.q1_factor) \
+            if self.gains is not None else ('', '')
+        if note:
+            notes.append(note)
+        if robot is None and math.isfinite(limit):
+            notes.append('no odometry yet: its start was not checked against the robot')
+        segments = self._splice(segment, notes)
+        self.timeline.replace(*segments)
+        end = segment.sample(segment.end_ns)
+        events = self.goals.accepted(goal_id, label, segment.start_ns, segment.end_ns,
+                                     (end.x, end.y, end.theta), now_ns)
+        trimmed = f', trimmed by {segment.offset:.3f} s' if segment.offset else ''
+        message = (f'{label}: {len(inp.x)} points, from t = {segment.start_ns * 1e-9:.3f} '
+                   f'to {segment.end_ns * 1e-9:.3f} s{trimmed}')
+        if notes:
+            message += '; ' + '; '.join(notes)
         self.accepted += 1
         self.timeline.prune(now_ns)
-        self.last = f'accepted {decision.message}'
-        return decision
+        self.last = f'accepted {message}'
+        return Decision(True, message, warning, goal_id, tuple(events))
+
+    def _robot_at(self, robot: tuple[float, float, float] | None, now_ns: int, start_ns: int
+                  ) -> tuple[tuple[float, float, float] | None, str]:
+        """Return where the robot will be at start_ns, and how that was found ('' : now).
+
+        A trajectory that starts later, while the current one plays, starts where the
+        current reference takes the robot: its error (17) against the reference now, put on
+        the reference then.
+        """
+        if robot is None or start_ns <= now_ns:
+            return robot, ''
+        now, then = self.timeline.sample(now_ns), self.timeline.sample(start_ns)
+        if now is None or then is None:
+            return robot, ''
+        error = tracking_error(*robot, now.x, now.y, now.theta)
+        return (pose_from_error(*error, then.x, then.y, then.theta),
+                ' (where the current reference takes it by then)')
+
+    def _splice(self, segment: Segment, notes: list[str]) -> list[Segment]:
+        """Return the segments that replace the timeline from segment's start.
+
+        A blend comes first when another trajectory plays then (core.splice).
+        """
+        start = segment.start_ns
+        old = self.timeline.segment_at(start)
+        blend_time = min(self.acceptance.blend_time, (segment.end_ns - start) * 1e-9)
+        if old is None or blend_time <= 0.0:
+            return [segment]
+        a, b = old.sample(start), segment.sample(start)
+        if math.hypot(a.x - b.x, a.y - b.y) <= SPLICE_TOLERANCE and \
+                abs(wrap_angle(a.theta - b.theta)) <= SPLICE_TOLERANCE and \
+                abs(a.v - b.v) <= SPLICE_TOLERANCE:
+            return [segment]  # it starts on the current reference: nothing to bridge
+        blend = Blend(extended(old.sample, old.end_ns), segment.sample, start, blend_time)
+        slowest, at = blend.slowest()
+        if slowest < 0.5 * self.timing.v_min:
+            raise TrajectoryError(
+                f'the blend from the current reference onto it slows to {slowest:.3f} m/s at '
+                f'{at:.2f} s (they move apart in direction); start it along the current '
+                'motion, or send an empty trajectory first')
+        end = start + round(blend_time * 1e9)
+        notes.append(f'blended from the current reference over {blend_time:.2f} s')
+        return [Segment(start, end, blend, 0.0, f'{segment.label} (blend)'),
+                Segment(end, segment.end_ns, segment.profile, segment.offset + blend_time,
+                        segment.label)]

@@ -32,6 +32,8 @@ asked to follow the trajectory from when it may move; it ends after `duration`.
 from __future__ import annotations
 
 import math
+import queue
+import threading
 import time
 from typing import Any, Sequence
 
@@ -45,11 +47,13 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..core.config import ReferenceConfig
+from ..core.controller import quaternion_yaw
+from ..core.goals import GoalEvent, GoalTolerance
 from ..core.law import Gains
 from ..core.profiles import ReferenceSample
 from ..core.scenario import profile_from_params
 from ..core.trajectory import (
-    Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
+    Acceptance, Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
     TrajectoryManager, duration_ns)
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
@@ -102,6 +106,21 @@ class ReferenceGenerator(TickingNode):
         self.create_subscription(MultiDOFJointTrajectory, 'reference_trajectory',
                                  self._on_multidof, CONTROL_QOS)
         self.create_subscription(Path, 'reference_trajectory/path', self._on_path, CONTROL_QOS)
+        # The robot's odometry: a received trajectory's start is checked against it, and each
+        # goal's outcome judged by it. Kept raw; decoded only when needed (cheap per step).
+        self._odom_data: bytes | None = None
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos, raw=True)
+        # Realtime: trajectories are planned on a worker thread (numpy/scipy only, never
+        # rclpy), so that the reference stream never pauses while a long one is fitted; the
+        # tick applies the results in the order they were received.
+        self._jobs: queue.Queue[Any] = queue.Queue()
+        self._planned: queue.Queue[Any] = queue.Queue()
+        self._worker: threading.Thread | None = None
+        self._in_flight = 0  # jobs put and not yet applied (executor thread only)
+        if self.mode != 'lockstep':
+            self._worker = threading.Thread(target=self._plan_loop, name='trajectory planner',
+                                            daemon=True)
+            self._worker.start()
         # The scenario's profile plays first (lockstep at once; realtime when start_with is
         # active), unless trajectory.initial is none or a received trajectory came first.
         self.profile_pending = config.trajectory_initial == 'profile'
@@ -134,6 +153,7 @@ class ReferenceGenerator(TickingNode):
             return
         self.answered_ns = stamp_ns
         self._publish_at(stamp_ns)
+        self._judge_goals(stamp_ns)
 
     # -- the timeline (core.trajectory) ----------------------------------------------------
 
@@ -145,9 +165,14 @@ class ReferenceGenerator(TickingNode):
     def _trajectory_manager(self, config: ReferenceConfig) -> TrajectoryManager:
         timing = PathTiming(config.trajectory_v_max, config.trajectory_accel_max,
                             config.trajectory_v_min)
+        acceptance = Acceptance(config.limits, config.trajectory_retime,
+                                config.trajectory_blend_time, config.trajectory_max_start_error)
+        tolerance = GoalTolerance(config.goal_tolerance_xy, config.goal_tolerance_yaw,
+                                  config.goal_time_tolerance)
         return TrajectoryManager(self.frame_id, timing=timing,
                                  gains=Gains(config.k_e, config.k_mu),
-                                 q1_factor=config.q1_factor)
+                                 q1_factor=config.q1_factor, acceptance=acceptance,
+                                 tolerance=tolerance)
 
     def _start_profile(self, start_ns: int) -> None:
         """Put the scenario's profile on the timeline from start_ns for `duration`."""
@@ -170,18 +195,91 @@ class ReferenceGenerator(TickingNode):
             return self.answered_ns or 0
         return self.get_clock().now().nanoseconds
 
+    def _on_odom(self, data: bytes) -> None:
+        self._odom_data = data
+
+    def robot_pose(self) -> tuple[int, float, float, float] | None:
+        """Return the latest odometry (stamp_ns, x, y, theta), or None (none, or malformed)."""
+        data = self._odom_data
+        if data is None:
+            return None
+        try:
+            stamp, x, y, qx, qy, qz, qw, _, _ = OdometryCodec.decode(data)
+        except CdrError:
+            return None
+        theta = quaternion_yaw(qx, qy, qz, qw)
+        if theta is None or not (math.isfinite(x) and math.isfinite(y)):
+            return None
+        return stamp, x, y, theta
+
     def _receive(self, convert: Any) -> None:
         now_ns = self.now_ns()
+        manager = self.trajectories
         try:
             inp: TrajectoryInput = convert()
         except TrajectoryError as exc:  # a malformed message
-            self._report(self.trajectories.refuse(str(exc)))
+            self._report(manager.refuse(str(exc), now_ns))
             return
-        decision = self.trajectories.receive(inp, now_ns, self.last_sample)
+        goal_id = manager.begin()
+        if self._worker is None or (inp.empty and self._in_flight == 0):
+            self._apply(inp, goal_id, now_ns, None)  # lockstep, or nothing to wait for
+            return
+        # An untimed path continues from the reference playing now: read it here, where the
+        # timeline is changed, not on the worker.
+        current = self.timeline.sample(now_ns) if inp.untimed else None
+        self._in_flight += 1
+        self._jobs.put((inp, goal_id, now_ns, current))
+
+    def _plan_loop(self) -> None:
+        """Plan each received trajectory (the worker thread: core only), hand the result back."""
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            inp, goal_id, now_ns, current = job
+            planned: Any = None
+            if not inp.empty:
+                try:
+                    planned = self.trajectories.plan(inp, now_ns, goal_id, current)
+                except TrajectoryError as exc:
+                    planned = exc
+                except Exception as exc:  # noqa: BLE001 - reported, never lost
+                    planned = TrajectoryError(f'planning failed: {type(exc).__name__}: {exc}')
+            self._planned.put((inp, goal_id, now_ns, planned))
+
+    def _apply_planned(self) -> None:
+        """Apply what the worker planned, in the order received (the tick calls this)."""
+        while True:
+            try:
+                inp, goal_id, received_ns, planned = self._planned.get_nowait()
+            except queue.Empty:
+                return
+            self._in_flight -= 1
+            self._apply(inp, goal_id, self.now_ns(), planned, received_ns)
+
+    def _apply(self, inp: TrajectoryInput, goal_id: int, now_ns: int, planned: Any,
+               received_ns: int | None = None) -> None:
+        robot = self.robot_pose()
+        decision = self.trajectories.complete(
+            inp, goal_id, now_ns, None if robot is None else robot[1:], planned, received_ns)
         if decision.accepted:
             self.profile_pending = False
             self._publish_path(now_ns)
         self._report(decision)
+
+    def _judge_goals(self, now_ns: int) -> None:
+        """Judge the goals past their end against the latest odometry; report outcomes."""
+        goals = self.trajectories.goals
+        active = goals.active
+        if not active or all(g.end_ns is None or g.end_ns > now_ns for g in active):
+            return
+        events: list[GoalEvent] = []
+        robot = self.robot_pose()
+        if robot is not None:
+            events.extend(goals.observe(*robot))
+        events.extend(goals.expire(now_ns))
+        for event in events:
+            self._report_event(event)
 
     def _report(self, decision: Decision) -> None:
         """Log a received trajectory's fate and put it on /diagnostics."""
@@ -197,20 +295,50 @@ class ReferenceGenerator(TickingNode):
             logger.warning(message)
         else:
             logger.info(message)
-        status = self._status(level, message)
+        own = [e for e in decision.events if e.goal.id == decision.goal_id]
+        for event in decision.events:  # the goals it replaced or stopped, first
+            if event.goal.id != decision.goal_id:
+                self._report_event(event)
+        event = own[-1] if own else None
+        self._publish_status(self._status(level, message, event))
+        if event is not None and event.goal.done and decision.accepted:
+            self._report_event(event)  # an empty trajectory's own goal: succeeded at once
+
+    def _report_event(self, event: GoalEvent) -> None:
+        """Log a goal's outcome and publish it (latched status and /diagnostics)."""
+        level = DiagnosticStatus.OK if event.level_ok else DiagnosticStatus.WARN
+        if event.level_ok:
+            self.get_logger().info(event.message)
+        else:
+            self.get_logger().warning(event.message)
+        self._publish_status(self._status(level, event.message, event))
+
+    def _publish_status(self, status: DiagnosticStatus) -> None:
         self.status_pub.publish(status)
         msg = DiagnosticArray()
         msg.header.stamp = ns_to_time(self.now_ns())
         msg.status = [status]
         self.diag_pub.publish(msg)
 
-    def _status(self, level: bytes, message: str) -> DiagnosticStatus:
+    def _status(self, level: bytes, message: str, event: GoalEvent | None = None
+                ) -> DiagnosticStatus:
         m = self.trajectories
         end = self.timeline.end_ns
         values = [KeyValue(key='received', value=str(m.received)),
                   KeyValue(key='accepted', value=str(m.accepted)),
                   KeyValue(key='refused', value=str(m.refused)),
-                  KeyValue(key='end_ns', value='' if end is None else str(end))]
+                  KeyValue(key='end_ns', value='' if end is None else str(end)),
+                  KeyValue(key='goals', value=m.goals.summary())]
+        if event is not None:
+            goal = event.goal
+            values += [KeyValue(key='goal_id', value=str(goal.id)),
+                       KeyValue(key='goal_event',
+                                value='accepted' if goal.state == 'active' else goal.state)]
+            if goal.state not in ('active', 'refused'):
+                values += [KeyValue(key='goal_error_xy', value=repr(goal.error_xy)),
+                           KeyValue(key='goal_error_yaw', value=repr(goal.error_yaw))]
+        else:
+            values += [KeyValue(key='goal_id', value=''), KeyValue(key='goal_event', value='')]
         return DiagnosticStatus(level=level, name=f'{self.get_name()}: trajectory',
                                 message=message, hardware_id='unicycle_tracking', values=values)
 
@@ -289,7 +417,16 @@ class ReferenceGenerator(TickingNode):
             self.start_ns = now_ns
             self.get_logger().info('realtime: the reference starts now (t = 0)')
             self._start_profile(now_ns)
-        self._publish_at(now_ns)
+        self._publish_at(now_ns)  # first: nothing else may delay the sample
+        self._apply_planned()
+        self._judge_goals(now_ns)
+
+    def destroy_node(self) -> None:
+        """Stop the planning worker, then the node."""
+        if self._worker is not None:
+            self._jobs.put(None)
+            self._worker.join(timeout=2.0)
+        super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> int:

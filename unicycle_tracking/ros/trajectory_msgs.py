@@ -3,8 +3,9 @@
 Conversions only: core.trajectory decides what is accepted. A MultiDOFJointTrajectory's
 points carry one transform each (the base: translation x, y and the yaw of its rotation),
 optionally one velocity (linear.x = v, angular.z = omega, in the body frame) and one
-acceleration (linear.x = v', angular.z = omega'; not used: the spline gives them), and
-time_from_start; header.stamp is the start (zero: now). A Path gives stamped poses.
+acceleration (linear.x = v', angular.z = omega'; used only where an end is at rest, as the
+spline's end condition), and time_from_start; header.stamp is the start (zero: now). A Path
+gives stamped poses (all stamps equal, as Nav2's planners stamp them, or zero: untimed).
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ def multidof_input(msg: MultiDOFJointTrajectory) -> TrajectoryInput:
     times: list[float] = []
     vs: list[float] = []
     ws: list[float] = []
+    dvs: list[float] = []
+    dws: list[float] = []
     for i, point in enumerate(msg.points):
         if len(point.transforms) != 1:
             raise TrajectoryError(f'point {i} has {len(point.transforms)} transforms; one '
@@ -56,13 +59,18 @@ def multidof_input(msg: MultiDOFJointTrajectory) -> TrajectoryInput:
         if point.velocities:
             vs.append(float(point.velocities[0].linear.x))
             ws.append(float(point.velocities[0].angular.z))
+        if point.accelerations:
+            dvs.append(float(point.accelerations[0].linear.x))
+            dws.append(float(point.accelerations[0].angular.z))
     with_twist = len(vs) == len(xs) and bool(xs)
     if vs and not with_twist:
         raise TrajectoryError(f'{len(vs)} of {len(xs)} points have a velocity; give all or none')
+    with_accel = with_twist and len(dvs) == len(xs)
     return TrajectoryInput(
         frame_ids=(msg.header.frame_id,), stamp_ns=time_to_ns(msg.header.stamp),
         x=tuple(xs), y=tuple(ys), theta=tuple(thetas), time_from_start=tuple(times),
         v=tuple(vs) if with_twist else None, omega=tuple(ws) if with_twist else None,
+        dv=tuple(dvs) if with_accel else None, domega=tuple(dws) if with_accel else None,
         kind='MultiDOFJointTrajectory')
 
 
