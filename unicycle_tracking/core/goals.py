@@ -11,9 +11,11 @@ FollowJointTrajectory goal's, but on standard types (a ROS action needs a rosidl
   (the first such pose decides: joint_trajectory_controller's goal_time rule);
 - `missed`: no such pose by end + goal_time_tolerance; the distances are those of the last
   pose in the window (or "no odometry" when none came);
-- `replaced`: a later trajectory took over before its end (one in its judging window is
-  judged on the latest pose instead: succeeded if within tolerance, else replaced);
-- `stopped`: an empty trajectory ended it before its end (judged likewise in the window).
+- `replaced`: a later trajectory took over before its end;
+- `stopped`: an empty trajectory ended it before its end.
+A goal in its judging window (past its end) when another trajectory or an empty one is
+accepted is judged at once on the latest pose: succeeded if within tolerance, else missed
+(it played to its end; the robot now leaves for the next one).
 
 The outcome goes on the generator's latched `reference_trajectory/status`, /diagnostics and
 its log. Every status carries `goals` (`GoalTracker.summary`: "id:state" of the latest
@@ -126,7 +128,7 @@ class GoalTracker:
     def accepted(self, goal_id: int, label: str, start_ns: int, end_ns: int,
                  final: tuple[float, float, float], now_ns: int) -> list[GoalEvent]:
         """Record an accepted trajectory from start_ns; the goals it cuts are replaced."""
-        events = self._cut(start_ns, now_ns, 'replaced', f'by goal {goal_id}')
+        events = self._cut(start_ns, now_ns, 'replaced', f'by goal {goal_id}', goal_id)
         goal = Goal(goal_id, label, ACTIVE, end_ns=end_ns, final=final)
         self._add(goal)
         events.append(GoalEvent(goal, f'goal {goal_id} accepted'))
@@ -142,16 +144,26 @@ class GoalTracker:
 
     def stopped(self, stop_ns: int, now_ns: int, goal_id: int) -> list[GoalEvent]:
         """Record that an empty trajectory (goal_id) ends the reference at stop_ns."""
-        return self._cut(stop_ns, now_ns, 'stopped', f'by an empty trajectory (goal {goal_id})')
+        return self._cut(stop_ns, now_ns, 'stopped', f'by an empty trajectory (goal {goal_id})',
+                         goal_id)
 
-    def _cut(self, at_ns: int, now_ns: int, state: str, why: str) -> list[GoalEvent]:
+    def _cut(self, at_ns: int, now_ns: int, state: str, why: str, by: int
+             ) -> list[GoalEvent]:
         events = []
         for goal in self.active:
-            if goal.end_ns is None or goal.end_ns < at_ns:
-                continue  # it ends before the cut: it plays to its end and is judged there
-            if goal.end_ns <= now_ns and self._within(goal):
-                events.append(self._decide(goal, 'succeeded', now_ns))
+            if goal.end_ns is None:
                 continue
+            if goal.end_ns <= now_ns:  # in its window: judged now, on the latest pose
+                if self._within(goal):
+                    events.append(self._decide(goal, 'succeeded', now_ns))
+                else:
+                    self._measure(goal)
+                    goal.detail = (f'{goal.error_xy:.3f} m and {goal.error_yaw:.3f} rad from '
+                                   f'its final pose when goal {by} took over')
+                    events.append(self._decide(goal, 'missed', now_ns))
+                continue
+            if goal.end_ns < at_ns:
+                continue  # it ends before the cut: it plays to its end and is judged there
             self._measure(goal)
             goal.detail = why
             events.append(self._decide(goal, state, now_ns))

@@ -517,7 +517,7 @@ def _fit(p: _Points, label: str, use_heading: bool, v_min: float) -> TrajectoryF
             source=label, heading_tolerance=math.pi + 0.1, allow_rest=True,
             end_derivatives=ends)
     except ProfileError as exc:
-        raise TrajectoryError(str(exc)) from None
+        raise TrajectoryError(_unlabelled(exc, label)) from None
     tt = p.t - p.t[0]
     vx, vy = planned._px(tt, 1), planned._py(tt, 1)
     moving = np.hypot(vx, vy) > REST_SPEED
@@ -552,7 +552,8 @@ def _played(p: _Points, label: str, use_heading: bool, timing: PathTiming
     """Return the trajectory as played: the planned one with its slow stretches at v_min."""
     planned = _fit(p, label, use_heading, timing.v_min)
     dense = np.linspace(0.0, planned.t_end, max(1000, 20 * len(p.t)))
-    if float(np.hypot(planned._px(dense, 1), planned._py(dense, 1)).min()) >= timing.v_min:
+    if float(np.hypot(planned._px(dense, 1), planned._py(dense, 1)).min()) \
+            >= timing.v_min * 0.98:  # at v_min to 2 % (a spline end): nothing to floor
         return planned
     t, x, y, t0 = floor_speed(planned._px, planned._py, planned.t_end, timing.v_min)
     theta = np.arctan2(np.gradient(y), np.gradient(x))
@@ -560,8 +561,14 @@ def _played(p: _Points, label: str, use_heading: bool, timing: PathTiming
         return TrajectoryFile((t + planned.t0).tolist(), x.tolist(), y.tolist(), theta.tolist(),
                               source=label, heading_tolerance=math.pi + 0.1)
     except ProfileError as exc:
-        raise TrajectoryError(f'{exc} (after playing its slow stretches at trajectory.v_min)') \
-            from None
+        raise TrajectoryError(f'{_unlabelled(exc, label)} (after playing its slow stretches '
+                              'at trajectory.v_min)') from None
+
+
+def _unlabelled(exc: Exception, label: str) -> str:
+    """Return the profile's message without its source label (the answer names it once)."""
+    text = str(exc)
+    return text[len(label) + 2:] if text.startswith(f'{label}: ') else text
 
 
 def _peaks(profile: TrajectoryFile) -> Peaks:

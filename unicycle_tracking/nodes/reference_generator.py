@@ -300,9 +300,10 @@ class ReferenceGenerator(TickingNode):
             if event.goal.id != decision.goal_id:
                 self._report_event(event)
         event = own[-1] if own else None
-        self._publish_status(self._status(level, message, event))
         if event is not None and event.goal.done and decision.accepted:
             self._report_event(event)  # an empty trajectory's own goal: succeeded at once
+        # The answer last: the latched status then says accepted (or refused) and why.
+        self._publish_status(self._status(level, message, event))
 
     def _report_event(self, event: GoalEvent) -> None:
         """Log a goal's outcome and publish it (latched status and /diagnostics)."""
