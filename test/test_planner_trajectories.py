@@ -27,7 +27,7 @@ TIMING = PathTiming(v_max=0.5, accel_max=0.5, v_min=0.05)
 
 def rest_to_rest(length: float = 2.0, duration: float = 10.0, n: int = 21, *,
                  twist: bool = True, y: float = 0.0) -> TrajectoryInput:
-    """A straight line along +x timed by the quintic s(tau) = L (10 tau^3 - 15 tau^4 + 6 tau^5)."""
+    """Return a line along +x timed by the quintic s(tau) = L (10 tau^3 - 15 tau^4 + 6 tau^5)."""
     t = np.linspace(0.0, duration, n)
     tau = t / duration
     s = length * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
@@ -157,7 +157,8 @@ def test_a_replanned_path_continues_at_the_current_speed_from_the_nearest_point(
     assert decision.accepted and 'continues from path point' in decision.message
     after = m.timeline.sample(later)
     assert after is not None
-    assert after.x == pytest.approx(current.x, abs=1e-3) and after.v == pytest.approx(0.5, abs=1e-3)
+    assert after.x == pytest.approx(current.x, abs=1e-3)
+    assert after.v == pytest.approx(0.5, abs=1e-3)
     # It never goes back: the reference moves forwards at 0.5 m/s on.
     xs = [r.x for r in samples(m, later, later + 2 * S)]
     assert all(b > a for a, b in zip(xs, xs[1:]))
@@ -166,7 +167,7 @@ def test_a_replanned_path_continues_at_the_current_speed_from_the_nearest_point(
 
 def stair(steps: int = 4, size: float = 0.5) -> tuple[list[float], list[float]]:
     x, y = [0.0], [0.0]
-    for k in range(steps):
+    for _ in range(steps):
         x.append(x[-1] + size)
         y.append(y[-1])
         x.append(x[-1])
