@@ -88,15 +88,27 @@ def test_stop_commands_zero_at_the_first_step_past_the_end_and_holds_zero() -> N
     assert status.values['stopped_ns'] == str(1010 * MS)
 
 
-def test_the_stop_is_not_rate_limited_but_hold_is() -> None:
+def test_the_stop_at_the_end_ramps_down_within_the_limits() -> None:
+    # The end of a trajectory is a normal stop: each command changes by at most
+    # accel_max x dt (1.0 m/s^2 x 10 ms) down to zero, as every command does (limits.*).
     limits = CommandLimits(accel_max=1.0, alpha_max=1.0)
     core = lockstep_core(EndConfig('stop'), limits=limits)
     odom(core, 1000 * MS, 1.0, 0.0, 0.0)
-    assert core.compute() is not None
-    odom(core, 1010 * MS, 1.0, 0.0, 0.0)
-    step = core.compute()
-    assert step is not None and (step.v, step.omega) == (0.0, 0.0)
-    assert step.saturated == ''
+    first = core.compute()
+    assert first is not None and first.v > 0.0
+    speeds = [first.v]
+    for k in range(1, 200):
+        odom(core, (1000 + 10 * k) * MS, 1.0, 0.0, 0.0)
+        step = core.compute()
+        if step is None:
+            break
+        assert step.phase == Phase.STOP and step.omega == 0.0
+        speeds.append(step.v)
+    drops = [a - b for a, b in zip(speeds, speeds[1:])]
+    assert speeds[-1] == 0.0 and all(0.0 <= d <= 1.0 * 0.01 + 1e-12 for d in drops)
+    ramp = speeds.index(0.0)  # then zero for end_zero_time
+    assert ramp == pytest.approx(first.v / 0.01, abs=1.0)  # steps of 0.01 m/s
+    assert core.stopped_ns == (1000 + 10 * ramp) * MS
 
 
 def test_hold_regulates_to_the_final_pose_then_stops() -> None:

@@ -175,19 +175,37 @@ def stair(steps: int = 4, size: float = 0.5) -> tuple[list[float], list[float]]:
     return x, y
 
 
-def test_a_stair_step_path_is_refused_by_the_limits_or_retimed_to_fit() -> None:
+def test_a_stair_step_path_is_refused_by_the_limits() -> None:
+    # An untimed path is timed to fit the limits; but the spline rounds these corners to a
+    # few centimetres, tighter than v_min / omega_max = 3.3 cm: no slower timing fits them.
     x, y = stair()
     limits = CommandLimits(v_max=0.5, omega_max=1.5, accel_max=1.0, alpha_max=3.0)
     refused = manager(limits=limits).receive(path_input(x, y), NOW)
     assert not refused.accepted
-    assert 'needs |omega_r|' in refused.message and 'limits.omega_max = 1.5' in refused.message
-    assert 'trajectory.retime: true' in refused.message
-    # Its corners are tighter than v_min / omega_max: no slower timing fits them.
-    again = manager(limits=limits, retime=True).receive(path_input(x, y), NOW)
-    assert not again.accepted and 'times slower it needs |omega_r|' in again.message
+    assert 'times slower it needs |omega_r|' in refused.message
+    assert 'limits.omega_max = 1.5' in refused.message
 
 
-def test_a_tight_arc_is_retimed_to_fit_the_limits() -> None:
+def test_a_timed_circle_too_tight_for_the_limits_is_refused_unless_retimed() -> None:
+    # Radius 0.25 m at 0.5 m/s: omega_r = 2 rad/s; played 4/3 times slower it fits 1.5.
+    t = [0.1 * k for k in range(40)]
+    poses = [(0.25 * math.sin(2.0 * tk), 0.25 - 0.25 * math.cos(2.0 * tk), 2.0 * tk) for tk in t]
+    inp = TrajectoryInput(frame_ids=(FRAME,), stamp_ns=0, x=tuple(p[0] for p in poses),
+                          y=tuple(p[1] for p in poses), theta=tuple(p[2] for p in poses),
+                          time_from_start=tuple(t))
+    limits = CommandLimits(omega_max=1.5)
+    refused = manager(limits=limits).receive(inp, NOW)
+    assert not refused.accepted
+    assert 'needs |omega_r| 2 rad/s' in refused.message and 'limits.omega_max = 1.5' in \
+        refused.message and 'trajectory.retime: true plays it slower' in refused.message
+    m = manager(limits=limits, retime=True)
+    decision = m.receive(inp, NOW)
+    assert decision.accepted and 'retimed 1.33 times slower' in decision.message
+    segment = m.timeline.segments[0]
+    assert (segment.end_ns - segment.start_ns) * 1e-9 == pytest.approx(3.9 * 4 / 3, rel=2e-3)
+
+
+def test_a_tight_arc_path_is_timed_to_fit_the_limits() -> None:
     # A quarter circle of radius 0.25 m: at 0.5 m/s it needs omega_r = 2 rad/s.
     a = np.linspace(0.0, math.pi / 2, 40)
     x = list(np.concatenate([np.linspace(-1.0, -0.05, 20), 0.25 * np.sin(a),
@@ -195,9 +213,7 @@ def test_a_tight_arc_is_retimed_to_fit_the_limits() -> None:
     y = list(np.concatenate([np.zeros(20), 0.25 - 0.25 * np.cos(a),
                              0.30 + np.linspace(0.0, 1.0, 20)]))
     limits = CommandLimits(v_max=0.5, omega_max=1.5, accel_max=1.0, alpha_max=3.0)
-    refused = manager(limits=limits).receive(path_input(x, y), NOW)
-    assert not refused.accepted and 'limits.omega_max = 1.5' in refused.message
-    m = manager(limits=limits, retime=True)
+    m = manager(limits=limits)
     decision = m.receive(path_input(x, y), NOW)
     assert decision.accepted, decision.message
     assert 'times slower to fit limits' in decision.message
@@ -272,7 +288,8 @@ def test_a_replacement_that_turns_back_is_refused() -> None:
                            theta=(math.pi,) * 21,
                            time_from_start=tuple(0.5 * k for k in range(21)))
     decision = m.receive(back, NOW + 5 * S)
-    assert not decision.accepted and 'the blend from the current reference' in decision.message
+    assert not decision.accepted and 'the blend from the current reference onto it would ' \
+        'turn back' in decision.message
 
 
 # ---------------------------------------------------------------------------------------

@@ -185,6 +185,7 @@ class ControllerConfig(NodeConfig):
     end_behavior: str = param('end_behavior')
     end_hold_time: float = param('end_hold_time')
     end_zero_time: float = param('end_zero_time')
+    end_yaw_tolerance: float = param('end_yaw_tolerance')
     reference_timeout: float = param('reference_timeout')
 
     @property
@@ -195,7 +196,8 @@ class ControllerConfig(NodeConfig):
     @property
     def end(self) -> EndConfig:
         """The end-of-trajectory behaviour (core.ending)."""
-        return EndConfig(self.end_behavior, self.end_hold_time, self.end_zero_time)
+        return EndConfig(self.end_behavior, self.end_hold_time, self.end_zero_time,
+                         self.end_yaw_tolerance)
 
     @property
     def limits(self) -> CommandLimits:

@@ -32,7 +32,7 @@ from typing import NamedTuple
 from .alignment import MAX_EXTRAPOLATION, ReferenceBuffer
 from .alpha_rate import AlphaDotConfig, MeasuredAlphaRate
 from .bounds import DEFAULT_Q1_FACTOR
-from .ending import EndConfig, Phase, hold_command
+from .ending import EndConfig, Phase, hold_command, turn_command
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
 from .laws import LawGains, evaluate_law
@@ -47,6 +47,15 @@ QUATERNION_TOLERANCE = 1e-3
 # the first (TrackingCore._limit).
 LIMIT_INTERVALS = 5
 LIMIT_PERIOD_DEFAULT = 0.02
+# A trajectory whose last reference speed is at most this (m/s) ends at rest, as a planner's
+# does (played to its end at trajectory.v_min, 0.05 by default): there the stop first turns
+# the robot to the final heading (core.ending). One cut off at speed (a scenario's duration)
+# stops at once.
+END_AT_REST_SPEED = 0.1
+# The arrival at the final pose of such a trajectory (TrackingCore._arrive): within this
+# long of its end, v is capped by sqrt(2 a d), a = limits.accel_max or ARRIVAL_ACCEL (m/s^2).
+ARRIVAL_WINDOW_NS = 1_000_000_000
+ARRIVAL_ACCEL = 0.5
 
 
 def quaternion_yaw(qx: float, qy: float, qz: float, qw: float) -> float | None:
@@ -197,6 +206,8 @@ class TrackingCore:
         self.stopped_ns: int | None = None
         self._phase_since = 0
         self._goal: tuple[float, float, float] | None = None
+        self._turning = False  # stop: turning in place to the final heading (core.ending)
+        self.final_pose: tuple[float, float, float] | None = None  # set_trajectory
         # alpha_dot: measured replaces the analytic alpha' (core.alpha_rate); None: analytic.
         self.alpha_rate = MeasuredAlphaRate(alpha_dot) if alpha_dot is not None and \
             alpha_dot.mode == 'measured' else None
@@ -256,13 +267,16 @@ class TrackingCore:
         if self.alpha_rate is not None:
             self.alpha_rate.reset()  # alpha steps with k_e: not motion
 
-    def set_trajectory(self, end_ns: int | None, newest_start_ns: int | None = None) -> None:
+    def set_trajectory(self, end_ns: int | None, newest_start_ns: int | None = None,
+                       final: tuple[float, float, float] | None = None) -> None:
         """Take the end stamp of the current trajectory (None: not announced).
 
         newest_start_ns: where the newest trajectory in it starts (reference_path's stamp);
         one that starts after the anchor was set is not anchored (see request_anchor).
+        final: its final pose (reference_path's last pose), for the arrival (see _arrive).
         """
         self.trajectory_end_ns = end_ns
+        self.final_pose = final
         if newest_start_ns is not None:
             self._newest_start = newest_start_ns
             self._cut_anchor()
@@ -427,14 +441,37 @@ class TrackingCore:
         else:
             out = evaluate_law(gains, e_x, e_y, e_theta, ref.v, ref.omega, ref.dv,
                                ref.domega)
-        self.monitor.update(ref.t, out)
+        self.monitor.update(ref.t, out, ref.v)
         v, omega, saturated = out.v, out.omega * self.omega_scale, ''
         if not (math.isfinite(v) and math.isfinite(omega)):
             self.dropped['output:non_finite'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
-        elif self._limited:
-            v, omega, saturated = self._limit(v, omega, command_stamp)
+        else:
+            if self.final_pose is not None and end is not None and ref.v <= END_AT_REST_SPEED \
+                    and end - odom_stamp <= ARRIVAL_WINDOW_NS:
+                v, saturated = self._arrive(v, x, y)
+            if self._limited:
+                v, omega, limited = self._limit(v, omega, command_stamp)
+                saturated = ','.join(s for s in (saturated, limited) if s)
         return self._step(ControlStep(command_stamp, v, omega, out, saturated), odom_stamp)
+
+    def _arrive(self, v: float, x: float, y: float) -> tuple[float, str]:
+        """Cap v on the arrival at the final pose of a trajectory that ends at rest.
+
+        The reference arrives at its final pose at v_min; a robot ahead of it (a base that
+        lags its commands leads the reference while it slows down: a v' tau / k_e lead for a
+        response time tau) would pass that pose by the lead and stop beyond it. So in the
+        last ARRIVAL_WINDOW_NS of such a trajectory, v <= sqrt(2 a d), d the distance left
+        to the final pose along its heading and a = limits.accel_max (ARRIVAL_ACCEL without
+        a limit): the speed from which the robot can still stop there; past it, v = 0.
+        """
+        assert self.final_pose is not None
+        gx, gy, gtheta = self.final_pose
+        left = (gx - x) * math.cos(gtheta) + (gy - y) * math.sin(gtheta)
+        accel = self.limits.accel_max if math.isfinite(self.limits.accel_max) \
+            else ARRIVAL_ACCEL
+        cap = math.sqrt(2.0 * accel * left) if left > 0.0 else 0.0
+        return (cap, 'arrival') if v > cap else (v, '')
 
     def _limit(self, v: float, omega: float, command_stamp: int) -> tuple[float, float, str]:
         """Apply the limits; the rate limits over at most one control period (see below).
@@ -516,11 +553,21 @@ class TrackingCore:
                 self._goal = (last.x, last.y, last.theta)
             else:
                 self.phase = Phase.STOP
+                # A normal end: turn to the final heading first if the robot misses it.
+                self._turning = (reason == 'complete' and last is not None
+                                 and last.v <= END_AT_REST_SPEED
+                                 and self.odom is not None and isinstance(self.gains, Gains)
+                                 and self.end.yaw_tolerance > 0.0
+                                 and abs(turn_command(self.odom[3], last.theta, 1.0)[0])
+                                 > self.end.yaw_tolerance)
+                if self._turning and last is not None:
+                    self._goal = (last.x, last.y, last.theta)
         if self.phase == Phase.HOLD and \
                 (at_ns - self._phase_since) * 1e-9 >= self.end.hold_time:
             self.phase, self._phase_since = Phase.STOP, at_ns
         if self.phase == Phase.STOP and self.stopped_ns is not None \
-                and (at_ns - self._phase_since) * 1e-9 > self.end.zero_time:
+                and (at_ns - max(self._phase_since, self.stopped_ns)) * 1e-9 \
+                > self.end.zero_time:
             self.phase = Phase.DONE
         if self.phase == Phase.DONE:
             return None
@@ -536,9 +583,25 @@ class TrackingCore:
                 v, omega, saturated = self._limit(v, omega, command_stamp)
             return self._step(ControlStep(command_stamp, v, omega, law, saturated, Phase.HOLD),
                               odom_stamp)
-        if self.stopped_ns is None:
+        v = omega = 0.0
+        saturated = ''
+        law = _NO_LAW
+        if self._turning and self._goal is not None and self.odom is not None \
+                and isinstance(gains, Gains):
+            e_theta, turn = turn_command(self.odom[3], self._goal[2], gains.k_mu)
+            if abs(e_theta) <= 0.5 * self.end.yaw_tolerance or \
+                    (at_ns - self._phase_since) * 1e-9 >= self.end.hold_time:
+                self._turning = False
+            else:
+                omega = turn
+                law = _NO_LAW._replace(omega=turn, e_theta=e_theta)
+        if self._limited and self.end_reason == 'complete':
+            # The end of a trajectory is a normal stop: within the rate limits, like every
+            # other command (a lost reference stops at once).
+            v, omega, saturated = self._limit(v, omega, command_stamp)
+        if self.stopped_ns is None and v == 0.0 and omega == 0.0:
             self.stopped_ns = command_stamp
-        return self._step(ControlStep(command_stamp, 0.0, 0.0, _NO_LAW, '', Phase.STOP),
+        return self._step(ControlStep(command_stamp, v, omega, law, saturated, Phase.STOP),
                           odom_stamp)
 
     def _resume(self) -> None:
@@ -547,6 +610,7 @@ class TrackingCore:
         self.end_reason = ''
         self.ended_ns = self.stopped_ns = None
         self._goal = None
+        self._turning = False
         self.monitor.start = None
 
     def note_stop(self, stamp_ns: int) -> None:

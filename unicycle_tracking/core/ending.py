@@ -10,9 +10,18 @@ The trajectory has ended for an odometry stamp when
   late sample: the base holds its last command, as it would for its own command timeout.
 
 Then, decided by `EndConfig` (parameters `end_behavior`, `end_hold_time`, `end_zero_time`):
-- `stop`: the very next command is zero; zero is published on every control step for
-  `zero_time` seconds, after which the controller falls silent (the base's own command
-  timeout keeps it stopped);
+- `stop`: the very next command is zero (with limits.accel_max or alpha_max set, at the
+  end of a trajectory the command ramps down to zero within them; a lost reference stops
+  at once). At the end of a trajectory that ends at rest (its last reference speed at most
+  controller.END_AT_REST_SPEED, 0.1 m/s, as a planner's does; not a lost reference, not a
+  scenario cut off at speed) whose final heading the robot misses by more than
+  `yaw_tolerance` (`end_yaw_tolerance`), it first turns in place towards
+  it (`turn_command`: v = 0, omega = -k_mu e_theta) until within half of it, for at most
+  `hold_time`: the robot stops where it is, facing the way the trajectory ends, as a
+  planner's goal asks (at low speed the cascade law's alpha = atan2(-k_e e_y, v_r) points
+  the robot at the path by k_e e_y / v_r, 0.04 rad for 4 mm at v_min). Then zero is
+  published on every control step for `zero_time` seconds, after which the controller falls
+  silent (the base's own command timeout keeps it stopped);
 - `hold`: for `hold_time` seconds the controller regulates the robot to the final reference
   pose with `hold_command`, then stops as `stop` does.
 A new trajectory whose reference covers the odometry stamp again resumes tracking.
@@ -26,7 +35,7 @@ import math
 from .errors import ConfigError
 from .kinematics import wrap_angle
 
-__all__ = ['END_BEHAVIORS', 'EndConfig', 'Phase', 'hold_command']
+__all__ = ['END_BEHAVIORS', 'EndConfig', 'Phase', 'hold_command', 'turn_command']
 
 END_BEHAVIORS = ('stop', 'hold')
 
@@ -47,12 +56,13 @@ class EndConfig:
     behavior: str = 'stop'
     hold_time: float = 2.0
     zero_time: float = 1.0
+    yaw_tolerance: float = 0.01
 
     def __post_init__(self) -> None:
         if self.behavior not in END_BEHAVIORS:
             raise ConfigError(f'end_behavior must be one of {", ".join(END_BEHAVIORS)}, '
                               f'got {self.behavior!r}')
-        for name in ('hold_time', 'zero_time'):
+        for name in ('hold_time', 'zero_time', 'yaw_tolerance'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not math.isfinite(value) or value < 0.0:
@@ -79,3 +89,9 @@ def hold_command(x: float, y: float, theta: float, goal: tuple[float, float, flo
     v = -k_e * (e_x * math.cos(e_theta) + e_y * math.sin(e_theta))
     omega = -k_mu * e_theta
     return v, omega, e_x, e_y, e_theta
+
+
+def turn_command(theta: float, goal_theta: float, k_mu: float) -> tuple[float, float]:
+    """Return (e_theta, omega) turning the robot in place to goal_theta (-k_mu e_theta)."""
+    e_theta = wrap_angle(theta - goal_theta)
+    return e_theta, -k_mu * e_theta

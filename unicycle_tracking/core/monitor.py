@@ -6,6 +6,10 @@ Levels follow diagnostic_msgs/DiagnosticStatus: OK = 0, WARN = 1, ERROR = 2.
 - WARN while ||e|| >= s, when the start lay outside the guaranteed region, while a command
   limit is active, and when input messages were dropped;
 - OK otherwise.
+While the reference is slower than the envelope's v_r,min (a received trajectory slower
+than the envelope the bounds were computed for, or its slow ends), Assumption 1 does not
+hold for these bounds: the monitor says the guarantee does not apply there (OK, with
+`bounds: do not apply here`) and judges neither D > 0 nor ||e|| < s, so it raises no error.
 The first violation of each run-time condition is kept with its time and value.
 
 The bounds are the cascade law's. For another law (gains of core/baselines.py) the monitor
@@ -63,6 +67,8 @@ class BoundMonitor:
         self.last_t = math.nan
         self.last_e = math.nan
         self.last_d = math.nan
+        self.slow: tuple[float, float] | None = None  # (t, v_r) while v_r < v_r,min
+        self.slow_samples = 0
 
     def set_gains(self, gains: LawGains) -> None:
         """Recompute the bounds for new gains of the same law (the start check is kept)."""
@@ -71,13 +77,21 @@ class BoundMonitor:
         if isinstance(gains, Gains):
             self.bounds = compute_bounds(gains, self._envelope, q1_factor=self._q1_factor)
 
-    def update(self, t: float, out: LawOutput) -> None:
-        """Record one law evaluation at time t (s)."""
+    def update(self, t: float, out: LawOutput, v_r: float | None = None) -> None:
+        """Record one law evaluation at time t (s), for a reference speed v_r if given."""
         e = math.hypot(out.e_x, out.e_y)
         if self.bounds is None:
             self.samples += 1
             self.last_t, self.last_e, self.last_d = t, e, out.D
             return
+        if v_r is not None and v_r < self._envelope.v_r_min:
+            self.samples += 1
+            self.slow_samples += 1
+            self.slow = (t, v_r)
+            self.last_t, self.last_e, self.last_d = t, e, out.D
+            self.d_ok = self.s_ok = True  # not judged: the bounds do not apply here
+            return
+        self.slow = None
         if self.start is None:
             self.start = check_start(self.bounds, out.e_x, out.e_y, out.e_theta, out.mu)
             self._start_bounds = self.bounds
@@ -133,6 +147,14 @@ class BoundMonitor:
             problems.append((WARN, f'command limited ({saturated}): no exponential guarantee'))
         if dropped:
             problems.append((WARN, f'{dropped} input message(s) dropped'))
+        if self.slow is not None:
+            t, v_r = self.slow
+            values['bounds'] = 'do not apply here'
+            problems.append((OK, f"v_r = {v_r:.3f} m/s is below the envelope's v_r,min = "
+                                 f'{self._envelope.v_r_min:.3f} m/s at t = {t:.2f} s: the '
+                                 "paper's guarantee does not apply here"))
+        if self.slow_samples:
+            values['slow_samples'] = str(self.slow_samples)
         if self.first_d_violation is not None:
             t, d = self.first_d_violation
             values['first_D_violation'] = f'D = {d:.4f} at t = {t:.2f} s'

@@ -259,6 +259,10 @@ _SPECS = [
     ParamSpec('reference_timeout', 'double', 0.5,
               'realtime: a reference older than this (s) than the odometry is lost: the robot '
               'stops as at the end of the trajectory', 1e-3, 1e3, read_only=True),
+    ParamSpec('end_yaw_tolerance', 'double', 0.01,
+              'end_behavior stop: at the end of a trajectory a robot off its final heading by '
+              'more than this (rad) first turns in place towards it (at most end_hold_time); '
+              '0: never', 0.0, math.pi, read_only=True),
     ParamSpec('end_zero_time', 'double', 1.0,
               'after the stop, zero is published this long (s), then the controller is silent',
               0.0, 1e6, read_only=True),

@@ -93,6 +93,11 @@ class Blend(Profile):
             return x, y, 0.0, 0.0, 0.0, 0.0
         return x, y, math.atan2(y1, x1), v, (x1 * y2 - y1 * x2) / v2, (x1 * x2 + y1 * y2) / v
 
+    def pose(self, t: float) -> tuple[float, float, float]:
+        """Return (x, y, theta) at t (for the path: without the twist's rates)."""
+        x, y, theta, _, _, _ = self._twist(min(max(t, 0.0), self.duration))
+        return x, y, theta
+
     def sample(self, t: float) -> ReferenceSample:
         t = min(max(t, 0.0), self.duration)
         x, y, theta, v, omega, dv = self._twist(t)
@@ -114,7 +119,7 @@ class Blend(Profile):
         v, omega = self.twist(grid)
         return Envelope(float(v.min()), float(v.max()), float(np.abs(omega).max()))
 
-    def slowest(self, count: int = 101) -> tuple[float, float]:
+    def slowest(self, count: int = 21) -> tuple[float, float]:
         """Return the blend's lowest speed and its time (s from its start)."""
         grid = np.linspace(0.0, self.duration, count)
         v, _ = self.twist(grid)

@@ -46,7 +46,7 @@ from .errors import ConfigError, CoreError, ProfileError
 from .goals import GoalEvent, GoalTolerance, GoalTracker
 from .kinematics import wrap_angle
 from .law import Gains, cascade_law, pose_from_error, tracking_error
-from .profiles import REST_SPEED, Profile, ReferenceSample, TrajectoryFile
+from .profiles import REST_SPEED, Envelope, Profile, ReferenceSample, TrajectoryFile
 from .retime import (
     Peaks, floor_speed, limit_violations, peaks, project_on_polyline, speed_profile_times,
     time_scale)
@@ -90,6 +90,9 @@ class Segment:
             x, y, theta = self.profile.poses(t)
             return [(s, float(a), float(b), float(c))
                     for s, a, b, c in zip(stamps_ns, x, y, theta)]
+        if isinstance(self.profile, Blend):  # poses only: no twist rates
+            return [(stamp, *self.profile.pose((stamp - self.start_ns) * 1e-9 + self.offset))
+                    for stamp in stamps_ns]
         out = []
         for stamp in stamps_ns:
             ref = self.sample(stamp)
@@ -670,7 +673,9 @@ def plan_segment(inp: TrajectoryInput, *, now_ns: int, frame_id: str, timing: Pa
     if limits.active:
         found = _peaks(profile)
         over = limit_violations(found, limits, profile.t0)
-        if over and rules.retime:
+        # An untimed path is timed here: fitting it to the limits is part of its timing.
+        retime = rules.retime or inp.untimed
+        if over and retime:
             scale = time_scale(found, limits) * 1.001
             for _ in range(4):  # the speed floor can move the peaks: scale until it fits
                 profile = _played(points.scaled(scale), label, use_heading, timing)
@@ -680,11 +685,11 @@ def plan_segment(inp: TrajectoryInput, *, now_ns: int, frame_id: str, timing: Pa
                     break
                 scale *= time_scale(found, limits) * 1.001
             if not over:
-                notes.append(f'retimed {scale:.2f} times slower to fit limits.*')
+                notes.append(f'retimed {scale:.3g} times slower to fit limits.*')
             else:
                 over = [f'even {scale:.2f} times slower it ' + over[0]] + over[1:]
         if over:
-            hint = '' if rules.retime else ' (trajectory.retime: true plays it slower to fit)'
+            hint = '' if retime else ' (trajectory.retime: true plays it slower to fit)'
             raise TrajectoryError('; '.join(over) + hint)
     start_ns = base_ns + round(profile.t0 * 1e9)
     end_ns = start_ns + round(profile.t_end * 1e9)
@@ -708,8 +713,20 @@ def _check_increasing(values: np.ndarray, name: str, shown: Sequence[str]) -> No
                               f'({shown[i]}, {shown[i + 1]})')
 
 
+def segment_envelope(segment: Segment) -> Envelope | None:
+    """Return the envelope of a segment's trajectory from its start (None: none defined).
+
+    Costly for long trajectories (tens of ms for 2000 points): the worker computes it.
+    """
+    try:
+        return segment.profile.envelope(
+            max((segment.end_ns - segment.start_ns) * 1e-9, 1e-3) + segment.offset)
+    except CoreError:
+        return None
+
+
 def start_jump(robot: tuple[float, float, float] | None, segment: Segment, gains: Gains,
-               q1_factor: float = 1.0) -> tuple[str, str]:
+               q1_factor: float = 1.0, envelope: Envelope | None = None) -> tuple[str, str]:
     """Return (warning, note) on the robot's start against the bounds' admissible region.
 
     The error is the tracking error (17) of the robot's pose against the new trajectory at
@@ -722,10 +739,8 @@ def start_jump(robot: tuple[float, float, float] | None, segment: Segment, gains
     if robot is None:
         return '', ''
     first = segment.sample(segment.start_ns)
-    try:
-        envelope = segment.profile.envelope(
-            max((segment.end_ns - segment.start_ns) * 1e-9, 1e-3) + segment.offset)
-    except CoreError:
+    envelope = envelope or segment_envelope(segment)
+    if envelope is None:
         return '', ''
     e_x, e_y, e_theta = tracking_error(*robot, first.x, first.y, first.theta)
     law = cascade_law(e_x, e_y, e_theta, first.v, first.omega, first.dv, first.domega,
@@ -757,6 +772,14 @@ def start_jump(robot: tuple[float, float, float] | None, segment: Segment, gains
     return warning, note
 
 
+class Planned(NamedTuple):
+    """What TrajectoryManager.plan made: the segment, notes, the envelope (or None)."""
+
+    segment: Segment
+    notes: list[str]
+    envelope: Envelope | None
+
+
 class TrajectoryManager:
     """The generator's timeline and the rules for trajectories received at run time."""
 
@@ -776,14 +799,19 @@ class TrajectoryManager:
         self.refused = 0
         self.last = ''
 
-    def refuse(self, reason: str, now_ns: int = 0, kind: str = 'trajectory') -> Decision:
-        """Count a trajectory refused before it could be read (a malformed message)."""
-        self.received += 1
+    def refuse(self, reason: str, now_ns: int = 0, kind: str = 'trajectory',
+               goal_id: int | None = None) -> Decision:
+        """Count a trajectory refused before it could be read (a malformed message).
+
+        goal_id: its id if begin() already counted it.
+        """
+        if goal_id is None:
+            goal_id = self.begin()
         self.refused += 1
-        label = f'{kind} {self.received}'
+        label = f'{kind} {goal_id}'
         self.last = f'refused {label}: {reason}'
-        event = self.goals.refused(self.received, label, reason, now_ns)
-        return Decision(False, self.last, goal_id=self.received, events=(event,))
+        event = self.goals.refused(goal_id, label, reason, now_ns)
+        return Decision(False, self.last, goal_id=goal_id, events=(event,))
 
     def begin(self) -> int:
         """Count a received trajectory; return its goal id."""
@@ -791,17 +819,17 @@ class TrajectoryManager:
         return self.received
 
     def plan(self, inp: TrajectoryInput, now_ns: int, goal_id: int,
-             current: ReferenceSample | None = None) -> tuple[Segment, list[str]]:
+             current: ReferenceSample | None = None) -> Planned:
         """Plan a non-empty trajectory without touching the timeline (a worker may call it).
 
         current: the reference playing at now_ns, from which an untimed path continues.
-        Returns the segment and the notes on it; raises TrajectoryError.
+        Returns the segment, the notes on it and its envelope; raises TrajectoryError.
         """
         notes: list[str] = []
         segment = plan_segment(inp, now_ns=now_ns, frame_id=self.frame_id, timing=self.timing,
                                label=f'{inp.kind} {goal_id}', acceptance=self.acceptance,
                                continue_from=current if inp.untimed else None, notes=notes)
-        return segment, notes
+        return Planned(segment, notes, segment_envelope(segment) if self.gains else None)
 
     def receive(self, inp: TrajectoryInput, now_ns: int,
                 robot: tuple[float, float, float] | None = None) -> Decision:
@@ -814,7 +842,7 @@ class TrajectoryManager:
 
     def complete(self, inp: TrajectoryInput, goal_id: int, now_ns: int,
                  robot: tuple[float, float, float] | None = None,
-                 planned: tuple[Segment, list[str]] | TrajectoryError | None = None,
+                 planned: Planned | TrajectoryError | None = None,
                  received_ns: int | None = None) -> Decision:
         """Apply trajectory goal_id (begin()), planned now or by a worker (plan()).
 
@@ -837,12 +865,12 @@ class TrajectoryManager:
                 planned = self.plan(inp, now_ns, goal_id, self.timeline.sample(now_ns))
             if isinstance(planned, TrajectoryError):
                 raise planned
-            segment, notes = planned
+            segment, notes, envelope = planned
             delay = 0 if received_ns is None else now_ns - received_ns
             if delay > 0 and (inp.stamp_ns == 0 or inp.untimed):
                 segment = Segment(segment.start_ns + delay, segment.end_ns + delay,
                                   segment.profile, segment.offset, segment.label)
-            return self.apply(inp, segment, now_ns, robot, list(notes), goal_id)
+            return self.apply(inp, segment, now_ns, robot, list(notes), goal_id, envelope)
         except TrajectoryError as exc:
             self.refused += 1
             self.last = f'refused {label}: {exc}'
@@ -850,8 +878,8 @@ class TrajectoryManager:
             return Decision(False, self.last, goal_id=goal_id, events=(event,))
 
     def apply(self, inp: TrajectoryInput, segment: Segment, now_ns: int,
-              robot: tuple[float, float, float] | None, notes: list[str], goal_id: int
-              ) -> Decision:
+              robot: tuple[float, float, float] | None, notes: list[str], goal_id: int,
+              envelope: Envelope | None = None) -> Decision:
         """Check a planned segment against the robot, splice it in and record its goal.
 
         Raises TrajectoryError (the timeline unchanged).
@@ -872,7 +900,7 @@ class TrajectoryManager:
                     f'its start ({first.x:.3f}, {first.y:.3f}) is {distance:.3f} m from the '
                     f'robot{where} ({robot[0]:.3f}, {robot[1]:.3f}); '
                     f'trajectory.max_start_error is {limit:g} m')
-        warning, note = start_jump(robot, segment, self.gains, self.q1_factor) \
+        warning, note = start_jump(robot, segment, self.gains, self.q1_factor, envelope) \
             if self.gains is not None else ('', '')
         if note:
             notes.append(note)
@@ -925,6 +953,12 @@ class TrajectoryManager:
                 abs(wrap_angle(a.theta - b.theta)) <= SPLICE_TOLERANCE and \
                 abs(a.v - b.v) <= SPLICE_TOLERANCE:
             return [segment]  # it starts on the current reference: nothing to bridge
+        turn = abs(wrap_angle(b.theta - a.theta))
+        if turn > 0.5 * math.pi:
+            raise TrajectoryError(
+                f"it starts {turn:.2f} rad off the current reference's heading: the blend "
+                'from the current reference onto it would turn back; start it along the '
+                'current motion, or send an empty trajectory first')
         blend = Blend(extended(old.sample, old.end_ns), segment.sample, start, blend_time)
         slowest, at = blend.slowest()
         if slowest < 0.5 * self.timing.v_min:

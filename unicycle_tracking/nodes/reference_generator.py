@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import queue
+import sys
 import threading
 import time
 from typing import Any, Sequence
@@ -61,13 +62,15 @@ from ..ros.conversions import ns_to_time
 from ..ros.qos import CONTROL_QOS, LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.path_codec import encode_path
 from ..ros.runner import Ticker, TickingNode, run_node
-from ..ros.trajectory_msgs import multidof_input, path_input
+from ..ros.trajectory_msgs import decode_multidof, decode_path
 
 __all__ = ['ReferenceGenerator', 'main']
 
 # Realtime: seconds to wait for the answer to a lifecycle get_state before asking again (and
 # the longest wait between two questions while the client reports no server ready).
 STATE_TIMEOUT = 1.0
+# Realtime: the interpreter's thread switch interval while the worker plans (s).
+PLAN_SWITCH_INTERVAL = 0.0005
 
 
 
@@ -103,9 +106,11 @@ class ReferenceGenerator(TickingNode):
         self.status_pub = self.create_publisher(DiagnosticStatus, 'reference_trajectory/status',
                                                 LATCHED_QOS)
         self.status_pub.publish(self._status(DiagnosticStatus.OK, 'no trajectory received'))
+        # Raw: a long trajectory is decoded on the worker, not here (core.trajectory_msgs).
         self.create_subscription(MultiDOFJointTrajectory, 'reference_trajectory',
-                                 self._on_multidof, CONTROL_QOS)
-        self.create_subscription(Path, 'reference_trajectory/path', self._on_path, CONTROL_QOS)
+                                 self._on_multidof, CONTROL_QOS, raw=True)
+        self.create_subscription(Path, 'reference_trajectory/path', self._on_path, CONTROL_QOS,
+                                 raw=True)
         # The robot's odometry: a received trajectory's start is checked against it, and each
         # goal's outcome judged by it. Kept raw; decoded only when needed (cheap per step).
         self._odom_data: bytes | None = None
@@ -183,11 +188,11 @@ class ReferenceGenerator(TickingNode):
 
     # -- trajectories received at run time --------------------------------------------------
 
-    def _on_multidof(self, msg: MultiDOFJointTrajectory) -> None:
-        self._receive(lambda: multidof_input(msg))
+    def _on_multidof(self, data: bytes) -> None:
+        self._receive(data, decode_multidof, 'MultiDOFJointTrajectory')
 
-    def _on_path(self, msg: Path) -> None:
-        self._receive(lambda: path_input(msg))
+    def _on_path(self, data: bytes) -> None:
+        self._receive(data, decode_path, 'Path')
 
     def now_ns(self) -> int:
         """Return the time now: in lockstep the last /clock stamp answered (sim time)."""
@@ -212,59 +217,80 @@ class ReferenceGenerator(TickingNode):
             return None
         return stamp, x, y, theta
 
-    def _receive(self, convert: Any) -> None:
+    def _receive(self, data: bytes, decode: Any, kind: str) -> None:
+        """Take a received trajectory's bytes: plan it here (lockstep) or on the worker."""
         now_ns = self.now_ns()
-        manager = self.trajectories
-        try:
-            inp: TrajectoryInput = convert()
-        except TrajectoryError as exc:  # a malformed message
-            self._report(manager.refuse(str(exc), now_ns))
-            return
-        goal_id = manager.begin()
-        if self._worker is None or (inp.empty and self._in_flight == 0):
-            self._apply(inp, goal_id, now_ns, None)  # lockstep, or nothing to wait for
-            return
+        goal_id = self.trajectories.begin()
         # An untimed path continues from the reference playing now: read it here, where the
         # timeline is changed, not on the worker.
-        current = self.timeline.sample(now_ns) if inp.untimed else None
+        job = (data, decode, kind, goal_id, now_ns, self.timeline.sample(now_ns))
+        if self._worker is None:
+            self._apply(*self._plan(*job))
+            return
         self._in_flight += 1
-        self._jobs.put((inp, goal_id, now_ns, current))
+        self._jobs.put(job)
+
+    def _plan(self, data: bytes, decode: Any, kind: str, goal_id: int, now_ns: int,
+              current: ReferenceSample | None) -> tuple[Any, ...]:
+        """Decode and plan one trajectory (core and CDR only: the worker may run it)."""
+        inp: TrajectoryInput | None = None
+        planned: Any = None
+        try:
+            inp = decode(data)
+            if inp is not None and not inp.empty:
+                planned = self.trajectories.plan(inp, now_ns, goal_id, current)
+        except TrajectoryError as exc:
+            planned = exc
+        except Exception as exc:  # noqa: BLE001 - reported, never lost
+            planned = TrajectoryError(f'planning failed: {type(exc).__name__}: {exc}')
+        return inp, kind, goal_id, now_ns, planned
 
     def _plan_loop(self) -> None:
-        """Plan each received trajectory (the worker thread: core only), hand the result back."""
+        """Plan each received trajectory (the worker thread), hand the result back.
+
+        While it plans, the interpreter switches threads every PLAN_SWITCH_INTERVAL instead
+        of every 5 ms: the executor thread, which publishes the reference, then waits at most
+        that long for the GIL each time it needs it (a CPU-bound thread otherwise makes it
+        wait up to 5 ms at each of a tick's several acquisitions).
+        """
+        default = sys.getswitchinterval()
         while True:
             job = self._jobs.get()
             if job is None:
                 return
-            inp, goal_id, now_ns, current = job
-            planned: Any = None
-            if not inp.empty:
-                try:
-                    planned = self.trajectories.plan(inp, now_ns, goal_id, current)
-                except TrajectoryError as exc:
-                    planned = exc
-                except Exception as exc:  # noqa: BLE001 - reported, never lost
-                    planned = TrajectoryError(f'planning failed: {type(exc).__name__}: {exc}')
-            self._planned.put((inp, goal_id, now_ns, planned))
+            sys.setswitchinterval(min(default, PLAN_SWITCH_INTERVAL))
+            try:
+                result = self._plan(*job)
+            finally:
+                sys.setswitchinterval(default)
+            self._planned.put(result)
 
     def _apply_planned(self) -> None:
         """Apply what the worker planned, in the order received (the tick calls this)."""
         while True:
             try:
-                inp, goal_id, received_ns, planned = self._planned.get_nowait()
+                result = self._planned.get_nowait()
             except queue.Empty:
                 return
             self._in_flight -= 1
-            self._apply(inp, goal_id, self.now_ns(), planned, received_ns)
+            self._apply(*result)
 
-    def _apply(self, inp: TrajectoryInput, goal_id: int, now_ns: int, planned: Any,
-               received_ns: int | None = None) -> None:
-        robot = self.robot_pose()
-        decision = self.trajectories.complete(
-            inp, goal_id, now_ns, None if robot is None else robot[1:], planned, received_ns)
+    def _apply(self, inp: TrajectoryInput | None, kind: str, goal_id: int, received_ns: int,
+               planned: Any) -> None:
+        """Apply a planned trajectory (or its refusal) now, and report it."""
+        now_ns = self.now_ns()
+        if inp is None:  # a malformed message
+            decision = self.trajectories.refuse(str(planned), now_ns, kind, goal_id)
+        else:
+            robot = self.robot_pose()
+            decision = self.trajectories.complete(
+                inp, goal_id, now_ns, None if robot is None else robot[1:], planned,
+                received_ns)
         if decision.accepted:
             self.profile_pending = False
-            self._publish_path(now_ns)
+            if self.mode == 'lockstep':
+                self._publish_path(now_ns)
+            # Realtime: the next tick publishes it, after its sample (see _publish_at).
         self._report(decision)
 
     def _judge_goals(self, now_ns: int) -> None:
@@ -347,9 +373,9 @@ class ReferenceGenerator(TickingNode):
         """Publish the timeline's sample at stamp_ns, if a trajectory plays then."""
         segment = self.timeline.segment_at(stamp_ns)
         if segment is None:
+            if (self._path_key[0] if self._path_key else 0) != self.timeline.version:
+                self._publish_path(stamp_ns)  # the timeline changed (an empty trajectory)
             return
-        if self._path_key != (self.timeline.version, self._stretch_start(stamp_ns)):
-            self._publish_path(stamp_ns)  # a new stretch begins after a pause
         sample = segment.sample(stamp_ns)
         self.last_sample = sample
         half = 0.5 * sample.theta
@@ -358,14 +384,18 @@ class ReferenceGenerator(TickingNode):
             sample.omega))
         self.accel_pub.publish(self.accel_codec.encode(stamp_ns, sample.dv, sample.domega))
         self.published += 1
+        # After the sample, never before it: a long path takes milliseconds to publish.
+        if self._path_key != (self.timeline.version, self._stretch_key(stamp_ns)):
+            self._publish_path(stamp_ns)  # a new trajectory, or a new stretch after a pause
 
-    def _stretch_start(self, stamp_ns: int) -> int:
+    def _stretch_key(self, stamp_ns: int) -> int:
+        """Return what identifies the stretch current at stamp_ns: its last segment's start."""
         stretch = self.timeline.stretch(stamp_ns)
-        return stretch[0].start_ns if stretch else -1
+        return stretch[-1].start_ns if stretch else -1
 
     def _publish_path(self, stamp_ns: int) -> None:
         """Publish the current stretch of the timeline on reference_path (latched)."""
-        self._path_key = (self.timeline.version, self._stretch_start(stamp_ns))
+        self._path_key = (self.timeline.version, self._stretch_key(stamp_ns))
         header_ns, poses = self.timeline.path(stamp_ns)
         self.path_pub.publish(encode_path(self.frame_id, header_ns, poses))
 

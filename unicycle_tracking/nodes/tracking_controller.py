@@ -54,7 +54,7 @@ from ..ros.cdr import (
 from ..ros.conversions import STATE_FIELDS, ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
 from ..ros.qos import LATCHED_QOS, STATE_QOS, control_qos
-from ..ros.path_codec import decode_path_span
+from ..ros.path_codec import decode_path_end, decode_path_span
 from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['TrackingController', 'main']
@@ -275,13 +275,14 @@ class TrackingController(TickingNode, LifecycleNode):
         # The end of the current trajectory: its last pose; an empty path ends at its stamp.
         try:
             start_ns, count, end_ns = decode_path_span(data)
+            final = decode_path_end(data)
         except ValueError:
             self.core.dropped['reference_path:malformed'] += 1
             return
         if end_ns != self.core.trajectory_end_ns:
             self.get_logger().info(f'trajectory of {count} poses, ending at '
                                    f't = {end_ns * 1e-9:.2f} s')
-        self.core.set_trajectory(end_ns, start_ns)
+        self.core.set_trajectory(end_ns, start_ns, final)
 
     def now_ns(self) -> int:
         """Return the time now: in lockstep the newest odometry stamp (sim time), else the clock.

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import struct
 
-__all__ = ['CdrError', 'Float64ArrayCodec', 'OdometryCodec', 'TwistStampedCodec',
+__all__ = ['CdrError', 'CdrReader', 'Float64ArrayCodec', 'OdometryCodec', 'TwistStampedCodec',
            'Vector3StampedCodec', 'decode_accel_stamped', 'decode_clock', 'decode_twist',
            'encode_clock', 'encode_twist']
 
@@ -48,6 +48,54 @@ def _skip_string(data: bytes, offset: int) -> int:
     if end > len(data) - 4:
         raise CdrError('message truncated in a string')
     return end
+
+
+class CdrReader:
+    """Sequential reads of a little-endian CDR message (for large messages off the executor).
+
+    Every read checks the bounds and raises CdrError on truncated bytes. Offsets are the
+    data's (after the 4-byte encapsulation header), aligned as XCDR1 aligns them.
+    """
+
+    def __init__(self, data: bytes, what: str) -> None:
+        _check(data, 8, what)
+        self.data = memoryview(data)
+        self.offset = 0
+        self.what = what
+
+    def _at(self, align: int, size: int) -> int:
+        start = _align(self.offset, align)
+        if 4 + start + size > len(self.data):
+            raise CdrError(f'{self.what} truncated')
+        self.offset = start + size
+        return 4 + start
+
+    def u32(self) -> int:
+        """Read a uint32 (a sequence or string length)."""
+        (value,) = _U32.unpack_from(self.data, self._at(4, 4))
+        return int(value)
+
+    def count(self, item_size: int) -> int:
+        """Read a sequence length, refusing one longer than the bytes left could hold."""
+        n = self.u32()
+        if n * item_size > len(self.data) - 4 - self.offset:
+            raise CdrError(f'{self.what} truncated (a sequence of {n})')
+        return n
+
+    def time(self) -> int:
+        """Read a builtin_interfaces Time or Duration as nanoseconds."""
+        sec, nsec = _TIME.unpack_from(self.data, self._at(4, 8))
+        return int(sec) * 1_000_000_000 + int(nsec)
+
+    def string(self) -> str:
+        """Read a string."""
+        n = self.count(1)
+        start = self._at(1, n)
+        return bytes(self.data[start:start + max(0, n - 1)]).decode('utf-8', 'replace')
+
+    def doubles(self, n: int) -> tuple[float, ...]:
+        """Read n float64s."""
+        return struct.unpack_from(f'<{n}d', self.data, self._at(8, 8 * n))
 
 
 def _check(data: bytes, minimum: int, what: str) -> None:

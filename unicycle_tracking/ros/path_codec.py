@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 import struct
-from typing import Sequence
+from typing import Any, Sequence
 
-__all__ = ['decode_path_span', 'encode_path']
+__all__ = ['decode_path_end', 'decode_path_span', 'encode_path']
 
 _ENCAPSULATION = b'\x00\x01\x00\x00'
 _TIME = struct.Struct('<iI')
@@ -64,7 +64,21 @@ def decode_path_span(data: bytes) -> tuple[int, int, int]:
         raise ValueError('nav_msgs/Path truncated') from None
 
 
-def _decode_span(body: memoryview) -> tuple[int, int, int]:
+def decode_path_end(data: bytes) -> tuple[float, float, float] | None:
+    """Return the last pose (x, y, yaw) of a serialized nav_msgs/Path (None: empty).
+
+    Raises ValueError as decode_path_span does.
+    """
+    if len(data) < 16 or data[:2] != b'\x00\x01':
+        raise ValueError(f'not a little-endian CDR nav_msgs/Path ({len(data)} bytes)')
+    try:
+        pose = _decode_span(memoryview(data)[4:], want_pose=True)
+    except struct.error:
+        raise ValueError('nav_msgs/Path truncated') from None
+    return pose
+
+
+def _decode_span(body: memoryview, want_pose: bool = False) -> Any:
     sec, nsec = _TIME.unpack_from(body, 0)
     header = sec * 1_000_000_000 + nsec
 
@@ -78,12 +92,19 @@ def _decode_span(body: memoryview) -> tuple[int, int, int]:
     (count,) = _U32.unpack_from(body, offset)
     offset += 4
     last = header
+    pose_at = -1
     for _ in range(count):
         offset = (offset + 3) // 4 * 4
         sec, nsec = _TIME.unpack_from(body, offset)
         last = sec * 1_000_000_000 + nsec
         offset = skip_string(offset + 8)
-        offset = (offset + 7) // 8 * 8 + _POSE.size
+        pose_at = (offset + 7) // 8 * 8
+        offset = pose_at + _POSE.size
     if offset > len(body):
         raise ValueError('nav_msgs/Path truncated')
-    return header, count, last
+    if not want_pose:
+        return header, count, last
+    if pose_at < 0:
+        return None
+    x, y, _, qx, qy, qz, qw = _POSE.unpack_from(body, pose_at)
+    return x, y, math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))

@@ -20,9 +20,11 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 
 from ..core.controller import quaternion_yaw
 from ..core.trajectory import PathPose, TrajectoryError, TrajectoryInput
+from .cdr import CdrError, CdrReader
 from .conversions import ns_to_time, time_to_ns
 
-__all__ = ['multidof_input', 'multidof_message', 'path_input', 'path_message']
+__all__ = ['decode_multidof', 'decode_path', 'multidof_input', 'multidof_message', 'path_input',
+           'path_message']
 
 def _yaw(q: object, what: str) -> float:
     x, y, z, w = (float(getattr(q, k)) for k in ('x', 'y', 'z', 'w'))
@@ -140,3 +142,88 @@ def multidof_message(frame_id: str, stamp_ns: int, t: Sequence[float], x: Sequen
         points.append(point)
     msg.points = points
     return msg
+
+
+# Received trajectories as raw bytes: decoded on the generator's planning worker, not in the
+# executor (rclpy takes ~50 ms to build the objects of a 2000-point trajectory, and the
+# reference would pause for that long). The same TrajectoryInput as multidof_input and
+# path_input; a test checks both against rclpy's own deserialisation.
+
+def _yaw_of(x: float, y: float, z: float, w: float, what: str) -> float:
+    if not all(math.isfinite(c) for c in (x, y, z, w)):
+        return math.nan
+    yaw = quaternion_yaw(x, y, z, w)
+    if yaw is None:
+        raise TrajectoryError(f'{what}: the rotation is not a unit quaternion (norm '
+                              f'{math.sqrt(x * x + y * y + z * z + w * w):.4g})')
+    return yaw
+
+
+def decode_multidof(data: bytes) -> TrajectoryInput:
+    """Return what a serialized MultiDOFJointTrajectory says (TrajectoryError if malformed)."""
+    try:
+        r = CdrReader(data, 'trajectory_msgs/MultiDOFJointTrajectory')
+        stamp = r.time()
+        frame = r.string()
+        for _ in range(r.count(4)):  # joint_names
+            r.string()
+        n = r.count(16)
+        xs, ys, thetas, times, vs, ws, dvs, dws = ([] for _ in range(8))
+        for i in range(n):
+            transforms = r.count(56)
+            if transforms != 1:
+                raise TrajectoryError(f'point {i} has {transforms} transforms; one (the base) '
+                                      'is expected')
+            x, y, _, qx, qy, qz, qw = r.doubles(7)
+            velocities = r.count(48)
+            twist = [r.doubles(6) for _ in range(velocities)]
+            accelerations = r.count(48)
+            accel = [r.doubles(6) for _ in range(accelerations)]
+            if velocities > 1 or accelerations > 1:
+                raise TrajectoryError(f'point {i} has more than one velocity or acceleration')
+            ns = r.time()  # as sec + nanosec * 1e-9, the way multidof_input reads it
+            times.append(ns // 1_000_000_000 + (ns % 1_000_000_000) * 1e-9)
+            xs.append(x)
+            ys.append(y)
+            thetas.append(_yaw_of(qx, qy, qz, qw, f'point {i}'))
+            if twist:
+                vs.append(twist[0][0])
+                ws.append(twist[0][5])
+            if accel:
+                dvs.append(accel[0][0])
+                dws.append(accel[0][5])
+    except CdrError as exc:
+        raise TrajectoryError(f'malformed MultiDOFJointTrajectory: {exc}') from None
+    with_twist = len(vs) == n and n > 0
+    if vs and not with_twist:
+        raise TrajectoryError(f'{len(vs)} of {n} points have a velocity; give all or none')
+    with_accel = with_twist and len(dvs) == n
+    return TrajectoryInput(
+        frame_ids=(frame,), stamp_ns=stamp, x=tuple(xs), y=tuple(ys), theta=tuple(thetas),
+        time_from_start=tuple(times), v=tuple(vs) if with_twist else None,
+        omega=tuple(ws) if with_twist else None, dv=tuple(dvs) if with_accel else None,
+        domega=tuple(dws) if with_accel else None, kind='MultiDOFJointTrajectory')
+
+
+def decode_path(data: bytes) -> TrajectoryInput:
+    """Return what a serialized nav_msgs/Path says (TrajectoryError if malformed)."""
+    try:
+        r = CdrReader(data, 'nav_msgs/Path')
+        stamp = r.time()
+        frames = [r.string()]
+        xs, ys, thetas, stamps = [], [], [], []
+        for i in range(r.count(64)):
+            stamps.append(r.time())
+            frame = r.string()
+            if frame:
+                frames.append(frame)
+            x, y, _, qx, qy, qz, qw = r.doubles(7)
+            xs.append(x)
+            ys.append(y)
+            thetas.append(_yaw_of(qx, qy, qz, qw, f'pose {i}'))
+    except CdrError as exc:
+        raise TrajectoryError(f'malformed Path: {exc}') from None
+    return TrajectoryInput(
+        frame_ids=tuple(dict.fromkeys([frames[0]] + sorted(set(frames[1:])))), stamp_ns=stamp,
+        x=tuple(xs), y=tuple(ys), theta=tuple(thetas), pose_stamps_ns=tuple(stamps),
+        use_heading=False, kind='Path')
