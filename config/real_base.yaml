@@ -26,6 +26,14 @@
     gains:
       k_e: 0.4
       k_mu: 2.0
+    # Here, not in tracking_controller: the controller limits its commands, and the
+    # reference generator refuses (or, with trajectory.retime, slows down) a received
+    # trajectory that needs more (docs/trajectories.md).
+    limits:
+      v_max: 0.5             # m/s
+      omega_max: 1.5         # rad/s
+      accel_max: 1.0         # m/s^2
+      alpha_max: 3.0         # rad/s^2
 reference_generator:
   ros__parameters:
     reference_rate: 50.0
@@ -34,8 +42,3 @@ tracking_controller:
     control_trigger: odom    # one command per odometry message, aligned to its stamp
     odom_timeout: 0.25       # stop the robot when odometry is older than this
     anchor_to_robot: true
-    limits:
-      v_max: 0.5             # m/s
-      omega_max: 1.5         # rad/s
-      accel_max: 1.0         # m/s^2
-      alpha_max: 3.0         # rad/s^2
