@@ -149,3 +149,31 @@ def test_a_truncated_path_is_a_value_error() -> None:
     for cut in (len(data) - 1, len(data) - 60, 20):
         with pytest.raises(ValueError, match='truncated'):
             decode_path_span(data[:cut])
+
+
+def test_raw_trajectories_decode_as_rclpy_reads_them() -> None:
+    # The generator decodes received trajectories' bytes on its worker (ros.trajectory_msgs
+    # decode_*): the same TrajectoryInput as from rclpy's own deserialisation.
+    from rclpy.serialization import serialize_message
+
+    from unicycle_tracking.core.trajectory import TrajectoryError
+    from unicycle_tracking.ros.trajectory_msgs import (
+        decode_multidof, decode_path, multidof_input, multidof_message, path_input,
+        path_message)
+
+    rng = __import__('random').Random(7)
+    for n in (0, 1, 7, 300):
+        t = sorted(rng.uniform(0.0, 50.0) for _ in range(n))
+        xs, ys, th = ([rng.uniform(-5, 5) for _ in range(n)] for _ in range(3))
+        twist = [rng.uniform(-1, 1) for _ in range(n)]
+        for kwargs in ({}, {'v': twist, 'omega': twist},
+                       {'v': twist, 'omega': twist, 'dv': twist, 'domega': twist}):
+            msg = multidof_message('odom', rng.randrange(10**12), t, xs, ys, th,
+                                   **kwargs)  # type: ignore[arg-type]
+            assert decode_multidof(serialize_message(msg)) == multidof_input(msg)
+        stamps = [rng.randrange(10**12) for _ in range(n)]
+        path = path_message('map', rng.randrange(10**12), list(zip(stamps, xs, ys, th)))
+        assert decode_path(serialize_message(path)) == path_input(path)
+    data = serialize_message(multidof_message('odom', 0, [0.0, 1.0], [0, 1], [0, 0], [0, 0]))
+    with pytest.raises(TrajectoryError, match='malformed MultiDOFJointTrajectory: .*truncated'):
+        decode_multidof(data[:-12])

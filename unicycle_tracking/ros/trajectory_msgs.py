@@ -28,13 +28,7 @@ __all__ = ['decode_multidof', 'decode_path', 'multidof_input', 'multidof_message
 
 def _yaw(q: object, what: str) -> float:
     x, y, z, w = (float(getattr(q, k)) for k in ('x', 'y', 'z', 'w'))
-    if not all(math.isfinite(c) for c in (x, y, z, w)):
-        return math.nan  # reported by the core as a non-finite theta
-    yaw = quaternion_yaw(x, y, z, w)
-    if yaw is None:
-        raise TrajectoryError(f'{what}: the rotation is not a unit quaternion (norm '
-                              f'{math.sqrt(x * x + y * y + z * z + w * w):.4g})')
-    return yaw
+    return _yaw_of(x, y, z, w, what)
 
 
 def multidof_input(msg: MultiDOFJointTrajectory) -> TrajectoryInput:
@@ -150,6 +144,7 @@ def multidof_message(frame_id: str, stamp_ns: int, t: Sequence[float], x: Sequen
 # path_input; a test checks both against rclpy's own deserialisation.
 
 def _yaw_of(x: float, y: float, z: float, w: float, what: str) -> float:
+    """Return the yaw of a unit quaternion; NaN if not finite (the core reports it)."""
     if not all(math.isfinite(c) for c in (x, y, z, w)):
         return math.nan
     yaw = quaternion_yaw(x, y, z, w)
