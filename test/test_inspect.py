@@ -344,7 +344,8 @@ def test_json_schema(full_bag: Path, capsys: pytest.CaptureFixture[str]) -> None
     assert data['schema_version'] == inspect_module.SCHEMA_VERSION == 1
     top = {'schema_version', 'bag', 'inspected', 'scenario', 'scenario_file', 'gains',
            'gains_source', 'envelope', 'envelope_source', 'mode', 'dt', 'duration',
-           'topics_used', 'topics_source', 'tracking', 'bounds', 'health', 'end', 'warnings'}
+           'topics_used', 'topics_source', 'tracking', 'bounds', 'health', 'end', 'goals',
+           'warnings'}
     assert set(data) == top
     doc = inspect_module.__doc__ or ''
     for key in top | set(data['tracking']) | set(data['bounds']) | set(data['health']) \

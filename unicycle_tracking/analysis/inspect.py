@@ -60,6 +60,14 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
   odometry path length after the end, odom_after_end: odometry samples after it,
   stopped_before_end_t: the controller's last command, a zero stamped before the end (the
   run was stopped first; null otherwise)}; times on the tracking's t axis
+- goals: [{id, kind, outcome, error_xy, error_yaw, accepted_t, decided_t, message}]: each
+  trajectory the reference generator received at run time, from its statuses on
+  /diagnostics and reference_trajectory/status (analysis.goal_log); kind
+  'MultiDOFJointTrajectory', 'Path' or null; outcome succeeded, missed, replaced, stopped,
+  refused or 'active' (no outcome recorded: the bag ended first); error_xy (m), error_yaw
+  (rad): the deciding pose's distance from the goal's final pose, null when unknown;
+  accepted_t, decided_t: s from the bag's start (its first message), null when not
+  recorded; message: the generator's report of the outcome. [] when the bag has none
 - warnings: [str]
 - outputs: {csv, plots: {name: path}} (only when written)
 """
@@ -76,9 +84,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .goal_log import goal_lines
 from .jsonout import plain
 from .reader import (
-    GAP_FACTOR, BagReadError, ControllerReport, RunData, TopicNames, TopicStats, load_run)
+    GAP_FACTOR, BagReadError, ControllerReport, RunData, TopicNames, TopicStats, load_run,
+    read_goals)
 from ..bag.writer import MCAP_MAGIC
 from ..core.bounds import DEFAULT_Q1_FACTOR, READINGS, BoundReport, check_start, compute_bounds
 from ..core.errors import CoreError
@@ -103,6 +113,7 @@ __all__ = [
     'locate_bag',
     'resolve_gains',
     'run_info_path',
+    'session_summary',
 ]
 
 SCHEMA_VERSION = 1
@@ -472,6 +483,7 @@ class Inspection:
                        'first_violation': m['first_violation'], 'start': start},
             'health': self.health.as_dict(),
             'end': self.end_data(),
+            'goals': [g.as_dict() for g in self.run.goals],
             'warnings': list(self.warnings),
         }
         if self.outputs:
@@ -598,6 +610,30 @@ def inspect_bag(
     inspection = _measure(Path(bag), target, source, names, run, warnings)
     inspection.topics_source = topics_source
     return inspection
+
+
+def session_summary(bag: Path) -> tuple[str, Inspection | None]:
+    """Return the summary of a bring-up's bag, and its inspection if it has one.
+
+    A bring-up may have tracked nothing (no trajectory came, or none while the robot's
+    odometry was recorded): then the summary says why, with the goal table if there are
+    goals, instead of failing.
+    """
+    try:
+        inspection = inspect_bag(bag)
+    except CoreError as exc:
+        try:
+            goals = [g.as_dict() for g in read_goals(locate_bag(bag)[0])]
+        except CoreError:
+            goals = []
+        lines = [f'nothing tracked to summarise: {exc}']
+        if goals:
+            lines += ['', *goal_lines(goals)]
+        else:
+            lines.append('no goals recorded (no trajectory was received, or the generator does '
+                         'not report goals)')
+        return '\n'.join(lines), None
+    return inspection.table(), inspection
 
 
 def _mode(source: GainSource, run: RunData, odom_topic: str) -> str | None:
@@ -760,6 +796,8 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
         warnings.append(f'{repeated} of {run.odom_messages} odometry messages repeat an '
                         'earlier stamp and were skipped (is the odometry stamped per message?)')
     warnings.extend(run.warnings)
+    warnings.extend(f'{g.message or f"goal {g.id} missed"}' for g in run.goals
+                    if g.outcome == 'missed')
     return Inspection(bag=bag if bag.is_dir() else bag.parent, inspected=target,
                       source=source, names=names, run=run, metrics=metrics, health=health,
                       bounds=bounds, warnings=warnings)
@@ -934,6 +972,8 @@ def format_table(data: dict[str, Any]) -> str:
     end = data.get('end')
     if end is not None:
         lines += ['', _end_line(end)]
+    if data.get('goals'):
+        lines += ['', *goal_lines(data['goals'])]
     for warning in data['warnings']:
         lines.append(f'warning: {warning}')
     for path in data.get('outputs', {}).get('plots', {}).values():

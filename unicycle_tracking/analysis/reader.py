@@ -6,7 +6,9 @@ tracking/state) gives the same numbers as one recorded by this stack. A bag need
 install to read: rosbags carries the message definitions.
 
 The bag is read once: the same pass collects what the loop-health report needs (receipt
-statistics of every topic, odometry stamps, what the controller said it dropped).
+statistics of every topic, odometry stamps, what the controller said it dropped) and the
+goals the reference generator reported (analysis.goal_log; `read_goals` reads only those, for
+a bag with nothing to track).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .goal_log import GoalLog, GoalRow, is_trajectory_status
 from ..core.alignment import ReferenceBuffer
 from ..core.controller import anchored_pose, quaternion_yaw
 from ..core.errors import CoreError
@@ -30,12 +33,16 @@ from ..core.simulator import SimResult
 from ..core.state import state_fields
 
 __all__ = ['GAP_FACTOR', 'BagReadError', 'ControllerReport', 'EndOfRun', 'RunData', 'TopicNames',
-           'TopicStats', 'end_of_run', 'load_run']
+           'TopicStats', 'end_of_run', 'load_run', 'read_goals']
 
 # A receipt interval longer than this many times the topic's median interval is a gap.
 GAP_FACTOR = 2.0
 STATE_TOPIC = '/tracking/state'
 DIAGNOSTICS_TOPIC = '/diagnostics'
+# The generator's latched status (its namespace, if any, before it), and its type.
+STATUS_SUFFIX = 'reference_trajectory/status'
+STATUS_TYPE = 'diagnostic_msgs/msg/DiagnosticStatus'
+DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 
 
 class BagReadError(CoreError):
@@ -129,6 +136,8 @@ class RunData:
     # The first ERROR of each kind the controller's bound monitor reported on /diagnostics
     # (stamp ns, message): stale odometry (the robot stopped), D <= 0.
     controller_errors: list[tuple[int, str]] = field(default_factory=list)
+    # The trajectories received, as goals with their outcomes (times from the bag's start).
+    goals: list[GoalRow] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -198,12 +207,57 @@ def load_run(bag: str | Path, gains: Gains, *, names: TopicNames | None = None) 
     Raises BagReadError with a one-line message for a missing, empty or unreadable bag, or
     one without the needed topics.
     """
+    names = names or TopicNames()
+    path = Path(bag)
+    reader, notes = _open(path)
+    try:
+        run = _read(reader, gains, names, path)
+    finally:
+        reader.close()
+    run.warnings[:0] = notes
+    return run
+
+
+def read_goals(bag: str | Path) -> list[GoalRow]:
+    """Return the goals the bag's trajectory statuses record (see analysis.goal_log).
+
+    Reads only /diagnostics and the generator's status topic: for a bag without anything to
+    track (a bring-up no trajectory reached), where load_run refuses. Raises BagReadError.
+    """
+    path = Path(bag)
+    reader, _ = _open(path)
+    try:
+        log = GoalLog()
+        wanted = [c for c in reader.connections if _is_status_topic(c.topic, c.msgtype)]
+        for conn, log_ns, raw in reader.messages(connections=wanted) if wanted else ():
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+            except Exception:  # noqa: BLE001 - rosbags raises several types for bad bytes
+                continue
+            _add_statuses(log, conn.msgtype, msg, log_ns)
+        return log.rows(int(reader.start_time))
+    finally:
+        reader.close()
+
+
+def _is_status_topic(topic: str, msgtype: str) -> bool:
+    """Whether a topic carries trajectory statuses: /diagnostics, or the generator's own."""
+    return (topic == DIAGNOSTICS_TOPIC and msgtype == DIAGNOSTICS_TYPE) \
+        or (topic.endswith(STATUS_SUFFIX) and msgtype == STATUS_TYPE)
+
+
+def _add_statuses(log: GoalLog, msgtype: str, msg: Any, log_ns: int) -> None:
+    for status in (msg.status if msgtype == DIAGNOSTICS_TYPE else [msg]):
+        log.add(log_ns, status.name, status.hardware_id, status.message,
+                {kv.key: kv.value for kv in status.values})
+
+
+def _open(path: Path) -> tuple[Any, list[str]]:
+    """Open a bag; return the reader and notes for the warnings. Raises BagReadError."""
     from rosbags.highlevel import AnyReader
     from rosbags.rosbag2 import ReaderError
     from rosbags.typesys import Stores, get_typestore
 
-    names = names or TopicNames()
-    path = Path(bag)
     if not path.exists():
         raise BagReadError(f'{path}: no such bag')
     notes: list[str] = []
@@ -232,12 +286,7 @@ def load_run(bag: str | Path, gains: Gains, *, names: TopicNames | None = None) 
         notes.append(f'the message definitions in the bag could not all be used ({error}): '
                      'read with the standard ROS 2 Jazzy types'
                      + (f'; not read: {", ".join(others)}' if others else ''))
-    try:
-        run = _read(reader, gains, names, path)
-    finally:
-        reader.close()
-    run.warnings[:0] = notes
-    return run
+    return reader, notes
 
 
 class _StandardTypesReader:
@@ -264,8 +313,12 @@ class _StandardTypesReader:
             return None
         return cls(reader, get_typestore(Stores.ROS2_JAZZY))
 
-    def messages(self) -> Any:
-        return self._reader.messages()
+    @property
+    def start_time(self) -> int:
+        return int(self._reader.start_time)
+
+    def messages(self, connections: Any = ()) -> Any:
+        return self._reader.messages(connections=connections)
 
     def deserialize(self, raw: bytes, msgtype: str) -> Any:
         return self.typestore.deserialize_cdr(raw, msgtype)
@@ -378,10 +431,14 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     needed = {names.odom, names.reference, names.reference_accel, names.cmd_vel}
     if types.get(path_topic) == 'nav_msgs/msg/Path':
         needed.add(path_topic)
+    goals = GoalLog()
+    status_topics = {t for t, m in types.items()
+                     if t != DIAGNOSTICS_TOPIC and _is_status_topic(t, m)}
     for conn, log_ns, raw in reader.messages():
         topic = conn.topic
         receipts.setdefault(topic, []).append(log_ns)
-        if topic not in needed and topic not in (STATE_TOPIC, DIAGNOSTICS_TOPIC):
+        if topic not in needed and topic not in (STATE_TOPIC, DIAGNOSTICS_TOPIC) \
+                and topic not in status_topics:
             continue
         try:
             msg = reader.deserialize(raw, conn.msgtype)
@@ -436,8 +493,10 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
             index = fields.index('dropped') if 'dropped' in fields else None
             if index is not None and index < len(msg.data) and math.isfinite(msg.data[index]):
                 state_dropped = max(state_dropped or 0, int(msg.data[index]))
-        elif topic == DIAGNOSTICS_TOPIC \
-                and conn.msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
+        elif topic in status_topics:
+            _add_statuses(goals, conn.msgtype, msg, log_ns)
+        elif topic == DIAGNOSTICS_TOPIC and conn.msgtype == DIAGNOSTICS_TYPE:
+            _add_statuses(goals, conn.msgtype, msg, log_ns)
             for status in msg.status:
                 for kv in status.values:
                     if (kv.key == 'dropped' or kv.key.startswith('dropped_')) \
@@ -454,7 +513,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                         # One per kind: the message without its numbers.
                         kind = re.sub(r'[-+]?\d[\d.e+-]*', '#', status.message)
                         controller_errors.setdefault(kind, (_stamp(msg), status.message))
-                elif _level(status.level) >= 1:
+                elif _level(status.level) >= 1 and not _goal_reported(status):
                     node_warnings[status.name] = status.message
     odom_non_finite = skips.counts.get(f'{names.odom}: non-finite pose', 0)
     _check_usable(path, names, odom, odom_all_stamps, refs, ref_all_stamps, skips)
@@ -536,7 +595,20 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                    end=end_of_run(odom, _end_of_reference(last_ref, announced_end), cmds,
                                   last_ref),
                    skipped=dict(skips.counts),
-                   controller_errors=sorted(controller_errors.values()))
+                   controller_errors=sorted(controller_errors.values()),
+                   goals=goals.rows(int(reader.start_time)))
+
+
+def _goal_reported(status: Any) -> bool:
+    """Whether a WARN status is a goal's outcome, which the goal table reports instead.
+
+    A goal missed, replaced, stopped or refused; an accepted one with a warning (a start
+    outside the admissible region) stays a warning.
+    """
+    if not is_trajectory_status(status.name, status.hardware_id):
+        return False
+    event = next((kv.value for kv in status.values if kv.key == 'goal_event'), None)
+    return event is not None and event != 'accepted'
 
 
 # (anchor_stamp, until or None, (turn, x0, y0, robot_x, robot_y)): see TrackingCore.status.
