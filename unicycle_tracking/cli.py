@@ -91,7 +91,7 @@ def cmd_bounds(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a scenario through the three nodes as processes, recorded to a bag."""
     from .core.scenario import resolve_scenario_path
-    from .run import LauncherError, RunError, RunOptions, run_scenario
+    from .run import EXIT_INTERRUPTED, LauncherError, RunError, RunOptions, run_scenario
 
     overrides: dict[str, object] = {}
     for name, key in (('duration', 'duration'), ('dt', 'dt'), ('k_e', 'gains.k_e'),
@@ -115,16 +115,27 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (LauncherError, RunError) as exc:
         raise UserError(str(exc)) from None
     plan, status = outcome.plan, outcome.status
-    if status == 0 and plan.bag_path is not None:
+    if plan.bag_path is None:
+        return status
+    inspection = None
+    if plan.bringup and status in (0, EXIT_INTERRUPTED):
+        # A bring-up ends at Ctrl-C, and may have tracked nothing: that is no error.
+        from .analysis.inspect import session_summary
+
+        text, inspection = session_summary(plan.bag_path)
+    elif status == 0:
         from .analysis.inspect import inspect_bag
 
         inspection = inspect_bag(plan.bag_path)  # gains from the run.json beside the bag
-        print(f'summary of {plan.bag_path.name} (recomputed from the bag):')
-        print(inspection.table())
-        if args.plots:
-            folder = plan.bag_path.parent / f'{plan.bag_path.name}.plots'
-            paths = inspection.write_plots(folder)
-            print(f'figures: {folder} ({", ".join(sorted(p.name for p in paths.values()))})')
+        text = inspection.table()
+    else:
+        return status
+    print(f'summary of {plan.bag_path.name} (recomputed from the bag):')
+    print(text)
+    if args.plots and inspection is not None:
+        folder = plan.bag_path.parent / f'{plan.bag_path.name}.plots'
+        paths = inspection.write_plots(folder)
+        print(f'figures: {folder} ({", ".join(sorted(p.name for p in paths.values()))})')
     return status
 
 
@@ -312,7 +323,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser('run', help='run a scenario through the node stack, recorded')
     run.add_argument('scenario', metavar='SCENARIO', help=scenario_help)
-    run.add_argument('--duration', type=float, help='length (s)')
+    run.add_argument('--duration', type=float,
+                     help='length (s); a bring-up (trajectory.initial none): how long it '
+                          'stays up after the controller is active (default: until Ctrl-C)')
     run.add_argument('--dt', type=float, help='step (s)')
     run.add_argument('--k-e', dest='k_e', type=float, help='override k_e')
     run.add_argument('--k-mu', dest='k_mu', type=float, help='override k_mu')

@@ -14,7 +14,9 @@ The plan (run.plan) is pure data, printed first, so a user can rerun any node by
    controller, which starts the reference: its first sample has odometry;
 4. shows progress until the last step (or, in realtime, the duration) has passed; in
    lockstep, sim time that stops advancing for a few lockstep_retry periods stops the run
-   (exit 1, naming the node that did not answer; run.watcher);
+   (exit 1, naming the node that did not answer; run.watcher). A bring-up
+   (trajectory.initial none) has no end of its own: it prints each trajectory status
+   (goal accepted, succeeded, ...) and stays up until Ctrl-C or SIGTERM, or --duration;
 5. stops the controller first (it sends its zero command), then the plant and the reference
    generator, then the recorder, which closes the bag last; then prints a summary.
 A node that exits early stops the run (exit 1, naming it, with its last log lines); Ctrl-C
@@ -40,8 +42,8 @@ from typing import IO, Any
 
 from ..core.scenario import Scenario
 from .domain import domain_lease
-from .plan import (NodeSpec, RunError, RunOptions, RunPlan, default_bag_name, plan_run,
-                   record_topics)
+from .plan import (NodeSpec, RunError, RunOptions, RunPlan, default_bag_name, is_bringup,
+                   plan_run, record_topics)
 
 __all__ = ['EXIT_INTERRUPTED', 'RunOutcome', 'child_environment', 'execute', 'print_plan',
            'reserve_bag', 'run_scenario', 'write_run_info']
@@ -250,7 +252,7 @@ def write_run_info(plan: RunPlan, options: RunOptions, scenario: Scenario) -> No
         return
     info = {
         'scenario': scenario.name, 'scenario_file': str(options.scenario_path.resolve()),
-        'overrides': options.overrides, 'realtime': plan.realtime,
+        'overrides': options.overrides, 'realtime': plan.realtime, 'bringup': plan.bringup,
         'gains': {'k_e': scenario.gains.k_e, 'k_mu': scenario.gains.k_mu},
         'law': scenario.law,
         'law_gains': dict(zip(type(scenario.law_gains).names, scenario.law_gains.values())),
@@ -321,10 +323,14 @@ def run_scenario(options: RunOptions, scenario: Scenario, *, out: IO[str] | None
     from the main thread (execute() handles signals). Raises RunError or LauncherError.
     """
     out = sys.stdout if out is None else out
+    is_bringup(options, scenario)  # refused before anything is created
     with domain_lease(domain) as leased:
         options = reserve_bag(options, scenario)
         plan = plan_run(options, scenario, domain_id=leased)
-        print(f'{scenario.name}: {scenario.duration:g} s at dt = {scenario.dt:g} s, '
+        length = f'{scenario.duration:g} s' if not plan.bringup else (
+            'bring-up until interrupted' if plan.session_limit is None
+            else f'bring-up for {plan.session_limit:g} s')
+        print(f'{scenario.name}: {length} at dt = {scenario.dt:g} s, '
               f"{'realtime' if plan.realtime else 'lockstep sim time'}, "
               f'k_e = {scenario.gains.k_e:g}, k_mu = {scenario.gains.k_mu:g}', file=out)
         print_plan(plan, out)

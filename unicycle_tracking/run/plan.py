@@ -2,6 +2,12 @@
 
 `plan_run` builds it from the user's options and the scenario, with no side effects, so it
 can be printed first and a user can rerun any node by hand.
+
+A scenario whose generator waits for trajectories (`trajectory.initial: none`) makes a realtime
+run a *bring-up*: it stays up, whatever the trajectories sent to it do, until Ctrl-C or
+SIGTERM, or for `--duration` seconds if given (RunPlan.bringup, RunPlan.session_limit). In
+lockstep nothing would answer the plant's first step until a trajectory arrives, so such a
+run is refused.
 """
 
 from __future__ import annotations
@@ -14,8 +20,8 @@ from typing import Any
 from ..core.scenario import Scenario
 from .launch import node_command
 
-__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'default_bag_name', 'plan_run',
-           'record_topics']
+__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'default_bag_name', 'is_bringup',
+           'plan_run', 'record_topics']
 
 
 class RunError(RuntimeError):
@@ -67,6 +73,10 @@ class RunPlan:
     odom_topic: str = '/odom'
     # Variables removed from the environment of the children and of the run's own watcher.
     unset: tuple[str, ...] = ()
+    # A bring-up (realtime, trajectory.initial none): up until interrupted, or for
+    # session_limit seconds (run --duration) after the controller is active.
+    bringup: bool = False
+    session_limit: float | None = None
 
 
 def _param(name: str, value: Any) -> list[str]:
@@ -93,6 +103,18 @@ def default_bag_name(scenario: Scenario) -> str:
     return f"{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{scenario.name}"
 
 
+def is_bringup(options: RunOptions, scenario: Scenario) -> bool:
+    """Whether the run is a bring-up (trajectory.initial none); RunError if not realtime."""
+    if scenario.params.get('trajectory.initial') != 'none':
+        return False
+    if not (options.realtime or options.plant == 'none'):
+        raise RunError(
+            f'{options.scenario_path}: trajectory.initial is none (the generator waits for '
+            'trajectories sent at run time): run it in real time with --realtime (or --plant '
+            "none); in lockstep nothing answers the plant's first step until one arrives")
+    return True
+
+
 def _absolute(topic: str) -> str:
     return topic if topic.startswith('/') else '/' + topic
 
@@ -100,9 +122,10 @@ def _absolute(topic: str) -> str:
 def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunPlan:
     """Build the processes and their arguments for a run (no side effects)."""
     name = options.bag_name or default_bag_name(scenario)
+    realtime = options.realtime or options.plant == 'none'
+    bringup = is_bringup(options, scenario)
     bag_path = (options.bag_dir / name).resolve() if options.record else None
     log_dir = (bag_path.parent / f'{name}.logs') if bag_path else None
-    realtime = options.realtime or options.plant == 'none'
     common = ['--params-file', str(options.scenario_path.resolve())]
     trajectory = scenario.params.get('profile.path')
     if scenario.params.get('profile.type') == 'file' and trajectory \
@@ -160,4 +183,6 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
                    duration=scenario.duration, realtime=realtime, env=env, unset=unset,
                    lockstep_retry=float(scenario.params.get('lockstep_retry', 1.0)),
                    cmd_vel_topic=_absolute(options.cmd_vel_topic),
-                   odom_topic=_absolute(options.odom_topic))
+                   odom_topic=_absolute(options.odom_topic), bringup=bringup,
+                   session_limit=float(options.overrides['duration'])
+                   if bringup and 'duration' in options.overrides else None)

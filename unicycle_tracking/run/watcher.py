@@ -42,6 +42,8 @@ STALL_MIN = 5.0
 CALL_TIMEOUT = 3.0
 # The controller publishes /diagnostics at 1 Hz: older than this, it is not responding.
 DIAGNOSTICS_FRESH = 2.5
+# The reference generator's status of each received trajectory ('<node>: trajectory').
+TRAJECTORY_STATUS = ': trajectory'
 
 
 @contextlib.contextmanager
@@ -121,6 +123,8 @@ class GraphWatcher:
         self.diag_pub = None if self.own_plant else self.node.create_publisher(
             DiagnosticArray, '/diagnostics',
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        # A bring-up: the generator's trajectory statuses not printed yet (goal accepted, ...).
+        self.trajectory_news: list[str] = []
         self.cmd_publishers: list[str] = []
         self.cmd_mismatch: list[tuple[str, str]] = []
         self.cmd_checked = 0.0
@@ -137,6 +141,9 @@ class GraphWatcher:
         now = time.monotonic()
         for status in msg.status:  # type: ignore[attr-defined]
             self.statuses[status.name] = (now, status)
+            if self.plan.bringup and status.name.endswith(TRAJECTORY_STATUS) \
+                    and status.hardware_id == 'unicycle_tracking':
+                self.trajectory_news.append(status.message)
 
     def _on_reference(self, data: bytes) -> None:
         from ..ros.cdr import CdrError, OdometryCodec
@@ -442,8 +449,12 @@ class GraphWatcher:
         """Show progress until the run's duration has passed.
 
         Lockstep: sim time from /clock. Realtime: the reference's time since its first sample;
-        if no reference comes, wall time after a grace of READY_TIMEOUT.
+        if no reference comes, wall time after a grace of READY_TIMEOUT. A bring-up: see
+        follow_session.
         """
+        if self.plan.bringup:
+            self.follow_session(check, out)
+            return
         duration = self.plan.duration
         start = time.monotonic()
         bar = None
@@ -495,6 +506,37 @@ class GraphWatcher:
         self.spin(0.3)
         print(f'  done: t = {duration:g} s in {time.monotonic() - start:.2f} s wall',
               file=out, flush=True)
+
+    def follow_session(self, check: Callable[[], None], out: IO[str]) -> None:
+        """Follow a bring-up: print each trajectory status until the session limit, if any.
+
+        Whatever the trajectories do (end, an empty one, a pause between them), the session
+        goes on: only `check` (Ctrl-C, SIGTERM, a node that exits) or plan.session_limit
+        (--duration: seconds since the controller became active) end it.
+        """
+        limit = self.plan.session_limit
+        start = time.monotonic()
+        print(f'bring-up: the controller is active; send trajectories to reference_trajectory or '
+              f'reference_trajectory/path (unicycle-tracking send FILE, with ROS_DOMAIN_ID='
+              f"{self.plan.env['ROS_DOMAIN_ID']}); "
+              + ('Ctrl-C ends the session' if limit is None
+                 else f'the session ends after {limit:g} s (or at Ctrl-C)'), file=out, flush=True)
+        while True:
+            check()
+            self.spin(0.1)
+            now = time.monotonic()
+            while self.trajectory_news:
+                print(f'  [{now - start:7.1f} s] {self.trajectory_news.pop(0)}', file=out,
+                      flush=True)
+            if now - self.cmd_checked >= 1.0:
+                self.cmd_checked = now
+                self.check_cmd_vel(out)
+            if limit is not None and now - start >= limit:
+                break
+        self.check_cmd_vel(out)
+        self.spin(0.3)  # the last command and messages reach the recorder
+        print(f'  done: the session lasted {time.monotonic() - start:.1f} s (--duration '
+              f'{limit:g} s)', file=out, flush=True)
 
     def close(self) -> None:
         """Destroy the node and shut its context down."""
