@@ -184,7 +184,7 @@ def cmd_send(args: argparse.Namespace) -> int:
     """Publish a trajectory file (or an empty trajectory) to a running reference generator."""
     from .core.trajectory_files import Samples, load_samples
     from .tools import ToolError
-    from .tools.send import send_samples
+    from .tools.send import EXIT_CODES, EXIT_NO_OUTCOME, SendResult, send_samples
 
     if args.stop:
         if args.file is not None:
@@ -194,21 +194,44 @@ def cmd_send(args: argparse.Namespace) -> int:
         raise UserError('give the trajectory FILE to send (or --stop for an empty one)')
     else:
         samples = load_samples(args.file, robot=args.robot, step=args.step)
-    if args.timeout <= 0:
+    if not args.timeout > 0:
         raise UserError(f'--timeout must be > 0, got {args.timeout:g}')
     if args.delay is not None and args.at is not None:
         raise UserError('give --delay or --at, not both')
+
+    def answered(result: SendResult) -> None:
+        # The answer, then the goal's id (the generator's count of trajectories received).
+        if result.accepted:
+            print(result.message)
+        if result.goal_id is not None and not args.stop:
+            line = f'goal id: {result.goal_id}'
+            if args.wait and result.accepted:
+                line += ': waiting for its outcome'
+                if result.end_ns is not None:
+                    import time
+
+                    ends = (result.end_ns - time.time_ns()) * 1e-9
+                    line += (f' (its trajectory ends in {ends:.1f} s, then up to '
+                             f'--timeout {args.timeout:g} s)' if ends > 0 else
+                             f' (up to --timeout {args.timeout:g} s)')
+            print(line, flush=True)
+
     try:
         result = send_samples(samples, frame_id=args.frame, as_path=args.as_path == 'path',
                               untimed=args.untimed, delay=args.delay, at=args.at,
-                              empty=args.stop,
-                              namespace=args.namespace, timeout=args.timeout)
+                              empty=args.stop, namespace=args.namespace, timeout=args.timeout,
+                              wait=args.wait, on_answer=answered)
     except ToolError as exc:
         raise UserError(str(exc)) from None
     if not result.accepted:
         raise UserError(f'the reference generator {result.message}')
-    print(result.message)
-    return 0
+    if not args.wait or args.stop:
+        return 0
+    if result.outcome is None:
+        print(f'error: {result.outcome_message}', file=sys.stderr)
+        return EXIT_NO_OUTCOME
+    print(result.outcome_message)
+    return EXIT_CODES[result.outcome]
 
 
 def cmd_activate(args: argparse.Namespace) -> int:
@@ -369,7 +392,12 @@ def build_parser() -> argparse.ArgumentParser:
                          help='inspect a repaired temporary copy of an unfinished bag')
     inspect.set_defaults(func=cmd_inspect)
 
-    send = sub.add_parser('send', help='publish a trajectory file to a running stack')
+    send = sub.add_parser(
+        'send', help='publish a trajectory file to a running stack',
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='exit status: 0 accepted (with --wait: succeeded); 2 refused, or an error '
+               '(no generator, no answer, usage);\nwith --wait: 3 missed, 4 replaced, 5 '
+               "stopped, 6 no outcome within --timeout after the trajectory's end")
     send.add_argument('file', metavar='FILE', nargs='?',
                       help='a CSV (simulator or profile columns) or a YAML scenario (its profile)')
     send.add_argument('--robot', action='store_true',
@@ -390,8 +418,12 @@ def build_parser() -> argparse.ArgumentParser:
                       help='send an empty trajectory: the robot stops (end behaviour)')
     send.add_argument('--frame', default='odom', help='frame_id (default odom)')
     send.add_argument('--namespace', default='', help="the stack's namespace (default none)")
+    send.add_argument('--wait', action='store_true',
+                      help="then wait for the goal's outcome (succeeded, missed, replaced, "
+                           'stopped) and exit with it (below)')
     send.add_argument('--timeout', type=float, default=20.0, metavar='S',
-                      help='wait this long for the generator and its answer (default 20)')
+                      help='wait this long for the generator and its answer (default 20); '
+                           "with --wait, also for the outcome after the trajectory's end")
     send.set_defaults(func=cmd_send)
 
     activate = sub.add_parser('activate',

@@ -8,6 +8,15 @@ stamp is zero ("now", when the generator receives it) or now + delay. `send` wai
 generator to subscribe, publishes, and waits for its answer on the latched
 `reference_trajectory/status`: the `received` count goes up, with "accepted ..." or
 "refused ...: reason". ROS_DOMAIN_ID must be the stack's (`run` prints it).
+
+Each trajectory received is a goal (core.goals) whose id is the generator's `received` count.
+With wait=True (`send --wait`) send then follows the same latched status until that goal
+has its outcome: the status reporting the event (`goal_id`, `goal_event`), or, if that one was
+overwritten before it arrived (the topic keeps one status), the `goals` summary every status
+carries. The exit statuses of `send` (EXIT_CODES): 0 accepted (without --wait) or
+succeeded, 2 refused or an error (as before --wait existed; argparse's usage errors are 2
+too), 3 missed, 4 replaced, 5 stopped, 6 no outcome within --timeout after the trajectory's
+end. An empty trajectory (--stop) is not a goal: its answer is all there is to wait for.
 """
 
 from __future__ import annotations
@@ -15,44 +24,143 @@ from __future__ import annotations
 from dataclasses import dataclass
 import os
 import time
-from typing import Any
+from typing import Any, Callable, Mapping
 
+from ..core.goals import OUTCOMES, parse_goals
 from ..core.trajectory_files import Samples
 from . import ToolError
 
-__all__ = ['SendResult', 'send_samples']
+__all__ = ['EXIT_CODES', 'EXIT_ERROR', 'EXIT_NO_OUTCOME', 'GoalWatch', 'SendResult',
+           'send_samples']
+
+EXIT_ERROR = 2  # the CLI's exit status for every error, and for a refused trajectory
+EXIT_CODES = {'succeeded': 0, 'refused': EXIT_ERROR, 'missed': 3, 'replaced': 4, 'stopped': 5}
+EXIT_NO_OUTCOME = 6
+# After the answer, how long at most to let the other readers (the recorder) acknowledge the
+# trajectory before this process (and its writer) goes away. They ack at the writer's next
+# heartbeat (up to 3 s in Fast DDS), but they have the message long before.
+ACK_GRACE = 0.5
 
 
 @dataclass(frozen=True)
 class SendResult:
-    """The generator's answer: accepted or not, and its message."""
+    """The generator's answer, the goal's id and, when waited for, its outcome.
+
+    outcome is one of core.goals.OUTCOMES, or None (not waited for; or no outcome in time:
+    then outcome_message says so); outcome_message is the generator's one-line report.
+    """
 
     accepted: bool
     message: str
+    goal_id: int | None = None
+    outcome: str | None = None
+    outcome_message: str = ''
+    end_ns: int | None = None  # where the reference ends after this answer (its clock)
+
+
+def _values(status: Any) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def _int(text: str | None) -> int:
+    return int(text) if text is not None and text.isdigit() else -1
 
 
 def _received(status: Any) -> int:
-    for kv in status.values:
-        if kv.key == 'received' and kv.value.isdigit():
-            return int(kv.value)
-    return -1
+    return _int(_values(status).get('received'))
+
+
+class GoalWatch:
+    """Reads the generator's statuses, in order, for the answer to our trajectory and its fate.
+
+    before: the `received` count before we published. The answer is the status reporting our
+    receipt (`goal_event` accepted or refused, a `goal_id` past before), or, from a generator
+    without goals (no `goal_event`), the first status whose count went past before. A status
+    of an older goal's event in the same burst (the goal ours replaced) is passed over. If our
+    receipt's status was overwritten (the latched topic keeps one), a later event about our
+    goal or a newer one tells: our id is before + 1, its state read from `goals`. An empty
+    trajectory (empty=True) is not a goal: the first status past before answers it (the
+    generator may report only the goal it stopped). ROS-free: feed it (message, values), in
+    the order received.
+    """
+
+    def __init__(self, before: int, *, empty: bool = False) -> None:
+        self.before = before
+        self.empty = empty
+        self.goal_id: int | None = None
+        self.accepted: bool | None = None
+        self.message = ''
+        self.end_ns: int | None = None
+        self.has_goals = False  # the generator reports goals (its statuses have `goals`)
+        self.outcome: str | None = None
+        self.outcome_message = ''
+
+    @property
+    def answered(self) -> bool:
+        """Whether the generator's answer to our trajectory is known."""
+        return self.accepted is not None
+
+    def feed(self, message: str, values: Mapping[str, str]) -> None:
+        """Take the next status (its message and its values)."""
+        received = _int(values.get('received'))
+        if received <= self.before:
+            return  # before ours: the latched status we found, or an old one again
+        self.has_goals = self.has_goals or 'goals' in values
+        event, event_id = values.get('goal_event'), _int(values.get('goal_id'))
+        goals = parse_goals(values.get('goals', ''))
+        if not self.answered:
+            end = values.get('end_ns', '')
+            if event is None:  # a generator without goals: the status is the answer
+                self._answer(received, message.startswith('accepted'), message, end)
+            elif self.empty or not event:  # not about a goal: the status is the answer
+                self._answer(received, not (event == 'refused' and event_id == received),
+                             message, end)
+            elif event in ('accepted', 'refused') and event_id > self.before:
+                self._answer(event_id, event == 'accepted', message, end)
+            elif event_id > self.before and self.before + 1 in goals:
+                # A later event than our receipt: its status was overwritten.
+                ours = self.before + 1
+                said = 'refused' if goals[ours] == 'refused' else 'accepted'
+                self._answer(ours, said == 'accepted', f"goal {ours} {said} (the generator's "
+                             'own answer was overwritten by a later status)', end)
+            else:
+                return
+        if self.outcome is not None or self.goal_id is None:
+            return
+        if event in OUTCOMES and event_id == self.goal_id:
+            self.outcome, self.outcome_message = event, message
+        elif goals.get(self.goal_id) in OUTCOMES:
+            self.outcome = goals[self.goal_id]
+            self.outcome_message = (f'goal {self.goal_id} {self.outcome} (read from the '
+                                    "generator's goal list: its report was overwritten by a "
+                                    'later status)')
+
+    def _answer(self, goal_id: int, accepted: bool, message: str, end: str) -> None:
+        self.goal_id, self.accepted, self.message = goal_id, accepted, message
+        self.end_ns = int(end) if end.lstrip('-').isdigit() else None
 
 
 def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = False,
                  untimed: bool = False, delay: float | None = None, at: float | None = None,
-                 empty: bool = False, namespace: str = '', timeout: float = 20.0
+                 empty: bool = False, namespace: str = '', timeout: float = 20.0,
+                 wait: bool = False, on_answer: Callable[[SendResult], None] | None = None
                  ) -> SendResult:
     """Publish samples (or, with empty, an empty trajectory) and return the generator's answer.
 
     The trajectory starts on receipt (stamp zero), `delay` s after now, or at `at` (s, on
-    the stack's clock).
+    the stack's clock). With wait, after calling on_answer (if given) with the answer, wait
+    for the goal's outcome until `timeout` s after the later of the answer and the end of the
+    reference the answer announces (`end_ns`, on this host's clock); without one in time the
+    result's outcome is None.
 
-    Raises ToolError when no generator subscribes or answers within timeout (s).
+    Raises ToolError when no generator subscribes or answers within timeout (s), or, with
+    wait, when the generator does not report goals.
     """
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from nav_msgs.msg import Path
     from rclpy.context import Context
+    from rclpy.duration import Duration
     from rclpy.experimental import EventsExecutor
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -60,8 +168,9 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
 
     prefix = namespace.rstrip('/') + '/' if namespace else ''
     topic = f'{prefix}reference_trajectory' + ('/path' if as_path else '')
+    domain = os.environ.get('ROS_DOMAIN_ID', '0')
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')))
+    rclpy.init(context=ctx, domain_id=int(domain))
     try:
         node = rclpy.create_node('unicycle_tracking_send', context=ctx)
         executor = EventsExecutor(context=ctx)
@@ -71,38 +180,62 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
                                  statuses.append, LATCHED_QOS)
         publisher = node.create_publisher(Path if as_path else MultiDOFJointTrajectory, topic,
                                           CONTROL_QOS)
-        deadline = time.monotonic() + timeout
 
-        def spin_until(done: Any, what: str) -> None:
+        def spin_until(done: Any, deadline: float, what: str) -> bool:
             while not done():
                 left = deadline - time.monotonic()
                 if left <= 0:
+                    if not what:
+                        return False
                     raise ToolError(f'{what} within {timeout:g} s (is the stack running, with '
-                                    f'ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID", "0")}?)')
+                                    f'ROS_DOMAIN_ID={domain}?)')
                 executor.spin_once(timeout_sec=min(left, 0.05))
+            return True
 
+        deadline = time.monotonic() + timeout
         spin_until(lambda: publisher.get_subscription_count() > 0 and bool(statuses),
-                   f'no reference generator subscribed to {publisher.topic_name}')
-        before = _received(statuses[-1])
+                   deadline, f'no reference generator subscribed to {publisher.topic_name}')
+        watch = GoalWatch(_received(statuses[-1]), empty=empty)
+        fed = len(statuses)
+
+        def feed() -> None:
+            nonlocal fed
+            for status in statuses[fed:]:
+                watch.feed(status.message, _values(status))
+            fed = len(statuses)
+
         now_ns = node.get_clock().now().nanoseconds
         start_ns = round(at * 1e9) if at is not None else now_ns + round((delay or 0.0) * 1e9)
         publisher.publish(_message(samples, frame_id, start_ns,
                                    now=delay is None and at is None, as_path=as_path,
                                    untimed=untimed, empty=empty))
-        # Delivered once every matched reader acknowledged it (a reader may match this
-        # writer later than the writer matched it); then the answer comes back.
-        from rclpy.duration import Duration
-
-        left = max(0.0, deadline - time.monotonic())
-        if not publisher.wait_for_all_acked(Duration(seconds=left)):
-            raise ToolError(f'the reference generator did not receive the trajectory within '
-                            f'{timeout:g} s')
-        spin_until(lambda: _received(statuses[-1]) > before,
+        # The answer proves the generator has it. A reader that matched this writer after
+        # the writer matched it gets it repaired at a heartbeat: the deadline covers that.
+        spin_until(lambda: feed() or watch.answered, deadline,
                    'the reference generator did not answer')
-        answer = statuses[-1]
+        result = SendResult(bool(watch.accepted), watch.message, watch.goal_id,
+                            end_ns=watch.end_ns)
+        if on_answer is not None:
+            on_answer(result)
+        if wait and result.accepted and not empty:
+            if not watch.has_goals:
+                raise ToolError('the reference generator does not report goal outcomes (its '
+                                'status has no `goals`): --wait needs a newer generator')
+            left = 0.0 if watch.end_ns is None else \
+                (watch.end_ns - node.get_clock().now().nanoseconds) * 1e-9
+            outcome_deadline = time.monotonic() + max(0.0, left) + timeout
+            if spin_until(lambda: feed() or watch.outcome is not None, outcome_deadline, ''):
+                result = SendResult(True, watch.message, watch.goal_id, watch.outcome,
+                                    watch.outcome_message, watch.end_ns)
+            else:
+                result = SendResult(True, watch.message, watch.goal_id, None,
+                                    f'goal {watch.goal_id}: no outcome within {timeout:g} s '
+                                    'after the end of its trajectory (is the reference '
+                                    'generator still running?)', watch.end_ns)
+        publisher.wait_for_all_acked(Duration(seconds=min(ACK_GRACE, timeout)))
         node.destroy_node()
         executor.shutdown()
-        return SendResult(answer.message.startswith('accepted'), answer.message)
+        return result
     finally:
         rclpy.try_shutdown(context=ctx)
 
