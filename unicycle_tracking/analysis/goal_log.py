@@ -143,12 +143,13 @@ def goal_lines(goals: Sequence[Mapping[str, Any]]) -> list[str]:
         return []
     width = max(len(NO_OUTCOME), *(len(g['outcome']) for g in goals)) + 2
     kinds = max(len('kind'), *(len(g['kind'] or '-') for g in goals)) + 2
-    lines = ["goals (the reference generator's statuses; times in s from the bag's start)",
-             f"  {'id':>4}  {'kind':<{kinds}}{'outcome':<{width}}{'error m':>9}{'yaw rad':>9}"
+    lines = ["goals (the reference generator's statuses; the final pose's error in m and "
+             "rad; times in s from the bag's start)",
+             f"  {'id':>4}  {'kind':<{kinds}}{'outcome':<{width}}{'xy':>7}{'yaw':>7}"
              f"{'accepted':>10}{'decided':>10}"]
     for g in goals:
         outcome = NO_OUTCOME if g['outcome'] == ACTIVE else g['outcome']
         lines.append(f"  {g['id']:>4}  {g['kind'] or '-':<{kinds}}{outcome:<{width}}"
-                     f"{_num(g['error_xy'], '.3f'):>9}{_num(g['error_yaw'], '.3f'):>9}"
+                     f"{_num(g['error_xy'], '.3f'):>7}{_num(g['error_yaw'], '.3f'):>7}"
                      f"{_num(g['accepted_t'], '.2f'):>10}{_num(g['decided_t'], '.2f'):>10}")
     return lines
