@@ -90,14 +90,23 @@ EVENTS: list[tuple[float, str, int, str, dict[str, str]]] = [
              goal_error_xy='0.034', goal_error_yaw='0.052')),
     (3.3, 'both', 0, 'accepted MultiDOFJointTrajectory 5: 30 points',
      _values(5, 5, 'accepted', '1:replaced 2:refused 3:succeeded 4:missed 5:active')),
-    # An empty trajectory (6) stops goal 5; it is no goal of its own.
+    # An empty trajectory (6) stops goal 5; its own goal (to end the reference) succeeds at
+    # once, and its answer comes last, as the generator publishes them.
     (3.6, 'both', 1, 'goal 5 stopped: by an empty trajectory (goal 6)',
-     _values(6, 5, 'stopped', '1:replaced 2:refused 3:succeeded 4:missed 5:stopped',
-             goal_error_xy='nan', goal_error_yaw='nan')),
-    (3.6, 'both', 0, 'accepted MultiDOFJointTrajectory 6: empty: the reference ends now',
-     _values(6, 6, 'accepted', '1:replaced 2:refused 3:succeeded 4:missed 5:stopped')),
+     _values(6, 5, 'stopped', '1:replaced 2:refused 3:succeeded 4:missed 5:stopped '
+             '6:succeeded', goal_error_xy='nan', goal_error_yaw='nan')),
+    (3.6, 'both', 0, 'goal 6 succeeded: the reference ends at t = 10.600 s',
+     _values(6, 6, 'succeeded', '1:replaced 2:refused 3:succeeded 4:missed 5:stopped '
+             '6:succeeded', goal_error_xy='nan', goal_error_yaw='nan')),
+    (3.6, 'both', 0, 'accepted MultiDOFJointTrajectory 6: empty: the reference ends at '
+                     't = 10.600 s',
+     _values(6, 6, 'succeeded', '1:replaced 2:refused 3:succeeded 4:missed 5:stopped '
+             '6:succeeded', goal_error_xy='nan', goal_error_yaw='nan')),
     (3.8, 'both', 0, 'accepted MultiDOFJointTrajectory 7: 9 points',
-     _values(7, 7, 'accepted', '1:replaced 2:refused 3:succeeded 4:missed 5:stopped 7:active')),
+     _values(7, 7, 'accepted', '1:replaced 2:refused 3:succeeded 4:missed 5:stopped '
+             '6:succeeded 7:active')),
+    # A goal id only an acceptance names, never listed: no row.
+    (3.9, 'status', 0, 'goal 12 accepted', _values(7, 12, 'accepted', '')),
 ]
 FOREIGN = [  # not the generator's trajectory statuses: ignored
     (2.0, _status(1, 'goal 9 missed', _values(9, 9, 'missed', '9:missed'),
@@ -117,6 +126,8 @@ EXPECTED = [  # id, kind, outcome, error_xy, error_yaw, accepted_t, decided_t, m
      'goal 4 missed: 0.034 m and 0.052 rad from its final pose 1 s after its end'),
     (5, 'MultiDOFJointTrajectory', 'stopped', None, None, 3.3, 3.6,
      'goal 5 stopped: by an empty trajectory (goal 6)'),
+    (6, 'MultiDOFJointTrajectory (empty)', 'succeeded', None, None, 3.6, 3.6,
+     'goal 6 succeeded: the reference ends at t = 10.600 s'),
     (7, 'MultiDOFJointTrajectory', 'active', None, None, 3.8, None, ''),
 ]
 KEYS = ('id', 'kind', 'outcome', 'error_xy', 'error_yaw', 'accepted_t', 'decided_t', 'message')
@@ -187,6 +198,7 @@ def test_inspect_lists_each_goal_with_its_outcome(tmp_path: Path,
         ['3', 'Path', 'succeeded', '-', '-', '1.50', '2.50'],
         ['4', 'MultiDOFJointTrajectory', 'missed', '0.034', '0.052', '2.50', '3.00'],
         ['5', 'MultiDOFJointTrajectory', 'stopped', '-', '-', '3.30', '3.60'],
+        ['6', 'MultiDOFJointTrajectory', '(empty)', 'succeeded', '-', '-', '3.60', '3.60'],
         ['7', 'MultiDOFJointTrajectory', 'active', '(no', 'outcome', 'recorded)', '-', '-',
          '3.80', '-']]
 

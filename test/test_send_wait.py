@@ -103,8 +103,10 @@ class FakeGenerator:
                     # Goal n's own 'stopped' status was overwritten: only the status of the
                     # empty trajectory that stopped it (no goal itself) comes.
                     self.received += 1
-                    self._publish(self.received, 'accepted',
-                                  f'accepted MultiDOFJointTrajectory {self.received}: empty')
+                    self.states[self.received] = 'succeeded'  # an empty one succeeds at once
+                    self._publish(self.received, 'succeeded',
+                                  f'accepted MultiDOFJointTrajectory {self.received}: empty: '
+                                  'the reference ends now')
                     continue
                 report = {'succeeded': f'goal {n} succeeded: 0.003 m and 0.010 rad from its '
                                        'final pose',

@@ -203,7 +203,7 @@ def cmd_send(args: argparse.Namespace) -> int:
         # The answer, then the goal's id (the generator's count of trajectories received).
         if result.accepted:
             print(result.message)
-        if result.goal_id is not None and not args.stop:
+        if result.goal_id is not None:
             line = f'goal id: {result.goal_id}'
             if args.wait and result.accepted:
                 line += ': waiting for its outcome'
@@ -225,7 +225,7 @@ def cmd_send(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     if not result.accepted:
         raise UserError(f'the reference generator {result.message}')
-    if not args.wait or args.stop:
+    if not args.wait:
         return 0
     if result.outcome is None:
         print(f'error: {result.outcome_message}', file=sys.stderr)

@@ -12,12 +12,13 @@ in the bag's order, and keeps per goal:
   summary that lists the state), in seconds from the bag's start (its first message);
 - its final error (`goal_error_xy`, `goal_error_yaw`; None when unknown) and the one-line
   report of the deciding event;
-- its kind: the message type its acceptance names (MultiDOFJointTrajectory, Path), if any.
+- its kind: the message type its answer ("accepted MultiDOFJointTrajectory 3: ...",
+  "refused Path 4: ...") names, with ' (empty)' for an empty trajectory, whose goal (to end
+  the reference) succeeds at once; None when the answer is not in the bag.
 
-An id that only an 'accepted' event names and no `goals` summary ever lists is not a goal
-(an empty trajectory ends the reference, it has no outcome) and gets no row. Statuses
-without the goal vocabulary (a generator that predates it) give no rows. ROS-free: the
-reader feeds it plain values.
+An id that only an 'accepted' event names and no `goals` summary ever lists gets no row.
+Statuses without the goal vocabulary (a generator that predates it) give no rows. ROS-free:
+the reader feeds it plain values.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ __all__ = ['GoalLog', 'GoalRow', 'TRAJECTORY_STATUS', 'goal_lines', 'is_trajecto
 TRAJECTORY_STATUS = ': trajectory'  # the suffix of the generator's status name
 HARDWARE_ID = 'unicycle_tracking'
 NO_OUTCOME = 'active (no outcome recorded)'
-_KIND = re.compile(r'\b(MultiDOFJointTrajectory|Path)\b')
+_KIND = re.compile(r'^(?:accepted|refused) (MultiDOFJointTrajectory|Path) \d+(: empty\b)?')
 
 
 def is_trajectory_status(name: str, hardware_id: str) -> bool:
@@ -84,6 +85,9 @@ class GoalLog:
         # Per goal id, the states the summaries listed: {state: first log ns}, and the latest.
         self.listed: dict[int, dict[str, int]] = {}
         self.latest: dict[int, str] = {}
+        # The generator's answer to each trajectory: (log ns, message "accepted ..." or
+        # "refused ...").
+        self.answers: dict[int, tuple[int, str]] = {}
         self.vocabulary = False  # a status carried `goals` or `goal_event`
 
     def add(self, log_ns: int, name: str, hardware_id: str, message: str,
@@ -96,7 +100,12 @@ class GoalLog:
         self.vocabulary = True
         goal_id, event = _int(values.get('goal_id')), values.get('goal_event', '')
         if goal_id is not None and event in (*OUTCOMES, 'accepted'):
-            self.events.setdefault((goal_id, event), (log_ns, message, dict(values)))
+            if _KIND.match(message):
+                self.answers.setdefault(goal_id, (log_ns, message))
+                if event != 'accepted':  # an answer that is also the outcome: an empty one
+                    self.events.setdefault((goal_id, event), (log_ns, message, dict(values)))
+            else:
+                self.events.setdefault((goal_id, event), (log_ns, message, dict(values)))
         for gid, state in parse_goals(values.get('goals', '')).items():
             self.listed.setdefault(gid, {}).setdefault(state, log_ns)
             self.latest[gid] = state
@@ -111,14 +120,16 @@ class GoalLog:
         for gid in sorted(ids):
             terminal = next(((event, self.events[(gid, event)]) for event in OUTCOMES
                              if (gid, event) in self.events), None)
-            accepted = self.events.get((gid, 'accepted'))
             listed = self.listed.get(gid, {})
-            kind_source = accepted or (self.events.get((gid, 'refused')))
+            answer = self.answers.get(gid)
             kind = None
-            if kind_source is not None:
-                found = _KIND.search(kind_source[1])
-                kind = found.group(1) if found else None
-            accepted_ns = accepted[0] if accepted else listed.get(ACTIVE)
+            accepted_ns = listed.get(ACTIVE)
+            if answer is not None:
+                found = _KIND.match(answer[1])
+                if found is not None:
+                    kind = found.group(1) + (' (empty)' if found.group(2) else '')
+                if answer[1].startswith('accepted'):
+                    accepted_ns = answer[0]
             if terminal is not None:
                 outcome, (decided_ns, message, values) = terminal
                 out.append(GoalRow(gid, kind, outcome, _float(values.get('goal_error_xy')),

@@ -16,7 +16,7 @@ overwritten before it arrived (the topic keeps one status), the `goals` summary 
 carries. The exit statuses of `send` (EXIT_CODES): 0 accepted (without --wait) or
 succeeded, 2 refused or an error (as before --wait existed; argparse's usage errors are 2
 too), 3 missed, 4 replaced, 5 stopped, 6 no outcome within --timeout after the trajectory's
-end. An empty trajectory (--stop) is not a goal: its answer is all there is to wait for.
+end. An empty trajectory (--stop) is a goal too: it succeeds at once (the reference ends).
 """
 
 from __future__ import annotations
@@ -40,6 +40,8 @@ EXIT_NO_OUTCOME = 6
 # trajectory before this process (and its writer) goes away. They ack at the writer's next
 # heartbeat (up to 3 s in Fast DDS), but they have the message long before.
 ACK_GRACE = 0.5
+# Seconds to wait for the answer after our goal's own outcome came first.
+ANSWER_AFTER_EVENT = 0.3
 
 
 @dataclass(frozen=True)
@@ -73,20 +75,19 @@ def _received(status: Any) -> int:
 class GoalWatch:
     """Reads the generator's statuses, in order, for the answer to our trajectory and its fate.
 
-    before: the `received` count before we published. The answer is the status reporting our
-    receipt (`goal_event` accepted or refused, a `goal_id` past before), or, from a generator
-    without goals (no `goal_event`), the first status whose count went past before. A status
-    of an older goal's event in the same burst (the goal ours replaced) is passed over. If our
-    receipt's status was overwritten (the latched topic keeps one), a later event about our
-    goal or a newer one tells: our id is before + 1, its state read from `goals`. An empty
-    trajectory (empty=True) is not a goal: the first status past before answers it (the
-    generator may report only the goal it stopped). ROS-free: feed it (message, values), in
-    the order received.
+    before: the `received` count before we published; our goal's id is the first past it.
+    The generator publishes, for each trajectory, the events of the goals it cuts (older
+    ids), then, for an empty trajectory, its own goal's (it succeeds at once), and its answer
+    last: `goal_event` accepted or refused (or, empty, succeeded) with our `goal_id` and the
+    message "accepted ..." or "refused ...". A generator without goals (no `goal_event`)
+    answers with the first status whose count went past before. If our answer was
+    overwritten (the latched topic keeps one status), a newer goal's event tells (our id is
+    then before + 1, its state read from `goals`), or our goal's own outcome does. ROS-free:
+    feed it (message, values), in the order received.
     """
 
-    def __init__(self, before: int, *, empty: bool = False) -> None:
+    def __init__(self, before: int) -> None:
         self.before = before
-        self.empty = empty
         self.goal_id: int | None = None
         self.accepted: bool | None = None
         self.message = ''
@@ -108,21 +109,23 @@ class GoalWatch:
         self.has_goals = self.has_goals or 'goals' in values
         event, event_id = values.get('goal_event'), _int(values.get('goal_id'))
         goals = parse_goals(values.get('goals', ''))
+        end = values.get('end_ns', '')
         if not self.answered:
-            end = values.get('end_ns', '')
+            ours = self.before + 1
             if event is None:  # a generator without goals: the status is the answer
                 self._answer(received, message.startswith('accepted'), message, end)
-            elif self.empty or not event:  # not about a goal: the status is the answer
-                self._answer(received, not (event == 'refused' and event_id == received),
-                             message, end)
-            elif event in ('accepted', 'refused') and event_id > self.before:
-                self._answer(event_id, event == 'accepted', message, end)
-            elif event_id > self.before and self.before + 1 in goals:
-                # A later event than our receipt: its status was overwritten.
-                ours = self.before + 1
+            elif not event:  # a status about no goal: the answer (no goal event to say)
+                self._answer(received, not message.startswith('refused'), message, end)
+            elif event_id > self.before and (event in ('accepted', 'refused') or (
+                    event in OUTCOMES and message.startswith(('accepted', 'refused')))):
+                self._answer(event_id, event != 'refused', message, end)
+            elif event_id > ours and ours in goals:  # a newer goal's: ours was overwritten
                 said = 'refused' if goals[ours] == 'refused' else 'accepted'
                 self._answer(ours, said == 'accepted', f"goal {ours} {said} (the generator's "
                              'own answer was overwritten by a later status)', end)
+            elif event_id == ours and event in OUTCOMES:
+                self.goal_id = ours  # our own outcome, before the answer (or it was lost)
+                self.end_ns = int(end) if end.lstrip('-').isdigit() else None
             else:
                 return
         if self.outcome is not None or self.goal_id is None:
@@ -134,6 +137,12 @@ class GoalWatch:
             self.outcome_message = (f'goal {self.goal_id} {self.outcome} (read from the '
                                     "generator's goal list: its report was overwritten by a "
                                     'later status)')
+
+    def settle(self) -> None:
+        """Take our goal's outcome as the answer, when the answer itself never came."""
+        if not self.answered and self.outcome is not None:
+            self.accepted = self.outcome != 'refused'
+            self.message = f'{self.outcome_message} (the answer itself was overwritten)'
 
     def _answer(self, goal_id: int, accepted: bool, message: str, end: str) -> None:
         self.goal_id, self.accepted, self.message = goal_id, accepted, message
@@ -195,7 +204,7 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
         deadline = time.monotonic() + timeout
         spin_until(lambda: publisher.get_subscription_count() > 0 and bool(statuses),
                    deadline, f'no reference generator subscribed to {publisher.topic_name}')
-        watch = GoalWatch(_received(statuses[-1]), empty=empty)
+        watch = GoalWatch(_received(statuses[-1]))
         fed = len(statuses)
 
         def feed() -> None:
@@ -211,13 +220,19 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
                                    untimed=untimed, empty=empty))
         # The answer proves the generator has it. A reader that matched this writer after
         # the writer matched it gets it repaired at a heartbeat: the deadline covers that.
-        spin_until(lambda: feed() or watch.answered, deadline,
+        spin_until(lambda: feed() or watch.answered or watch.outcome is not None, deadline,
                    'the reference generator did not answer')
+        if not watch.answered:
+            # Our goal's own event came first (an empty trajectory's): its answer follows
+            # in the same burst, unless a later status overwrote it.
+            spin_until(lambda: feed() or watch.answered,
+                       min(deadline, time.monotonic() + ANSWER_AFTER_EVENT), '')
+            watch.settle()
         result = SendResult(bool(watch.accepted), watch.message, watch.goal_id,
                             end_ns=watch.end_ns)
         if on_answer is not None:
             on_answer(result)
-        if wait and result.accepted and not empty:
+        if wait and result.accepted:
             if not watch.has_goals:
                 raise ToolError('the reference generator does not report goal outcomes (its '
                                 'status has no `goals`): --wait needs a newer generator')
