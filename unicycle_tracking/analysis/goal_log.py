@@ -132,6 +132,8 @@ class GoalLog:
                     accepted_ns = answer[0]
             if terminal is not None:
                 outcome, (decided_ns, message, values) = terminal
+                if accepted_ns is not None and accepted_ns > decided_ns:
+                    accepted_ns = decided_ns  # an empty one: its answer follows its outcome
                 out.append(GoalRow(gid, kind, outcome, _float(values.get('goal_error_xy')),
                                    _float(values.get('goal_error_yaw')), t(accepted_ns),
                                    t(decided_ns), message))

@@ -36,10 +36,11 @@ __all__ = ['EXIT_CODES', 'EXIT_ERROR', 'EXIT_NO_OUTCOME', 'GoalWatch', 'SendResu
 EXIT_ERROR = 2  # the CLI's exit status for every error, and for a refused trajectory
 EXIT_CODES = {'succeeded': 0, 'refused': EXIT_ERROR, 'missed': 3, 'replaced': 4, 'stopped': 5}
 EXIT_NO_OUTCOME = 6
-# After the answer, how long at most to let the other readers (the recorder) acknowledge the
-# trajectory before this process (and its writer) goes away. They ack at the writer's next
-# heartbeat (up to 3 s in Fast DDS), but they have the message long before.
-ACK_GRACE = 0.5
+# After the answer, at least this long (s) for the other readers (the recorder) to
+# acknowledge the trajectory before this process (and its writer) goes away: a reader that
+# matched this writer late gets it repaired at the writer's next heartbeat (3 s in Fast DDS);
+# leaving before would take it from the bag (measured: 1 of 4 recorded with 0.5 s).
+ACK_MIN = 5.0
 # Seconds to wait for the answer after our goal's own outcome came first.
 ANSWER_AFTER_EVENT = 0.3
 
@@ -247,7 +248,9 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
                                     f'goal {watch.goal_id}: no outcome within {timeout:g} s '
                                     'after the end of its trajectory (is the reference '
                                     'generator still running?)', watch.end_ns)
-        publisher.wait_for_all_acked(Duration(seconds=min(ACK_GRACE, timeout)))
+        # Every reader has it before the writer goes (the answer only says the generator has).
+        publisher.wait_for_all_acked(Duration(seconds=max(ACK_MIN,
+                                                          deadline - time.monotonic())))
         node.destroy_node()
         executor.shutdown()
         return result
