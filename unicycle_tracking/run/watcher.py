@@ -1,5 +1,10 @@
 """The run's own node: waits for the graph, activates the controller, follows progress.
 
+In a bring-up (RunPlan.bringup: trajectory.initial none) `follow` has no end of its own:
+`follow_session` prints the generator's trajectory statuses from /diagnostics as they come
+and returns only at the session limit (run --duration); Ctrl-C, SIGTERM or a node that exits
+end it through `check`, as in any run.
+
 Named `watcher` to keep it apart from core.monitor (the bound monitor of the control law).
 Every wait has a steady-clock deadline. In lockstep, `follow` is also a progress watchdog:
 when sim time stops advancing for STALL_RETRIES re-send periods of the plant (at least
