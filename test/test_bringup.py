@@ -168,3 +168,20 @@ def test_a_bringup_stays_up_between_goals_and_lists_them(
     assert all(g['accepted_t'] <= g['decided_t'] for g in goals)
     assert goals[0]['error_xy'] <= 0.1 and goals[3]['error_xy'] <= 0.1
     print(f'session of 4 goals: {session:.1f} s')
+
+
+def test_a_bringup_in_lockstep_is_refused_before_anything_starts(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # In lockstep nothing answers the plant's first step until a trajectory comes: the run
+    # stalled at t = 0 and blamed the generator. It is refused at once, in one line.
+    from unicycle_tracking.cli import main
+
+    scenario = tmp_path / 'bringup.yaml'
+    scenario.write_text(SCENARIO)
+    assert main(['run', str(scenario), '--bag-dir', str(tmp_path / 'bags')]) == 2
+    err = capsys.readouterr().err
+    assert err == (f'error: {scenario}: trajectory.initial is none (the generator waits for '
+                   'trajectories sent at run time): run it in real time with --realtime (or '
+                   "--plant none); in lockstep nothing answers the plant's first step until "
+                   'one arrives\n')
+    assert not (tmp_path / 'bags').exists()
