@@ -39,8 +39,11 @@ EXIT_NO_OUTCOME = 6
 # After the answer, at least this long (s) for the other readers (the recorder) to
 # acknowledge the trajectory before this process (and its writer) goes away: a reader that
 # matched this writer late gets it repaired at the writer's next heartbeat (3 s in Fast DDS);
-# leaving before would take it from the bag (measured: 1 of 4 recorded with 0.5 s).
-ACK_MIN = 5.0
+# leaving before would take it from the bag (measured: 1 of 4 recorded with 0.5 s); the
+# wait may end unacknowledged (measured up to this bound), harmlessly once delivered.
+ACK_MIN = 3.5
+# Seconds at most to wait for the run's recorder to subscribe to the trajectory topic.
+RECORDER_WAIT = 3.0
 # Seconds to wait for the answer after our goal's own outcome came first.
 ANSWER_AFTER_EVENT = 0.3
 
@@ -172,6 +175,7 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
     from rclpy.context import Context
     from rclpy.duration import Duration
     from rclpy.experimental import EventsExecutor
+    from rclpy.qos import DurabilityPolicy, QoSProfile
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
     from ..ros.qos import CONTROL_QOS, LATCHED_QOS
@@ -188,8 +192,14 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
         statuses: list[Any] = []
         node.create_subscription(DiagnosticStatus, f'{prefix}reference_trajectory/status',
                                  statuses.append, LATCHED_QOS)
-        publisher = node.create_publisher(Path if as_path else MultiDOFJointTrajectory, topic,
-                                          CONTROL_QOS)
+        # Transient local: a reader that matches this writer after the trajectory went out (the
+        # recorder subscribes once it sees this publisher) still gets it, as long as this
+        # process is up; a volatile one acknowledges it unseen. The generator's reader is
+        # volatile: it never gets it twice.
+        publisher = node.create_publisher(
+            Path if as_path else MultiDOFJointTrajectory, topic,
+            QoSProfile(depth=CONTROL_QOS.depth, reliability=CONTROL_QOS.reliability,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
 
         def spin_until(done: Any, deadline: float, what: str) -> bool:
             while not done():
@@ -205,6 +215,15 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
         deadline = time.monotonic() + timeout
         spin_until(lambda: publisher.get_subscription_count() > 0 and bool(statuses),
                    deadline, f'no reference generator subscribed to {publisher.topic_name}')
+        # The run's recorder subscribes to a topic once it sees a publisher (this one): wait
+        # for it too, or the trajectory is not in the bag (the first one of a session).
+        def recorded() -> bool:
+            infos = node.get_subscriptions_info_by_topic(publisher.topic_name)
+            return ('recorder' not in node.get_node_names()
+                    or (any(i.node_name == 'recorder' for i in infos)
+                        and publisher.get_subscription_count() >= len(infos)))
+
+        spin_until(recorded, min(deadline, time.monotonic() + RECORDER_WAIT), '')
         watch = GoalWatch(_received(statuses[-1]))
         fed = len(statuses)
 
