@@ -91,7 +91,7 @@ def cmd_bounds(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a scenario through the three nodes as processes, recorded to a bag."""
     from .core.scenario import resolve_scenario_path
-    from .run import LauncherError, RunError, RunOptions, run_scenario
+    from .run import EXIT_INTERRUPTED, LauncherError, RunError, RunOptions, run_scenario
 
     overrides: dict[str, object] = {}
     for name, key in (('duration', 'duration'), ('dt', 'dt'), ('k_e', 'gains.k_e'),
@@ -115,16 +115,27 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (LauncherError, RunError) as exc:
         raise UserError(str(exc)) from None
     plan, status = outcome.plan, outcome.status
-    if status == 0 and plan.bag_path is not None:
+    if plan.bag_path is None:
+        return status
+    inspection = None
+    if plan.bringup and status in (0, EXIT_INTERRUPTED):
+        # A bring-up ends at Ctrl-C, and may have tracked nothing: that is no error.
+        from .analysis.inspect import session_summary
+
+        text, inspection = session_summary(plan.bag_path)
+    elif status == 0:
         from .analysis.inspect import inspect_bag
 
         inspection = inspect_bag(plan.bag_path)  # gains from the run.json beside the bag
-        print(f'summary of {plan.bag_path.name} (recomputed from the bag):')
-        print(inspection.table())
-        if args.plots:
-            folder = plan.bag_path.parent / f'{plan.bag_path.name}.plots'
-            paths = inspection.write_plots(folder)
-            print(f'figures: {folder} ({", ".join(sorted(p.name for p in paths.values()))})')
+        text = inspection.table()
+    else:
+        return status
+    print(f'summary of {plan.bag_path.name} (recomputed from the bag):')
+    print(text)
+    if args.plots and inspection is not None:
+        folder = plan.bag_path.parent / f'{plan.bag_path.name}.plots'
+        paths = inspection.write_plots(folder)
+        print(f'figures: {folder} ({", ".join(sorted(p.name for p in paths.values()))})')
     return status
 
 
@@ -173,7 +184,7 @@ def cmd_send(args: argparse.Namespace) -> int:
     """Publish a trajectory file (or an empty trajectory) to a running reference generator."""
     from .core.trajectory_files import Samples, load_samples
     from .tools import ToolError
-    from .tools.send import send_samples
+    from .tools.send import EXIT_CODES, EXIT_NO_OUTCOME, SendResult, send_samples
 
     if args.stop:
         if args.file is not None:
@@ -183,21 +194,44 @@ def cmd_send(args: argparse.Namespace) -> int:
         raise UserError('give the trajectory FILE to send (or --stop for an empty one)')
     else:
         samples = load_samples(args.file, robot=args.robot, step=args.step)
-    if args.timeout <= 0:
+    if not args.timeout > 0:
         raise UserError(f'--timeout must be > 0, got {args.timeout:g}')
     if args.delay is not None and args.at is not None:
         raise UserError('give --delay or --at, not both')
+
+    def answered(result: SendResult) -> None:
+        # The answer, then the goal's id (the generator's count of trajectories received).
+        if result.accepted:
+            print(result.message)
+        if result.goal_id is not None:
+            line = f'goal id: {result.goal_id}'
+            if args.wait and result.accepted:
+                line += ': waiting for its outcome'
+                if result.end_ns is not None:
+                    import time
+
+                    ends = (result.end_ns - time.time_ns()) * 1e-9
+                    line += (f' (its trajectory ends in {ends:.1f} s, then up to '
+                             f'--timeout {args.timeout:g} s)' if ends > 0 else
+                             f' (up to --timeout {args.timeout:g} s)')
+            print(line, flush=True)
+
     try:
         result = send_samples(samples, frame_id=args.frame, as_path=args.as_path == 'path',
                               untimed=args.untimed, delay=args.delay, at=args.at,
-                              empty=args.stop,
-                              namespace=args.namespace, timeout=args.timeout)
+                              empty=args.stop, namespace=args.namespace, timeout=args.timeout,
+                              wait=args.wait, on_answer=answered)
     except ToolError as exc:
         raise UserError(str(exc)) from None
     if not result.accepted:
         raise UserError(f'the reference generator {result.message}')
-    print(result.message)
-    return 0
+    if not args.wait:
+        return 0
+    if result.outcome is None:
+        print(f'error: {result.outcome_message}', file=sys.stderr)
+        return EXIT_NO_OUTCOME
+    print(result.outcome_message)
+    return EXIT_CODES[result.outcome]
 
 
 def cmd_activate(args: argparse.Namespace) -> int:
@@ -312,7 +346,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser('run', help='run a scenario through the node stack, recorded')
     run.add_argument('scenario', metavar='SCENARIO', help=scenario_help)
-    run.add_argument('--duration', type=float, help='length (s)')
+    run.add_argument('--duration', type=float,
+                     help='length (s); a bring-up (trajectory.initial none): how long it '
+                          'stays up after the controller is active (default: until Ctrl-C)')
     run.add_argument('--dt', type=float, help='step (s)')
     run.add_argument('--k-e', dest='k_e', type=float, help='override k_e')
     run.add_argument('--k-mu', dest='k_mu', type=float, help='override k_mu')
@@ -356,7 +392,12 @@ def build_parser() -> argparse.ArgumentParser:
                          help='inspect a repaired temporary copy of an unfinished bag')
     inspect.set_defaults(func=cmd_inspect)
 
-    send = sub.add_parser('send', help='publish a trajectory file to a running stack')
+    send = sub.add_parser(
+        'send', help='publish a trajectory file to a running stack',
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='exit status: 0 accepted (with --wait: succeeded); 2 refused, or an error '
+               '(no generator, no answer, usage);\nwith --wait: 3 missed, 4 replaced, 5 '
+               "stopped, 6 no outcome within --timeout after the trajectory's end")
     send.add_argument('file', metavar='FILE', nargs='?',
                       help='a CSV (simulator or profile columns) or a YAML scenario (its profile)')
     send.add_argument('--robot', action='store_true',
@@ -377,8 +418,12 @@ def build_parser() -> argparse.ArgumentParser:
                       help='send an empty trajectory: the robot stops (end behaviour)')
     send.add_argument('--frame', default='odom', help='frame_id (default odom)')
     send.add_argument('--namespace', default='', help="the stack's namespace (default none)")
+    send.add_argument('--wait', action='store_true',
+                      help="then wait for the goal's outcome (succeeded, missed, replaced, "
+                           'stopped) and exit with it (below)')
     send.add_argument('--timeout', type=float, default=20.0, metavar='S',
-                      help='wait this long for the generator and its answer (default 20)')
+                      help='wait this long for the generator and its answer (default 20); '
+                           "with --wait, also for the outcome after the trajectory's end")
     send.set_defaults(func=cmd_send)
 
     activate = sub.add_parser('activate',
