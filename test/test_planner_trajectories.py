@@ -12,14 +12,16 @@ import math
 import numpy as np
 import pytest
 
-from unicycle_tracking.core.controller import CommandLimits
+from unicycle_tracking.core.controller import CommandLimits, TrackingCore
 from unicycle_tracking.core.goals import GoalTolerance, GoalTracker, parse_goals
 from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.profiles import ConstantTwist, Envelope
 from unicycle_tracking.core.retime import speed_profile_times
 from unicycle_tracking.core.trajectory import (
     Acceptance, PathTiming, TrajectoryError, TrajectoryInput, TrajectoryManager, plan_segment)
 
 S = 1_000_000_000
+MS = 1_000_000
 NOW = 1_000 * S
 FRAME = 'odom'
 TIMING = PathTiming(v_max=0.5, accel_max=0.5, v_min=0.05)
@@ -345,3 +347,75 @@ def test_plan_segment_refuses_a_stop_in_the_middle() -> None:
         plan_segment(TrajectoryInput(**{**inp.__dict__, 'x': tuple(x), 'v': None,
                                         'omega': None}),
                      now_ns=NOW, frame_id=FRAME, timing=TIMING)
+
+
+# ---------------------------------------------------------------------------------------
+# The end of a trajectory that ends at rest (core.controller, core.ending).
+
+def _slow_core(**options: object) -> tuple[TrackingCore, ConstantTwist]:
+    line = ConstantTwist(0.05, 0.0)  # at v_min: the end of a planner's trajectory
+    core = TrackingCore(Gains(0.5, 3.3), Envelope(0.05, 0.05, 0.0), exact_alignment=True,
+                        **options)  # type: ignore[arg-type]
+    for k in range(101):
+        r = line.sample(0.01 * k)
+        core.accept_reference_pose(k * 10 * MS, r.x, r.y, (0.0, 0.0, 0.0, 1.0), r.v, r.omega)
+        core.accept_reference_accel(k * 10 * MS, 0.0, 0.0)
+    core.set_trajectory(1000 * MS, 0, (0.05, 0.0, 0.0))  # ends at (0.05, 0) after 1 s
+    return core, line
+
+
+def quaternion(theta: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))
+
+
+def test_past_the_end_the_robot_turns_in_place_to_the_final_heading() -> None:
+    core, _ = _slow_core()
+    x, y, theta = 0.05, 0.0, 0.05  # at the final point, 0.05 rad off its heading
+    h, turned = 0.01, []
+    for k in range(100, 200):
+        core.accept_odometry(k * 10 * MS, x, y, quaternion(theta))
+        step = core.compute()
+        if step is None:
+            break
+        if k > 100:
+            assert step.v == 0.0  # in place
+            if step.omega != 0.0:
+                # omega = -k_mu e_theta, so e_theta decays as (1 - k_mu h)^k by hand
+                assert step.omega == pytest.approx(-3.3 * theta, rel=1e-9)
+                turned.append(theta)
+        theta += step.omega * h
+    assert turned and turned[0] > 0.01  # off by more than end_yaw_tolerance at the end
+    assert abs(theta) <= 0.005 + 1e-9  # until within half of end_yaw_tolerance (0.01)
+    expected = math.ceil(math.log(0.005 / turned[0]) / math.log(1 - 3.3 * h))
+    assert len(turned) == pytest.approx(expected, abs=1)
+
+
+def test_the_arrival_caps_the_speed_by_the_distance_left() -> None:
+    core, line = _slow_core(limits=CommandLimits(accel_max=1.0))
+    # At t = 0.9 s (in the last second; v_r = 0.05 <= 0.1) the robot leads the reference
+    # (0.045 m) and is 0.1 mm short of the final point (0.05 m).
+    assert line.sample(0.9).v == 0.05
+    core.accept_odometry(900 * MS, 0.05 - 1e-4, 0.0, quaternion(0.0))
+    step = core.compute()
+    assert step is not None
+    # The law asks v = D = 0.05 - k_e e_x = 0.045; the cap is sqrt(2 * 1.0 * 1e-4).
+    assert step.v == pytest.approx(math.sqrt(2 * 1.0 * 1e-4), rel=1e-9)
+    assert 'arrival' in step.saturated
+    core.accept_odometry(910 * MS, 0.05 + 1e-4, 0.0, quaternion(0.0))
+    step = core.compute()
+    # Past the final point the cap is zero: the rate limit brings it down by 1.0 x 10 ms.
+    assert step is not None and step.v == pytest.approx(max(0.0, math.sqrt(2e-4) - 0.01))
+
+
+def test_inspect_counts_a_ramp_and_a_turn_after_the_end_as_no_driving() -> None:
+    from unicycle_tracking.analysis.reader import end_of_run
+
+    end = 1000 * MS
+    odom = [(k * 10 * MS, 0.0, 0.0, 0.0, 0) for k in range(90, 130)]
+    ramp = [(end + k * 10 * MS, 0.04 - 0.01 * k, 0.0, 0) for k in range(1, 5)]  # slowing
+    turn = [(end + k * 10 * MS, 0.0, -0.1, 0) for k in range(5, 10)]
+    stop = [(end + k * 10 * MS, 0.0, 0.0, 0) for k in range(10, 20)]
+    again = [(end + 200 * MS, 0.2, 0.0, 0)]  # it drives again: counted
+    result = end_of_run(odom, end, ramp + turn + stop)
+    assert (result.driving, result.turning, result.stop_ns) == (0, 5, end + 40 * MS)
+    assert end_of_run(odom, end, ramp + turn + stop + again).driving == 1

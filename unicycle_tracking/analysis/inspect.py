@@ -56,7 +56,9 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
   the bag has it, as the controller stops there; else the last reference sample), stop_t:
   the first zero command stamped
   after it (null: none), stop_delay_s: stop_t - reference_end_t, driving_after_end:
-  non-zero commands stamped after the first odometry past the end, moved_after_end_m:
+  commands that move the robot stamped after the first odometry past the end (not a stop
+  within the rate limits, not a turn in place), turning_after_end: commands turning in
+  place to the final heading (v = 0), moved_after_end_m:
   odometry path length after the end, odom_after_end: odometry samples after it,
   stopped_before_end_t: the controller's last command, a zero stamped before the end (the
   run was stopped first; null otherwise)}; times on the tracking's t axis
@@ -503,7 +505,8 @@ class Inspection:
         return {'reference_end_t': t(end.reference_end_ns), 'stop_t': t(end.stop_ns),
                 'stop_delay_s': None if end.stop_ns is None
                 else (end.stop_ns - end.reference_end_ns) * 1e-9,
-                'driving_after_end': end.driving, 'moved_after_end_m': end.moved,
+                'driving_after_end': end.driving, 'turning_after_end': end.turning,
+                'moved_after_end_m': end.moved,
                 'odom_after_end': end.odom_after,
                 'stopped_before_end_t': t(end.stopped_before_end_ns)}
 
@@ -876,6 +879,8 @@ def _end_line(end: dict[str, Any]) -> str:
         line += '; NO zero command after it'
     if end['driving_after_end']:
         line += f" ({end['driving_after_end']} non-zero commands after it)"
+    if end.get('turning_after_end'):
+        line += f"; it turned in place to the final heading ({end['turning_after_end']} commands)"
     return line + f"; the robot moved {end['moved_after_end_m']:.3f} m after the end (odometry)"
 
 

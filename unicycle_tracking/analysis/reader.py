@@ -145,8 +145,10 @@ class EndOfRun:
     """What happened after the last reference sample (the end of the trajectory).
 
     Stamps in ns. stop_ns: the first zero command stamped after the end (None: none was);
-    driving: non-zero commands stamped after the first odometry past the end (the command
-    answering the last odometry before the end may be stamped after the end);
+    driving: commands that move the robot, stamped after the first odometry past the end
+    (the command answering the last odometry before the end may be stamped after the end),
+    other than a stop within the rate limits (each slower than the one before) and a turn
+    in place to the final heading (v = 0: `turning`, core.ending);
     moved: odometry path length after the end (m), from the pose interpolated at the end.
     """
 
@@ -158,6 +160,7 @@ class EndOfRun:
     # The run was stopped before the reference ended: the controller's last command, a zero
     # (its exit's), stamped before the end, and no command after it (None otherwise).
     stopped_before_end_ns: int | None = None
+    turning: int = 0
 
 
 def end_of_run(odom: list[tuple[int, float, float, float, int]], reference_end_ns: int,
@@ -171,8 +174,15 @@ def end_of_run(odom: list[tuple[int, float, float, float, int]], reference_end_n
     after = [c for c in cmds if c[0] > reference_end_ns]
     stop = next((c[0] for c in after if c[1] == 0.0 and c[2] == 0.0), None)
     first_odom = next((o[0] for o in odom if o[0] > reference_end_ns), None)
-    driving = 0 if first_odom is None else sum(
-        1 for c in after if c[0] > first_odom and (c[1], c[2]) != (0.0, 0.0))
+    driving = turning = 0
+    previous_v: float | None = None
+    for c in after:
+        if first_odom is not None and c[0] > first_odom and (c[1], c[2]) != (0.0, 0.0):
+            if c[1] == 0.0:
+                turning += 1  # in place, to the final heading
+            elif previous_v is None or abs(c[1]) >= abs(previous_v):
+                driving += 1  # not slowing down
+        previous_v = c[1]
     points: list[tuple[float, float]] = []
     count = 0
     previous = None
@@ -194,7 +204,7 @@ def end_of_run(odom: list[tuple[int, float, float, float, int]], reference_end_n
     if not after and cmds and cmds[-1][1] == 0.0 and cmds[-1][2] == 0.0 \
             and cmds[-1][0] < last:  # at the last sample: the last step's exit zero
         stopped_before = cmds[-1][0]
-    return EndOfRun(reference_end_ns, stop, driving, moved, count, stopped_before)
+    return EndOfRun(reference_end_ns, stop, driving, moved, count, stopped_before, turning)
 
 
 def _stamp(msg: Any) -> int:
