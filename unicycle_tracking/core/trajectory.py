@@ -5,21 +5,27 @@ ROS messages). Each segment plays a Profile: at stamp s in [start_ns, end_ns] th
 is profile.sample((s - start_ns) 1e-9 + offset). The scenario's profile is the first
 segment; trajectories received at run time join it with joint_trajectory_controller's
 semantics (`Timeline.replace`): a new trajectory replaces whatever was planned from its start
-time on, one that starts in the past is trimmed to now, and an empty one ends the timeline
-at its stamp (`Timeline.stop_at`; the controller's end behaviour then applies).
+time on (after a blend from the current reference), one that starts in the past is trimmed
+to now, and an empty one ends the timeline at its stamp (`Timeline.stop_at`; the
+controller's end behaviour then applies).
 
 A received trajectory (TrajectoryInput: what a trajectory_msgs/MultiDOFJointTrajectory or a
-nav_msgs/Path says, converted by ros.trajectory_msgs) becomes a TrajectoryFile profile: x(t)
-and y(t) through its points by quintic splines, so pose and twist are continuous between
-points (fewer than 6 points are first densified by cubic Hermite segments). A Path whose
-pose stamps are all zero is timed by `PathTiming`: a trapezoidal speed profile along its
-chord length, from v_min up to v_max at accel_max and back down to v_min at its end (v_r > 0
-throughout, as Assumption 1 needs). `TrajectoryManager.receive` validates and refuses with
-a one-line reason (TrajectoryError), leaving the timeline as it was: wrong frame, too few
-points, non-finite values, non-monotonic times, a trajectory that ends in the past, or one
-the spline cannot follow (speed reaching zero, a heading off the path's direction). A start
-far from the current reference (outside the admissible region (54)/(55)/e_theta(t0) of the
-bounds, for the trajectory's own envelope) is accepted with a warning.
+nav_msgs/Path says, decoded by ros.trajectory_msgs) becomes a TrajectoryFile profile: x(t) and
+y(t) through its points by quintic splines, so pose and twist are continuous between points
+(fewer than 6 points are first densified by cubic Hermite segments). `plan_segment` checks
+it and refuses with a one-line reason (TrajectoryError), leaving the timeline as it was:
+wrong frame, too few points, non-finite values, non-monotonic times, reverse motion (a
+negative speed, a heading against the motion, a cusp), a stop in the middle, a trajectory
+that ends in the past, one that needs more than limits.* (unless Acceptance.retime), one
+whose start is farther than max_start_error from the robot. Rests at the ends are played at
+v_min (core.retime.floor_speed); an untimed Path (stamps all zero or all equal, as Nav2's)
+is timed by core.retime.speed_profile_times, from the current reference's speed and its
+nearest point when it replaces one that plays. `TrajectoryManager` splices an accepted
+trajectory onto the one it replaces with a blend (core.splice), and records each one as a
+goal with its outcome (core.goals). A start outside the admissible region (54)/(55)/e_theta(t0)
+of the bounds, for the robot's own error against the trajectory's own envelope, is accepted
+with a warning. `plan` (a worker may run it: numpy and scipy only) and `complete` (on the
+executor) split the work so that a long trajectory never pauses the reference.
 
 `Timeline.path` is what `reference_path` (nav_msgs/Path) shows: the poses of the stretch of
 contiguous segments that is current (or next), sampled every PATH_STEP seconds (coarser for

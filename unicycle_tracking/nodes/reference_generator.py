@@ -1,11 +1,14 @@
 """reference_generator: the virtual robot (16), from the profile and received trajectories.
 
 Subscribes `reference_trajectory` (trajectory_msgs/MultiDOFJointTrajectory) and
-`reference_trajectory/path` (nav_msgs/Path): a received trajectory replaces the current one
-from its start time, one starting in the past is trimmed, an empty one ends the reference;
-a bad one is refused with its reason on /diagnostics and in the log, and the current one
-stays (core.trajectory). `trajectory.initial: none` waits for the first of them instead of
-playing the scenario's profile.
+`reference_trajectory/path` (nav_msgs/Path), raw: a received trajectory replaces the current
+one from its start time (blended onto from the current reference), one starting in the past
+is trimmed, an empty one ends the reference; a bad one is refused with its reason on
+/diagnostics and in the log, and the current one stays (core.trajectory; docs/
+trajectories.md). Realtime, they are decoded and planned on a worker thread and applied on
+the next tick, after its sample. Each is a goal whose outcome (core.goals) is judged
+against `odom` and reported like the answer. `trajectory.initial: none` waits for the first
+of them instead of playing the scenario's profile.
 Publishes
 - `reference` (nav_msgs/Odometry): pose in `odom_frame_id`, twist (v_r, omega_r) in the
   reference's own frame (child_frame_id `reference`);
