@@ -269,6 +269,29 @@ def test_a_parallel_replacement_is_blended_without_a_jump() -> None:
     assert after is not None and after.y == pytest.approx(0.10, abs=1e-9)
     assert after.x == pytest.approx(here.x + 0.3 * 1.5, abs=1e-6)
     assert all(b.x > a.x for a, b in zip(refs, refs[1:]))
+    # reference_path's stamp is where the newest trajectory starts: its blend's start.
+    assert m.timeline.path(switch)[0] == switch
+
+
+def test_a_replacement_far_behind_is_blended_longer_so_it_never_runs_backwards() -> None:
+    # The same line at 0.5 m/s, 0.5 m behind: over 1 s the blend's speed along the line
+    # would be 0.5 - 0.5 * 30 tau^2 (1 - tau)^2 / 1, down to -0.44 m/s; over 2 s, >= 0.03.
+    m = manager(blend_time=1.0)
+    assert m.receive(line_input(0.0, speed=0.5), NOW).accepted
+    switch = NOW + 5 * S
+    here = m.timeline.sample(switch)
+    assert here is not None
+    decision = m.receive(line_input(0.0, speed=0.5, x0=here.x - 0.5), switch)
+    assert decision.accepted and 'blended from the current reference over 2.00 s' in \
+        decision.message
+    refs = samples(m, switch, switch + 3 * S)
+    assert all(b.x > a.x for a, b in zip(refs, refs[1:]))
+    assert min(r.v for r in refs) >= 0.025 and all(abs(r.theta) < 1e-6 for r in refs)
+    # With 4 s at most not enough (2 m behind): refused, the timeline as it was.
+    before = list(m.timeline.segments)
+    far = m.receive(line_input(0.0, speed=0.5, x0=here.x - 2.0), switch)
+    assert not far.accepted and 'would run backwards' in far.message
+    assert m.timeline.segments == before
 
 
 def test_a_start_far_from_the_robot_is_refused() -> None:
@@ -419,3 +442,26 @@ def test_inspect_counts_a_ramp_and_a_turn_after_the_end_as_no_driving() -> None:
     result = end_of_run(odom, end, ramp + turn + stop)
     assert (result.driving, result.turning, result.stop_ns) == (0, 5, end + 40 * MS)
     assert end_of_run(odom, end, ramp + turn + stop + again).driving == 1
+
+
+def test_send_finds_its_own_goal_by_its_key_when_another_client_sends_too() -> None:
+    from unicycle_tracking.core.goals import goal_key
+    from unicycle_tracking.tools.send import GoalWatch
+
+    ours, theirs = goal_key(b'our trajectory'), goal_key(b'their trajectory')
+    assert ours != theirs and len(ours) == 8
+    watch = GoalWatch(4, ours)
+    # Another client's trajectory (goal 5) was answered first; ours is goal 6.
+    watch.feed('accepted Path 5: ...', {'received': '5', 'goal_id': '5', 'goal_event':
+                                         'accepted', 'goal_key': theirs, 'goals': '5:active'})
+    assert not watch.answered
+    watch.feed('goal 5 replaced: by goal 6', {'received': '6', 'goal_id': '5', 'goal_event':
+                                              'replaced', 'goal_key': theirs,
+                                              'goals': '5:replaced 6:active'})
+    watch.feed('accepted Path 6: ...', {'received': '6', 'goal_id': '6', 'goal_event':
+                                        'accepted', 'goal_key': ours,
+                                        'goals': '5:replaced 6:active'})
+    assert watch.answered and watch.accepted and watch.goal_id == 6
+    watch.feed('goal 6 succeeded: ...', {'received': '6', 'goal_id': '6', 'goal_event':
+                                         'succeeded', 'goal_key': ours, 'goals': '6:succeeded'})
+    assert watch.outcome == 'succeeded'

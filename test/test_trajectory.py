@@ -253,7 +253,9 @@ def test_accepted_trajectories_and_the_start_jump_warning() -> None:
     decision = m.receive(near, NOW, robot)
     assert decision.accepted and decision.warning == ''
     assert decision.message.startswith('trajectory 1: 21 points, from t = 1000.000 to 1010.000')
-    # One starting 3 m away: accepted, with a warning naming (54).
+    # One starting far away (instead of it: a blend onto it from the first would be
+    # refused): accepted, with a warning naming (54).
+    m = manager()
     far = m.receive(circle_input(stamp_ns=NOW + S), NOW, robot)
     assert far.accepted and '(54)' in far.warning and 'admissible region' in far.warning
     assert m.timeline.end_ns == NOW + 11 * S

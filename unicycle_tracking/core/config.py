@@ -186,6 +186,7 @@ class ControllerConfig(NodeConfig):
     end_hold_time: float = param('end_hold_time')
     end_zero_time: float = param('end_zero_time')
     end_yaw_tolerance: float = param('end_yaw_tolerance')
+    trajectory_v_min: float = param('trajectory.v_min')
     reference_timeout: float = param('reference_timeout')
 
     @property

@@ -47,11 +47,11 @@ QUATERNION_TOLERANCE = 1e-3
 # the first (TrackingCore._limit).
 LIMIT_INTERVALS = 5
 LIMIT_PERIOD_DEFAULT = 0.02
-# A trajectory whose last reference speed is at most this (m/s) ends at rest, as a planner's
-# does (played to its end at trajectory.v_min, 0.05 by default): there the stop first turns
-# the robot to the final heading (core.ending). One cut off at speed (a scenario's duration)
-# stops at once.
-END_AT_REST_SPEED = 0.1
+# A trajectory whose last reference speed is at most REST_FACTOR x trajectory.v_min ends at
+# rest, as a planner's does (played to its end at v_min, 0.05 m/s by default): there the
+# speed is capped on the arrival and the stop first turns the robot to the final heading
+# (core.ending). One cut off at speed (a scenario's duration) stops at once.
+REST_FACTOR = 1.5
 # The arrival at the final pose of such a trajectory (TrackingCore._arrive): within this
 # long of its end, v is capped by sqrt(2 a d), a = limits.accel_max or ARRIVAL_ACCEL (m/s^2).
 ARRIVAL_WINDOW_NS = 1_000_000_000
@@ -161,6 +161,7 @@ class TrackingCore:
         end: EndConfig | None = None,
         reference_timeout: float = 0.5,
         control_period: float | None = None,
+        v_min: float = 0.05,
     ) -> None:
         self.gains = gains
         # Seconds a stamp may lie ahead of (or, for odometry, behind) the clock passed in.
@@ -208,6 +209,10 @@ class TrackingCore:
         self._goal: tuple[float, float, float] | None = None
         self._turning = False  # stop: turning in place to the final heading (core.ending)
         self.final_pose: tuple[float, float, float] | None = None  # set_trajectory
+        # Slower than this (m/s) at its end, a trajectory ends at rest (REST_FACTOR).
+        if not (math.isfinite(v_min) and v_min > 0.0):
+            raise ConfigError(f'trajectory.v_min must be finite and > 0, got {v_min!r}')
+        self.rest_speed = REST_FACTOR * v_min
         # alpha_dot: measured replaces the analytic alpha' (core.alpha_rate); None: analytic.
         self.alpha_rate = MeasuredAlphaRate(alpha_dot) if alpha_dot is not None and \
             alpha_dot.mode == 'measured' else None
@@ -447,7 +452,7 @@ class TrackingCore:
             self.dropped['output:non_finite'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
         else:
-            if self.final_pose is not None and end is not None and ref.v <= END_AT_REST_SPEED \
+            if self.final_pose is not None and end is not None and ref.v <= self.rest_speed \
                     and end - odom_stamp <= ARRIVAL_WINDOW_NS:
                 v, saturated = self._arrive(v, x, y)
             if self._limited:
@@ -465,13 +470,22 @@ class TrackingCore:
         to the final pose along its heading and a = limits.accel_max (ARRIVAL_ACCEL without
         a limit): the speed from which the robot can still stop there; past it, v = 0.
         """
-        assert self.final_pose is not None
-        gx, gy, gtheta = self.final_pose
+        final = self._final()
+        assert final is not None
+        gx, gy, gtheta = final
         left = (gx - x) * math.cos(gtheta) + (gy - y) * math.sin(gtheta)
         accel = self.limits.accel_max if math.isfinite(self.limits.accel_max) \
             else ARRIVAL_ACCEL
         cap = math.sqrt(2.0 * accel * left) if left > 0.0 else 0.0
         return (cap, 'arrival') if v > cap else (v, '')
+
+    def _final(self) -> tuple[float, float, float] | None:
+        """Return the final pose as tracked: through the anchor where it applies at the end."""
+        final, end = self.final_pose, self.trajectory_end_ns
+        if final is None or self.anchor is None or end is None or \
+                (self._anchor_until is not None and end >= self._anchor_until):
+            return final
+        return anchored_pose(self.anchor, *final)
 
     def _limit(self, v: float, omega: float, command_stamp: int) -> tuple[float, float, str]:
         """Apply the limits; the rate limits over at most one control period (see below).
@@ -555,7 +569,7 @@ class TrackingCore:
                 self.phase = Phase.STOP
                 # A normal end: turn to the final heading first if the robot misses it.
                 self._turning = (reason == 'complete' and last is not None
-                                 and last.v <= END_AT_REST_SPEED
+                                 and last.v <= self.rest_speed
                                  and self.odom is not None and isinstance(self.gains, Gains)
                                  and self.end.yaw_tolerance > 0.0
                                  and abs(turn_command(self.odom[3], last.theta, 1.0)[0])

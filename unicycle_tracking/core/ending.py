@@ -13,7 +13,8 @@ Then, decided by `EndConfig` (parameters `end_behavior`, `end_hold_time`, `end_z
 - `stop`: the very next command is zero (with limits.accel_max or alpha_max set, at the
   end of a trajectory the command ramps down to zero within them; a lost reference stops
   at once). At the end of a trajectory that ends at rest (its last reference speed at most
-  controller.END_AT_REST_SPEED, 0.1 m/s, as a planner's does; not a lost reference, not a
+  controller.REST_FACTOR x trajectory.v_min, 0.075 m/s, as a planner's does, played to its
+  end at v_min; not a lost reference, not a
   scenario cut off at speed) whose final heading the robot misses by more than
   `yaw_tolerance` (`end_yaw_tolerance`), it first turns in place towards
   it (`turn_command`: v = 0, omega = -k_mu e_theta) until within half of it, for at most

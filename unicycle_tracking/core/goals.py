@@ -20,8 +20,9 @@ accepted is judged at once on the latest pose: succeeded if within tolerance, el
 The outcome goes on the generator's latched `reference_trajectory/status`, /diagnostics and
 its log. Every status carries `goals` (`GoalTracker.summary`: "id:state" of the latest
 KEEP goals, oldest first), so a listener that missed an event still reads each outcome from
-the next status; `goal_id`, `goal_event` and, for a judged goal, `goal_error_xy` and
-`goal_error_yaw` describe the event the status reports. `parse_goals` reads `goals` back.
+the next status; `goal_id`, `goal_event`, `goal_key` (`goal_key`: the CRC-32 of the trajectory's
+serialized bytes) and, for a judged goal, `goal_error_xy` and `goal_error_yaw` describe the
+event the status reports. `parse_goals` reads `goals` back.
 """
 
 from __future__ import annotations
@@ -29,13 +30,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from typing import NamedTuple
+import zlib
 
 from .errors import ConfigError
 from .kinematics import wrap_angle
 
 __all__ = [
     'ACTIVE', 'GOAL_STATES', 'Goal', 'GoalEvent', 'GoalTolerance', 'GoalTracker', 'KEEP',
-    'OUTCOMES', 'parse_goals']
+    'OUTCOMES', 'goal_key', 'parse_goals']
 
 ACTIVE = 'active'
 OUTCOMES = ('succeeded', 'missed', 'replaced', 'stopped', 'refused')
@@ -133,6 +135,12 @@ class GoalTracker:
         self._add(goal)
         events.append(GoalEvent(goal, f'goal {goal_id} accepted'))
         return events
+
+    def cancelled(self, goal_id: int, label: str, why: str, now_ns: int) -> GoalEvent:
+        """Record a trajectory stopped before it was played (an empty one overtook it)."""
+        goal = Goal(goal_id, label, 'stopped', detail=why, decided_ns=now_ns)
+        self._add(goal)
+        return GoalEvent(goal, f'goal {goal_id} stopped: {why}')
 
     def stop_goal(self, goal_id: int, label: str, stop_ns: int, now_ns: int) -> GoalEvent:
         """Record an empty trajectory: its goal (stop the reference) succeeds at once."""
@@ -236,3 +244,12 @@ def parse_goals(value: str) -> dict[int, str]:
         if goal_id.isdigit() and state in GOAL_STATES:
             out[int(goal_id)] = state
     return out
+
+
+def goal_key(data: bytes) -> str:
+    """Return the `goal_key` of a trajectory message: the CRC-32 of its serialized bytes.
+
+    The generator puts it in every status about that trajectory's goal, so a client that
+    sent those bytes knows its goal without guessing by the count (two clients at once).
+    """
+    return f'{zlib.crc32(data):08x}'

@@ -19,7 +19,8 @@ the final point at v_min, earlier than planned by what it saves; the controller'
 behaviour (stop, or hold) then brings the robot to rest there. A slow stretch in the middle
 (a planned stop) is run through at v_min, and what follows moves earlier by the time saved:
 split a trajectory at a stop to keep its timing. So v_r >= v_min on the whole played
-reference, the bound monitor's envelope has v_r,min = v_min, and the law never sees the
+trajectory (a blend onto it from the reference it replaces keeps at least v_min / 2 along
+its path: core.splice), its envelope has v_r,min = v_min, and the law never sees the
 singular v_r = 0.
 
 `time_scale` is the uniform time scaling of a trajectory to the limits (Hollerbach 1984,

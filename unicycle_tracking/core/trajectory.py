@@ -36,7 +36,7 @@ newest segment.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
 from typing import NamedTuple, Sequence
@@ -56,7 +56,7 @@ from .profiles import REST_SPEED, Envelope, Profile, ReferenceSample, Trajectory
 from .retime import (
     Peaks, floor_speed, limit_violations, peaks, project_on_polyline, speed_profile_times,
     time_scale)
-from .splice import Blend, extended
+from .splice import Blend
 
 __all__ = [
     'PATH_MAX_POSES', 'PATH_STEP', 'Acceptance', 'Decision', 'PathPose', 'PathTiming',
@@ -79,6 +79,10 @@ class Segment:
     profile: Profile
     offset: float = 0.0
     label: str = ''
+    # received: a trajectory received at run time (or its blend), not the scenario's
+    # profile; lead_in: the blend onto the segment after it (the same trajectory).
+    received: bool = False
+    lead_in: bool = False
 
     def __post_init__(self) -> None:
         if self.end_ns < self.start_ns:
@@ -111,8 +115,7 @@ class Segment:
 
     def truncated(self, end_ns: int) -> Segment:
         """Return the segment ending at min(end_ns, its own end)."""
-        return Segment(self.start_ns, min(self.end_ns, end_ns), self.profile, self.offset,
-                       self.label)
+        return replace(self, end_ns=min(self.end_ns, end_ns))
 
 
 class Timeline:
@@ -197,7 +200,10 @@ class Timeline:
             stamps = [s for s in list(range(segment.start_ns, end, step_ns)) + [end]
                       if not poses or s > poses[-1][0]]
             poses.extend(segment.poses(stamps))
-        return segments[-1].start_ns, poses
+        newest = segments[-1].start_ns
+        if len(segments) > 1 and segments[-2].lead_in and segments[-2].end_ns == newest:
+            newest = segments[-2].start_ns  # its blend is the newest trajectory's too
+        return newest, poses
 
 
 def duration_ns(seconds: float) -> int:
@@ -342,6 +348,10 @@ class Decision(NamedTuple):
 
 
 MIN_POINTS = 6  # a quintic spline needs 6
+CONTINUES = 'continues from path point'  # the note of a replanned path (plan_segment)
+# A replanned untimed path continues from its point nearest the playing reference only if
+# that point is at most this far from it (m); else it starts at its first point.
+REPLAN_DISTANCE = 0.5
 # A trajectory that starts this close to the playing reference (m, rad, m/s) is not blended.
 SPLICE_TOLERANCE = 1e-3
 # A path whose direction turns by more than this between two chords turns back (a cusp).
@@ -389,7 +399,7 @@ def _timed_path(x: np.ndarray, y: np.ndarray, timing: PathTiming, v_start: float
     chords = np.hypot(np.diff(x), np.diff(y))
     s = np.concatenate([[0.0], np.cumsum(chords)])
     length = float(s[-1])
-    k = min(5, len(s) - 1)
+    k = 5 if len(s) >= 6 else 3 if len(s) >= 4 else 1  # odd: scipy < 1.13 has no even k
     px, py = make_interp_spline(s, x, k=k), make_interp_spline(s, y, k=k)
     v0 = timing.v_min if v_start is None else v_start
     coarse = np.linspace(0.0, length, 2001)
@@ -644,8 +654,12 @@ def plan_segment(inp: TrajectoryInput, *, now_ns: int, frame_id: str, timing: Pa
             raise TrajectoryError('the path has fewer than 2 distinct poses')
         _check_cusps(points.x, points.y, points.number)
         x, y, v_start = points.x, points.y, None
-        if continue_from is not None:
-            i, u, cx, cy = project_on_polyline(x, y, continue_from.x, continue_from.y)
+        near = None if continue_from is None else \
+            project_on_polyline(x, y, continue_from.x, continue_from.y)
+        if continue_from is not None and near is not None and \
+                math.hypot(near[2] - continue_from.x, near[3] - continue_from.y) \
+                <= REPLAN_DISTANCE:
+            i, u, cx, cy = near
             x, y = np.concatenate([[cx], x[i + 1:]]), np.concatenate([[cy], y[i + 1:]])
             if len(x) > 1 and x[0] == x[1] and y[0] == y[1]:
                 x, y = x[1:], y[1:]
@@ -653,7 +667,7 @@ def plan_segment(inp: TrajectoryInput, *, now_ns: int, frame_id: str, timing: Pa
                 raise TrajectoryError('the path ends where the current reference is: nothing '
                                       'is left to follow')
             v_start = min(timing.v_max, max(timing.v_min, continue_from.v))
-            notes.append(f'continues from path point {i} (+{u:.2f}) at {v_start:.2f} m/s')
+            notes.append(f'{CONTINUES} {i} (+{u:.2f}) at {v_start:.2f} m/s')
         base_ns = now_ns
         t, x, y = _timed_path(x, y, timing, v_start)
         points = _Points(t, x, y, np.zeros_like(t), None, None, None, None,
@@ -706,8 +720,8 @@ def plan_segment(inp: TrajectoryInput, *, now_ns: int, frame_id: str, timing: Pa
         raise TrajectoryError(f'the trajectory ends in the past ({(now_ns - end_ns) * 1e-9:.3f} s '
                               'ago)')
     if start_ns < now_ns:  # trimmed: it plays from now, from where it would be now
-        return Segment(now_ns, end_ns, profile, (now_ns - start_ns) * 1e-9, label)
-    return Segment(start_ns, end_ns, profile, 0.0, label)
+        return Segment(now_ns, end_ns, profile, (now_ns - start_ns) * 1e-9, label, True)
+    return Segment(start_ns, end_ns, profile, 0.0, label, True)
 
 
 def _check_increasing(values: np.ndarray, name: str, shown: Sequence[str]) -> None:
@@ -819,6 +833,17 @@ class TrajectoryManager:
         event = self.goals.refused(goal_id, label, reason, now_ns)
         return Decision(False, self.last, goal_id=goal_id, events=(event,))
 
+    def cancel(self, goal_id: int, kind: str, why: str, now_ns: int) -> Decision:
+        """Drop trajectory goal_id unplayed: an empty one came after it, before its plan.
+
+        Its goal is `stopped`; it counts as refused (not played).
+        """
+        self.refused += 1
+        label = f'{kind} {goal_id}'
+        self.last = f'refused {label}: stopped {why}'
+        return Decision(False, self.last, goal_id=goal_id,
+                        events=(self.goals.cancelled(goal_id, label, why, now_ns),))
+
     def begin(self) -> int:
         """Count a received trajectory; return its goal id."""
         self.received += 1
@@ -873,9 +898,15 @@ class TrajectoryManager:
                 raise planned
             segment, notes, envelope = planned
             delay = 0 if received_ns is None else now_ns - received_ns
-            if delay > 0 and (inp.stamp_ns == 0 or inp.untimed):
-                segment = Segment(segment.start_ns + delay, segment.end_ns + delay,
-                                  segment.profile, segment.offset, segment.label)
+            # Stamped zero ("now"), or untimed from its first point: it starts when applied.
+            # Not a path that continues from the reference (its start is where that was at
+            # receipt: apply() trims it to now), nor a Path whose poses carry their stamps.
+            continued = any(note.startswith(CONTINUES) for note in notes)
+            relative = (inp.time_from_start is not None and inp.stamp_ns == 0) or \
+                (inp.untimed and not continued)
+            if delay > 0 and relative:
+                segment = replace(segment, start_ns=segment.start_ns + delay,
+                                  end_ns=segment.end_ns + delay)
             return self.apply(inp, segment, now_ns, robot, list(notes), goal_id, envelope)
         except TrajectoryError as exc:
             self.refused += 1
@@ -894,8 +925,8 @@ class TrajectoryManager:
         if segment.start_ns < now_ns:  # planned a moment ago (a worker): trim to now
             if segment.end_ns < now_ns:
                 raise TrajectoryError('the trajectory ended while it was being planned')
-            segment = Segment(now_ns, segment.end_ns, segment.profile,
-                              segment.offset + (now_ns - segment.start_ns) * 1e-9, label)
+            segment = replace(segment, start_ns=now_ns,
+                              offset=segment.offset + (now_ns - segment.start_ns) * 1e-9)
         first = segment.sample(segment.start_ns)
         limit = self.acceptance.max_start_error
         robot, where = self._robot_at(robot, now_ns, segment.start_ns)
@@ -947,12 +978,17 @@ class TrajectoryManager:
     def _splice(self, segment: Segment, notes: list[str]) -> list[Segment]:
         """Return the segments that replace the timeline from segment's start.
 
-        A blend comes first when another trajectory plays then (core.splice).
+        A blend comes first when another received trajectory plays then (core.splice). Not
+        from the scenario's profile: the controller may anchor that to the robot
+        (anchor_to_robot), and a blend from where the profile is in the odometry frame
+        would move the reference away from the robot. A blend that would run backwards,
+        or need more than limits.*, is lengthened (2x, 4x blend_time) until it does not;
+        else the trajectory is refused.
         """
         start = segment.start_ns
         old = self.timeline.segment_at(start)
         blend_time = min(self.acceptance.blend_time, (segment.end_ns - start) * 1e-9)
-        if old is None or blend_time <= 0.0:
+        if old is None or not old.received or blend_time <= 0.0:
             return [segment]
         a, b = old.sample(start), segment.sample(start)
         if math.hypot(a.x - b.x, a.y - b.y) <= SPLICE_TOLERANCE and \
@@ -965,15 +1001,18 @@ class TrajectoryManager:
                 f"it starts {turn:.2f} rad off the current reference's heading: the blend "
                 'from the current reference onto it would turn back; start it along the '
                 'current motion, or send an empty trajectory first')
-        blend = Blend(extended(old.sample, old.end_ns), segment.sample, start, blend_time)
-        slowest, at = blend.slowest()
-        if slowest < 0.5 * self.timing.v_min:
-            raise TrajectoryError(
-                f'the blend from the current reference onto it slows to {slowest:.3f} m/s at '
-                f'{at:.2f} s (they move apart in direction); start it along the current '
-                'motion, or send an empty trajectory first')
-        end = start + round(blend_time * 1e9)
-        notes.append(f'blended from the current reference over {blend_time:.2f} s')
-        return [Segment(start, end, blend, 0.0, f'{segment.label} (blend)'),
-                Segment(end, segment.end_ns, segment.profile, segment.offset + blend_time,
-                        segment.label)]
+        problem = ''
+        for scale in (1.0, 2.0, 4.0):
+            length = min(scale * blend_time, (segment.end_ns - start) * 1e-9)
+            blend = Blend(a, segment.sample, start, length)
+            problem = blend.problem(0.5 * self.timing.v_min, self.acceptance.limits)
+            if not problem:
+                break
+        if problem:
+            raise TrajectoryError(f'the blend from the current reference onto it {problem} '
+                                  f'(even over {length:.2f} s); start it nearer the current '
+                                  'reference, or send an empty trajectory first')
+        end = start + round(length * 1e9)
+        notes.append(f'blended from the current reference over {length:.2f} s')
+        return [Segment(start, end, blend, 0.0, f'{segment.label} (blend)', True, True),
+                replace(segment, start_ns=end, offset=segment.offset + length)]

@@ -52,7 +52,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..core.config import ReferenceConfig
 from ..core.controller import quaternion_yaw
-from ..core.goals import GoalEvent, GoalTolerance
+from ..core.goals import KEEP, GoalEvent, GoalTolerance, goal_key
 from ..core.law import Gains
 from ..core.profiles import ReferenceSample
 from ..core.scenario import profile_from_params
@@ -65,7 +65,7 @@ from ..ros.conversions import ns_to_time
 from ..ros.qos import CONTROL_QOS, LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.path_codec import encode_path
 from ..ros.runner import Ticker, TickingNode, run_node
-from ..ros.trajectory_msgs import decode_multidof, decode_path
+from ..ros.trajectory_msgs import decode_multidof, decode_path, point_count
 
 __all__ = ['ReferenceGenerator', 'main']
 
@@ -125,6 +125,8 @@ class ReferenceGenerator(TickingNode):
         self._planned: queue.Queue[Any] = queue.Queue()
         self._worker: threading.Thread | None = None
         self._in_flight = 0  # jobs put and not yet applied (executor thread only)
+        self._stopped_before = 0  # an empty trajectory of this id came before their plans
+        self._keys: dict[int, str] = {}  # goal id: goal_key (core.goals) of its bytes
         if self.mode != 'lockstep':
             self._worker = threading.Thread(target=self._plan_loop, name='trajectory planner',
                                             daemon=True)
@@ -224,10 +226,19 @@ class ReferenceGenerator(TickingNode):
         """Take a received trajectory's bytes: plan it here (lockstep) or on the worker."""
         now_ns = self.now_ns()
         goal_id = self.trajectories.begin()
+        self._keys[goal_id] = goal_key(data)
+        while len(self._keys) > 4 * KEEP:  # as many as the goals listed, and some
+            del self._keys[next(iter(self._keys))]
         # An untimed path continues from the reference playing now: read it here, where the
         # timeline is changed, not on the worker.
         job = (data, decode, kind, goal_id, now_ns, self.timeline.sample(now_ns))
         if self._worker is None:
+            self._apply(*self._plan(*job))
+            return
+        if self._in_flight and point_count(data, kind) == 0:
+            # A stop does not wait behind trajectories still being planned: it applies now,
+            # and those (received before it) are refused when their plan comes back.
+            self._stopped_before = goal_id
             self._apply(*self._plan(*job))
             return
         self._in_flight += 1
@@ -282,10 +293,17 @@ class ReferenceGenerator(TickingNode):
                planned: Any) -> None:
         """Apply a planned trajectory (or its refusal) now, and report it."""
         now_ns = self.now_ns()
+        robot = self.robot_pose()
+        if robot is not None:  # the goal it may replace is judged on the latest pose
+            for event in self.trajectories.goals.observe(*robot):
+                self._report_event(event)
         if inp is None:  # a malformed message
             decision = self.trajectories.refuse(str(planned), now_ns, kind, goal_id)
+        elif goal_id < self._stopped_before:
+            decision = self.trajectories.cancel(
+                goal_id, kind, f'by an empty trajectory (goal {self._stopped_before}) before '
+                'it was planned', now_ns)
         else:
-            robot = self.robot_pose()
             decision = self.trajectories.complete(
                 inp, goal_id, now_ns, None if robot is None else robot[1:], planned,
                 received_ns)
@@ -363,7 +381,8 @@ class ReferenceGenerator(TickingNode):
             goal = event.goal
             values += [KeyValue(key='goal_id', value=str(goal.id)),
                        KeyValue(key='goal_event',
-                                value='accepted' if goal.state == 'active' else goal.state)]
+                                value='accepted' if goal.state == 'active' else goal.state),
+                       KeyValue(key='goal_key', value=self._keys.get(goal.id, ''))]
             if goal.state not in ('active', 'refused'):
                 values += [KeyValue(key='goal_error_xy', value=repr(goal.error_xy)),
                            KeyValue(key='goal_error_yaw', value=repr(goal.error_yaw))]
@@ -379,6 +398,9 @@ class ReferenceGenerator(TickingNode):
             if (self._path_key[0] if self._path_key else 0) != self.timeline.version:
                 self._publish_path(stamp_ns)  # the timeline changed (an empty trajectory)
             return
+        if self.mode == 'lockstep' and \
+                self._path_key != (self.timeline.version, self._stretch_key(stamp_ns)):
+            self._publish_path(stamp_ns)  # lockstep: the end before the step it decides
         sample = segment.sample(stamp_ns)
         self.last_sample = sample
         half = 0.5 * sample.theta

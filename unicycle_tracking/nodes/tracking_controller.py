@@ -111,7 +111,8 @@ class TrackingController(TickingNode, LifecycleNode):
             omega_scale=config.omega_scale, end=config.end,
             reference_timeout=config.reference_timeout,
             control_period=scenario.dt if self.mode == 'lockstep'
-            else 1.0 / config.control_rate if config.control_trigger == 'timer' else None)
+            else 1.0 / config.control_rate if config.control_trigger == 'timer' else None,
+            v_min=config.trajectory_v_min)
         self._phase_seen = Phase.TRACK
         self.active = False
         self.odom_received = -float('inf')  # steady time of the last accepted odometry

@@ -24,7 +24,7 @@ from .cdr import CdrError, CdrReader
 from .conversions import ns_to_time, time_to_ns
 
 __all__ = ['decode_multidof', 'decode_path', 'multidof_input', 'multidof_message', 'path_input',
-           'path_message']
+           'path_message', 'point_count']
 
 def _yaw(q: object, what: str) -> float:
     x, y, z, w = (float(getattr(q, k)) for k in ('x', 'y', 'z', 'w'))
@@ -222,3 +222,21 @@ def decode_path(data: bytes) -> TrajectoryInput:
         frame_ids=tuple(dict.fromkeys([frames[0]] + sorted(set(frames[1:])))), stamp_ns=stamp,
         x=tuple(xs), y=tuple(ys), theta=tuple(thetas), pose_stamps_ns=tuple(stamps),
         use_heading=False, kind='Path')
+
+
+def point_count(data: bytes, kind: str) -> int:
+    """Return how many points (MultiDOFJointTrajectory) or poses (Path) the bytes hold.
+
+    Cheap (the header only), for the executor; -1 for bytes it cannot read.
+    """
+    try:
+        r = CdrReader(data, kind)
+        r.time()
+        r.string()
+        if kind == 'MultiDOFJointTrajectory':
+            for _ in range(r.count(4)):
+                r.string()
+            return r.count(16)
+        return r.count(64)
+    except CdrError:
+        return -1

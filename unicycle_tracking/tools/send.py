@@ -26,7 +26,7 @@ import os
 import time
 from typing import Any, Callable, Mapping
 
-from ..core.goals import OUTCOMES, parse_goals
+from ..core.goals import OUTCOMES, goal_key, parse_goals
 from ..core.trajectory_files import Samples
 from . import ToolError
 
@@ -90,8 +90,9 @@ class GoalWatch:
     feed it (message, values), in the order received.
     """
 
-    def __init__(self, before: int) -> None:
+    def __init__(self, before: int, key: str = '') -> None:
         self.before = before
+        self.key = key  # our message's goal_key (generator: crc32 of its bytes), '' unknown
         self.goal_id: int | None = None
         self.accepted: bool | None = None
         self.message = ''
@@ -114,6 +115,20 @@ class GoalWatch:
         event, event_id = values.get('goal_event'), _int(values.get('goal_id'))
         goals = parse_goals(values.get('goals', ''))
         end = values.get('end_ns', '')
+        key = values.get('goal_key', '')
+        if not self.answered and self.key and key:
+            # The generator names each event's trajectory by its bytes: no guessing by the
+            # count (another client may have sent one at the same time).
+            if key != self.key:
+                return
+            if event in ('accepted', 'refused') or message.startswith(('accepted', 'refused')):
+                self._answer(event_id, event != 'refused' and not message.startswith(
+                    'refused'), message, end)
+            elif event in OUTCOMES:
+                self.goal_id = event_id  # our own outcome, before the answer
+                self.end_ns = int(end) if end.lstrip('-').isdigit() else None
+                self.outcome, self.outcome_message = event, message
+            return
         if not self.answered:
             ours = self.before + 1
             if event is None:  # a generator without goals: the status is the answer
@@ -224,7 +239,14 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
                         and publisher.get_subscription_count() >= len(infos)))
 
         spin_until(recorded, min(deadline, time.monotonic() + RECORDER_WAIT), '')
-        watch = GoalWatch(_received(statuses[-1]))
+        from rclpy.serialization import serialize_message
+
+        now_ns = node.get_clock().now().nanoseconds
+        start_ns = round(at * 1e9) if at is not None else now_ns + round((delay or 0.0) * 1e9)
+        data = serialize_message(_message(samples, frame_id, start_ns,
+                                          now=delay is None and at is None, as_path=as_path,
+                                          untimed=untimed, empty=empty))
+        watch = GoalWatch(_received(statuses[-1]), goal_key(data))
         fed = len(statuses)
 
         def feed() -> None:
@@ -233,11 +255,7 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
                 watch.feed(status.message, _values(status))
             fed = len(statuses)
 
-        now_ns = node.get_clock().now().nanoseconds
-        start_ns = round(at * 1e9) if at is not None else now_ns + round((delay or 0.0) * 1e9)
-        publisher.publish(_message(samples, frame_id, start_ns,
-                                   now=delay is None and at is None, as_path=as_path,
-                                   untimed=untimed, empty=empty))
+        publisher.publish(data)  # the bytes goal_key names
         # The answer proves the generator has it. A reader that matched this writer after
         # the writer matched it gets it repaired at a heartbeat: the deadline covers that.
         spin_until(lambda: feed() or watch.answered or watch.outcome is not None, deadline,
