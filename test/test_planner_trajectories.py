@@ -465,3 +465,10 @@ def test_send_finds_its_own_goal_by_its_key_when_another_client_sends_too() -> N
     watch.feed('goal 6 succeeded: ...', {'received': '6', 'goal_id': '6', 'goal_event':
                                          'succeeded', 'goal_key': ours, 'goals': '6:succeeded'})
     assert watch.outcome == 'succeeded'
+    # An empty trajectory's goal succeeds at once: its answer carries the outcome (its own
+    # event's status may have been overwritten before it was read).
+    stop = GoalWatch(6, goal_key(b'stop'))
+    stop.feed('accepted MultiDOFJointTrajectory 7: empty: the reference ends at t = 1 s',
+              {'received': '7', 'goal_id': '7', 'goal_event': 'succeeded',
+               'goal_key': goal_key(b'stop'), 'goals': '6:stopped 7:succeeded'})
+    assert (stop.answered, stop.goal_id, stop.outcome) == (True, 7, 'succeeded')

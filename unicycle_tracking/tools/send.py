@@ -127,9 +127,8 @@ class GoalWatch:
             elif event in OUTCOMES:
                 self.goal_id = event_id  # our own outcome, before the answer
                 self.end_ns = int(end) if end.lstrip('-').isdigit() else None
-                self.outcome, self.outcome_message = event, message
-            return
-        if not self.answered:
+            # then its outcome, below (an empty trajectory's answer carries it)
+        elif not self.answered:
             ours = self.before + 1
             if event is None:  # a generator without goals: the status is the answer
                 self._answer(received, message.startswith('accepted'), message, end)
