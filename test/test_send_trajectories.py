@@ -108,7 +108,10 @@ def test_two_trajectories_in_turn_then_the_stop(tmp_path: Path) -> None:
             assert not refs  # nothing to follow yet
             out = send(stack, str(line))
             assert out.startswith('accepted Multi'), out
-            s1 = ref.timeline.segments[-1].start_ns
+            # Stamped zero: it started on receipt, trimmed by the time it took to plan; s1 is
+            # where its own time_from_start is zero (the line is at x = 0 there).
+            first = ref.timeline.segments[-1]
+            s1 = first.start_ns - round(first.offset * S)
             out = send(stack, str(circle), '--at', repr((s1 + round(SWITCH * S)) * 1e-9),
                        '--step', '0.1')
             assert 'accepted' in out, out

@@ -898,13 +898,13 @@ class TrajectoryManager:
                 raise planned
             segment, notes, envelope = planned
             delay = 0 if received_ns is None else now_ns - received_ns
-            # Stamped zero ("now"), or untimed from its first point: it starts when applied.
-            # Not a path that continues from the reference (its start is where that was at
-            # receipt: apply() trims it to now), nor a Path whose poses carry their stamps.
+            # An untimed path from its first point (its timing is ours) starts when applied.
+            # A trajectory stamped zero started on receipt (joint_trajectory_controller's
+            # "now"): apply() trims it by the planning delay, as it trims a path that
+            # continues from the reference (its start is where that was at receipt); a
+            # Path's pose stamps are absolute.
             continued = any(note.startswith(CONTINUES) for note in notes)
-            relative = (inp.time_from_start is not None and inp.stamp_ns == 0) or \
-                (inp.untimed and not continued)
-            if delay > 0 and relative:
+            if delay > 0 and inp.untimed and not continued:
                 segment = replace(segment, start_ns=segment.start_ns + delay,
                                   end_ns=segment.end_ns + delay)
             return self.apply(inp, segment, now_ns, robot, list(notes), goal_id, envelope)

@@ -116,8 +116,13 @@ class ReferenceGenerator(TickingNode):
                                  raw=True)
         # The robot's odometry: a received trajectory's start is checked against it, and each
         # goal's outcome judged by it. Kept raw; decoded only when needed (cheap per step).
+        # Lockstep subscribes once a trajectory arrives: the paper's scenario runs keep the
+        # graph they had (no reader of the plant's odometry here).
         self._odom_data: bytes | None = None
-        self.create_subscription(Odometry, 'odom', self._on_odom, qos, raw=True)
+        self._odom_qos = qos
+        self._odom_sub: Any = None
+        if self.mode != 'lockstep':
+            self._subscribe_odom()
         # Realtime: trajectories are planned on a worker thread (numpy/scipy only, never
         # rclpy), so that the reference stream never pauses while a long one is fitted; the
         # tick applies the results in the order they were received.
@@ -205,6 +210,11 @@ class ReferenceGenerator(TickingNode):
             return self.answered_ns or 0
         return self.get_clock().now().nanoseconds
 
+    def _subscribe_odom(self) -> None:
+        if self._odom_sub is None:
+            self._odom_sub = self.create_subscription(Odometry, 'odom', self._on_odom,
+                                                      self._odom_qos, raw=True)
+
     def _on_odom(self, data: bytes) -> None:
         self._odom_data = data
 
@@ -225,6 +235,7 @@ class ReferenceGenerator(TickingNode):
     def _receive(self, data: bytes, decode: Any, kind: str) -> None:
         """Take a received trajectory's bytes: plan it here (lockstep) or on the worker."""
         now_ns = self.now_ns()
+        self._subscribe_odom()
         goal_id = self.trajectories.begin()
         self._keys[goal_id] = goal_key(data)
         while len(self._keys) > 4 * KEEP:  # as many as the goals listed, and some
