@@ -53,8 +53,10 @@ def scenario(tmp_path: Path, retry: float = 0.1) -> Path:
 
 
 # (stop s, lockstep_retry s): below the SHM watchdog, re-sent every 0.1 s; above it, with
-# a stall timeout of 5 x 1.5 s = 7.5 s over the 2 s stop and the 2.3 s repair.
-SHORT, LONG = (0.8, 0.1), (2.0, 1.5)
+# a stall timeout of 5 x 1.5 s = 7.5 s over the 3 s stop and the 2.3 s repair. The long
+# stop is twice the retry: with 2 s, make stress saw no re-send in 2 runs of 6 (likely the
+# stop began before the plant's first step went out; "lockstep: starting" comes before it).
+SHORT, LONG = (0.8, 0.1), (3.0, 1.5)
 
 
 @pytest.mark.parametrize('paused,cmd_type,stop', [
