@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+from pathlib import Path
 import signal
 
-__all__ = ['die_with_parent']
+__all__ = ['alive', 'child_running', 'children_of', 'die_with_parent']
 
 PR_SET_PDEATHSIG = 1
 
@@ -21,3 +22,44 @@ def die_with_parent(sig: int = signal.SIGTERM) -> None:
     """In a child (Popen's preexec_fn): get `sig` when the parent dies (Linux prctl)."""
     with contextlib.suppress(Exception):
         ctypes.CDLL('libc.so.6', use_errno=True).prctl(PR_SET_PDEATHSIG, sig)
+
+
+def children_of(pid: int) -> list[int]:
+    """Return the pids whose parent is `pid`."""
+    kids = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                kids.append(int(entry.name))
+    return kids
+
+
+def child_running(parent: int, name: str) -> int | None:
+    """Return the pid of the child of `parent` that runs the executable `name`, if any.
+
+    Matched on the executable's file name: argv[0], the script after the interpreter, or
+    `ros2 run pkg name`. Never on a substring of the command line: the plant names its
+    peers (`wait_for_nodes:=[...,reference_generator,...]`), and once pids wrap around
+    (pid_max is 32768 here) the plant may be listed before the generator.
+    """
+    for pid in children_of(parent):
+        try:
+            argv = (Path('/proc') / str(pid) / 'cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if name.encode() in [arg.rsplit(b'/', 1)[-1] for arg in argv[:4]]:
+            return pid
+    return None
+
+
+def alive(pid: int) -> bool:
+    """Whether `pid` exists and is not a zombie."""
+    try:
+        state = (Path('/proc') / str(pid) / 'stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'

@@ -23,7 +23,7 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 
-from procutil import die_with_parent  # noqa: E402
+from procutil import alive, child_running, children_of, die_with_parent  # noqa: E402,F401
 from stream_checks import check_stream, logged_count, step_stamps  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -73,25 +73,6 @@ def odom_content(msg: object) -> tuple[float, ...]:
             t.angular.z)
 
 
-def children_of(pid: int) -> list[int]:
-    kids = []
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                kids.append(int(entry.name))
-    return kids
-
-
-def alive(pid: int) -> bool:
-    try:
-        state = (Path('/proc') / str(pid) / 'stat').read_text().rsplit(')', 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != 'Z'
 
 
 def wait_for(predicate: object, timeout: float) -> bool:
@@ -132,11 +113,9 @@ class Run:
         return next(self.bag_dir.glob(f'*.logs/{name}.log'))
 
     def child(self, name: str) -> int:
-        for pid in children_of(self.proc.pid):
-            cmdline = (Path('/proc') / str(pid) / 'cmdline').read_bytes()
-            if name in cmdline.decode(errors='replace'):
-                return pid
-        raise AssertionError(f'no child process {name}')
+        pid = child_running(self.proc.pid, name)
+        assert pid is not None, f'no child process {name}'
+        return pid
 
 
 @pytest.fixture

@@ -10,7 +10,7 @@ import sys
 import time
 from typing import Callable
 
-from procutil import die_with_parent
+from procutil import alive, child_running, children_of, die_with_parent
 
 __all__ = ['ROOT', 'RunProcess', 'alive', 'children_of', 'command', 'wait_for']
 
@@ -23,27 +23,6 @@ def command() -> list[str]:
     return [exe] if exe else [sys.executable, '-m', 'unicycle_tracking.cli']
 
 
-def children_of(pid: int) -> list[int]:
-    """Return the pids whose parent is `pid`."""
-    kids = []
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                kids.append(int(entry.name))
-    return kids
-
-
-def alive(pid: int) -> bool:
-    """Whether `pid` exists and is not a zombie."""
-    try:
-        state = (Path('/proc') / str(pid) / 'stat').read_text().rsplit(')', 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != 'Z'
 
 
 def wait_for(predicate: Callable[[], object], timeout: float, period: float = 0.05) -> bool:
@@ -77,15 +56,7 @@ class RunProcess:
 
     def child(self, name: str) -> int | None:
         """Return the pid of the run's child that runs the executable `name`, if any."""
-        for pid in children_of(self.proc.pid):
-            try:
-                argv = (Path('/proc') / str(pid) / 'cmdline').read_bytes().split(b'\0')
-            except OSError:
-                continue
-            # The executable, or its script after the interpreter, or `ros2 run pkg name`.
-            if name.encode() in [arg.rsplit(b'/', 1)[-1] for arg in argv[:4]]:
-                return pid
-        return None
+        return child_running(self.proc.pid, name)
 
     def note_children(self) -> list[int]:
         """Remember the run's current children (to check later that none is left)."""

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+import re
 import signal
 import time
 
@@ -38,7 +39,7 @@ from test_run import (  # noqa: E402,F401  (run_factory is a fixture)
 
 pytestmark = pytest.mark.ros
 
-DURATION = 10.0
+DURATION = 20.0
 DT_NS = 10_000_000
 
 
@@ -75,12 +76,19 @@ def test_a_paused_peer_forces_identical_resends_that_are_counted(
     assert wait_for(run.started, 60.0), run.output()
     pid = run.child(paused)
     os.kill(pid, signal.SIGSTOP)
+    stopped_at = time.time()
     try:
         time.sleep(pause)  # the fault itself: the peer does not answer for pause seconds
     finally:
         os.kill(pid, signal.SIGCONT)
     assert run.proc.wait(timeout=120) == 0, run.output()
     text = run.output()
+    # The stop must fall inside the stepping, or there is nothing to re-send: 2000 steps
+    # take 1-8 s here, far longer than the test's poll of the plant's log.
+    finished = re.search(r'\[(\d+\.\d+)\] \[kinematic_plant\]: lockstep: finished',
+                         run.log('kinematic_plant').read_text())
+    assert finished and float(finished.group(1)) > stopped_at + pause, (
+        f'the run stepped to its end before the stop at {stopped_at:.3f}: {finished}')
     steps = round(DURATION / 0.01) + 1
     stamps = step_stamps(steps, DT_NS)
     resent = logged_count(run.log('kinematic_plant'),
