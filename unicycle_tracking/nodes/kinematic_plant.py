@@ -35,6 +35,7 @@ from ..core.config import PlantConfig
 from ..core.kinematics import integrate_arc
 from ..core.simulator import step_count, step_time_ns
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
+from ..ros import steptrace
 from ..ros.conversions import ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import STATE_QOS, control_qos
@@ -53,6 +54,7 @@ class KinematicPlant(TickingNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('kinematic_plant', **kwargs)
+        steptrace.start(self.get_name())
         declare_parameters(self, self.PARAMETERS)
         self.config = config = PlantConfig.from_params(
             parameter_values(self, self.PARAMETERS), where=f'node {self.get_name()}')
@@ -126,6 +128,7 @@ class KinematicPlant(TickingNode):
 
     def _publish_step(self) -> None:
         stamp_ns = step_time_ns(self.k, self.dt)
+        steptrace.trace(steptrace.SEND, stamp_ns)
         self.clock_pub.publish(encode_clock(stamp_ns))
         self._publish_odom(stamp_ns)
         self.sent_at = time.monotonic()
@@ -179,6 +182,7 @@ class KinematicPlant(TickingNode):
             return
         if not self.started or self.finished:
             return
+        steptrace.trace(steptrace.CMD, step_time_ns(self.k, self.dt))  # the step it answers
         if self.stamped and stamp_ns != step_time_ns(self.k, self.dt):
             if stamp_ns < step_time_ns(self.k, self.dt):
                 self.late += 1  # the second answer to a re-sent step: already applied

@@ -60,7 +60,9 @@ from ..core.trajectory import (
     Acceptance, Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
     TrajectoryManager, duration_ns)
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
+from ..ros.graph import publisher_reaches
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
+from ..ros import steptrace
 from ..ros.conversions import ns_to_time
 from ..ros.qos import CONTROL_QOS, LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.path_codec import encode_path
@@ -74,6 +76,10 @@ __all__ = ['ReferenceGenerator', 'main']
 STATE_TIMEOUT = 1.0
 # Realtime: the interpreter's thread switch interval while the worker plans (s).
 PLAN_SWITCH_INTERVAL = 0.0005
+# Lockstep: how often the outputs' matching is checked before /clock is subscribed, and how
+# long the node named by start_with may be missing before the generator answers without it.
+CONNECT_PERIOD = 0.01
+CONNECT_GRACE = 10.0
 
 
 
@@ -85,6 +91,7 @@ class ReferenceGenerator(TickingNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_generator', **kwargs)
+        steptrace.start(self.get_name())
         declare_parameters(self, self.PARAMETERS)
         params = parameter_values(self, self.PARAMETERS)
         where = f'node {self.get_name()}'
@@ -144,7 +151,13 @@ class ReferenceGenerator(TickingNode):
         if self.mode == 'lockstep':
             if self.profile_pending:
                 self._start_profile(0)  # profile time = sim time
-            self.create_subscription(Clock, '/clock', self._on_clock, qos, raw=True)
+            # /clock is subscribed once the samples reach their reader: the plant steps only
+            # when the generator subscribes /clock, so no step is answered into a graph still
+            # being discovered (the sample would come seconds later, by the late-joiner path).
+            self._clock_qos = qos
+            self._reader = '/' + config.start_with.lstrip('/') if config.start_with else None
+            self._connect_since = time.monotonic()
+            self._connector = self.add_ticker(CONNECT_PERIOD, self._connect_lockstep)
         else:
             self.tickers.append(Ticker(1.0 / config.reference_rate, self._on_tick))
             start_with = config.start_with
@@ -154,11 +167,35 @@ class ReferenceGenerator(TickingNode):
             self.state_asked_at = -math.inf  # steady time of the last question
             self.shared_checked_at = -math.inf  # and of the last look for other servers
 
+    def _connect_lockstep(self) -> None:
+        """Subscribe /clock once reference and accel have matched their readers (lockstep).
+
+        Every subscription the graph shows must be matched, and the reference's must include
+        the node named by start_with (the controller). If that node stays missing for
+        CONNECT_GRACE seconds while other readers are matched, the generator answers anyway,
+        with a warning that names it.
+        """
+        accel_subs = len(self.get_subscriptions_info_by_topic(self.accel_pub.topic_name))
+        accel_ready = self.accel_pub.get_subscription_count() >= accel_subs
+        if publisher_reaches(self, self.reference_pub, self._reader) and accel_ready:
+            pass
+        elif (self._reader is not None and accel_ready
+              and time.monotonic() - self._connect_since > CONNECT_GRACE
+              and publisher_reaches(self, self.reference_pub)):
+            self.get_logger().warning(
+                f'{self._reader} (start_with) has not subscribed reference after '
+                f'{CONNECT_GRACE:g} s: answering /clock for the readers there are')
+        else:
+            return
+        self.remove_ticker(self._connector)
+        self.create_subscription(Clock, '/clock', self._on_clock, self._clock_qos, raw=True)
+
     def _on_clock(self, data: bytes) -> None:
         try:
             stamp_ns = decode_clock(data)
         except CdrError:
             return
+        steptrace.trace(steptrace.CLOCK, stamp_ns)
         if self.answered_ns is not None and stamp_ns <= self.answered_ns:
             self.resent += 1
             if stamp_ns < self.answered_ns:
@@ -419,6 +456,7 @@ class ReferenceGenerator(TickingNode):
             stamp_ns, sample.x, sample.y, math.sin(half), math.cos(half), sample.v,
             sample.omega))
         self.accel_pub.publish(self.accel_codec.encode(stamp_ns, sample.dv, sample.domega))
+        steptrace.trace(steptrace.REFERENCE, stamp_ns)
         self.published += 1
         # After the sample, never before it: a long path takes milliseconds to publish.
         if self._path_key != (self.timeline.version, self._stretch_key(stamp_ns)):

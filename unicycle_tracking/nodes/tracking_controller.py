@@ -51,6 +51,7 @@ from ..core.scenario import scenario_from_params
 from ..ros.cdr import (
     CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
     decode_accel_stamped, encode_twist)
+from ..ros import steptrace
 from ..ros.conversions import STATE_FIELDS, ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
 from ..ros.qos import LATCHED_QOS, STATE_QOS, control_qos
@@ -74,6 +75,7 @@ class TrackingController(TickingNode, LifecycleNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('tracking_controller', **kwargs)
+        steptrace.start(self.get_name())
         try:
             self._set_up()
         except BaseException:
@@ -232,6 +234,7 @@ class TrackingController(TickingNode, LifecycleNode):
         except CdrError:
             self.core.dropped['odom:malformed'] += 1
             return
+        steptrace.trace(steptrace.ODOM, stamp_ns)
         # Realtime: odometry more than odom_timeout behind or ahead of the clock is dropped.
         reason = self.core.accept_odometry(stamp_ns, x, y, (qx, qy, qz, qw), now_ns=self._now())
         if reason == 'resent':
@@ -255,6 +258,7 @@ class TrackingController(TickingNode, LifecycleNode):
         except CdrError:
             self.core.dropped['reference:malformed'] += 1
             return
+        steptrace.trace(steptrace.REFERENCE_IN, stamp_ns)
         reason = self.core.accept_reference_pose(stamp_ns, x, y, (qx, qy, qz, qw), v, omega,
                                                  now_ns=self._now())
         self._warn_future('reference', reason, stamp_ns)
@@ -367,6 +371,7 @@ class TrackingController(TickingNode, LifecycleNode):
 
     def _send(self, step: ControlStep) -> None:
         self.cmd_pub.publish(self._command(step.v, step.omega, step.stamp_ns))
+        steptrace.trace(steptrace.COMMAND, step.stamp_ns)
         self.commands += 1
         if self.publish_state and step.phase == Phase.TRACK:
             if self._state_due == 0:

@@ -15,12 +15,14 @@ stops the stack and exits 1.
 
 from __future__ import annotations
 
+from array import array
 import contextlib
+import math
 import os
 import re
 import sys
 import time
-from typing import IO, Any, Callable, Iterator, Mapping
+from typing import IO, Any, Callable, Iterator, Mapping, Sequence
 
 import rclpy
 from rclpy.context import Context
@@ -28,9 +30,10 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from ..ros.cdr import CdrError, decode_clock
 from .plan import RunError, RunPlan
 
-__all__ = ['GraphWatcher']
+__all__ = ['GraphWatcher', 'stepping_summary']
 
 READY_TIMEOUT = 60.0
 # Realtime: after this long (s) without odometry, run says what it waits for and why.
@@ -80,6 +83,27 @@ def _int(text: str | None) -> int:
         return -1
 
 
+def stepping_summary(stamps: Sequence[int], times: Sequence[float]) -> str:
+    """Describe how fast lockstep stepped: steps/s overall and in its first and last quarter.
+
+    `stamps` are the new /clock stamps in order and `times` the steady times they arrived.
+    The quarters are of the steps (by count), so a slow start shows as a first quarter
+    below the rest; bring-up before the first step is not in it.
+    """
+    steps = len(stamps)
+    if steps < 8:
+        return f'{steps} steps'
+
+    def rate(first: int, last: int) -> float:
+        wall = times[last] - times[first]
+        return (last - first) / wall if wall > 0 else math.inf
+
+    quarter = steps // 4
+    return (f'{steps} steps in {times[-1] - times[0]:.2f} s of stepping '
+            f'({rate(0, steps - 1):.0f} steps/s; first quarter {rate(0, quarter):.0f}, '
+            f'last quarter {rate(steps - 1 - quarter, steps - 1):.0f})')
+
+
 class GraphWatcher:
     """A small rclpy node of the run itself, on its own context and EventsExecutor."""
 
@@ -110,7 +134,10 @@ class GraphWatcher:
                                           QoSProfile(depth=10), raw=True)
         self.node.create_subscription(
             Clock, '/clock', self._on_clock,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+        # Lockstep: each new /clock stamp and the steady time it arrived, for steps/s.
+        self.step_stamps = array('q')
+        self.step_times = array('d')
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.node.create_subscription(
@@ -134,11 +161,15 @@ class GraphWatcher:
         self.cmd_mismatch: list[tuple[str, str]] = []
         self.cmd_checked = 0.0
 
-    def _on_clock(self, msg: object) -> None:
-        clock = msg.clock  # type: ignore[attr-defined]
-        stamp = clock.sec * 1_000_000_000 + clock.nanosec
+    def _on_clock(self, data: bytes) -> None:
+        try:
+            stamp = decode_clock(data)
+        except CdrError:
+            return
         if self.clock_ns is None or stamp > self.clock_ns:
             self.advanced_at = time.monotonic()
+            self.step_stamps.append(stamp)
+            self.step_times.append(self.advanced_at)
         self.clock_ns = stamp
         self.sim_time = stamp * 1e-9
 
@@ -509,8 +540,10 @@ class GraphWatcher:
         self.check_cmd_vel(out)
         # Let the last command and the last messages reach the recorder.
         self.spin(0.3)
-        print(f'  done: t = {duration:g} s in {time.monotonic() - start:.2f} s wall',
-              file=out, flush=True)
+        line = f'  done: t = {duration:g} s in {time.monotonic() - start:.2f} s wall'
+        if not self.plan.realtime:
+            line += f'; {stepping_summary(self.step_stamps, self.step_times)}'
+        print(line, file=out, flush=True)
 
     def follow_session(self, check: Callable[[], None], out: IO[str]) -> None:
         """Follow a bring-up: print each trajectory status until the session limit, if any.
