@@ -78,7 +78,7 @@ $(VENV)/.stamp-test: requirements-test.txt $(VENV)/.stamp-deps
 # lib/unicycle_tracking, where `ros2 run` looks); --symlink-install keeps it on the sources.
 # The editable pip install puts the `unicycle-tracking` console script in the venv.
 install/.stamp-build: setup.py setup.cfg package.xml resource/unicycle_tracking \
-		$(wildcard config/*.yaml config/*.csv) $(VENV)/.stamp-deps
+		$(wildcard config/*.yaml config/*.csv config/*.xml) $(VENV)/.stamp-deps
 	@echo "setup: colcon build --symlink-install"
 	. $(BIN)/activate && colcon --log-base log build --symlink-install
 	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .

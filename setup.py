@@ -24,7 +24,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
-        ('share/' + PACKAGE + '/config', glob('config/*.yaml') + glob('config/*.csv')),
+        ('share/' + PACKAGE + '/config',
+         glob('config/*.yaml') + glob('config/*.csv') + glob('config/*.xml')),
     ],
     # What the ROS-free commands (simulate, bounds, inspect, bag repair, plots) need, so that
     # `pip install .` without ROS gives working tools; the pins are in requirements.txt. ROS

@@ -51,11 +51,24 @@ def percentile(values: Sequence[float], q: float) -> float:
     return data[lo] + (data[hi] - data[lo]) * (pos - lo)
 
 
+# A repetition outside [1/MODE_FACTOR, MODE_FACTOR] x the median of its series is from
+# another mode (a 3 s stall in a 1.3 s run, one run in four), not noise: the series is
+# flagged bimodal, whatever its median says.
+MODE_FACTOR = 2.0
+
+
 def spread(values: Iterable[float]) -> dict[str, Any]:
-    """Return {median, min, max, n, values} of repeated measurements of one figure."""
+    """Return {median, min, max, n, values, outliers, bimodal} of repeated measurements.
+
+    `outliers` are the repetitions outside [1/MODE_FACTOR, MODE_FACTOR] x the median, and
+    `bimodal` says whether there are any.
+    """
     data = [float(v) for v in values]
-    return {'median': percentile(data, 50), 'min': min(data, default=float('nan')),
-            'max': max(data, default=float('nan')), 'n': len(data), 'values': data}
+    median = percentile(data, 50)
+    outliers = [v for v in data if not median / MODE_FACTOR <= v <= median * MODE_FACTOR]
+    return {'median': median, 'min': min(data, default=float('nan')),
+            'max': max(data, default=float('nan')), 'n': len(data), 'values': data,
+            'outliers': outliers, 'bimodal': bool(outliers)}
 
 
 def fmt(value: float, digits: int = 3) -> str:
@@ -74,8 +87,12 @@ def fmt_spread(stats: dict[str, Any], digits: int = 3, unit: str = '') -> str:
     unit = f' {unit}' if unit else ''
     if stats['n'] <= 1:
         return f'{fmt(stats["median"], digits)}{unit}'
-    return (f'{fmt(stats["median"], digits)}{unit} '
+    text = (f'{fmt(stats["median"], digits)}{unit} '
             f'({fmt(stats["min"], digits)}–{fmt(stats["max"], digits)})')
+    outliers = stats.get('outliers') or []
+    if outliers:
+        text += f' BIMODAL: {len(outliers)} of {stats["n"]} beyond {MODE_FACTOR:g}x the median'
+    return text
 
 
 # --- the machine --------------------------------------------------------------------------

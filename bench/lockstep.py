@@ -152,9 +152,10 @@ def _processes(variant: str, duration: float, work: Path, tag: str) -> dict[str,
 
 def measure(quick: bool, work: Path) -> dict[str, Any]:
     """Measure every variant in one process and as processes; return the figures."""
-    # quick: two repetitions in one process, one of the processes (no range there).
+    # Eight repetitions, so that a mode one run in four falls in shows (issue 25's slow
+    # mode: 2 of 5 were at a sixth of the rest); quick: two of each.
     duration_inproc, duration_procs, reps, proc_reps = \
-        (10.0, 10.0, 2, 1) if quick else (30.0, 10.0, 3, 5)
+        (10.0, 10.0, 2, 2) if quick else (30.0, 10.0, 8, 8)
     out: dict[str, Any] = {'scenario': SCENARIO, 'dt': DT, 'reps': reps,
                            'reps_processes': proc_reps,
                            'duration_inproc': duration_inproc,
@@ -226,6 +227,13 @@ def rows(res: dict[str, Any]) -> list[tuple[str, str, str]]:
             f'{fmt_spread(r["floor_outputs"]["steps_per_s"])} / '
             f'{fmt_spread(r["floor"]["steps_per_s"])} / '
             f'{fmt_spread(r["floor_pair"]["steps_per_s"])}', ''))
+        runs = st['steps_per_s']
+        every = ', '.join(fmt(v) for v in runs['values'])
+        low = [v for v in runs['values'] if v < 0.5 * runs['median']]
+        result.append((
+            f'5. lockstep stack, {label}: every repetition, steps/s (minimum)',
+            f'{every} ({fmt(runs["min"])})',
+            f'none < 0.5 × median: {"met" if not low else f"MISSED ({len(low)})"}'))
         ratio = r['ratio_to_floor_outputs']
         paired = ratio['paired']
         same_flow = r['ratio_to_floor']
@@ -236,7 +244,8 @@ def rows(res: dict[str, Any]) -> list[tuple[str, str, str]]:
             f'{same_flow["of_medians"]:.2f} ({same_flow["paired"]["min"]:.2f}–'
             f'{same_flow["paired"]["max"]:.2f}); '
             f'{r["ratio_to_floor_pair"]["of_medians"]:.2f}',
-            f'≥ {RATIO_MIN:.2f}: {"met" if ratio["of_medians"] >= RATIO_MIN else "MISSED"}'))
+            f'≥ {RATIO_MIN:.2f}: {"met" if ratio["of_medians"] >= RATIO_MIN else "MISSED"}; '
+            f'each repetition: {"met" if paired["min"] >= RATIO_MIN else "MISSED"}'))
     return result
 
 

@@ -45,6 +45,11 @@ FIGURES: tuple[tuple[str, tuple[str, ...], str], ...] = (
      ('lockstep', 'inproc', 'ratio_to_floor', 'of_medians'), HIGHER),
     ('lockstep three processes: stack steps/s',
      ('lockstep', 'processes', 'stack', 'steps_per_s', 'median'), HIGHER),
+    # The minima too: a slow mode one run in four leaves the median where it was.
+    ('lockstep one process: slowest repetition, steps/s',
+     ('lockstep', 'inproc', 'stack', 'steps_per_s', 'min'), HIGHER),
+    ('lockstep three processes: slowest repetition, steps/s',
+     ('lockstep', 'processes', 'stack', 'steps_per_s', 'min'), HIGHER),
     ('lockstep three processes: CPU µs per step',
      ('lockstep', 'processes', 'stack', 'cpu_us_per_step', 'median'), LOWER),
     ('lockstep three processes: stack ÷ floor with the same outputs',

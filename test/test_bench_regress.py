@@ -63,3 +63,28 @@ def test_figures_missing_on_either_side_are_skipped() -> None:
     out = regress.compare(new, old)
     assert out['checked'] and out['figures'] == [] and out['regressed'] == []
     assert not regress.compare(new, None)['checked']
+
+
+def test_a_series_with_a_mode_far_from_its_median_is_flagged_bimodal() -> None:
+    from bench.common import fmt_spread, spread
+
+    # Issue 25's series: two of five repetitions at a sixth of the rest.
+    slow = spread([1795, 244, 265, 1902, 1643])
+    assert slow['median'] == 1643 and slow['min'] == 244
+    assert slow['outliers'] == [244.0, 265.0] and slow['bimodal']
+    assert fmt_spread(slow).endswith('BIMODAL: 2 of 5 beyond 2x the median')
+    # Noise of ±40 % is one mode.
+    noisy = spread([1000, 700, 1400, 1100])
+    assert noisy['outliers'] == [] and not noisy['bimodal']
+    assert 'BIMODAL' not in fmt_spread(noisy)
+
+
+def test_the_slowest_repetition_is_compared_too() -> None:
+    def with_min(median: float, minimum: float) -> dict[str, Any]:
+        out = results('Xeon', median, 100.0)
+        out['sections']['lockstep']['inproc']['stack']['steps_per_s']['min'] = minimum
+        return out
+
+    # The median holds; the slowest repetition fell to a sixth: flagged.
+    flagged = verdict(with_min(1500.0, 1300.0), with_min(1500.0, 250.0))
+    assert flagged['regressed'] == ['lockstep one process: slowest repetition, steps/s']

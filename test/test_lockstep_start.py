@@ -122,3 +122,24 @@ def test_without_its_controller_the_generator_answers_after_the_grace_and_warns(
                                 'after 0.5 s: answering /clock for the readers there are']
         finally:
             stack.close()
+
+
+def test_runs_get_the_shipped_fastdds_profile_unless_the_user_has_one(tmp_path: Path) -> None:
+    import xml.etree.ElementTree as ET
+
+    from unicycle_tracking.run.plan import FASTDDS_PROFILES, fastdds_profile
+
+    given = fastdds_profile({})
+    path = Path(given[FASTDDS_PROFILES])
+    assert path.name == 'fastdds.xml' and path.is_file()
+    # The one setting: a participant announces itself every 0.25 s (Fast DDS: 3 s).
+    ns = {'d': 'http://www.eprosima.com'}
+    period = ET.parse(path).getroot().find(
+        'd:profiles/d:participant/d:rtps/d:builtin/d:discovery_config/d:leaseAnnouncement', ns)
+    assert period is not None
+    assert (int(period.findtext('d:sec', namespaces=ns) or -1),
+            int(period.findtext('d:nanosec', namespaces=ns) or -1)) == (0, 250_000_000)
+    assert fastdds_profile({'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}) == given
+    # The user's own profile file, or another RMW: left alone.
+    assert fastdds_profile({FASTDDS_PROFILES: str(tmp_path / 'mine.xml')}) == {}
+    assert fastdds_profile({'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}) == {}
