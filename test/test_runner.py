@@ -239,10 +239,12 @@ def test_two_nodes_run_in_turn_both_run_and_stop_on_their_own_signal() -> None:
                 return node
             return make
 
+        # What the handlers were (a process started in the background by a shell without job
+        # control begins with SIGINT ignored, and Python then installs no handler of its own).
+        before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
         statuses = [run_node(factory('first'), ['first']),
                     run_node(factory('second'), ['second'])]
-        restored = signal.getsignal(signal.SIGINT) is signal.default_int_handler \\
-            and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+        restored = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
         print(json.dumps({'statuses': statuses, 'runs': runs, 'restored': restored}))
     ''')
     assert result == {'statuses': [0, 0], 'runs': [['first', 5], ['second', 5]],
