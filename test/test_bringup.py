@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from typing import Any
 
 import pytest
@@ -149,12 +150,14 @@ def test_a_bringup_stays_up_between_goals_and_lists_them(
 
     (bag,) = [p for p in bags.iterdir() if not p.name.endswith('.logs')]
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        counts = {c.topic: c.msgcount for c in reader.connections}
+        # Distinct trajectories: send publishes a copy again when no answer comes in 2 s.
+        sent = {zlib.crc32(raw) for c, _, raw in reader.messages(
+            [c for c in reader.connections if c.topic == '/reference_trajectory'])}
         refs = sorted(reader.deserialize(raw, c.msgtype).header.stamp.sec * S
                       + reader.deserialize(raw, c.msgtype).header.stamp.nanosec
                       for c, _, raw in reader.messages(
                           [c for c in reader.connections if c.topic == '/reference']))
-    assert counts['/reference_trajectory'] == 4  # a, b, the stop, c: all recorded
+    assert len(sent) == 4  # a, b, the stop, c: all recorded
     # The reference paused between the trajectories (after a's end, after the stop): the
     # run recorded the whole session, across the gaps.
     gaps = [(p, n) for p, n in zip(refs, refs[1:]) if n - p > S]

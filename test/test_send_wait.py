@@ -57,6 +57,7 @@ class FakeGenerator:
         self.node.create_subscription(MultiDOFJointTrajectory, 'reference_trajectory',
                                       self._on_trajectory, CONTROL_QOS)
         self.received = PRIOR
+        self.copies = 0  # trajectories that reached this node, answered or not
         self.states = {k: 'succeeded' for k in range(1, PRIOR + 1)}
         self.due: list[tuple[float, list[tuple[int, str, str]]]] = []
         self._publish(0, '', 'no trajectory received' if not PRIOR else 'goal 4 succeeded')
@@ -74,6 +75,9 @@ class FakeGenerator:
             values=[KeyValue(key=k, value=v) for k, v in values.items()]))
 
     def _on_trajectory(self, msg: MultiDOFJointTrajectory) -> None:
+        self.copies += 1
+        if self.script == 'lost_first' and self.copies == 1:
+            return  # as if lost: a volatile reader that matched late never sees it
         self.received += 1
         n = self.received
         if self.script == 'refused':
@@ -90,7 +94,8 @@ class FakeGenerator:
         self._publish(n, 'accepted', f'accepted MultiDOFJointTrajectory {n}: '
                                      f'{len(msg.points)} points')
         if self.script not in ('silent', 'legacy'):
-            self.due.append((time.monotonic() + DECIDE_AFTER, [(n, self.script, '')]))
+            outcome = 'succeeded' if self.script == 'lost_first' else self.script
+            self.due.append((time.monotonic() + DECIDE_AFTER, [(n, outcome, '')]))
 
     def step(self) -> None:
         """Publish the decisions that are due."""
@@ -121,6 +126,9 @@ class FakeGenerator:
 # the fake generator's script, but for 'nowait' (a 'missed' one)
 CASES = [
     ('succeeded', True, EXIT_CODES['succeeded'],
+     f'goal {PRIOR + 1} succeeded: 0.003 m and 0.010 rad from its final pose'),
+    # The first copy is lost: send publishes again after RESEND_PERIOD without an answer.
+    ('lost_first', True, EXIT_CODES['succeeded'],
      f'goal {PRIOR + 1} succeeded: 0.003 m and 0.010 rad from its final pose'),
     ('missed', True, EXIT_CODES['missed'],
      f'goal {PRIOR + 1} missed: 0.034 m and 0.052 rad from its final pose 1 s after its end'),
@@ -186,5 +194,6 @@ def test_send_wait_exits_with_the_goals_outcome(tmp_path: Path) -> None:
         assert text.strip().splitlines()[-1] == last, (script, out, err)
         if status != 2 or script == 'legacy':
             assert f'goal id: {PRIOR + 1}' in out, (script, out)
+    assert fakes['lost_first'].copies >= 2  # unanswered, it was published again
     print(f'{len(procs)} sends in {elapsed:.1f} s: ' + ', '.join(
         f'{c[0]} {finished[i]:.1f} s' for i, c in enumerate(CASES)))

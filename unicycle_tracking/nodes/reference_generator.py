@@ -80,6 +80,10 @@ PLAN_SWITCH_INTERVAL = 0.0005
 # long the node named by start_with may be missing before the generator answers without it.
 CONNECT_PERIOD = 0.01
 CONNECT_GRACE = 10.0
+# A trajectory whose bytes equal one received less than this long before (s, from its last
+# copy) is a re-delivery: a sender that got no answer publishes again (send does every
+# 2 s), since a volatile reader that matches a writer late never gets what it missed.
+DUPLICATE_WINDOW = 10.0
 
 
 
@@ -139,6 +143,8 @@ class ReferenceGenerator(TickingNode):
         self._in_flight = 0  # jobs put and not yet applied (executor thread only)
         self._stopped_before = 0  # an empty trajectory of this id came before their plans
         self._keys: dict[int, str] = {}  # goal id: goal_key (core.goals) of its bytes
+        self._copies: dict[str, float] = {}  # goal_key: steady time of its last copy
+        self._answers: dict[str, DiagnosticStatus] = {}  # goal_key: its answer
         if self.mode != 'lockstep':
             self._worker = threading.Thread(target=self._plan_loop, name='trajectory planner',
                                             daemon=True)
@@ -271,10 +277,25 @@ class ReferenceGenerator(TickingNode):
 
     def _receive(self, data: bytes, decode: Any, kind: str) -> None:
         """Take a received trajectory's bytes: plan it here (lockstep) or on the worker."""
+        key = goal_key(data)
+        now = time.monotonic()
+        last = self._copies.get(key)
+        self._copies[key] = now
+        if last is not None and now - last < DUPLICATE_WINDOW:
+            answer = self._answers.get(key)
+            self.get_logger().info(
+                f'{kind} {key}: the bytes of one received {now - last:.1f} s ago, a '
+                're-delivery and not a new goal' + ('; answered again' if answer else ''))
+            if answer is not None:
+                self._publish_status(answer)
+            return
+        for table in (self._copies, self._answers):
+            while len(table) > 4 * KEEP:
+                del table[next(iter(table))]
         now_ns = self.now_ns()
         self._subscribe_odom()
         goal_id = self.trajectories.begin()
-        self._keys[goal_id] = goal_key(data)
+        self._keys[goal_id] = key
         while len(self._keys) > 4 * KEEP:  # as many as the goals listed, and some
             del self._keys[next(iter(self._keys))]
         # An untimed path continues from the reference playing now: read it here, where the
@@ -398,7 +419,11 @@ class ReferenceGenerator(TickingNode):
         if event is not None and event.goal.done and decision.accepted:
             self._report_event(event)  # an empty trajectory's own goal: succeeded at once
         # The answer last: the latched status then says accepted (or refused) and why.
-        self._publish_status(self._status(level, message, event))
+        answer = self._status(level, message, event)
+        key = self._keys.get(decision.goal_id)
+        if key is not None:
+            self._answers[key] = answer  # a re-delivered copy gets it again
+        self._publish_status(answer)
 
     def _report_event(self, event: GoalEvent) -> None:
         """Log a goal's outcome and publish it (latched status and /diagnostics)."""

@@ -46,6 +46,12 @@ ACK_MIN = 3.5
 RECORDER_WAIT = 3.0
 # Seconds to wait for the answer after our goal's own outcome came first.
 ANSWER_AFTER_EVENT = 0.3
+# Without an answer after this long (s), the same bytes are published again. The generator's
+# reader is volatile, and a volatile reader that matches this writer after the writer matched
+# it never gets the sample (Fast DDS, eProsima/Fast-DDS#2641; seen here 2 times in 3 full
+# runs of test_bringup). The generator takes a copy within its DUPLICATE_WINDOW (10 s) as a
+# re-delivery: it answers it again and starts no new goal.
+RESEND_PERIOD = 2.0
 
 
 @dataclass(frozen=True)
@@ -208,8 +214,9 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
                                  statuses.append, LATCHED_QOS)
         # Transient local: a reader that matches this writer after the trajectory went out (the
         # recorder subscribes once it sees this publisher) still gets it, as long as this
-        # process is up; a volatile one acknowledges it unseen. The generator's reader is
-        # volatile: it never gets it twice.
+        # process is up; a volatile one acknowledges it unseen. A late reader gets every copy
+        # published (RESEND_PERIOD); with depth 1, the recorder lost one trajectory in 2 of 3
+        # bring-up tests, so the history keeps them all.
         publisher = node.create_publisher(
             Path if as_path else MultiDOFJointTrajectory, topic,
             QoSProfile(depth=CONTROL_QOS.depth, reliability=CONTROL_QOS.reliability,
@@ -255,10 +262,20 @@ def send_samples(samples: Samples, *, frame_id: str = 'odom', as_path: bool = Fa
             fed = len(statuses)
 
         publisher.publish(data)  # the bytes goal_key names
-        # The answer proves the generator has it. A reader that matched this writer after
-        # the writer matched it gets it repaired at a heartbeat: the deadline covers that.
-        spin_until(lambda: feed() or watch.answered or watch.outcome is not None, deadline,
-                   'the reference generator did not answer')
+        sent_at = time.monotonic()
+
+        def answered() -> bool:
+            # The answer proves the generator has it; without one, publish it again.
+            nonlocal sent_at
+            feed()
+            if watch.answered or watch.outcome is not None:
+                return True
+            if time.monotonic() - sent_at >= RESEND_PERIOD:
+                publisher.publish(data)
+                sent_at = time.monotonic()
+            return False
+
+        spin_until(answered, deadline, 'the reference generator did not answer')
         if not watch.answered:
             # Our goal's own event came first (an empty trajectory's): its answer follows
             # in the same burst, unless a later status overwrote it.
