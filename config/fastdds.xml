@@ -2,9 +2,11 @@
 <!--
   Fast DDS profile of unicycle_tracking's runs (Fast DDS 2.x, ROS 2 Jazzy's rmw_fastrtps_cpp).
 
-  `unicycle-tracking run` sets FASTRTPS_DEFAULT_PROFILES_FILE to this file for its processes
-  unless you set one yourself or use another RMW. With `ros2 run`, set it yourself:
+  Opt-in, for `unicycle-tracking run` and `ros2 run` alike: export it before starting them,
     export FASTRTPS_DEFAULT_PROFILES_FILE=$(ros2 pkg prefix unicycle_tracking)/share/unicycle_tracking/config/fastdds.xml
+  It is not the default: with it, discovery orders events as the suite had not seen (a
+  plant that knew a cmd_vel publisher before its node name), and those paths are not yet
+  all hardened (bench/README.md).
 
   What it changes, and why (bench/README.md, "Lockstep's slow mode"): a participant announces
   itself every 0.25 s instead of every 3 s. Two participants that miss each other's first

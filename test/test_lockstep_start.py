@@ -124,22 +124,21 @@ def test_without_its_controller_the_generator_answers_after_the_grace_and_warns(
             stack.close()
 
 
-def test_runs_get_the_shipped_fastdds_profile_unless_the_user_has_one(tmp_path: Path) -> None:
+def test_the_shipped_fastdds_profile_only_shortens_the_announcement_period() -> None:
     import xml.etree.ElementTree as ET
 
-    from unicycle_tracking.run.plan import FASTDDS_PROFILES, fastdds_profile
+    from unicycle_tracking.core.scenario import config_dirs
 
-    given = fastdds_profile({})
-    path = Path(given[FASTDDS_PROFILES])
-    assert path.name == 'fastdds.xml' and path.is_file()
-    # The one setting: a participant announces itself every 0.25 s (Fast DDS: 3 s).
+    path = config_dirs()[0] / 'fastdds.xml'
+    root = ET.parse(path).getroot()
     ns = {'d': 'http://www.eprosima.com'}
-    period = ET.parse(path).getroot().find(
-        'd:profiles/d:participant/d:rtps/d:builtin/d:discovery_config/d:leaseAnnouncement', ns)
+    # One participant profile, the default, with one setting: an announcement every 0.25 s
+    # (Fast DDS: 3 s); no transport, QoS or discovery range of its own.
+    (participant,) = root.findall('d:profiles/*', ns)
+    assert participant.tag.endswith('participant')
+    assert participant.get('is_default_profile') == 'true'
+    period = participant.find('d:rtps/d:builtin/d:discovery_config/d:leaseAnnouncement', ns)
     assert period is not None
-    assert (int(period.findtext('d:sec', namespaces=ns) or -1),
-            int(period.findtext('d:nanosec', namespaces=ns) or -1)) == (0, 250_000_000)
-    assert fastdds_profile({'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}) == given
-    # The user's own profile file, or another RMW: left alone.
-    assert fastdds_profile({FASTDDS_PROFILES: str(tmp_path / 'mine.xml')}) == {}
-    assert fastdds_profile({'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}) == {}
+    assert (period.findtext('d:sec', namespaces=ns),
+            period.findtext('d:nanosec', namespaces=ns)) == ('0', '250000000')
+    assert len(list(participant.iter())) == 7  # participant, rtps, builtin, config, period, 2

@@ -14,15 +14,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import datetime as _dt
-import os
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
-from ..core.scenario import Scenario, config_dirs
+from ..core.scenario import Scenario
 from .launch import node_command
 
-__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'default_bag_name',
-           'fastdds_profile', 'is_bringup', 'plan_run', 'record_topics']
+__all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'default_bag_name', 'is_bringup',
+           'plan_run', 'record_topics']
 
 
 class RunError(RuntimeError):
@@ -173,7 +172,7 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
     for exe, args in specs:
         launcher, argv = node_command(exe, args, use_ros2_cli=options.use_ros2_cli)
         nodes.append(NodeSpec(exe, launcher, argv))
-    env = {'ROS_DOMAIN_ID': str(domain_id), **fastdds_profile(os.environ)}
+    env = {'ROS_DOMAIN_ID': str(domain_id)}
     if options.network:
         unset: tuple[str, ...] = ('ROS_AUTOMATIC_DISCOVERY_RANGE',)  # the user's LOCALHOST
     else:
@@ -187,22 +186,3 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
                    odom_topic=_absolute(options.odom_topic), bringup=bringup,
                    session_limit=float(options.overrides['duration'])
                    if bringup and 'duration' in options.overrides else None)
-
-
-# Fast DDS 2.x (Jazzy) reads its XML profiles from this variable (3.x: FASTDDS_...).
-FASTDDS_PROFILES = 'FASTRTPS_DEFAULT_PROFILES_FILE'
-FASTDDS_RMWS = ('', 'rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
-
-
-def fastdds_profile(environ: Mapping[str, str]) -> dict[str, str]:
-    """Return the variable that gives the run's processes config/fastdds.xml, or nothing.
-
-    Nothing when the user set a profile file, uses another RMW, or the file is not found.
-    """
-    if environ.get(FASTDDS_PROFILES) or environ.get('RMW_IMPLEMENTATION', '') not in FASTDDS_RMWS:
-        return {}
-    for folder in config_dirs():
-        path = folder / 'fastdds.xml'
-        if path.is_file():
-            return {FASTDDS_PROFILES: str(path)}
-    return {}
