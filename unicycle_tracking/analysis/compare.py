@@ -21,6 +21,7 @@ import numpy as np
 
 from ..core.comparison import LawRun, gains_dict, law_metrics
 from ..core.errors import CoreError
+from ..core.filenames import plain_name_problem
 from ..core.laws import LawGains
 from ..core.scenario import Scenario
 from .plots import DPI, REFERENCE, _figure
@@ -143,6 +144,9 @@ def write_comparison_csv(runs: Mapping[str, LawRun], folder: str | Path, *, stem
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise CompareError(f'{folder}: is a file; --csv takes a folder')
+    problem = plain_name_problem(stem)
+    if problem is not None:
+        raise CompareError(f'the CSV name {problem}; it must be a plain file name')
     try:
         folder.mkdir(parents=True, exist_ok=True)
         return {law: run.result.write_csv(folder / f'{stem}-{law}.csv')

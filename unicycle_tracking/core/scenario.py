@@ -23,6 +23,7 @@ from typing import Any, Callable, Mapping
 from .bounds import DEFAULT_Q1_FACTOR, BoundReport, compute_bounds
 from .diffdrive import DiffDriveConfig, OdomSchedule
 from .errors import ConfigError, CoreError, ScenarioError
+from .filenames import plain_name_problem
 from .law import Gains
 from .laws import LAW_NAMES, LAWS, LawGains, make_gains, matched_gains
 from .paramfile import Located, parse_parameter_yaml
@@ -69,6 +70,8 @@ class ParamSpec:
     read_only: bool = False
     choices: tuple[str, ...] = ()
     unlimited: bool = False
+    # A string that becomes part of file names (CSVs, bags): it must be a plain file name.
+    file_name: bool = False
 
 
 def _terms(prefix: str, what: str) -> list[ParamSpec]:
@@ -89,7 +92,9 @@ def _terms(prefix: str, what: str) -> list[ParamSpec]:
 
 
 _SPECS = [
-    ParamSpec('scenario', 'string', 'custom', 'name of the scenario', read_only=True),
+    ParamSpec('scenario', 'string', 'custom',
+              'name of the scenario; it names the CSVs and bags, so it must be a plain file '
+              'name (no /, not .., no control characters)', read_only=True, file_name=True),
     ParamSpec('dt', 'double', 0.01, 'control period and lockstep step (s)', 1e-5, 1.0,
               read_only=True),
     ParamSpec('duration', 'double', 20.0, 'length of the run (s)', 1e-3, 1e6, read_only=True),
@@ -445,6 +450,9 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
             raise fail(f'expected a string, got {type(value).__name__} {value!r}')
         if spec.choices and value not in spec.choices:
             raise fail(f'{value!r} is not one of {", ".join(spec.choices)}')
+        problem = plain_name_problem(value) if spec.file_name else None
+        if problem is not None:
+            raise fail(f'{problem}; it names output files, so it must be a plain file name')
     elif spec.type == 'double_array':
         if not isinstance(value, (list, tuple)) or not value:
             raise fail(f'expected a non-empty list of floats, got {value!r}')
