@@ -15,7 +15,7 @@ import time
 
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Chunk, Message
+from mcap.records import Channel, Chunk, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 import pytest
 from rosbags.highlevel import AnyReader
@@ -154,14 +154,20 @@ def unfinished_bag(path: Path, count: int) -> Path:
 
 def messages_before_damage(path: Path) -> int:
     """Count the messages an MCAP stream reader gets before it hits the damage."""
-    count = 0
+    return records_before_damage(path)[0]
+
+
+def records_before_damage(path: Path) -> tuple[int, int]:
+    """Count the messages, and the schemas and channels, a stream reader gets before damage."""
+    count = definitions = 0
     with path.open('rb') as stream:
         try:
             for record in StreamReader(stream, validate_crcs=True).records:
                 count += isinstance(record, Message)
+                definitions += isinstance(record, (Schema, Channel))
         except Exception:
             pass
-    return count
+    return count, definitions
 
 
 def test_truncated_anywhere_recovers_every_complete_chunk(tmp_path: Path) -> None:
@@ -174,7 +180,13 @@ def test_truncated_anywhere_recovers_every_complete_chunk(tmp_path: Path) -> Non
         target = bag / 'cut_0.mcap'
         with source.open('rb') as src, target.open('wb') as dst:
             dst.write(src.read(cut))
-        expected = messages_before_damage(target)
+        expected, definitions = records_before_damage(target)
+        if not definitions:  # nothing but the header survived: refused, and nothing left
+            with pytest.raises(EmptyBagError, match='nothing to recover'):
+                repair_bag(bag)
+            assert sorted(p.name for p in bag.iterdir()) == ['cut_0.mcap'], cut
+            shutil.rmtree(bag)
+            continue
         report = repair_bag(bag)
         assert report.message_count == expected, cut
         assert report.messages.get('/clock', 0) == expected

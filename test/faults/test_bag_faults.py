@@ -127,7 +127,7 @@ def test_repair_drops_a_crc_corrupt_chunk_of_a_finished_bag_and_counts_the_loss(
     (file,) = report.files
     assert not file.intact and file.chunks_discarded == 1 and file.messages_lost == 10
     assert report.message_count == 40
-    assert '1 corrupt chunk(s) dropped, 10 messages lost' in report.summary()
+    assert '1 corrupt record(s) dropped (1 chunk(s)), 10 messages lost' in report.summary()
     with mcap.open('rb') as stream:
         times = [m.log_time for _, _, m in make_reader(stream, validate_crcs=True)
                  .iter_messages()]
@@ -157,7 +157,7 @@ def test_inspect_of_a_run_bag_with_a_corrupt_chunk_salvages_or_names_repair(tmp_
     assert salvaged.returncode == 0, salvaged.stdout + salvaged.stderr
     assert 'lost in corrupt chunks' in salvaged.stdout + salvaged.stderr
     repaired = cli('bag', 'repair', str(bag))
-    assert repaired.returncode == 0 and '1 corrupt chunk(s) dropped' in repaired.stdout
+    assert repaired.returncode == 0 and '1 corrupt record(s) dropped (1 chunk(s))' in repaired.stdout
     assert cli('inspect', str(bag)).returncode == 0  # not a dead end
 
 

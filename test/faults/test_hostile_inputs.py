@@ -92,3 +92,136 @@ def test_compare_csv_writes_only_inside_the_folder(
                  '--laws', 'cascade']) == 0
     assert [p.name for p in out.iterdir()] == ['plain-cascade.csv']
     assert re.search(r'csv: \S*out/plain-cascade\.csv', capsys.readouterr().out)
+
+
+# ---------------------------------------------------------------------------------------
+# bag repair on damaged length and opcode fields: the loss counted from the data.
+
+def _clock(sec: int) -> bytes:
+    from unicycle_tracking.bag.schemas import jazzy_typestore
+
+    types = jazzy_typestore()
+    msg = types.types['rosgraph_msgs/msg/Clock'](
+        clock=types.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=0))
+    return bytes(types.serialize_cdr(msg, 'rosgraph_msgs/msg/Clock'))
+
+
+def small_bag(path: Path, count: int, *, finished: bool) -> Path:
+    """Write `count` messages on two topics in many chunks; finished or as a kill leaves it."""
+    from unicycle_tracking.bag import BagWriter
+
+    writer = BagWriter(path, flush_interval=3600, chunk_size=1500)
+    writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+    writer.add_topic('/other', 'rosgraph_msgs/msg/Clock')
+    for i in range(count):
+        writer.write('/clock' if i % 3 else '/other', 1000 + i, _clock(i))
+    mcap_path = writer.mcap_path
+    if finished:
+        writer.close()
+    else:
+        writer.flush()
+        assert writer._file is not None
+        writer._file._stream.close()  # no summary, no footer, no metadata.yaml
+    return mcap_path
+
+
+def chunks_of(data: bytes) -> list[tuple[int, int, int]]:
+    """(offset, record size, messages) of each chunk, walking the records as mcap lays them."""
+    from io import BytesIO
+    import struct
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.opcode import Opcode
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+
+    found, offset = [], 8
+    while offset + 9 <= len(data):
+        opcode, length = struct.unpack_from('<BQ', data, offset)
+        if opcode == Opcode.DATA_END:
+            break
+        if opcode == Opcode.CHUNK:
+            chunk = Chunk.read(ReadDataStream(BytesIO(data[offset + 9:offset + 9 + length])))
+            messages = sum(isinstance(r, Message) for r in breakup_chunk(chunk))
+            found.append((offset, 9 + length, messages))
+        offset += 9 + length
+    return found
+
+
+def mcap_count(path: Path) -> int:
+    """Messages in a (valid) MCAP file, read by the mcap library's reader with its summary."""
+    from mcap.reader import make_reader
+
+    with path.open('rb') as stream:
+        return sum(1 for _ in make_reader(stream).iter_messages())
+
+
+DAMAGE = {
+    'opcode changed': lambda data, at: data.__setitem__(at, 0x42),
+    'opcode made data end': lambda data, at: data.__setitem__(at, 0x0F),
+    'length 5': lambda data, at: data.__setitem__(slice(at + 1, at + 9),
+                                                  (5).to_bytes(8, 'little')),
+    'length flipped': lambda data, at: data.__setitem__(
+        slice(at + 1, at + 9), bytes(b ^ 0xFF for b in data[at + 1:at + 9])),
+    'length 1e12': lambda data, at: data.__setitem__(slice(at + 1, at + 9),
+                                                     (10 ** 12).to_bytes(8, 'little')),
+}
+
+
+@pytest.mark.parametrize('finished', [True, False], ids=['finished', 'unfinished'])
+@pytest.mark.parametrize('damage', sorted(DAMAGE))
+def test_repair_counts_the_messages_of_a_damaged_chunk_and_resynchronises(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], damage: str, finished: bool
+) -> None:
+    count = 600
+    source = small_bag(tmp_path / 'bag', count, finished=finished)
+    data = bytearray(source.read_bytes())
+    chunks = chunks_of(bytes(data))
+    assert len(chunks) > 6 and sum(m for _, _, m in chunks) == count
+    at, _, lost = chunks[len(chunks) // 3]  # a chunk early on: many good ones follow it
+    DAMAGE[damage](data, at)
+    source.write_bytes(bytes(data))
+    assert main(['bag', 'repair', str(tmp_path / 'bag')]) == 0
+    out = capsys.readouterr().out
+    assert f'recovered {count - lost} messages' in out, out
+    assert f'{lost} messages lost' in out and '1 corrupt record(s) dropped' in out, out
+    assert mcap_count(source) == count - lost  # the true count, read back by mcap
+    assert (source.parent / (source.name + '.broken')).read_bytes() == bytes(data)
+    assert not list(source.parent.glob('*.repairing'))
+
+
+def test_repair_refuses_a_header_only_mcap_and_leaves_nothing_behind(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from mcap.writer import Writer
+
+    bag = tmp_path / 'bag'
+    bag.mkdir()
+    path = bag / 'bag_0.mcap'
+    with path.open('wb') as stream:
+        writer = Writer(stream)
+        writer.start(profile='ros2', library='test')
+        stream.flush()
+        head = stream.tell()
+    original = path.read_bytes()
+    assert len(original) == head > 8  # magic and a Header record, nothing else
+    refused(capsys, ['bag', 'repair', str(bag)], str(path), 'nothing to recover')
+    assert sorted(p.name for p in bag.iterdir()) == ['bag_0.mcap']
+    assert path.read_bytes() == original
+
+
+def test_a_failed_repair_leaves_no_repairing_file(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    from unicycle_tracking.bag import BagRepairError, repair_bag
+    from unicycle_tracking.bag import writer as writer_module
+
+    source = small_bag(tmp_path / 'bag', 50, finished=False)
+    original = source.read_bytes()
+
+    def full_disk(self: object, serialized_metadata: str) -> None:
+        raise OSError(28, 'No space left on device')
+
+    monkeypatch.setattr(writer_module.McapFile, 'finish', full_disk)
+    with pytest.raises(BagRepairError, match='No space left'):
+        repair_bag(tmp_path / 'bag')
+    assert sorted(p.name for p in source.parent.iterdir()) == [source.name]
+    assert source.read_bytes() == original

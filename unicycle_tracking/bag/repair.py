@@ -6,22 +6,22 @@ import contextlib
 from dataclasses import dataclass, field
 import fcntl
 from io import BytesIO
+import mmap
 import os
 from pathlib import Path
 import struct
-from typing import BinaryIO, Iterator
+from typing import Iterator
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Attachment, Channel, Chunk, Message, MessageIndex, Metadata, Schema
+from mcap.records import Attachment, Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
 from mcap.summary import Summary
 import yaml
 
 from .errors import (
-    BagError,
     BagLockedError,
     BagNotFoundError,
     BagRepairError,
@@ -73,8 +73,11 @@ class FileRepair:
     bytes_discarded: int = 0
     # Complete chunks dropped because they failed to decompress or their CRC did not match.
     chunks_discarded: int = 0
-    # Messages in those chunks (from the message indexes that follow them), lost with them.
+    # Messages lost with them: the summary's count less those recovered, or (an unfinished
+    # file) the entries of the message indexes that follow the dropped records.
     messages_lost: int = 0
+    # Records dropped as corrupt (chunks and others), each followed by a resynchronisation.
+    bad_records: int = 0
     # Where the original was kept (``*.mcap.broken``); None if untouched.
     backup_path: Path | None = None
 
@@ -127,10 +130,12 @@ class RepairReport:
             return f'{self.bag}: the MCAP data is intact ({counts}); {verb} metadata.yaml'
         verb = 'would recover' if self.dry_run else 'recovered'
         kept = ', '.join(f.backup_path.name for f in self.files if f.backup_path is not None)
+        bad = sum(f.bad_records for f in self.files)
         chunks = sum(f.chunks_discarded for f in self.files)
         lost = sum(f.messages_lost for f in self.files)
+        dropped = f'{bad} corrupt record(s) dropped ({chunks} chunk(s)), ' if bad else ''
         return (f'{self.bag}: {verb} {counts}; '
-                + (f'{chunks} corrupt chunk(s) dropped, {lost} messages lost; ' if chunks else '')
+                + (f'{dropped}{lost} messages lost; ' if bad or lost else '')
                 + f'{self.bytes_discarded} bytes discarded'
                 + (f'; original kept as {kept}' if kept else ''))
 
@@ -140,17 +145,18 @@ def repair_bag(path: str | os.PathLike[str], *, dry_run: bool = False) -> Repair
 
     ``path`` is a bag directory (every ``*.mcap`` in it is checked) or one .mcap file. A file
     still being written (its recorder holds a flock on it) is refused. A file without a valid
-    summary and footer, or with a chunk whose CRC does not match, is read record by record up
-    to its first incomplete record; a corrupt chunk is dropped (its messages counted as lost),
-    and every complete message (chunks whose CRC checks) is written to a new, valid MCAP
-    file with summary, indexes and statistics, and the original is renamed to
+    summary and footer, or with a chunk whose CRC does not match, is read record by record;
+    a corrupt record (an opcode that has no place there, a length past the end, content that
+    does not parse, a CRC that does not match) is dropped, its messages counted as lost, and
+    reading resumes at the next sound record. Every complete message is written to a new,
+    valid MCAP file with summary, indexes and statistics, and the original is renamed to
     ``*.mcap.broken``: nothing is deleted. metadata.yaml is then rewritten from what the files
     hold (a previous one is kept as ``metadata.yaml.broken``). A bag that is already fine is
     left untouched (see :attr:`RepairReport.already_ok`); ``dry_run`` reports without writing.
 
     Raises:
         BagNotFoundError: ``path`` does not exist.
-        EmptyBagError: No .mcap file, or an empty one.
+        EmptyBagError: No .mcap file, an empty one, or one with nothing after its header.
         NotAnMcapError: A file does not start with the MCAP magic.
         BagLockedError: A file is still being written.
         BagRepairError: The repaired files could not be written.
@@ -259,7 +265,10 @@ def _lock_holder(file: Path) -> str:
     return ''
 
 
-_READ_ERRORS = (McapError, OSError, ValueError, EOFError, struct.error, UnicodeDecodeError)
+# What the mcap library raises on a damaged file; OverflowError and MemoryError come from a
+# length field it believes (a flipped or huge one), so they are damage too.
+_READ_ERRORS = (McapError, OSError, ValueError, EOFError, struct.error, UnicodeDecodeError,
+                OverflowError, MemoryError)
 
 
 def _read_summary(file: Path) -> tuple[Summary | None, bool]:
@@ -269,8 +278,8 @@ def _read_summary(file: Path) -> tuple[Summary | None, bool]:
     """
     try:
         with file.open('rb') as stream:
-            stream.seek(0, os.SEEK_END)
-            if stream.tell() < 2 * len(MCAP_MAGIC) + _FOOTER_SIZE:
+            size = stream.seek(0, os.SEEK_END)
+            if size < 2 * len(MCAP_MAGIC) + _FOOTER_SIZE:
                 return None, False
             stream.seek(-len(MCAP_MAGIC), os.SEEK_END)
             if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
@@ -283,6 +292,8 @@ def _read_summary(file: Path) -> tuple[Summary | None, bool]:
                 for index in summary.chunk_indexes:
                     stream.seek(index.chunk_start_offset)
                     opcode, length = _RECORD_HEADER.unpack(stream.read(_RECORD_HEADER.size))
+                    if length > size - stream.tell():
+                        return summary, False  # a damaged length: never read it
                     chunk = Chunk.read(ReadDataStream(BytesIO(stream.read(length))))
                     if opcode != Opcode.CHUNK:
                         return summary, False
@@ -439,50 +450,128 @@ class _Salvager:
         return FileInfo(name, self.start_ns, self.end_ns - self.start_ns, count)
 
 
-def _read_records(stream: BinaryIO, size: int, salvager: _Salvager
-                  ) -> tuple[int, int, int, int]:
-    """Feed every complete record to ``salvager``.
+# Records that may stand in a data section, and those that end it (spec: "Data Section").
+_DATA_OPCODES = frozenset((Opcode.HEADER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE,
+                           Opcode.CHUNK, Opcode.MESSAGE_INDEX, Opcode.ATTACHMENT,
+                           Opcode.METADATA))
+# Where scanning resumes after damage: records that stand only at the top level. Schema,
+# Channel and Message records also stand inside an uncompressed chunk, so they are not used.
+_RESYNC_OPCODES = frozenset((Opcode.CHUNK, Opcode.MESSAGE_INDEX, Opcode.ATTACHMENT,
+                             Opcode.METADATA))
+_DATA_END_SIZE = _RECORD_HEADER.size + 4  # DataEnd: data_section_crc (uint32)
 
-    Returns (good end, bad bytes, bad chunks, messages lost). The good end is the offset after
-    the last complete data record, or the file size if the data section ended properly (then
-    only the summary, which is rebuilt, was unreadable). The messages of a bad chunk are
-    counted from the message index records that follow it.
+
+@dataclass
+class _Scan:
+    """What reading the data section found (see :func:`_read_records`)."""
+
+    good_end: int = 0
+    bad_bytes: int = 0
+    bad_records: int = 0
+    bad_chunks: int = 0
+    lost: int = 0
+
+
+def _read_records(view: bytes | mmap.mmap, size: int, salvager: _Salvager, *,
+                  data_end: int | None = None, chunk_starts: frozenset[int] = frozenset()
+                  ) -> _Scan:
+    """Feed every sound record of the data section to ``salvager``.
+
+    A record is sound when its opcode belongs in a data section, its length stays inside the
+    file and its content parses (a chunk's CRC included). Past an unsound record, reading
+    resumes at the next offset where a sound top-level record starts: the next chunk the
+    summary indexes if the file has one, else the next one found by scanning. The bytes
+    between are dropped and counted; so are the messages of a dropped chunk, counted from
+    the message index records that follow it. The data section ends at a DataEnd record
+    (where the footer says it is, if the file has one), or at the first incomplete record.
+    good_end is then the file size, or the offset after the last sound record.
     """
-    stream.seek(len(MCAP_MAGIC))
-    good_end = min(len(MCAP_MAGIC), size)
-    bad_bytes = bad_chunks = lost = 0
-    after_bad_chunk = False
-    while True:
-        head = stream.read(_RECORD_HEADER.size)
-        if len(head) < _RECORD_HEADER.size:
-            break
-        opcode, length = _RECORD_HEADER.unpack(head)
-        if opcode == 0 or length > size - stream.tell():
-            break
-        body = stream.read(length)
-        if len(body) < length:
-            break
-        record_size = _RECORD_HEADER.size + length
-        if opcode in (Opcode.DATA_END, Opcode.FOOTER):
-            good_end = size
-            break
+    scan = _Scan(good_end=min(len(MCAP_MAGIC), size))
+    offset = len(MCAP_MAGIC)
+    after_bad = False
+    while offset + _RECORD_HEADER.size <= size:
+        opcode, length = _RECORD_HEADER.unpack_from(view, offset)
+        if opcode == Opcode.DATA_END and _is_data_end(offset, length, size, data_end):
+            scan.good_end = size
+            return scan
+        record_end = offset + _RECORD_HEADER.size + length
+        if opcode in _DATA_OPCODES and record_end <= size:
+            body = bytes(view[offset + _RECORD_HEADER.size:record_end])
+            if opcode == Opcode.MESSAGE_INDEX:
+                index = _message_index(body)
+                if index is not None:
+                    scan.lost += index if after_bad else 0
+                    offset = scan.good_end = record_end
+                    continue
+            elif _handle(opcode, body, salvager, record_end - offset):
+                after_bad = False
+                offset = scan.good_end = record_end
+                continue
+        resume = _resync(view, offset + 1, size, chunk_starts, data_end)
+        if resume is None:
+            break  # damage, or an unfinished file's incomplete last record, up to the end
+        scan.bad_bytes += resume - offset
+        scan.bad_records += 1
+        scan.bad_chunks += opcode == Opcode.CHUNK
+        after_bad = True
+        offset = scan.good_end = resume
+    return scan
+
+
+def _is_data_end(offset: int, length: int, size: int, data_end: int | None) -> bool:
+    """Whether a DataEnd opcode at `offset` is the real end of the data section."""
+    if data_end is not None:
+        return offset == data_end
+    return length == _DATA_END_SIZE - _RECORD_HEADER.size and offset + _DATA_END_SIZE <= size
+
+
+def _message_index(body: bytes) -> int | None:
+    """Return the entries of a MessageIndex record's content, or None if it is not one."""
+    if len(body) < 6:
+        return None
+    (records_length,) = struct.unpack_from('<I', body, 2)
+    if records_length % 16 or len(body) != 6 + records_length:
+        return None
+    return records_length // 16
+
+
+def _resync(view: bytes | mmap.mmap, start: int, size: int, chunk_starts: frozenset[int],
+            data_end: int | None) -> int | None:
+    """Return the first offset at or after `start` where a sound top-level record starts."""
+    if chunk_starts or data_end is not None:
+        # The summary says where every chunk (and the data end) is: no guessing.
+        later = sorted(o for o in (*chunk_starts, data_end) if o is not None and o >= start)
+        return later[0] if later else None
+    for offset in range(start, size - _RECORD_HEADER.size + 1):
+        if view[offset] not in _RESYNC_OPCODES and view[offset] != Opcode.DATA_END:
+            continue
+        opcode, length = _RECORD_HEADER.unpack_from(view, offset)
+        if opcode == Opcode.DATA_END:
+            if _is_data_end(offset, length, size, None):
+                return offset
+            continue
+        end = offset + _RECORD_HEADER.size + length
+        if end > size:
+            continue
+        body = bytes(view[offset + _RECORD_HEADER.size:end])
         if opcode == Opcode.MESSAGE_INDEX:
-            if after_bad_chunk:
-                with contextlib.suppress(McapError, ValueError, EOFError, struct.error):
-                    lost += len(MessageIndex.read(ReadDataStream(BytesIO(body))).records)
-        elif not _handle(opcode, body, salvager, record_size):
-            bad_bytes += record_size
-            bad_chunks += opcode == Opcode.CHUNK
-            after_bad_chunk = opcode == Opcode.CHUNK
-        else:
-            after_bad_chunk = False
-        good_end = stream.tell()
-    return good_end, bad_bytes, bad_chunks, lost
+            if _message_index(body) is not None:
+                return offset
+        elif _sound(opcode, body):
+            return offset
+    return None
 
 
-def _handle(opcode: int, body: bytes, salvager: _Salvager, record_size: int) -> bool:
-    """Pass one record on; return False if it is corrupt."""
+def _sound(opcode: int, body: bytes) -> bool:
+    """Whether a record's content parses (a chunk's CRC included), without using it."""
+    return _handle(opcode, body, None, 0)
+
+
+def _handle(opcode: int, body: bytes, salvager: _Salvager | None, record_size: int) -> bool:
+    """Pass one record on (or, without a salvager, only parse it); False if it is corrupt."""
     data = ReadDataStream(BytesIO(body))
+    if salvager is None:
+        salvager = _Salvager(None)
     try:
         if opcode == Opcode.SCHEMA:
             salvager.schema(Schema.read(data))
@@ -506,7 +595,8 @@ def _handle(opcode: int, body: bytes, salvager: _Salvager, record_size: int) -> 
             salvager.attachment(Attachment.read(data))
         elif opcode == Opcode.METADATA:
             salvager.metadata(Metadata.read(data))
-    except (McapError, ValueError, EOFError, struct.error, UnicodeDecodeError, RuntimeError):
+    except (McapError, ValueError, EOFError, struct.error, UnicodeDecodeError, RuntimeError,
+            OverflowError, MemoryError):  # a length field of the record's own content
         return False
     return True
 
@@ -517,38 +607,65 @@ def _salvage(file: Path, *, dry_run: bool, summary: Summary | None = None
     if not dry_run and tmp.exists():
         tmp.unlink()  # our own leftover from an interrupted repair, never original data
     salvager = _Salvager(None if dry_run else tmp)
+    data_end, chunk_starts, expected = None, frozenset[int](), None
     if summary is not None:
         # A finished file: its summary lists every schema and channel, so the messages of
-        # good chunks survive even when the chunk that defined their channel is corrupt.
+        # good chunks survive even when the chunk that defined their channel is corrupt; it
+        # says where each chunk starts and how many messages the file holds.
         for schema in summary.schemas.values():
             salvager.schema(schema)
         for channel in summary.channels.values():
             salvager.channel(channel)
-    size = file.stat().st_size
+        chunk_starts = frozenset(i.chunk_start_offset for i in summary.chunk_indexes)
+        expected = summary.statistics.message_count if summary.statistics else None
     try:
-        with file.open('rb') as stream:
-            good_end, bad_bytes, bad_chunks, lost = _read_records(stream, size, salvager)
+        with file.open('rb') as stream, mmap.mmap(stream.fileno(), 0,
+                                                   access=mmap.ACCESS_READ) as view:
+            size = len(view)
+            if summary is not None:
+                data_end = _data_end_offset(view, size)
+            scan = _read_records(view, size, salvager, data_end=data_end,
+                                 chunk_starts=chunk_starts)
+        recovered = sum(salvager.counts.values())
+        if not salvager.schemas and not salvager.channels and not recovered:
+            raise EmptyBagError(
+                f'{file}: no schema, channel or message after the MCAP header '
+                f'({size - scan.good_end + scan.bad_bytes} bytes unreadable); nothing to '
+                'recover')
+        lost = scan.lost if expected is None else max(expected - recovered, scan.lost)
         info = salvager.file_info(file.name)
         topics = list(salvager.topics.values())
         repair = FileRepair(file, False, dict(salvager.counts),
-                            size - good_end + bad_bytes + salvager.orphan_bytes, bad_chunks,
-                            lost)
+                            size - scan.good_end + scan.bad_bytes + salvager.orphan_bytes,
+                            scan.bad_chunks, lost, bad_records=scan.bad_records)
         if dry_run:
             return repair, topics, info
-        sink = salvager.sink
-        if sink is None:
-            sink = salvager._sink()
-            assert sink is not None
+        sink = salvager._sink()
+        assert sink is not None
         sink.finish(render_metadata(topics=topics, files=[info], wrapped=False))
         repair.backup_path = _unique(file.with_name(file.name + BROKEN_SUFFIX))
         file.rename(repair.backup_path)
         tmp.replace(file)
-    except OSError as exc:
+    except BaseException as exc:
+        # Whatever failed, the half-written copy goes: the original is still in place.
         if salvager.sink is not None:
-            salvager.sink.abort()
-        raise BagRepairError(f'{file}: cannot write the repaired file: {exc}') from None
-    except BagError:
-        if salvager.sink is not None:
-            salvager.sink.abort()
+            with contextlib.suppress(OSError):
+                salvager.sink.abort()
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise BagRepairError(f'{file}: cannot write the repaired file: {exc}') from None
         raise
     return repair, topics, info
+
+
+def _data_end_offset(view: mmap.mmap, size: int) -> int | None:
+    """Return where the DataEnd record of a finished file starts, from its footer."""
+    footer = size - len(MCAP_MAGIC) - _FOOTER_SIZE
+    if footer < len(MCAP_MAGIC):
+        return None
+    opcode, length, summary_start = struct.unpack_from('<BQQ', view, footer)
+    if opcode != Opcode.FOOTER or length != _FOOTER_SIZE - _RECORD_HEADER.size:
+        return None
+    end = (summary_start or footer) - _DATA_END_SIZE
+    return end if len(MCAP_MAGIC) <= end < size else None
