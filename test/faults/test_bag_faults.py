@@ -157,7 +157,8 @@ def test_inspect_of_a_run_bag_with_a_corrupt_chunk_salvages_or_names_repair(tmp_
     assert salvaged.returncode == 0, salvaged.stdout + salvaged.stderr
     assert 'lost in corrupt chunks' in salvaged.stdout + salvaged.stderr
     repaired = cli('bag', 'repair', str(bag))
-    assert repaired.returncode == 0 and '1 corrupt record(s) dropped (1 chunk(s))' in repaired.stdout
+    assert repaired.returncode == 0
+    assert '1 corrupt record(s) dropped (1 chunk(s))' in repaired.stdout
     assert cli('inspect', str(bag)).returncode == 0  # not a dead end
 
 
