@@ -11,7 +11,7 @@ from typing import Callable, Sequence
 from .analysis.jsonout import dumps
 from .core.errors import CoreError
 from .core.metrics import tracking_metrics
-from .core.scenario import SHIPPED_SCENARIOS, Scenario, load_scenario
+from .core.scenario import SHIPPED_SCENARIOS, Scenario, load_scenario, sampling_warning
 from .core.simulator import simulate_continuous, simulate_sampled
 
 __all__ = ['main']
@@ -27,7 +27,11 @@ def _scenario(args: argparse.Namespace) -> Scenario:
         value = getattr(args, name, None)
         if value is not None:
             overrides[name] = float(value)
-    return load_scenario(args.scenario, **overrides)
+    scenario = load_scenario(args.scenario, **overrides)
+    warning = sampling_warning(scenario)
+    if warning is not None:
+        print(f'warning: {warning}', file=sys.stderr)
+    return scenario
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:

@@ -225,3 +225,48 @@ def test_a_failed_repair_leaves_no_repairing_file(tmp_path: Path,
         repair_bag(tmp_path / 'bag')
     assert sorted(p.name for p in source.parent.iterdir()) == [source.name]
     assert source.read_bytes() == original
+
+
+# ---------------------------------------------------------------------------------------
+# The sampled loop's stability limit, k·dt < 2 (core/sampling.py).
+
+def test_a_scenario_past_the_sampled_stability_limit_is_refused_with_the_numbers(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = scenario_file(tmp_path, {'k_mu': '4.0'})
+    # k_mu·dt = 4.0 × 0.5 = 2 exactly: the limit itself is refused.
+    refused(capsys, ['simulate', str(path), '--dt', '0.5', '--out', str(tmp_path / 'x.csv')],
+            'unstable', 'dt = 0.5 s', 'k_mu·dt = 2 ')
+    assert not (tmp_path / 'x.csv').exists()
+    # 4.0 × 0.49 = 1.96: stable, but it rings: a warning, and the run goes on.
+    assert main(['simulate', str(path), '--dt', '0.49', '--out', str(tmp_path / 'x.csv')]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('warning: ') and 'k_mu·dt = 1.96' in err[0]
+    # 4.0 × 0.25 = 1: at the caution level, not past it: silent.
+    assert main(['bounds', str(path)]) == 0 and capsys.readouterr().err == ''
+
+
+def test_a_realtime_timer_loop_is_judged_at_its_control_rate(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = (CONFIG / 'straight_test1.yaml').read_text(encoding='utf-8').replace(
+        '    gains:', '    mode: realtime\n    control_trigger: timer\n'
+                     '    control_rate: 1.5\n    gains:')
+    path = tmp_path / 'timer.yaml'
+    path.write_text(text, encoding='utf-8')
+    # dt = 0.01 is fine, but the timer runs every 1 / 1.5 s: 3.3 / 1.5 = 2.2.
+    refused(capsys, ['bounds', str(path)], '1 / control_rate = 0.667 s', 'k_mu·dt = 2.2')
+
+
+def test_a_gain_update_past_the_limit_is_refused_by_the_core() -> None:
+    from unicycle_tracking.core.controller import TrackingCore
+    from unicycle_tracking.core.errors import ConfigError
+    from unicycle_tracking.core.law import Gains
+    from unicycle_tracking.core.profiles import Envelope
+
+    core = TrackingCore(Gains(0.5, 3.3), Envelope(1.0, 1.0, 0.0), control_period=0.1)
+    with pytest.raises(ConfigError, match=r'k_mu·dt = 2 .*dt = 0.1 s|dt = 0.1 s.*k_mu·dt = 2 '):
+        core.set_gains(Gains(0.5, 20.0))
+    assert core.gains == Gains(0.5, 3.3)  # the old gains stay
+    core.set_gains(Gains(0.5, 15.0))  # 1.5: accepted, and flagged
+    stability = core.sampled_stability()
+    assert core.gains == Gains(0.5, 15.0) and stability is not None and stability.caution
+    assert stability.k_mu_dt == pytest.approx(1.5)

@@ -38,6 +38,7 @@ from .law import Gains, LawOutput, cascade_law, tracking_error
 from .laws import LawGains, evaluate_law
 from .monitor import OK, WARN, BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
+from .sampling import SampledStability, check_sampled_stability, sampled_stability
 
 __all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'anchored_pose', 'quaternion_yaw']
 
@@ -263,10 +264,16 @@ class TrackingCore:
         return anchored_pose(self.anchor, x, y, theta)
 
     def set_gains(self, gains: LawGains) -> None:
-        """Switch to new gains of the same law; the bounds are recomputed."""
+        """Switch to new gains of the same law; the bounds are recomputed.
+
+        Cascade gains whose sampled loop is unstable at the control period (core.sampling:
+        k_e·dt or k_mu·dt of 2 or more) are refused with ConfigError; the old ones stay.
+        """
         if gains.law != self.gains.law:
             raise ConfigError(f'the controller runs {self.gains.law}; it cannot switch to '
                               f'{gains.law} gains')
+        if isinstance(gains, Gains):
+            check_sampled_stability(gains.k_e, gains.k_mu, self._period())
         self.gains = gains
         self.monitor.set_gains(gains)
         if self.alpha_rate is not None:
@@ -509,6 +516,13 @@ class TrackingCore:
         if saturated and previous is not None:
             self.saturated_time += max(0.0, dt)
         return v, omega, saturated
+
+    def sampled_stability(self) -> SampledStability | None:
+        """Return k_e·dt and k_mu·dt of cascade gains at the current control period."""
+        gains = self.gains
+        if not isinstance(gains, Gains):
+            return None
+        return sampled_stability(gains.k_e, gains.k_mu, self._period())
 
     def _period(self) -> float:
         intervals = self._intervals

@@ -5,6 +5,11 @@ mu obeys, to first order in the tracking error, mu[k+1] = (1 − k_mu dt) mu[k],
 error e[k+1] = (1 − k_e dt) e[k]. So the sampled loop is stable only while k·dt < 2 for both
 gains, exactly so for mu. Past 1 the error changes sign each step: the loop still converges,
 but it rings, and the continuous-time bounds of the paper no longer describe it.
+
+Which dt: the scenario's dt is the period of the sampled simulation (simulate, compare, roa)
+and of the lockstep loop; in realtime the controller computes on each odometry message (the
+kinematic plant publishes at plant_rate) or on a timer at control_rate. `loop_periods` lists
+those a scenario implies, and a scenario is judged by the longest.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ from dataclasses import dataclass
 from .errors import ConfigError
 
 __all__ = ['CAUTION_LIMIT', 'STABILITY_LIMIT', 'SampledStability', 'check_sampled_stability',
-           'sampled_stability']
+           'loop_periods', 'sampled_stability']
 
 STABILITY_LIMIT = 2.0
 CAUTION_LIMIT = 1.0
@@ -62,3 +67,15 @@ def check_sampled_stability(k_e: float, k_mu: float, dt: float) -> SampledStabil
             f'the sampled loop is unstable with these gains at dt = {dt:g} s: '
             f'{result.describe()}; lower the gains or the period')
     return result
+
+
+def loop_periods(*, dt: float, mode: str, control_trigger: str, control_rate: float,
+                 plant_rate: float) -> list[tuple[str, float]]:
+    """Return the control periods (what, seconds) at which a scenario's loop runs."""
+    periods = [('dt', dt)]
+    if mode == 'realtime':
+        if control_trigger == 'timer':
+            periods.append(('1 / control_rate', 1.0 / control_rate))
+        else:
+            periods.append(('1 / plant_rate (the odometry rate)', 1.0 / plant_rate))
+    return periods

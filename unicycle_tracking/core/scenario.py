@@ -30,6 +30,7 @@ from .paramfile import Located, parse_parameter_yaml
 from .profiles import (
     ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
     TimeSeries, TrajectoryFile)
+from .sampling import loop_periods, sampled_stability
 from .simulator import StartPose
 
 __all__ = [
@@ -42,6 +43,7 @@ __all__ = [
     'load_parameter_file',
     'load_scenario',
     'resolve_scenario_path',
+    'sampling_warning',
     'scenario_from_params',
 ]
 
@@ -748,6 +750,7 @@ def scenario_from_params(
         raise
     except CoreError as exc:
         raise ScenarioError(f'{source}: {exc}') from None
+    _check_loop_stability(params, gains, source)
     law = g('law')
     for name in LAW_NAMES:  # every law whose gains are given, and the scenario's own
         given = any(_given_gain(params, gain) is not None for gain in LAWS[name].gain_names)
@@ -759,6 +762,34 @@ def scenario_from_params(
     return Scenario(
         name=g('scenario'), dt=dt, duration=duration, profile=profile, start=start,
         gains=gains, envelope=envelope, source=source, params=dict(params), law=law)
+
+
+def _loop_period(params: Mapping[str, Any]) -> tuple[str, float]:
+    """Return the longest control period the scenario's loop runs at: (what, seconds)."""
+    g = partial(_get, params)
+    periods = loop_periods(dt=g('dt'), mode=g('mode'), control_trigger=g('control_trigger'),
+                           control_rate=g('control_rate'), plant_rate=g('plant_rate'))
+    return max(periods, key=lambda item: item[1])
+
+
+def _check_loop_stability(params: Mapping[str, Any], gains: Gains, source: str) -> None:
+    """Refuse gains whose sampled loop is unstable at the scenario's control period."""
+    what, period = _loop_period(params)
+    result = sampled_stability(gains.k_e, gains.k_mu, period)
+    if not result.stable:
+        raise ScenarioError(
+            f'{source}: gains: the sampled loop is unstable at the control period {what} = '
+            f'{period:.3g} s: {result.describe()}; lower gains.k_e, gains.k_mu or the period')
+
+
+def sampling_warning(scenario: Scenario) -> str | None:
+    """Return a warning when the scenario's sampled loop rings (k·dt above 1), else None."""
+    what, period = _loop_period(scenario.params)
+    result = sampled_stability(scenario.gains.k_e, scenario.gains.k_mu, period)
+    if not result.caution:
+        return None
+    return (f'{scenario.name}: the sampled loop rings at the control period {what} = '
+            f'{period:.3g} s: {result.describe()}; the bounds assume continuous time')
 
 
 def base_from_params(params: Mapping[str, Any], *, where: str = '<parameters>'

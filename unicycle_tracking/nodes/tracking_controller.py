@@ -460,10 +460,15 @@ class TrackingController(TickingNode, LifecycleNode):
                                                reason='odom_timeout must be a double > 0')
         try:
             new = make_gains(self.law, {k.removeprefix('gains.'): v for k, v in gains.items()})
+            changed = new != self.core.gains
+            if changed:
+                self.core.set_gains(new)  # refuses gains the sampled loop cannot hold
         except CoreError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        if new != self.core.gains:
-            self.core.set_gains(new)
+        stability = self.core.sampled_stability()
+        if changed and stability is not None and stability.caution:
+            self.get_logger().warning(f'the sampled loop rings: {stability.describe()}')
+        if changed:
             named = ', '.join(f'{n} = {v:g}' for n, v in zip(type(new).names, new.values()))
             bounds = self.core.monitor.bounds
             self.get_logger().info(
