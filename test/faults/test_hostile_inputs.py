@@ -270,3 +270,45 @@ def test_a_gain_update_past_the_limit_is_refused_by_the_core() -> None:
     stability = core.sampled_stability()
     assert core.gains == Gains(0.5, 15.0) and stability is not None and stability.caution
     assert stability.k_mu_dt == pytest.approx(1.5)
+
+
+# ---------------------------------------------------------------------------------------
+# An envelope nobody gave.
+
+@pytest.mark.parametrize('given, missing', [
+    ('{from_profile: false}', 'envelope.v_r_min, envelope.v_r_max, envelope.omega_r_max are'),
+    ('{from_profile: false, v_r_min: 1.6, v_r_max: 1.6}', 'envelope.omega_r_max is'),
+])
+def test_an_envelope_that_is_not_from_the_profile_needs_every_value(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], given: str, missing: str) -> None:
+    text = (CONFIG / 'curvilinear.yaml').read_text(encoding='utf-8')
+    text = text.replace('    gains:', f'    envelope: {given}\n    gains:', 1)
+    path = tmp_path / 'envelope.yaml'
+    path.write_text(text, encoding='utf-8')
+    refused(capsys, ['bounds', str(path)], f'{missing} not given', 'from_profile is false')
+
+
+def test_an_envelope_given_in_full_is_used_as_given(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from unicycle_tracking.core.bounds import compute_bounds
+    from unicycle_tracking.core.law import Gains
+    from unicycle_tracking.core.profiles import Envelope
+    from unicycle_tracking.core.scenario import load_scenario
+
+    text = (CONFIG / 'curvilinear.yaml').read_text(encoding='utf-8').replace(
+        '    gains:', '    envelope: {from_profile: false, v_r_min: 1.0, v_r_max: 1.0, '
+                     'omega_r_max: 0.2}\n    gains:', 1)
+    path = tmp_path / 'envelope.yaml'
+    path.write_text(text, encoding='utf-8')
+    scenario = load_scenario(path)
+    assert scenario.envelope == Envelope(1.0, 1.0, 0.2)
+    assert main(['bounds', str(path), '--json']) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data['envelope'] == {'v_r_min': 1.0, 'v_r_max': 1.0, 'omega_r_max': 0.2}
+    (row,) = [r for r in data['rows'] if r['key'] == 's']
+    gains = Gains(scenario.gains.k_e, scenario.gains.k_mu)
+    assert row['proof'] == pytest.approx(compute_bounds(gains, Envelope(1.0, 1.0, 0.2)).s)
+    # ...which the placeholders (omega_r_max 0) would have got wrong.
+    assert row['proof'] != pytest.approx(compute_bounds(gains, Envelope(1.0, 1.0, 0.0)).s)

@@ -630,7 +630,25 @@ def load_scenario(name_or_path: str | Path, **overrides: Any) -> Scenario:
         if spec is None:
             raise ScenarioError(f'override: unknown parameter {name!r}' + _suggest(name))
         merged[name] = check_value(spec, value, 'override')
+    _check_envelope_given(merged, str(path))
     return scenario_from_params(merged, source=str(path), base_dir=path.parent)
+
+
+def _check_envelope_given(params: Mapping[str, Any], source: str) -> None:
+    """Refuse `envelope.from_profile: false` without every envelope value.
+
+    The schema's defaults for them are placeholders, not an envelope: bounds computed from
+    them would describe some other reference. (Files only: a node sees a parameter left at
+    its default as not given, and its file was checked by `run` before.)
+    """
+    if _get(params, 'envelope.from_profile'):
+        return
+    missing = [name for name in _ENVELOPE_KEYS if name not in params]
+    if missing:
+        raise ScenarioError(
+            f'{source}: envelope.from_profile is false but {", ".join(missing)} '
+            f'{"is" if len(missing) == 1 else "are"} not given; give every one of '
+            f'{", ".join(_ENVELOPE_KEYS)}, or take the envelope from the profile')
 
 
 # ---------------------------------------------------------------------------------------
@@ -720,6 +738,9 @@ def profile_from_params(
         raise
     except CoreError as exc:
         raise ScenarioError(f'{where}: profile: {exc}') from None
+
+
+_ENVELOPE_KEYS = ('envelope.v_r_min', 'envelope.v_r_max', 'envelope.omega_r_max')
 
 
 def scenario_from_params(
