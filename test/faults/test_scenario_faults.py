@@ -131,7 +131,8 @@ def test_scenario_floats_as_ros_reads_them(tmp_path: Path) -> None:
     path = write(tmp_path, SCENARIO.replace('dt: 0.01', 'dt: 1'))
     with pytest.raises(ScenarioError, match='dt: expected a float, got int 1'):
         load_scenario(path)
-    text = SCENARIO + '    envelope:\n      from_profile: n\n      v_r_min: 0.7\n'
+    text = SCENARIO + ('    envelope:\n      from_profile: n\n      v_r_min: 0.7\n'
+                       '      v_r_max: 1.2\n      omega_r_max: 0.5\n')
     scenario = load_scenario(write(tmp_path, text))
     assert scenario.envelope.v_r_min == 0.7  # the override was used: from_profile is false
 
