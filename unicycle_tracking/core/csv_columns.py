@@ -9,7 +9,10 @@ spreadsheet programs write) is allowed; Windows line endings too (the csv module
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path
+
+from .textfiles import TRAJECTORY_FILE_LIMIT, read_bounded
 
 __all__ = ['read_csv_columns']
 
@@ -19,20 +22,20 @@ def read_csv_columns(path: str | Path, error: type[Exception], *, what: str = 'f
     """Return {column name: values} of a CSV file whose first row names its columns.
 
     Every problem raises `error` with a message that names the file (and the line): the file
-    cannot be read, is not UTF-8, is empty, names a column twice or not at all, has a row with
+    cannot be read, is not a regular file or is larger than 64 MiB (core.textfiles), is not
+    UTF-8, is empty, names a column twice or not at all, has a row with
     the wrong number of fields, or a field that is not a number. `what` names the file in
     those messages ('file', 'trajectory file').
     """
+    data = read_bounded(path, limit=TRAJECTORY_FILE_LIMIT, what=what, error=error)
     try:
-        with open(path, newline='', encoding='utf-8-sig') as stream:
-            # Keep each row's line number in the file (comment and blank lines are skipped).
-            rows = [(number, next(csv.reader([line]), []))
-                    for number, line in enumerate(stream, start=1)
-                    if line.strip() and not line.lstrip().startswith('#')]
-    except OSError as exc:
-        raise error(f'{path}: cannot read the {what}: {exc.strerror}') from None
+        stream = io.StringIO(data.decode('utf-8-sig'), newline='')
     except UnicodeDecodeError as exc:
         raise error(f'{path}: not a UTF-8 text file ({exc.reason})') from None
+    # Keep each row's line number in the file (comment and blank lines are skipped).
+    rows = [(number, next(csv.reader([line]), []))
+            for number, line in enumerate(stream, start=1)
+            if line.strip() and not line.lstrip().startswith('#')]
     if not rows:
         raise error(f'{path}: the {what} is empty')
     number, names = rows[0]

@@ -44,6 +44,9 @@ _INFINITY = re.compile(_SPACE + r'([+-]?)(inf|infinity)', re.IGNORECASE)
 _NAN = re.compile(_SPACE + r'[+-]?nan(\([0-9A-Za-z_]*\))?', re.IGNORECASE)
 _INT64 = (-(2 ** 63), 2 ** 63 - 1)
 _QUOTED = ("'", '"')
+# Bounds on a parameter file's shape (see _check_shape): far above any real file.
+MAX_DEPTH = 32
+MAX_NODES = 50_000
 
 
 class Located(dict[str, Any]):
@@ -119,6 +122,7 @@ def parse_parameter_yaml(text: str, where: str) -> Any:
     non-scalar keys, keys without a value and lists that hold anything but scalars.
     """
     try:
+        _check_shape(text, where)
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
@@ -127,7 +131,33 @@ def parse_parameter_yaml(text: str, where: str) -> Any:
         raise ScenarioError(f'{where}: not valid YAML{at}: {problem}') from None
     if root is None:
         return None
-    return _convert(root, where, '', set())
+    return _convert(root, where, '', set(), [0])
+
+
+def _check_shape(text: str, where: str) -> None:
+    """Refuse YAML nested deeper than MAX_DEPTH or with more than MAX_NODES nodes.
+
+    PyYAML's composer recurses once per level (a few hundred levels exhaust Python's stack)
+    and builds every node; this pass reads the events only, with libyaml when it is there,
+    so a hostile file is refused in a fraction of a second. Raises yaml.YAMLError for bad
+    syntax (the caller reports it).
+    """
+    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+    depth = nodes = 0
+    for event in yaml.parse(text, Loader=loader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_DEPTH:
+                line = event.start_mark.line + 1 if event.start_mark else 0
+                raise ScenarioError(f'{where}: line {line}: nested more than {MAX_DEPTH} '
+                                    'levels deep; a parameter file is a few levels deep')
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+        if isinstance(event, yaml.NodeEvent):
+            nodes += 1
+            if nodes > MAX_NODES:
+                raise ScenarioError(f'{where}: more than {MAX_NODES} YAML nodes (keys and '
+                                    'values); a parameter file holds a few hundred')
 
 
 def _line(node: Any) -> int:
@@ -140,7 +170,11 @@ def _shown(key: str) -> str:
     return name if marker else key
 
 
-def _convert(node: Any, where: str, key: str, seen: set[int]) -> Any:
+def _convert(node: Any, where: str, key: str, seen: set[int], count: list[int]) -> Any:
+    count[0] += 1  # nodes built, aliases expanded: a few aliases can stand for billions
+    if count[0] > MAX_NODES:
+        raise ScenarioError(f'{where}: more than {MAX_NODES} values once its aliases are '
+                            'expanded; a parameter file holds a few hundred')
     if isinstance(node, yaml.ScalarNode):
         if node.style is None and node.value == '':
             what = _shown(key) or 'the file'
@@ -157,7 +191,7 @@ def _convert(node: Any, where: str, key: str, seen: set[int]) -> Any:
                 raise ScenarioError(
                     f'{where}: line {_line(item)}: {_shown(key)} must be a list of plain values '
                     '(ROS parameters hold no nested lists or mappings in lists)')
-            items.append(_convert(item, where, key, seen))
+            items.append(_convert(item, where, key, seen, count))
         return items
     mapping = Located()
     for key_node, value_node in node.value:
@@ -170,6 +204,7 @@ def _convert(node: Any, where: str, key: str, seen: set[int]) -> Any:
             raise ScenarioError(
                 f'{where}: duplicate key {full!r} at line {line} (first at line '
                 f'{mapping.lines[name]}); give each key once')
-        mapping[name] = _convert(value_node, where, f'{key}.{name}' if key else name, seen)
+        mapping[name] = _convert(value_node, where, f'{key}.{name}' if key else name, seen,
+                                 count)
         mapping.lines[name] = line
     return mapping

@@ -32,6 +32,7 @@ from .profiles import (
     TimeSeries, TrajectoryFile)
 from .sampling import loop_periods, sampled_stability
 from .simulator import StartPose
+from .textfiles import SCENARIO_FILE_LIMIT, read_bounded
 
 __all__ = [
     'NODE_NAMES',
@@ -502,10 +503,10 @@ def _flatten(tree: Mapping[str, Any], prefix: str, where: str,
 def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """Read a ROS 2 parameter file into {section: {dotted name: value}}; check every key."""
     path = Path(path)
+    data = read_bounded(path, limit=SCENARIO_FILE_LIMIT, what='scenario file',
+                        error=ScenarioError)
     try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as exc:
-        raise ScenarioError(f'{path}: cannot read the scenario file: {exc.strerror}') from exc
+        text = data.decode('utf-8')
     except UnicodeDecodeError as exc:
         raise ScenarioError(
             f'{path}: not a UTF-8 text file (byte 0x{exc.object[exc.start]:02x} at offset '
