@@ -312,3 +312,109 @@ def test_an_envelope_given_in_full_is_used_as_given(
     assert row['proof'] == pytest.approx(compute_bounds(gains, Envelope(1.0, 1.0, 0.2)).s)
     # ...which the placeholders (omega_r_max 0) would have got wrong.
     assert row['proof'] != pytest.approx(compute_bounds(gains, Envelope(1.0, 1.0, 0.0)).s)
+
+
+# ---------------------------------------------------------------------------------------
+# Unbounded inputs: devices, FIFOs, folders, huge files, deep YAML, huge runs.
+
+def _fifo(tmp_path: Path, name: str) -> Path:
+    import os
+
+    path = tmp_path / name
+    os.mkfifo(path, 0o600)
+    return path
+
+
+@pytest.mark.timeout(30)
+def test_a_scenario_that_is_not_a_regular_file_is_refused_without_reading_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    refused(capsys, ['bounds', '/dev/zero'], '/dev/zero: is a device')
+    refused(capsys, ['bounds', str(_fifo(tmp_path, 'pipe.yaml'))], 'is a FIFO')  # no writer
+    (tmp_path / 'folder.yaml').mkdir()
+    refused(capsys, ['bounds', str(tmp_path / 'folder.yaml')], 'is a folder')
+
+
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize('target, kind', [('/dev/zero', 'is a device'), ('pipe.csv', 'is a FIFO')])
+def test_a_profile_path_that_is_not_a_regular_file_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], target: str, kind: str) -> None:
+    if target == 'pipe.csv':
+        _fifo(tmp_path, target)
+    text = (CONFIG / 'straight_test1.yaml').read_text(encoding='utf-8')
+    profile = text[text.index('    profile:'):text.index('    start:')]
+    text = text.replace(profile, f'    profile:\n      type: file\n      path: {target}\n')
+    path = tmp_path / 'file_profile.yaml'
+    path.write_text(text, encoding='utf-8')
+    refused(capsys, ['bounds', str(path)], kind, 'trajectory file')
+
+
+def test_a_file_over_the_cap_is_refused_from_its_size(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from unicycle_tracking.core.textfiles import SCENARIO_FILE_LIMIT
+
+    path = scenario_file(tmp_path)
+    with path.open('a', encoding='utf-8') as stream:
+        stream.write('#' * SCENARIO_FILE_LIMIT + '\n')  # a comment: valid YAML, only too big
+    refused(capsys, ['bounds', str(path)], 'MiB, more than the 1 MiB')
+
+
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize('shape', ['flow', 'block'])
+def test_deeply_nested_yaml_is_refused_without_recursion(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], shape: str) -> None:
+    head = '/**:\n  ros__parameters:\n'
+    if shape == 'flow':  # 500 levels: PyYAML's composer alone raises RecursionError
+        body = '    deep: ' + '[' * 500 + ']' * 500 + '\n'
+    else:
+        body = ''.join('  ' * (i + 2) + f'k{i}:\n' for i in range(1500)) + '  ' * 1502 + 'v: 1\n'
+        body = body[:1 << 19]  # under the size cap: the depth is what is refused
+        body = body[:body.rindex('\n') + 1] + '  ' * (body.count('\n') + 1) + 'v: 1\n'
+    path = tmp_path / 'deep.yaml'
+    path.write_text(head + body, encoding='utf-8')
+    refused(capsys, ['bounds', str(path)], 'nested more than 32 levels deep')
+
+
+@pytest.mark.timeout(30)
+def test_many_keys_and_alias_bombs_are_refused_fast(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import time
+
+    head = '/**:\n  ros__parameters:\n'
+    many = tmp_path / 'many.yaml'
+    many.write_text(head + ''.join(f'    k{i}: 1\n' for i in range(70_000)), encoding='utf-8')
+    assert many.stat().st_size < 1 << 20  # not refused for its size
+    started = time.monotonic()
+    refused(capsys, ['bounds', str(many)], 'more than 50000 YAML nodes')
+    assert time.monotonic() - started < 10
+    # Nine levels of ten aliases each stand for 10^9 values in a 700-byte file.
+    bomb = tmp_path / 'bomb.yaml'
+    bomb.write_text(head + '    a0: &a0 {x: 1.0}\n' + ''.join(
+        f'    a{i}: &a{i} {{' + ', '.join(f'k{j}: *a{i - 1}' for j in range(10)) + '}\n'
+        for i in range(1, 10)), encoding='utf-8')
+    refused(capsys, ['bounds', str(bomb)], 'once its aliases are expanded')
+
+
+def test_a_simulation_too_big_to_run_is_refused_before_it_starts(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # 1e6 s / 1e-5 s = 1e11 steps.
+    refused(capsys, ['simulate', 'straight_test1', '--dt', '1e-5', '--duration', '1e6',
+                     '--out', str(tmp_path / 'x.csv')], 'is 1e+11 steps', 'more than the 2e+06')
+    refused(capsys, ['compare', 'straight_test1', '--dt', '1e-5', '--duration', '1e6'],
+            'is 1e+11 steps')
+    assert not (tmp_path / 'x.csv').exists()
+
+
+def test_a_continuous_integration_that_would_not_end_is_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from unicycle_tracking.core import simulator
+
+    # Stiff but valid gains (k_mu·dt = 0.9 at dt = 1e-5): DOP853 at rtol 1e-12 needs ~10^5
+    # evaluations per simulated second. A small budget keeps the test fast; the mechanism
+    # is the one that stops the default budget.
+    monkeypatch.setattr(simulator, 'MAX_EVALUATIONS', 5000)
+    path = scenario_file(tmp_path, {'k_e': '100.0', 'k_mu': '90000.0'})
+    line = refused(capsys, ['simulate', str(path), '--continuous', '--dt', '1e-5',
+                            '--duration', '1.0', '--out', str(tmp_path / 'x.csv')],
+                   'more than 5e+03 evaluations', 'too stiff', 'without --continuous')
+    assert re.search(r'by t = [0-9.e-]+ s of 1 s', line), line

@@ -20,15 +20,27 @@ from pathlib import Path
 import numpy as np
 
 from .controller import CommandLimits
-from .errors import ConfigError
+from .errors import ConfigError, CoreError
 from .kinematics import integrate_arc
 from .law import LawOutput, tracking_error
 from .laws import LawGains, evaluate_law
 from .profiles import Profile, ReferenceSample
 
 __all__ = [
-    'CSV_COLUMNS', 'SimResult', 'StartPose', 'control', 'simulate_continuous', 'simulate_sampled',
-    'step_count', 'step_time_ns']
+    'CSV_COLUMNS', 'IntegrationError', 'MAX_EVALUATIONS', 'MAX_STEPS', 'SimResult', 'StartPose',
+    'check_step_count', 'control', 'simulate_continuous', 'simulate_sampled', 'step_count',
+    'step_time_ns']
+
+# The most samples one simulation keeps (each is a Python row of about half a kB, and a
+# sampled step costs about 20 us): a run of 2e6 steps takes under a minute and a GB.
+MAX_STEPS = 2_000_000
+# The most evaluations of the law the continuous integration may make: DOP853 needs about
+# 300 a simulated second on the shipped scenarios; a stiff loop needs millions.
+MAX_EVALUATIONS = 500_000
+
+
+class IntegrationError(CoreError, RuntimeError):
+    """The continuous-time integration failed or would not end (a stiff loop)."""
 
 CSV_COLUMNS = (
     't', 'x', 'y', 'theta', 'x_r', 'y_r', 'theta_r', 'v', 'omega', 'v_r', 'omega_r',
@@ -146,6 +158,16 @@ def step_count(duration: float, dt: float) -> int:
     return int(math.floor(duration / dt + 1e-9))
 
 
+def check_step_count(duration: float, dt: float, what: str = 'dt') -> int:
+    """Return step_count(duration, dt); raise ConfigError past MAX_STEPS, with the size."""
+    steps = duration / dt
+    if steps > MAX_STEPS:
+        raise ConfigError(
+            f'{what} = {dt:g} s over duration = {duration:g} s is {steps:.3g} steps, more than '
+            f'the {MAX_STEPS:.3g} a simulation takes; raise {what} or shorten the duration')
+    return step_count(duration, dt)
+
+
 def control(profile: Profile, gains: LawGains, t: float, x: float, y: float, theta: float
             ) -> tuple[ReferenceSample, LawOutput]:
     """Evaluate the reference at t and the gains' law at the robot pose (x, y, theta)."""
@@ -169,7 +191,7 @@ def simulate_sampled(
     active = limits if limits is not None and limits.active else None
     saturated: list[bool] = []
     previous: tuple[float, float] | None = None
-    n = step_count(duration, dt)
+    n = check_step_count(duration, dt)
     for k in range(n + 1):
         t = step_time_ns(k, dt) * 1e-9
         ref, out = control(profile, gains, t, x, y, theta)
@@ -181,6 +203,10 @@ def simulate_sampled(
         rows.append((t, x, y, theta, ref, out))
         x, y, theta = integrate_arc(x, y, theta, out.v, out.omega, dt)
     return SimResult.from_rows(rows, saturated if active is not None else None)
+
+
+class _OverBudget(Exception):
+    """Raised inside the ODE's right-hand side to stop an integration that would not end."""
 
 
 def simulate_continuous(
@@ -196,17 +222,32 @@ def simulate_continuous(
     """Integrate the continuous closed loop with DOP853 and sample it every sample_dt."""
     from scipy.integrate import solve_ivp
 
+    evaluations = [0, 0.0]  # count, latest t
+
     def rhs(t: float, state: np.ndarray) -> list[float]:
+        evaluations[0] += 1
+        evaluations[1] = t
+        if evaluations[0] > MAX_EVALUATIONS:
+            raise _OverBudget
         _, out = control(profile, gains, t, state[0], state[1], state[2])
         return [out.v * math.cos(state[2]), out.v * math.sin(state[2]), out.omega]
 
-    n = step_count(duration, sample_dt)
+    n = check_step_count(duration, sample_dt, 'the sample step dt')
     t_eval = np.arange(n + 1) * sample_dt
-    solution = solve_ivp(
-        rhs, (0.0, float(t_eval[-1])), [start.x, start.y, start.theta], method='DOP853',
-        t_eval=t_eval, rtol=rtol, atol=atol)
+    advice = 'the sampled simulation (without --continuous) runs such gains'
+    try:
+        solution = solve_ivp(
+            rhs, (0.0, float(t_eval[-1])), [start.x, start.y, start.theta], method='DOP853',
+            t_eval=t_eval, rtol=rtol, atol=atol)
+    except _OverBudget:
+        raise IntegrationError(
+            f'the continuous-time integration needed more than {MAX_EVALUATIONS:.3g} '
+            f'evaluations of the law by t = {evaluations[1]:.4g} s of {t_eval[-1]:g} s: the '
+            f'loop is too stiff for DOP853 at rtol {rtol:g}; {advice}') from None
     if not solution.success:
-        raise RuntimeError(f'the continuous-time integration failed: {solution.message}')
+        message = ' '.join(str(solution.message).split())
+        raise IntegrationError(f'the continuous-time integration failed at t = '
+                               f'{evaluations[1]:.4g} s: {message}; {advice}')
     rows = []
     for k, t in enumerate(t_eval):
         x, y, theta = (float(v) for v in solution.y[:, k])
