@@ -217,15 +217,24 @@ def test_stack_records_one_bag_per_law_and_equals_the_simulator(tmp_path: Path) 
                 assert got == want, (law, key)
 
 
-def test_json_of_a_diverged_run_is_strict_json(capsys: pytest.CaptureFixture[str]) -> None:
-    """A law that diverges gives NaN metrics: null in the JSON, which strict parsers take."""
+def test_a_diverged_run_is_an_error_and_json_stays_strict(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """A law driven out of the floating-point range is refused, not NaN metrics with exit 0.
+
+    NaN, where a metric has none, is null in the JSON, which strict parsers take.
+    """
     import json
 
+    from unicycle_tracking.analysis.jsonout import dumps
     from unicycle_tracking.cli import main
 
     assert main(['compare', 'curvilinear', '--laws', 'kanayama', '--gains',
-                 'kanayama:k_x=1e308', '--json']) == 0
-    text = capsys.readouterr().out
+                 'kanayama:k_x=1e308', '--json']) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ''
+    (line,) = captured.err.strip().splitlines()
+    assert line.startswith('error: ') and 'left the floating-point range' in line
+    text = dumps({'metric': math.nan, 'rows': [math.inf, 1.0]})
     assert 'NaN' not in text and 'Infinity' not in text and 'null' in text
 
     def refuse(constant: str) -> None:

@@ -409,12 +409,104 @@ def test_a_continuous_integration_that_would_not_end_is_one_line(
         monkeypatch: pytest.MonkeyPatch) -> None:
     from unicycle_tracking.core import simulator
 
-    # Stiff but valid gains (k_mu·dt = 0.9 at dt = 1e-5): DOP853 at rtol 1e-12 needs ~10^5
-    # evaluations per simulated second. A small budget keeps the test fast; the mechanism
+    # Stiff but valid gains (k_mu = 900 1/s, k_mu·dt = 0.9 at dt = 1e-3): DOP853 at rtol
+    # 1e-12 needs thousands of evaluations per simulated second. A small budget keeps the test fast; the mechanism
     # is the one that stops the default budget.
     monkeypatch.setattr(simulator, 'MAX_EVALUATIONS', 5000)
-    path = scenario_file(tmp_path, {'k_e': '100.0', 'k_mu': '90000.0'})
-    line = refused(capsys, ['simulate', str(path), '--continuous', '--dt', '1e-5',
+    path = scenario_file(tmp_path, {'k_e': '100.0', 'k_mu': '900.0'})
+    line = refused(capsys, ['simulate', str(path), '--continuous', '--dt', '1e-3',
                             '--duration', '1.0', '--out', str(tmp_path / 'x.csv')],
                    'more than 5e+03 evaluations', 'too stiff', 'without --continuous')
     assert re.search(r'by t = [0-9.e-]+ s of 1 s', line), line
+
+
+# ---------------------------------------------------------------------------------------
+# Tracebacks and silent nonsense: angles, overflow, implausible physics.
+
+def test_integrate_arc_refuses_a_step_that_is_not_finite() -> None:
+    from unicycle_tracking.core.errors import ConfigError
+    from unicycle_tracking.core.kinematics import integrate_arc
+
+    with pytest.raises(ConfigError, match='not finite'):
+        integrate_arc(0.0, 0.0, 0.0, 1.0, 1e308, 1e9)  # omega·dt overflows to inf
+    with pytest.raises(ValueError):  # still a ValueError for callers that catch one
+        integrate_arc(0.0, 0.0, float('inf'), 1.0, 0.0, 0.01)
+    # 1e308 rad/s over 0.01 s is finite: a (meaningless but defined) turn, no domain error.
+    x, y, theta = integrate_arc(0.0, 0.0, 0.0, 1.0, 1e308, 0.01)
+    assert theta == 1e306 and abs(x) < 1e-300 and abs(y) < 1e-300
+
+
+def test_a_heading_of_1e20_is_wrapped_and_tracks_like_its_angle(
+        tmp_path: Path) -> None:
+    import math
+
+    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.simulator import simulate_sampled
+
+    wrapped = math.remainder(1e20, 2 * math.pi)  # the same heading, in (-pi, pi]
+    hostile = load_scenario(scenario_file(tmp_path, {'theta': '1.0e20'}, name='a.yaml'))
+    plain = load_scenario(scenario_file(tmp_path, {'theta': repr(wrapped)}, name='b.yaml'))
+    assert hostile.start.theta == pytest.approx(wrapped, abs=1e-12)
+    runs = [simulate_sampled(s.profile, s.gains, s.start, dt=s.dt, duration=s.duration)
+            for s in (hostile, plain)]
+    # The paper's Test 1 converges: 20 s later the error is millimetres, as for the plain angle.
+    assert runs[0].e_norm[-1] < 0.01
+    assert runs[0].e_norm[-1] == pytest.approx(runs[1].e_norm[-1], abs=1e-9)
+
+
+@pytest.mark.parametrize('key, value, needle', [
+    ('k_e', '1.0e308', 'a gain above 1e3 1/s'),
+    ('k_mu', '1.0e308', 'a gain above 1e3 1/s'),
+    ('v', '1.0e308', 'faster than 100 m/s'),
+    ('omega', '1.0e308', 'faster than 100 rad/s'),
+    ('x', '1.0e300', 'an odom frame is local'),
+])
+def test_implausible_values_are_refused_with_the_reason(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], key: str, value: str,
+        needle: str) -> None:
+    path = scenario_file(tmp_path, {key: value})
+    line = refused(capsys, ['simulate', str(path), '--out', str(tmp_path / 'x.csv')], needle)
+    assert 'is outside [' in line
+    assert not (tmp_path / 'x.csv').exists()
+
+
+def test_every_plausibility_limit_in_the_schema_has_its_reason() -> None:
+    from unicycle_tracking.core.scenario import PARAMETERS
+
+    limited = [spec for name, spec in PARAMETERS.items()
+               if name.startswith(('gains.', 'envelope.v_r', 'envelope.omega'))
+               or name in ('profile.v', 'profile.omega', 'profile.period')
+               or name.endswith(('.sin_frequency', '.sin_amplitude', '.constant', '.rational_a'))]
+    assert len(limited) >= 20
+    for spec in limited:
+        if spec.type in ('double', 'double_array'):
+            assert spec.reason and spec.high < float('inf'), spec.name
+
+
+def _terms_scenario(tmp_path: Path, body: str) -> Path:
+    path = tmp_path / 'terms.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    scenario: terms\n    dt: 0.01\n'
+                    '    duration: 10.0\n    profile:\n' + body, encoding='utf-8')
+    return path
+
+
+def test_a_sinusoid_of_frequency_1e300_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _terms_scenario(tmp_path, '      type: terms\n      v_r:\n        constant: 1.0\n'
+                           '        sin_amplitude: [0.1]\n        sin_frequency: [1.0e300]\n')
+    refused(capsys, ['bounds', str(path)], 'sin_frequency: 1e+300 is outside',
+            'neither sampled nor tracked')
+
+
+@pytest.mark.parametrize('period, needle', [
+    ('1.0e-9', 'profile.period: 1e-09 is outside'),
+    # 2π·2 m / 0.01 s: the x half-width alone is covered at about 1.3e3 m/s.
+    ('1.0e-2', 'the reference reaches v_r = '),
+])
+def test_a_figure_eight_faster_than_a_robot_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], period: str, needle: str) -> None:
+    path = _terms_scenario(tmp_path, f'      type: figure_eight\n      period: {period}\n')
+    line = refused(capsys, ['bounds', str(path)], needle)
+    if 'reaches' in line:
+        speed = float(re.search(r'v_r = ([0-9.e+]+) m/s', line).group(1))
+        assert speed > 2 * 3.14159 * 2.0 / 0.01  # at least the x swing, a = 2 m per period

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+from .errors import ConfigError
+
 __all__ = ['SMALL_TURN', 'integrate_arc', 'wrap_angle']
 
 # Below this |omega * dt| the arc uses its Taylor series: sin(h)/h and (1 - cos h)/h lose
@@ -38,9 +40,13 @@ def integrate_arc(
 
     so that dx, dy = v dt (s cos theta - c sin theta), v dt (s sin theta + c cos theta).
     When |h| < SMALL_TURN the factors come from their Taylor series instead of the
-    divisions, so there is no 0/0 and no cancellation.
+    divisions, so there is no 0/0 and no cancellation. A step that is not finite (v·dt,
+    omega·dt or theta overflowed) raises ConfigError (a ValueError) naming the values.
     """
     h = omega * dt
+    if not (math.isfinite(h) and math.isfinite(v * dt) and math.isfinite(theta)):
+        raise ConfigError(f'cannot integrate a step of v = {v:g} m/s, omega = {omega:g} rad/s '
+                          f'over dt = {dt:g} s from theta = {theta:g} rad: not finite')
     if abs(h) < SMALL_TURN:
         h2 = h * h
         s = 1.0 - h2 / 6.0 * (1.0 - h2 / 20.0)

@@ -56,6 +56,24 @@ SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_
 PROFILE_TYPES = ('constant_twist', 'terms', 'figure_eight', 'file')
 INF = math.inf
 
+# Physical plausibility limits of a ground robot and its references, each with its reason:
+# a value past them is a typo or a unit error, and numbers that large lose the run to
+# overflow (NaN metrics) rather than say anything about tracking.
+GAIN_MAX = 1e3
+GAIN_REASON = ('a gain above 1e3 1/s asks for a response faster than 1 ms, the fastest loop '
+               'a ROS 2 controller runs')
+SPEED_MAX = 100.0
+SPEED_REASON = 'no wheeled ground robot drives faster than 100 m/s (360 km/h)'
+TURN_RATE_MAX = 100.0
+TURN_RATE_REASON = 'no ground robot turns faster than 100 rad/s (16 turns a second)'
+FREQUENCY_MAX = 1e3
+FREQUENCY_REASON = ('a reference term faster than 1e3 rad/s changes within one step of the '
+                    'fastest control loop (1 ms): it can be neither sampled nor tracked')
+DISTANCE_MAX = 1e6
+DISTANCE_REASON = 'an odom frame is local: 1000 km is past any run of a ground robot'
+TERM_MAX = 1e3
+TERM_REASON = 'a term of v_r or omega_r past 1e3 exceeds any speed or turn rate of a robot'
+
 
 @dataclass(frozen=True)
 class ParamSpec:
@@ -75,19 +93,25 @@ class ParamSpec:
     unlimited: bool = False
     # A string that becomes part of file names (CSVs, bags): it must be a plain file name.
     file_name: bool = False
+    # Why the range is what it is, when it is a physical plausibility limit (in the error).
+    reason: str = ''
 
 
 def _terms(prefix: str, what: str) -> list[ParamSpec]:
     return [
-        ParamSpec(f'{prefix}.constant', 'double', 0.0, f'{what}: constant term'),
+        ParamSpec(f'{prefix}.constant', 'double', 0.0, f'{what}: constant term', -TERM_MAX,
+                  TERM_MAX, reason=TERM_REASON),
         ParamSpec(f'{prefix}.sin_amplitude', 'double_array', None,
-                  f'{what}: sinusoid amplitudes A_i of A_i sin(f_i t + phi_i)'),
+                  f'{what}: sinusoid amplitudes A_i of A_i sin(f_i t + phi_i)', -TERM_MAX,
+                  TERM_MAX, reason=TERM_REASON),
         ParamSpec(f'{prefix}.sin_frequency', 'double_array', None,
-                  f'{what}: sinusoid angular frequencies f_i (rad/s)'),
+                  f'{what}: sinusoid angular frequencies f_i (rad/s)', -FREQUENCY_MAX,
+                  FREQUENCY_MAX, reason=FREQUENCY_REASON),
         ParamSpec(f'{prefix}.sin_phase', 'double_array', None,
                   f'{what}: sinusoid phases phi_i (rad); zeros when omitted'),
         ParamSpec(f'{prefix}.rational_a', 'double_array', None,
-                  f'{what}: a_i of rational terms a_i + b_i / (t + c_i); zeros when omitted'),
+                  f'{what}: a_i of rational terms a_i + b_i / (t + c_i); zeros when omitted',
+                  -TERM_MAX, TERM_MAX, reason=TERM_REASON),
         ParamSpec(f'{prefix}.rational_b', 'double_array', None, f'{what}: b_i of rational terms'),
         ParamSpec(f'{prefix}.rational_c', 'double_array', None,
                   f'{what}: c_i > 0 of rational terms'),
@@ -103,54 +127,76 @@ _SPECS = [
     ParamSpec('duration', 'double', 20.0, 'length of the run (s)', 1e-3, 1e6, read_only=True),
     ParamSpec('profile.type', 'string', 'constant_twist', 'reference profile type',
               read_only=True, choices=PROFILE_TYPES),
-    ParamSpec('profile.x0', 'double', 0.0, 'reference x at t = 0 (m), odom frame', read_only=True),
-    ParamSpec('profile.y0', 'double', 0.0, 'reference y at t = 0 (m), odom frame', read_only=True),
+    ParamSpec('profile.x0', 'double', 0.0, 'reference x at t = 0 (m), odom frame',
+              -DISTANCE_MAX, DISTANCE_MAX, read_only=True, reason=DISTANCE_REASON),
+    ParamSpec('profile.y0', 'double', 0.0, 'reference y at t = 0 (m), odom frame',
+              -DISTANCE_MAX, DISTANCE_MAX, read_only=True, reason=DISTANCE_REASON),
     ParamSpec('profile.theta0', 'double', 0.0, 'reference heading at t = 0 (rad)',
               read_only=True),
-    ParamSpec('profile.v', 'double', 1.0, 'constant_twist: v_r (m/s), > 0', read_only=True),
-    ParamSpec('profile.omega', 'double', 0.0, 'constant_twist: omega_r (rad/s)', read_only=True),
+    ParamSpec('profile.v', 'double', 1.0, 'constant_twist: v_r (m/s), > 0', -SPEED_MAX,
+              SPEED_MAX, read_only=True, reason=SPEED_REASON),
+    ParamSpec('profile.omega', 'double', 0.0, 'constant_twist: omega_r (rad/s)', -TURN_RATE_MAX,
+              TURN_RATE_MAX, read_only=True, reason=TURN_RATE_REASON),
     *_terms('profile.v_r', 'terms: v_r(t) (m/s)'),
     *_terms('profile.omega_r', 'terms: omega_r(t) (rad/s)'),
-    ParamSpec('profile.a', 'double', 2.0, 'figure_eight: x half-width a (m)', read_only=True),
-    ParamSpec('profile.b', 'double', 1.0, 'figure_eight: y half-height b (m)', read_only=True),
-    ParamSpec('profile.period', 'double', 30.0, 'figure_eight: period (s)', read_only=True),
-    ParamSpec('profile.cx', 'double', 0.0, 'figure_eight: centre x (m)', read_only=True),
-    ParamSpec('profile.cy', 'double', 0.0, 'figure_eight: centre y (m)', read_only=True),
+    ParamSpec('profile.a', 'double', 2.0, 'figure_eight: x half-width a (m)', -DISTANCE_MAX,
+              DISTANCE_MAX, read_only=True, reason=DISTANCE_REASON),
+    ParamSpec('profile.b', 'double', 1.0, 'figure_eight: y half-height b (m)', -DISTANCE_MAX,
+              DISTANCE_MAX, read_only=True, reason=DISTANCE_REASON),
+    ParamSpec('profile.period', 'double', 30.0,
+              'figure_eight: period (s); its speed and turn rate are checked too', 1e-3, 1e9,
+              read_only=True, reason='a figure eight in under 1 ms is no reference'),
+    ParamSpec('profile.cx', 'double', 0.0, 'figure_eight: centre x (m)', -DISTANCE_MAX,
+              DISTANCE_MAX, read_only=True, reason=DISTANCE_REASON),
+    ParamSpec('profile.cy', 'double', 0.0, 'figure_eight: centre y (m)', -DISTANCE_MAX,
+              DISTANCE_MAX, read_only=True, reason=DISTANCE_REASON),
     ParamSpec('profile.path', 'string', '',
               'file: CSV with t,x,y,theta[,v,omega]; relative to the scenario file',
               read_only=True),
-    ParamSpec('start.x', 'double', 0.0, 'robot x at t = 0 (m), odom frame', read_only=True),
-    ParamSpec('start.y', 'double', 0.0, 'robot y at t = 0 (m), odom frame', read_only=True),
-    ParamSpec('start.theta', 'double', 0.0, 'robot heading at t = 0 (rad)', read_only=True),
+    ParamSpec('start.x', 'double', 0.0, 'robot x at t = 0 (m), odom frame',
+              -DISTANCE_MAX, DISTANCE_MAX, read_only=True, reason=DISTANCE_REASON),
+    ParamSpec('start.y', 'double', 0.0, 'robot y at t = 0 (m), odom frame',
+              -DISTANCE_MAX, DISTANCE_MAX, read_only=True, reason=DISTANCE_REASON),
+    ParamSpec('start.theta', 'double', 0.0, 'robot heading at t = 0 (rad); wrapped to (-pi, pi]',
+              read_only=True),
     ParamSpec('law', 'string', 'cascade',
               'tracking law: cascade (the paper), kanayama (Kanayama et al. 1990) or '
               'linear_cascade (Panteley et al. 1998); the bounds apply to cascade only',
               read_only=True, choices=LAW_NAMES),
-    ParamSpec('gains.k_e', 'double', 0.5, 'position-error gain k_e (1/s), > 0', 0.0, INF),
-    ParamSpec('gains.k_mu', 'double', 3.3, 'orientation gain k_mu (1/s), > 0', 0.0, INF),
+    ParamSpec('gains.k_e', 'double', 0.5, 'position-error gain k_e (1/s), > 0', 0.0, GAIN_MAX,
+              reason=GAIN_REASON),
+    ParamSpec('gains.k_mu', 'double', 3.3, 'orientation gain k_mu (1/s), > 0', 0.0, GAIN_MAX,
+              reason=GAIN_REASON),
     # The baselines' gains. Their default is a value the law refuses (0, or -1 for c3), which
     # stands for "matched to k_e" (laws.matched_gains): typed, so `ros2 param dump` works.
     ParamSpec('gains.k_x', 'double', 0.0,
-              'kanayama: k_x (1/s), > 0; 0 (default): matched to k_e (k_x = k_e)', 0.0, INF),
+              'kanayama: k_x (1/s), > 0; 0 (default): matched to k_e (k_x = k_e)', 0.0,
+              GAIN_MAX, reason=GAIN_REASON),
     ParamSpec('gains.k_y', 'double', 0.0,
               'kanayama: k_y (1/m^2), > 0; 0 (default): matched (k_e^2 / v_r,max^2)', 0.0,
-              INF),
+              1e6, reason='k_y = k_e^2 / v_r^2 past 1e6 1/m^2 needs a gain past 1e3 1/s at '
+                          '1 m/s: see the gains'),
     ParamSpec('gains.k_theta', 'double', 0.0,
               'kanayama: k_theta (1/m), > 0; 0 (default): matched (2 k_e / v_r,max)', 0.0,
-              INF),
+              GAIN_MAX, reason=GAIN_REASON),
     ParamSpec('gains.c1', 'double', 0.0,
-              'linear_cascade: c1 (1/s), > 0; 0 (default): matched (c1 = k_mu)', 0.0, INF),
+              'linear_cascade: c1 (1/s), > 0; 0 (default): matched (c1 = k_mu)', 0.0,
+              GAIN_MAX, reason=GAIN_REASON),
     ParamSpec('gains.c2', 'double', 0.0,
-              'linear_cascade: c2 (1/s), > 0; 0 (default): matched (c2 = 2 k_e)', 0.0, INF),
+              'linear_cascade: c2 (1/s), > 0; 0 (default): matched (c2 = 2 k_e)', 0.0,
+              GAIN_MAX, reason=GAIN_REASON),
     ParamSpec('gains.c3', 'double', -1.0,
               'linear_cascade: c3, > -1; -1 (default): matched (max(0, k_e^2 / '
-              'omega_r,max^2 - 1))', -1.0, INF),
+              'omega_r,max^2 - 1))', -1.0, 1e6,
+              reason='c3 scales k_e^2 / omega_r^2: past 1e6 it is a unit error'),
     ParamSpec('envelope.from_profile', 'bool', True,
               'take (v_r_min, v_r_max, omega_r_max) from the profile over the duration'),
-    ParamSpec('envelope.v_r_min', 'double', 1.0, 'envelope override: v_r_min (m/s)', 0.0, INF),
-    ParamSpec('envelope.v_r_max', 'double', 1.0, 'envelope override: v_r_max (m/s)', 0.0, INF),
+    ParamSpec('envelope.v_r_min', 'double', 1.0, 'envelope override: v_r_min (m/s)', 0.0,
+              SPEED_MAX, reason=SPEED_REASON),
+    ParamSpec('envelope.v_r_max', 'double', 1.0, 'envelope override: v_r_max (m/s)', 0.0,
+              SPEED_MAX, reason=SPEED_REASON),
     ParamSpec('envelope.omega_r_max', 'double', 0.0, 'envelope override: max |omega_r| (rad/s)',
-              0.0, INF),
+              0.0, TURN_RATE_MAX, reason=TURN_RATE_REASON),
     # How the nodes run. (Declared here too, so that files are checked against one table.)
     ParamSpec('mode', 'string', 'lockstep',
               'lockstep: the plant owns sim time and waits for each command; realtime: timers',
@@ -429,6 +475,8 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
     def fail(problem: str) -> ScenarioError:
         return ScenarioError(f'{where}: {spec.name}: {problem}')
 
+    because = f': {spec.reason}' if spec.reason else ''
+
     if spec.type == 'double':
         if isinstance(value, bool) or not isinstance(value, float):
             hint = f' (write {value}.0: ROS 2 parameters are typed)' \
@@ -439,7 +487,7 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
         if math.isinf(value) and not spec.unlimited:
             raise fail(f'must be finite, got {value!r} (inf, for "none", is only for limits)')
         if not spec.low <= value <= spec.high:
-            raise fail(f'{value!r} is outside [{spec.low:g}, {spec.high:g}]')
+            raise fail(f'{value!r} is outside [{spec.low:g}, {spec.high:g}]' + because)
     elif spec.type == 'integer':
         if isinstance(value, bool) or not isinstance(value, int):
             raise fail(f'expected an integer, got {type(value).__name__} {value!r}')
@@ -462,6 +510,8 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
         for item in value:
             if isinstance(item, bool) or not isinstance(item, float) or not math.isfinite(item):
                 raise fail(f'every item must be a finite float (write 1.0, not 1), got {item!r}')
+            if not spec.low <= item <= spec.high:
+                raise fail(f'{item!r} is outside [{spec.low:g}, {spec.high:g}]' + because)
         value = list(value)
     elif spec.type == 'string_array':
         if not isinstance(value, (list, tuple)) or not all(isinstance(i, str) for i in value):
@@ -660,13 +710,26 @@ def _get(params: Mapping[str, Any], name: str) -> Any:
     return PARAMETERS[name].default if value is None else value
 
 
+def _wrapped(angle: float) -> float:
+    """Return an input angle in (-pi, pi]: unchanged if it is there, else wrapped.
+
+    math.remainder is exact for any double (fmod(angle + pi, ...) would lose the pi to
+    rounding when the angle is huge).
+    """
+    if -math.pi < angle <= math.pi:
+        return angle
+    wrapped = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
 def _series(params: Mapping[str, Any], prefix: str, where: str) -> TimeSeries:
     def arr(key: str) -> list[float] | None:
         value = params.get(f'{prefix}.{key}')
         return None if value is None else list(value)
 
-    sinusoids = tuple(Sinusoid(*row) for row in _columns(
-        arr, ('sin_amplitude', 'sin_frequency'), 'sin_phase', prefix, where))
+    sinusoids = tuple(Sinusoid(amplitude, frequency, _wrapped(phase))
+                      for amplitude, frequency, phase in _columns(
+                          arr, ('sin_amplitude', 'sin_frequency'), 'sin_phase', prefix, where))
     rationals = tuple(Rational(a, b, c) for b, c, a in _columns(
         arr, ('rational_b', 'rational_c'), 'rational_a', prefix, where))
     return TimeSeries(float(_get(params, f'{prefix}.constant')), sinusoids, rationals)
@@ -720,11 +783,11 @@ def profile_from_params(
     try:
         if kind == 'constant_twist':
             return ConstantTwist(g('profile.v'), g('profile.omega'), g('profile.x0'),
-                                 g('profile.y0'), g('profile.theta0'))
+                                 g('profile.y0'), _wrapped(g('profile.theta0')))
         if kind == 'terms':
             return TermsProfile(
                 _series(params, 'profile.v_r', where), _series(params, 'profile.omega_r', where),
-                g('profile.x0'), g('profile.y0'), g('profile.theta0'))
+                g('profile.x0'), g('profile.y0'), _wrapped(g('profile.theta0')))
         if kind == 'figure_eight':
             return FigureEight(g('profile.a'), g('profile.b'), g('profile.period'),
                                g('profile.cx'), g('profile.cy'))
@@ -756,7 +819,8 @@ def scenario_from_params(
         raise ScenarioError(f'{source}: dt ({dt}) is longer than duration ({duration})')
     try:
         gains = Gains(g('gains.k_e'), g('gains.k_mu'))
-        start = StartPose(g('start.x'), g('start.y'), g('start.theta'))
+        # Angles are wrapped on input: a heading of 1e20 rad would swallow every update.
+        start = StartPose(g('start.x'), g('start.y'), _wrapped(g('start.theta')))
         # Past its last row a file has no reference (the generator would fail there), with
         # or without the envelope taken from it.
         if isinstance(profile, TrajectoryFile) and duration > profile.t_end + 1e-9:
@@ -772,6 +836,7 @@ def scenario_from_params(
         raise
     except CoreError as exc:
         raise ScenarioError(f'{source}: {exc}') from None
+    _check_plausible(envelope, source)
     _check_loop_stability(params, gains, source)
     law = g('law')
     for name in LAW_NAMES:  # every law whose gains are given, and the scenario's own
@@ -784,6 +849,17 @@ def scenario_from_params(
     return Scenario(
         name=g('scenario'), dt=dt, duration=duration, profile=profile, start=start,
         gains=gains, envelope=envelope, source=source, params=dict(params), law=law)
+
+
+def _check_plausible(envelope: Envelope, source: str) -> None:
+    """Refuse a reference faster or turning faster than any ground robot (see SPEED_MAX)."""
+    if envelope.v_r_max > SPEED_MAX:
+        raise ScenarioError(f'{source}: the reference reaches v_r = {envelope.v_r_max:.3g} m/s '
+                            f'over the duration: {SPEED_REASON}')
+    if envelope.omega_r_max > TURN_RATE_MAX:
+        raise ScenarioError(f'{source}: the reference turns at up to |omega_r| = '
+                            f'{envelope.omega_r_max:.3g} rad/s over the duration: '
+                            f'{TURN_RATE_REASON}')
 
 
 def _loop_period(params: Mapping[str, Any]) -> tuple[str, float]:

@@ -200,9 +200,19 @@ def simulate_sampled(
             saturated.append(bool(hit))
             previous = (v, omega)
             out = out._replace(v=v, omega=omega)
+        if not (math.isfinite(out.v) and math.isfinite(out.omega)):
+            raise ConfigError(_diverged(t, out.v, out.omega))
         rows.append((t, x, y, theta, ref, out))
         x, y, theta = integrate_arc(x, y, theta, out.v, out.omega, dt)
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ConfigError(_diverged(t, out.v, out.omega))
     return SimResult.from_rows(rows, saturated if active is not None else None)
+
+
+def _diverged(t: float, v: float, omega: float) -> str:
+    return (f'the closed loop left the floating-point range at t = {t:g} s (v = {v:.3g} m/s, '
+            f'omega = {omega:.3g} rad/s): its metrics would be NaN; the gains or the '
+            'reference are far outside what a robot can follow')
 
 
 class _OverBudget(Exception):
