@@ -410,8 +410,8 @@ def test_a_continuous_integration_that_would_not_end_is_one_line(
     from unicycle_tracking.core import simulator
 
     # Stiff but valid gains (k_mu = 900 1/s, k_mu·dt = 0.9 at dt = 1e-3): DOP853 at rtol
-    # 1e-12 needs thousands of evaluations per simulated second. A small budget keeps the test fast; the mechanism
-    # is the one that stops the default budget.
+    # 1e-12 needs thousands of evaluations per simulated second. A small budget keeps the
+    # test fast; the mechanism is the one that stops the default budget.
     monkeypatch.setattr(simulator, 'MAX_EVALUATIONS', 5000)
     path = scenario_file(tmp_path, {'k_e': '100.0', 'k_mu': '900.0'})
     line = refused(capsys, ['simulate', str(path), '--continuous', '--dt', '1e-3',
