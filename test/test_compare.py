@@ -228,8 +228,10 @@ def test_a_diverged_run_is_an_error_and_json_stays_strict(
     from unicycle_tracking.analysis.jsonout import dumps
     from unicycle_tracking.cli import main
 
-    assert main(['compare', 'curvilinear', '--laws', 'kanayama', '--gains',
-                 'kanayama:k_x=1e308', '--json']) == 2
+    # c2 = 1000 1/s is inside the schema, but at dt = 0.01 s (c2·dt = 10) the sampled linear
+    # cascade overflows to inf within a few seconds.
+    assert main(['compare', 'curvilinear', '--laws', 'linear_cascade', '--gains',
+                 'linear_cascade:c2=1000', '--json']) == 2
     captured = capsys.readouterr()
     assert captured.out == ''
     (line,) = captured.err.strip().splitlines()

@@ -34,6 +34,15 @@ def _scenario(args: argparse.Namespace) -> Scenario:
     return scenario
 
 
+def _gain_flags(args: argparse.Namespace) -> None:
+    """Check --k-e and --k-mu themselves, so that a bad one names the flag, not a file."""
+    from .core.scenario import GAIN_MAX
+
+    for flag, value in (('--k-e', args.k_e), ('--k-mu', args.k_mu)):
+        if value is not None and not 0.0 < value <= GAIN_MAX:
+            raise UserError(f'{flag} must be > 0 and at most {GAIN_MAX:g} (1/s), got {value:g}')
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run the pure simulator, write the CSV and print a summary."""
     scenario = _scenario(args)
@@ -97,6 +106,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .core.scenario import resolve_scenario_path
     from .run import EXIT_INTERRUPTED, LauncherError, RunError, RunOptions, run_scenario
 
+    _gain_flags(args)
     overrides: dict[str, object] = {}
     for name, key in (('duration', 'duration'), ('dt', 'dt'), ('k_e', 'gains.k_e'),
                       ('k_mu', 'gains.k_mu')):
@@ -157,6 +167,8 @@ def cmd_bag_repair(args: argparse.Namespace) -> int:
     """Recover a bag whose recorder was killed."""
     from .bag import BagError, repair_bag
 
+    if not args.bag.strip():
+        raise UserError('BAG is empty; give the bag folder or its .mcap file')
     try:
         report = repair_bag(args.bag)
     except BagError as exc:
@@ -169,6 +181,9 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     """Print the metrics, bounds and loop health of a recorded bag."""
     from .analysis.inspect import inspect_bag
 
+    _gain_flags(args)
+    if not args.bag.strip():
+        raise UserError('BAG is empty; give the bag folder or its .mcap file')
     # Only the flags given replace topics: the rest come from run.json, else the bag's types.
     overrides = {role: value for role, value in (
         ('odom', args.odom_topic), ('reference', args.reference_topic),
@@ -260,6 +275,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from .core.laws import LAW_NAMES, parse_gain_overrides
     from .core.scenario import resolve_scenario_path
 
+    if args.bag_dir is not None and not args.stack:
+        raise UserError('--bag-dir is for the bags of --stack; the pure simulator writes none')
     scenario = _scenario(args)
     laws = parse_laws(args.laws) if args.laws is not None else list(LAW_NAMES)
     overrides = parse_gain_overrides(args.gains) if args.gains else {}
@@ -268,7 +285,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     talk = sys.stderr if args.json else sys.stdout
     if args.stack:
         runs = run_stack(scenario, resolve_scenario_path(args.scenario), gains,
-                         bag_dir=Path(args.bag_dir), out=talk,
+                         bag_dir=Path(args.bag_dir or 'bags'), out=talk,
                          domain=os.environ.get('ROS_DOMAIN_ID'))
         source = 'lockstep node stack, one bag per law'
     else:
@@ -340,7 +357,8 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument('--duration', type=float, help='length (s); default from the scenario')
     simulate.add_argument('--continuous', action='store_true',
                           help='integrate the continuous-time loop instead of the sampled one')
-    simulate.add_argument('--out', required=True, metavar='FILE.csv', help='CSV to write')
+    simulate.add_argument('--out', required=True, metavar='FILE.csv',
+                          help='CSV to write (an existing file is overwritten)')
     simulate.set_defaults(func=cmd_simulate)
 
     bounds = sub.add_parser('bounds', help='print the bounds of Sec. 3.2.4 for a scenario')
@@ -380,8 +398,12 @@ def build_parser() -> argparse.ArgumentParser:
     inspect = sub.add_parser('inspect', help='metrics, bounds and loop health of a recorded bag')
     inspect.add_argument('bag', metavar='BAG', help='the bag folder (or its .mcap file)')
     inspect.add_argument('--json', action='store_true', help='machine-readable output')
-    inspect.add_argument('--plots', metavar='DIR', help='write PNG figures into DIR')
-    inspect.add_argument('--csv', metavar='FILE', help="write the time series (simulate's CSV)")
+    inspect.add_argument('--plots', metavar='DIR',
+                         help='write PNG figures into DIR (overwriting figures of the same '
+                              'names)')
+    inspect.add_argument('--csv', metavar='FILE',
+                         help="write the time series (simulate's CSV); an existing FILE is "
+                              'overwritten')
     inspect.add_argument('--scenario', metavar='SCENARIO',
                          help=f'gains and envelope from {scenario_help} (default: the '
                               'run.json beside the bag)')
@@ -443,18 +465,22 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument('scenario', metavar='SCENARIO', help=scenario_help)
     compare.add_argument('--laws', metavar='L1,L2', help='laws to compare (default: cascade,'
                                                          'kanayama,linear_cascade)')
-    compare.add_argument('--gains', metavar='LAW:NAME=VALUE,...',
+    compare.add_argument('--gains', metavar='LAW:NAME=VALUE,...', action='append',
                          help='override gains, e.g. kanayama:k_x=1.0,k_y=0.5,linear_cascade:c3=0'
-                              ' (default: matched to k_e, see BASELINES.md)')
+                              ' (default: matched to k_e, see BASELINES.md); repeatable, merged; '
+                              'each gain once')
     compare.add_argument('--stack', action='store_true',
                          help='run each law through the lockstep node stack, one bag per law')
-    compare.add_argument('--bag-dir', default='bags', help='with --stack: folder for the bags')
+    compare.add_argument('--bag-dir', help='with --stack: folder for the bags (default bags/)')
     compare.add_argument('--dt', type=float, help='step (s); default from the scenario')
     compare.add_argument('--duration', type=float, help='length (s); default from the scenario')
     compare.add_argument('--json', action='store_true', help='machine-readable output')
-    compare.add_argument('--plots', metavar='DIR', help='write the overlaid figures into DIR')
+    compare.add_argument('--plots', metavar='DIR',
+                         help='write the overlaid figures into DIR (overwriting figures of '
+                              'the same names)')
     compare.add_argument('--csv', metavar='DIR',
-                         help="write each law's run into DIR/<scenario>-<law>.csv")
+                         help="write each law's run into DIR/<scenario>-<law>.csv (existing "
+                              'files of those names are overwritten)')
     compare.set_defaults(func=cmd_compare)
 
     roa = sub.add_parser('roa', help='measure the region of attraction against the bounds')

@@ -510,3 +510,135 @@ def test_a_figure_eight_faster_than_a_robot_is_refused(
     if 'reaches' in line:
         speed = float(re.search(r'v_r = ([0-9.e+]+) m/s', line).group(1))
         assert speed > 2 * 3.14159 * 2.0 / 0.01  # at least the x swing, a = 2 m per period
+
+
+# ---------------------------------------------------------------------------------------
+# Small CLI items.
+
+def _compare_gains(capsys: pytest.CaptureFixture[str], *gains: str) -> dict[str, object]:
+    import json
+
+    argv = ['compare', 'straight_test1', '--duration', '0.5', '--json']
+    for text in gains:
+        argv += ['--gains', text]
+    assert main(argv) == 0, capsys.readouterr().err
+    data = json.loads(capsys.readouterr().out)
+    return {law: run['gains'] for law, run in data['laws'].items()}
+
+
+def test_repeated_gains_are_merged(capsys: pytest.CaptureFixture[str]) -> None:
+    from unicycle_tracking.core.laws import matched_gains
+    from unicycle_tracking.core.scenario import load_scenario
+
+    sc = load_scenario('straight_test1', duration=0.5)
+    matched = matched_gains(sc.gains, sc.envelope)
+    gains = _compare_gains(capsys, 'kanayama:k_x=0.8', 'linear_cascade:c1=1.2')
+    assert gains['kanayama'] == {'k_x': 0.8, 'k_y': matched['kanayama'].k_y,
+                                 'k_theta': matched['kanayama'].k_theta}
+    assert gains['linear_cascade']['c1'] == 1.2
+    assert gains['linear_cascade']['c2'] == matched['linear_cascade'].c2
+
+
+@pytest.mark.parametrize('gains', [('kanayama:k_x=0.8,k_x=0.9',),
+                                   ('kanayama:k_x=0.8', 'kanayama:k_x=0.9')])
+def test_a_gain_given_twice_is_refused(capsys: pytest.CaptureFixture[str],
+                                       gains: tuple[str, ...]) -> None:
+    argv = ['compare', 'straight_test1', '--duration', '0.5']
+    for text in gains:
+        argv += ['--gains', text]
+    refused(capsys, argv, 'kanayama: gain k_x is given twice (0.8 and 0.9)')
+
+
+def test_gains_numbers_read_as_in_the_scenario_files(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from unicycle_tracking.core.paramfile import ros_scalar
+
+    assert ros_scalar('0x10') == 16 and ros_scalar('1_0') == '1_0'  # what files mean
+    assert _compare_gains(capsys, 'kanayama:k_x=0x10')['kanayama']['k_x'] == 16.0
+    refused(capsys, ['compare', 'straight_test1', '--gains', 'kanayama:k_x=1_0'],
+            "gain k_x = '1_0' is not a number")
+    refused(capsys, ['compare', 'straight_test1', '--gains', 'kanayama:k_x=1e308'],
+            '--gains kanayama: gains.k_x: 1e+308 is outside [0, 1000]')
+
+
+@pytest.mark.parametrize('flag, value', [('--k-e', '0'), ('--k-mu', '-1'), ('--k-e', 'nan'),
+                                         ('--k-e', '1e308')])
+def test_a_bad_gain_flag_names_the_flag_not_a_file(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], flag: str, value: str) -> None:
+    for argv in (['run', 'straight_test1', '--no-record', flag, value],
+                 ['inspect', str(tmp_path), flag, value]):
+        line = refused(capsys, argv, f'{flag} must be > 0 and at most 1000')
+        assert '.yaml' not in line and 'run.json' not in line
+
+
+def test_compare_bag_dir_without_stack_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    refused(capsys, ['compare', 'straight_test1', '--bag-dir', str(tmp_path / 'bags')],
+            '--bag-dir is for the bags of --stack')
+    assert not (tmp_path / 'bags').exists()
+
+
+@pytest.mark.parametrize('command', [['inspect'], ['bag', 'repair']])
+def test_an_empty_bag_argument_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+        command: list[str]) -> None:
+    monkeypatch.chdir(tmp_path)  # '' would otherwise be the current folder
+    (tmp_path / 'x_0.mcap').write_bytes(b'')
+    refused(capsys, [*command, ''], 'BAG is empty')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['x_0.mcap']
+
+
+def test_an_unknown_schema_encoding_is_named(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    source = small_bag(tmp_path / 'enc', 5, finished=True)
+    data = source.read_bytes()
+    assert data.count(b'ros2msg') >= 1
+    source.write_bytes(data.replace(b'ros2msg', b'unknown'))  # the same length
+    refused(capsys, ['inspect', str(tmp_path / 'enc'), '--k-e', '0.5', '--k-mu', '3.3'],
+            "the schema of /clock (rosgraph_msgs/msg/Clock) is encoded as 'unknown'",
+            'ros2msg or ros2idl')
+
+
+def test_a_one_sample_bag_is_inspected_with_a_warning(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import sys
+
+    from rosbags.highlevel import AnyReader
+
+    from unicycle_tracking.bag import BagWriter
+    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.simulator import simulate_sampled
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    try:
+        import test_inspect as helpers
+    finally:
+        sys.path.pop(0)
+    sc = load_scenario(helpers.SCENARIO, duration=0.05)
+    run = simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
+    full = helpers.write_sim_bag(tmp_path / 'full', run)
+    seen: set[str] = set()
+    with AnyReader([full], default_typestore=helpers.TS) as reader, \
+            BagWriter(tmp_path / 'one') as out:
+        for connection in reader.connections:
+            out.add_topic(connection.topic, connection.msgtype)
+        for connection, stamp, raw in reader.messages():
+            if connection.topic not in seen:  # the first message of each topic only
+                seen.add(connection.topic)
+                out.write(connection.topic, stamp, raw)
+    assert main(['inspect', str(tmp_path / 'one'), '--scenario', helpers.SCENARIO]) == 0
+    captured = capsys.readouterr()
+    assert 'samples 1,' in captured.out
+    assert 'only 1 tracking sample' in captured.out + captured.err
+
+
+def test_help_says_which_outputs_overwrite(capsys: pytest.CaptureFixture[str]) -> None:
+    for command, flags in (('simulate', ['--out']), ('compare', ['--csv', '--plots']),
+                           ('inspect', ['--csv', '--plots'])):
+        with pytest.raises(SystemExit):
+            main([command, '--help'])
+        text = ' '.join(capsys.readouterr().out.split())
+        for flag in flags:
+            start = text.index(f'{flag} ', text.index('options:'))
+            following = text[start:start + 200]
+            assert 'overwrit' in following, (command, flag, following)

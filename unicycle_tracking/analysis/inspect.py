@@ -750,6 +750,9 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
     s = bounds['printed'].s if bounds else None
     metrics = tracking_metrics(r.t, r.e_x, r.e_y, r.e_theta, r.mu, r.D, r.v, r.omega, s=s)
     samples = len(r.t)
+    if samples < 2:
+        warnings.append(f'only {samples} tracking sample: no duration, rates, settling or '
+                        'error integrals can be measured; the metrics describe its instant')
     mode = _mode(source, run, names.odom)
     lockstep = None
     if mode == 'lockstep' and source.dt and source.duration:

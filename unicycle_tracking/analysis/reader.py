@@ -289,6 +289,11 @@ def _open(path: Path) -> tuple[Any, list[str]]:
             elif 'files are missing' in str(exc):
                 hint = ' (metadata.yaml names other files than the folder has: ' \
                        '`unicycle-tracking bag repair` rewrites it)'
+            encodings = _foreign_schema_encodings(path)
+            if encodings:
+                raise BagReadError(
+                    f'{path}: cannot read the bag: {encodings}; a ROS 2 bag describes its '
+                    f'types as {" or ".join(ROS2_SCHEMA_ENCODINGS)}') from None
             raise BagReadError(f'{path}: cannot read the bag: {exc}{hint}') from None
         error = ' '.join(str(exc).split()) or type(exc).__name__
         others = sorted(f'{c.topic} ({c.msgtype})' for c in reader.connections
@@ -297,6 +302,31 @@ def _open(path: Path) -> tuple[Any, list[str]]:
                      'read with the standard ROS 2 Jazzy types'
                      + (f'; not read: {", ".join(others)}' if others else ''))
     return reader, notes
+
+
+ROS2_SCHEMA_ENCODINGS = ('ros2msg', 'ros2idl')
+
+
+def _foreign_schema_encodings(path: Path) -> str:
+    """Name the topics whose MCAP schema encoding is not ROS 2's ('' if none or unreadable)."""
+    from mcap.reader import make_reader
+
+    files = sorted(path.glob('*.mcap')) if path.is_dir() else [path]
+    found: list[str] = []
+    for file in files:
+        try:
+            with file.open('rb') as stream:
+                summary = make_reader(stream).get_summary()
+        except Exception:  # noqa: BLE001 - a damaged file: the caller reports the first error
+            continue
+        if summary is None:
+            continue
+        for channel in summary.channels.values():
+            schema = summary.schemas.get(channel.schema_id)
+            if schema is not None and schema.encoding not in ROS2_SCHEMA_ENCODINGS:
+                found.append(f'the schema of {channel.topic} ({schema.name}) is encoded as '
+                             f'{schema.encoding!r}')
+    return ', '.join(sorted(set(found)))
 
 
 class _StandardTypesReader:

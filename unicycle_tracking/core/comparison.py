@@ -27,7 +27,7 @@ from .controller import CommandLimits
 from .errors import ConfigError
 from .laws import LAW_NAMES, LawGains, law_spec, override_gains
 from .metrics import settling_time
-from .scenario import Scenario
+from .scenario import PARAMETERS, Scenario, check_value
 from .simulator import SimResult, simulate_sampled
 
 __all__ = [
@@ -118,6 +118,9 @@ def comparison_gains(scenario: Scenario, laws: Sequence[str],
     for law in laws:
         base = scenario.gains_for(law)
         gains[law] = override_gains(base, overrides[law]) if law in overrides else base
+    for law, values in overrides.items():  # then the schema's plausibility limits, as in files
+        for name, value in values.items():
+            check_value(PARAMETERS[f'gains.{name}'], value, f'--gains {law}')
     return gains
 
 

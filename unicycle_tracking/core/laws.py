@@ -14,11 +14,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Callable, Mapping, Union
+from typing import Callable, Mapping, Sequence, Union
 
 from .baselines import KanayamaGains, LinearCascadeGains, kanayama_law, linear_cascade_law
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law
+from .paramfile import ros_scalar
 from .profiles import Envelope
 
 __all__ = [
@@ -126,36 +127,43 @@ def matched_gains(cascade: Gains, envelope: Envelope) -> dict[str, LawGains]:
     }
 
 
-def parse_gain_overrides(text: str) -> dict[str, dict[str, float]]:
+def parse_gain_overrides(texts: str | Sequence[str]) -> dict[str, dict[str, float]]:
     """Parse 'LAW:NAME=VALUE,...' (LAW: may be left out after the first) into a dict.
 
     'kanayama:k_x=1,k_y=0.5,linear_cascade:c3=0' gives
-    {'kanayama': {'k_x': 1.0, 'k_y': 0.5}, 'linear_cascade': {'c3': 0.0}}. Every name is
-    checked against its law; the values are checked when the gains are built.
+    {'kanayama': {'k_x': 1.0, 'k_y': 0.5}, 'linear_cascade': {'c3': 0.0}}. Several texts
+    (a repeated --gains) are merged, each starting without a law. A gain given twice is
+    an error. Every name is checked against its law; numbers are read as the scenario files
+    read them (core.paramfile: `0x10` is 16, `1_0` is no number); the values are checked
+    when the gains are built.
     """
     result: dict[str, dict[str, float]] = {}
-    law: str | None = None
-    for item in (part.strip() for part in text.split(',')):
-        if not item:
-            raise ConfigError(f'empty item in gains {text!r}')
-        if ':' in item:
-            law, _, item = item.partition(':')
-            law_spec(law)
-        if law is None:
-            raise ConfigError(f'gain {item!r} has no law: write LAW:NAME=VALUE')
-        name, sep, raw = item.partition('=')
-        if not sep:
-            raise ConfigError(f'gain {item!r} is not NAME=VALUE')
-        if name not in LAWS[law].gain_names:
-            raise ConfigError(f'{law}: unknown gain {name!r}; its gains are '
-                              f'{", ".join(LAWS[law].gain_names)}')
-        try:
-            value = float(raw)
-        except ValueError:
-            raise ConfigError(f'{law}: gain {name} = {raw!r} is not a number') from None
-        if not math.isfinite(value):
-            raise ConfigError(f'{law}: gain {name} must be finite, got {raw!r}')
-        result.setdefault(law, {})[name] = value
+    for text in [texts] if isinstance(texts, str) else texts:
+        law: str | None = None
+        for item in (part.strip() for part in text.split(',')):
+            if not item:
+                raise ConfigError(f'empty item in gains {text!r}')
+            if ':' in item:
+                law, _, item = item.partition(':')
+                law_spec(law)
+            if law is None:
+                raise ConfigError(f'gain {item!r} has no law: write LAW:NAME=VALUE')
+            name, sep, raw = item.partition('=')
+            if not sep:
+                raise ConfigError(f'gain {item!r} is not NAME=VALUE')
+            if name not in LAWS[law].gain_names:
+                raise ConfigError(f'{law}: unknown gain {name!r}; its gains are '
+                                  f'{", ".join(LAWS[law].gain_names)}')
+            value = ros_scalar(raw.strip())
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f'{law}: gain {name} = {raw!r} is not a number')
+            if not math.isfinite(value):
+                raise ConfigError(f'{law}: gain {name} must be finite, got {raw!r}')
+            given = result.setdefault(law, {})
+            if name in given:
+                raise ConfigError(f'{law}: gain {name} is given twice ({given[name]:g} and '
+                                  f'{raw}); give each gain once')
+            given[name] = float(value)
     return result
 
 

@@ -470,12 +470,16 @@ def _given_gain(params: Mapping[str, Any], name: str) -> Any:
 # ---------------------------------------------------------------------------------------
 # Type checking of single values, shared by files and ROS parameters.
 
+def _because(spec: ParamSpec, value: float) -> str:
+    """Return ': reason' when value is past a plausibility limit (the high one, or -high)."""
+    past = value > spec.high or (value < spec.low and spec.low == -spec.high)
+    return f': {spec.reason}' if spec.reason and past else ''
+
+
 def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
     """Return value if it has the spec's type and range, else raise ScenarioError."""
     def fail(problem: str) -> ScenarioError:
         return ScenarioError(f'{where}: {spec.name}: {problem}')
-
-    because = f': {spec.reason}' if spec.reason else ''
 
     if spec.type == 'double':
         if isinstance(value, bool) or not isinstance(value, float):
@@ -487,7 +491,8 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
         if math.isinf(value) and not spec.unlimited:
             raise fail(f'must be finite, got {value!r} (inf, for "none", is only for limits)')
         if not spec.low <= value <= spec.high:
-            raise fail(f'{value!r} is outside [{spec.low:g}, {spec.high:g}]' + because)
+            raise fail(f'{value!r} is outside [{spec.low:g}, {spec.high:g}]'
+                       + _because(spec, value))
     elif spec.type == 'integer':
         if isinstance(value, bool) or not isinstance(value, int):
             raise fail(f'expected an integer, got {type(value).__name__} {value!r}')
@@ -511,7 +516,8 @@ def check_value(spec: ParamSpec, value: Any, where: str) -> Any:
             if isinstance(item, bool) or not isinstance(item, float) or not math.isfinite(item):
                 raise fail(f'every item must be a finite float (write 1.0, not 1), got {item!r}')
             if not spec.low <= item <= spec.high:
-                raise fail(f'{item!r} is outside [{spec.low:g}, {spec.high:g}]' + because)
+                raise fail(f'{item!r} is outside [{spec.low:g}, {spec.high:g}]'
+                           + _because(spec, item))
         value = list(value)
     elif spec.type == 'string_array':
         if not isinstance(value, (list, tuple)) or not all(isinstance(i, str) for i in value):
