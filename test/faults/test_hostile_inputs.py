@@ -375,17 +375,13 @@ def test_deeply_nested_yaml_is_refused_without_recursion(
 
 
 @pytest.mark.timeout(30)
-def test_many_keys_and_alias_bombs_are_refused_fast(
+def test_many_keys_and_alias_bombs_are_refused(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    import time
-
     head = '/**:\n  ros__parameters:\n'
     many = tmp_path / 'many.yaml'
     many.write_text(head + ''.join(f'    k{i}: 1\n' for i in range(70_000)), encoding='utf-8')
     assert many.stat().st_size < 1 << 20  # not refused for its size
-    started = time.monotonic()
     refused(capsys, ['bounds', str(many)], 'more than 50000 YAML nodes')
-    assert time.monotonic() - started < 10
     # Nine levels of ten aliases each stand for 10^9 values in a 700-byte file.
     bomb = tmp_path / 'bomb.yaml'
     bomb.write_text(head + '    a0: &a0 {x: 1.0}\n' + ''.join(

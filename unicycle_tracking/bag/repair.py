@@ -9,6 +9,7 @@ from io import BytesIO
 import mmap
 import os
 from pathlib import Path
+import re
 import struct
 from typing import Iterator
 
@@ -459,6 +460,9 @@ _DATA_OPCODES = frozenset((Opcode.HEADER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.
 _RESYNC_OPCODES = frozenset((Opcode.CHUNK, Opcode.MESSAGE_INDEX, Opcode.ATTACHMENT,
                              Opcode.METADATA))
 _DATA_END_SIZE = _RECORD_HEADER.size + 4  # DataEnd: data_section_crc (uint32)
+# The bytes a resynchronisation tries: only offsets that hold one of those opcodes.
+_RESYNC_CANDIDATE = re.compile(b'[' + b''.join(
+    re.escape(bytes([o])) for o in sorted((*_RESYNC_OPCODES, Opcode.DATA_END))) + b']')
 
 
 @dataclass
@@ -542,9 +546,8 @@ def _resync(view: bytes | mmap.mmap, start: int, size: int, chunk_starts: frozen
         # The summary says where every chunk (and the data end) is: no guessing.
         later = sorted(o for o in (*chunk_starts, data_end) if o is not None and o >= start)
         return later[0] if later else None
-    for offset in range(start, size - _RECORD_HEADER.size + 1):
-        if view[offset] not in _RESYNC_OPCODES and view[offset] != Opcode.DATA_END:
-            continue
+    for found in _RESYNC_CANDIDATE.finditer(view, start, size - _RECORD_HEADER.size + 1):
+        offset = found.start()
         opcode, length = _RECORD_HEADER.unpack_from(view, offset)
         if opcode == Opcode.DATA_END:
             if _is_data_end(offset, length, size, None):
