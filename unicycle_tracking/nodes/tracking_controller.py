@@ -115,6 +115,9 @@ class TrackingController(TickingNode, LifecycleNode):
             control_period=scenario.dt if self.mode == 'lockstep'
             else 1.0 / config.control_rate if config.control_trigger == 'timer' else None,
             v_min=config.trajectory_v_min)
+        stability = self.core.sampled_stability()  # past the limit, the scenario was refused
+        if stability is not None and stability.caution:
+            self.get_logger().warning(f'the sampled loop rings: {stability.describe()}')
         self._phase_seen = Phase.TRACK
         self.active = False
         self.odom_received = -float('inf')  # steady time of the last accepted odometry
