@@ -638,3 +638,22 @@ def test_help_says_which_outputs_overwrite(capsys: pytest.CaptureFixture[str]) -
             start = text.index(f'{flag} ', text.index('options:'))
             following = text[start:start + 200]
             assert 'overwrit' in following, (command, flag, following)
+
+
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize('content, needle', [
+    ('/dev/zero', 'run.json: is a device'),
+    ('[' * 100_000 + ']' * 100_000, 'cannot read run.json: nested too deep'),
+])
+def test_a_hostile_run_json_beside_a_bag_is_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str, needle: str) -> None:
+    import os
+
+    small_bag(tmp_path / 'bag', 5, finished=True)
+    logs = tmp_path / 'bag.logs'
+    logs.mkdir()
+    if content.startswith('/dev/'):
+        os.symlink(content, logs / 'run.json')
+    else:
+        (logs / 'run.json').write_text(content, encoding='utf-8')
+    refused(capsys, ['inspect', str(tmp_path / 'bag')], needle)

@@ -269,9 +269,9 @@ def _recorded_names(bag: Path) -> TopicNames | None:
     if not path.is_file():
         return None
     try:
-        topics = json.loads(path.read_text(encoding='utf-8')).get('topics')
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
-        return None
+        topics = _load_run_json(path).get('topics')
+    except (InspectError, AttributeError):
+        return None  # _read_run_info says what is wrong with it
     if not isinstance(topics, dict):
         return None
     default = TopicNames()
@@ -279,11 +279,21 @@ def _recorded_names(bag: Path) -> TopicNames | None:
                          for k in ('odom', 'reference', 'reference_accel', 'cmd_vel')})
 
 
-def _read_run_info(path: Path) -> dict[str, Any]:
+def _load_run_json(path: Path) -> Any:
+    """Parse a run.json: a regular file of at most 1 MiB; InspectError naming the problem."""
+    from ..core.textfiles import SCENARIO_FILE_LIMIT, read_bounded
+
+    data = read_bounded(path, limit=SCENARIO_FILE_LIMIT, what='run.json', error=InspectError)
     try:
-        info = json.loads(path.read_text(encoding='utf-8'))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InspectError(f'{path}: cannot read run.json: {exc}') from None
+        return json.loads(data.decode('utf-8'))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        # RecursionError: nesting deeper than the interpreter's stack (a hostile file).
+        problem = 'nested too deep' if isinstance(exc, RecursionError) else exc
+        raise InspectError(f'{path}: cannot read run.json: {problem}') from None
+
+
+def _read_run_info(path: Path) -> dict[str, Any]:
+    info = _load_run_json(path)
     if not isinstance(info, dict) or not isinstance(info.get('gains'), dict):
         raise InspectError(f'{path}: run.json has no gains')
     return info
