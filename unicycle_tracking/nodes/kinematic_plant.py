@@ -35,6 +35,7 @@ from ..core.config import PlantConfig
 from ..core.kinematics import integrate_arc
 from ..core.simulator import step_count, step_time_ns
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
+from ..ros.diagnostics import make_status
 from ..ros import steptrace
 from ..ros.conversions import ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values
@@ -229,10 +230,8 @@ class KinematicPlant(TickingNode):
         values = {'cmd_vel_publishers': ','.join(names), 'rejected': str(self.rejected)}
         if self.mode == 'lockstep':
             values.update(step=str(self.k), resent=str(self.resent), late=str(self.late))
-        msg.status = [DiagnosticStatus(
-            level=level, name=f'{self.get_name()}: cmd_vel', message=message,
-            hardware_id='unicycle_tracking',
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])]
+        msg.status = [make_status(self, 'cmd_vel', level, message,
+                                  [KeyValue(key=k, value=v) for k, v in values.items()])]
         self.diag_pub.publish(msg)
 
     # -- realtime --------------------------------------------------------------------------

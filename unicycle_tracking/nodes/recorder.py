@@ -30,6 +30,7 @@ from ..bag import (
 from ..bag.schemas import schema_for
 from ..core.config import ALL_TOPICS, RECORDER_TOPICS, RecorderConfig
 from ..core.errors import ConfigError, CoreError
+from ..ros.diagnostics import make_status
 from ..ros.runner import TickingNode, run_node
 
 __all__ = ['ALL_TOPICS', 'DEFAULT_TOPICS', 'Recorder', 'RecorderError', 'main']
@@ -274,11 +275,9 @@ class Recorder(TickingNode):
         self._heard = {topic for topic, n in counts.items() if n > 0}
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [DiagnosticStatus(
-            level=DiagnosticStatus.OK, name=f'{self.get_name()}: bag',
-            message=f'recording to {self.bag.path}', hardware_id='unicycle_tracking',
-            values=[KeyValue(key=f'count {topic}', value=str(n))
-                    for topic, n in sorted(counts.items())])]
+        msg.status = [make_status(
+            self, 'bag', DiagnosticStatus.OK, f'recording to {self.bag.path}',
+            [KeyValue(key=f'count {topic}', value=str(n)) for topic, n in sorted(counts.items())])]
         self._status_pub.publish(msg)
 
     # --- closing ---

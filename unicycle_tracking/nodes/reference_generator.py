@@ -54,12 +54,14 @@ from ..core.config import ReferenceConfig
 from ..core.controller import quaternion_yaw
 from ..core.goals import KEEP, GoalEvent, GoalTolerance, goal_key
 from ..core.law import Gains
+from ..core.naming import qualified_name
 from ..core.profiles import ReferenceSample
 from ..core.scenario import profile_from_params
 from ..core.trajectory import (
     Acceptance, Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
     TrajectoryManager, duration_ns)
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
+from ..ros.diagnostics import make_status
 from ..ros.graph import publisher_reaches
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
 from ..ros import steptrace
@@ -74,6 +76,8 @@ __all__ = ['ReferenceGenerator', 'main']
 # Realtime: seconds to wait for the answer to a lifecycle get_state before asking again (and
 # the longest wait between two questions while the client reports no server ready).
 STATE_TIMEOUT = 1.0
+# Realtime: seconds without any server of start_with's get_state before a warning names it.
+MISSING_GRACE = 5.0
 # Realtime: the interpreter's thread switch interval while the worker plans (s).
 PLAN_SWITCH_INTERVAL = 0.0005
 # Lockstep: how often the outputs' matching is checked before /clock is subscribed, and how
@@ -152,6 +156,10 @@ class ReferenceGenerator(TickingNode):
         # The scenario's profile plays first (lockstep at once; realtime when start_with is
         # active), unless trajectory.initial is none or a received trajectory came first.
         self.profile_pending = config.trajectory_initial == 'profile'
+        # The node named by start_with, resolved in this node's namespace (a relative name, as
+        # the default, means this robot's controller).
+        self.start_with_node = qualified_name(self.get_namespace(), config.start_with) \
+            if config.start_with else None
         self.answered_ns: int | None = None  # lockstep: the last /clock stamp answered
         self.resent = 0  # lockstep: /clock ticks skipped because they were answered already
         if self.mode == 'lockstep':
@@ -161,15 +169,15 @@ class ReferenceGenerator(TickingNode):
             # when the generator subscribes /clock, so no step is answered into a graph still
             # being discovered (the sample would come seconds later, by the late-joiner path).
             self._clock_qos = qos
-            self._reader = '/' + config.start_with.lstrip('/') if config.start_with else None
+            self._reader = self.start_with_node
             self._connect_since = time.monotonic()
             self._connector = self.add_ticker(CONNECT_PERIOD, self._connect_lockstep)
         else:
             self.tickers.append(Ticker(1.0 / config.reference_rate, self._on_tick))
-            start_with = config.start_with
             self.state_client = self.create_client(
-                GetState, f'/{start_with.lstrip("/")}/get_state') if start_with else None
+                GetState, f'{self.start_with_node}/get_state') if self.start_with_node else None
             self.state_future: Future | None = None
+            self.missing_since: float | None = None  # steady time start_with was first missing
             self.state_asked_at = -math.inf  # steady time of the last question
             self.shared_checked_at = -math.inf  # and of the last look for other servers
 
@@ -461,8 +469,7 @@ class ReferenceGenerator(TickingNode):
                            KeyValue(key='goal_error_yaw', value=repr(goal.error_yaw))]
         else:
             values += [KeyValue(key='goal_id', value=''), KeyValue(key='goal_event', value='')]
-        return DiagnosticStatus(level=level, name=f'{self.get_name()}: trajectory',
-                                message=message, hardware_id='unicycle_tracking', values=values)
+        return make_status(self, 'trajectory', level, message, values)
 
     def _publish_at(self, stamp_ns: int) -> None:
         """Publish the timeline's sample at stamp_ns, if a trajectory plays then."""
@@ -529,12 +536,26 @@ class ReferenceGenerator(TickingNode):
         return False
 
     def _warn_if_shared(self, now: float) -> None:
-        """Warn (a look per STATE_TIMEOUT) when start_with's get_state has several servers."""
+        """Warn (a look per STATE_TIMEOUT) when start_with's get_state has no or several servers.
+
+        None for MISSING_GRACE seconds: the named node does not exist (a start_with that
+        names another namespace's controller, say), and the reference would wait for ever.
+        """
         if self.state_client is None or now - self.shared_checked_at < STATE_TIMEOUT:
             return
         self.shared_checked_at = now
         name = self.state_client.service_name
         servers = self.count_services(name)
+        if servers == 0:
+            self.missing_since = self.missing_since or now
+            if now - self.missing_since >= MISSING_GRACE:
+                self.get_logger().warning(
+                    f'start_with names {self.start_with_node}, but no node serves {name} after '
+                    f'{now - self.missing_since:.0f} s: the reference waits until that node is '
+                    f"active (start_with resolves in this node's namespace, "
+                    f'{self.get_namespace()})', throttle_duration_sec=10.0)
+        else:
+            self.missing_since = None
         if servers > 1:
             self.get_logger().warning(
                 f'{servers} servers of {name} in this domain: the reference starts on the '
