@@ -25,6 +25,7 @@ from .diffdrive import DiffDriveConfig, OdomSchedule
 from .errors import ConfigError, CoreError, ScenarioError
 from .law import Gains
 from .laws import LAW_NAMES, LAWS, LawGains, make_gains, matched_gains
+from .naming import ROOT, check_namespace, qualified_name
 from .paramfile import Located, parse_parameter_yaml
 from .profiles import (
     ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
@@ -40,8 +41,10 @@ __all__ = [
     'base_from_params',
     'load_parameter_file',
     'load_scenario',
+    'namespaced_parameter_tree',
     'resolve_scenario_path',
     'scenario_from_params',
+    'select_sections',
 ]
 
 NODE_NAMES = (
@@ -507,10 +510,7 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
             '(or /**) to {ros__parameters: {...}}')
     sections: dict[str, dict[str, Any]] = {}
     for section, body in tree.items():
-        if section != '/**' and str(section).lstrip('/') not in NODE_NAMES:
-            raise ScenarioError(
-                f'{path}: unknown section {section!r}; use /** or one of {", ".join(NODE_NAMES)}')
-        key = str(section).lstrip('/') if section != '/**' else '/**'
+        key = _section_key(str(section), path)
         if key in sections:
             raise ScenarioError(f'{path}: section {section!r} is given twice (as {key} and '
                                 f'/{key}); give each node once')
@@ -529,9 +529,68 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
                 raise ScenarioError(f'{where}: unknown key {name!r}' + _suggest(name))
             flat[name] = check_value(spec, value, where)
             if key != '/**':
-                _check_reader(key, name, where)
+                _check_reader(key.rpartition('/')[2], name, where)
         sections[key] = flat
     return sections
+
+
+def _section_key(section: str, path: Path) -> str:
+    """Return a section's key: `/**`, `node` (also for `/node`), or `/ns/node` in a namespace."""
+    if section == '/**':
+        return section
+    namespace, _, node = ('/' + section.lstrip('/')).rpartition('/')
+    if node not in NODE_NAMES:
+        raise ScenarioError(
+            f'{path}: unknown section {section!r}; use /**, one of {", ".join(NODE_NAMES)}, '
+            'or one of them in a namespace (/r1/tracking_controller)')
+    if not namespace:
+        return node
+    try:
+        return qualified_name(check_namespace(namespace), node)
+    except ConfigError as exc:
+        raise ScenarioError(f'{path}: section {section!r}: {exc}') from None
+
+
+def select_sections(sections: Mapping[str, Mapping[str, Any]], namespace: str = ROOT
+                    ) -> dict[str, dict[str, Any]]:
+    """Return the sections that the nodes of one robot read, by node name, and /**.
+
+    A node in `namespace` reads /**, its own section (`tracking_controller`), and the section
+    of its fully qualified name (`/r1/tracking_controller`), which wins where both give a key.
+    Sections of other namespaces are left out.
+    """
+    selected: dict[str, dict[str, Any]] = {}
+    for key, params in sections.items():
+        if key == '/**' or not key.startswith('/'):
+            selected.setdefault(key, {}).update(params)
+    if namespace != ROOT:
+        for node in NODE_NAMES:
+            own = sections.get(qualified_name(namespace, node))
+            if own is not None:
+                selected.setdefault(node, {}).update(own)
+    return selected
+
+
+def namespaced_parameter_tree(sections: Mapping[str, Mapping[str, Any]], namespace: str
+                              ) -> dict[str, Any]:
+    """Return a parameter file's tree for one robot's nodes in `namespace` (for --params-file).
+
+    rcl gives a node the section of its fully qualified name only: a `tracking_controller`
+    section does not reach /r1/tracking_controller. So each selected node section is written
+    under `/ns/node`, with its dotted names nested again.
+    """
+    tree: dict[str, Any] = {}
+    for key, params in select_sections(sections, namespace).items():
+        nested: dict[str, Any] = {}
+        for name, value in params.items():
+            *parents, leaf = name.split('.')
+            level = nested
+            for part in parents:
+                level = level.setdefault(part, {})
+            level[leaf] = list(value) if isinstance(value, tuple) else value
+        section = key if key == '/**' else qualified_name(namespace, key)
+        tree[section] = {'ros__parameters': nested}
+    return tree
 
 
 def _check_reader(node: str, name: str, where: str) -> None:
@@ -565,8 +624,8 @@ def merge_sections(sections: Mapping[str, Mapping[str, Any]], where: str) -> dic
     merged: dict[str, Any] = dict(sections.get('/**', {}))
     owner = {name: '/**' for name in merged}
     for section, params in sections.items():
-        if section == '/**':
-            continue
+        if section == '/**' or section.startswith('/'):
+            continue  # a namespace's sections: select_sections applies them
         for name, value in params.items():
             if name in merged and merged[name] != value:
                 raise ScenarioError(
@@ -606,14 +665,16 @@ def config_dirs() -> list[Path]:
     return [folder for folder in folders if folder.is_dir()]
 
 
-def load_scenario(name_or_path: str | Path, **overrides: Any) -> Scenario:
+def load_scenario(name_or_path: str | Path, *, namespace: str = ROOT, **overrides: Any
+                  ) -> Scenario:
     """Load a scenario by shipped name or path; overrides replace flat parameters by name.
 
     Overrides use the dotted names with '.' written as '__' (e.g. gains__k_e=0.4) or are
-    given through a dict: load_scenario(path, **{'gains.k_e': 0.4}).
+    given through a dict: load_scenario(path, **{'gains.k_e': 0.4}). `namespace` is the
+    robot's: its sections (`/r1/tracking_controller`) apply over the plain node sections.
     """
     path = resolve_scenario_path(name_or_path)
-    merged = merge_sections(load_parameter_file(path), str(path))
+    merged = merge_sections(select_sections(load_parameter_file(path), namespace), str(path))
     for key, value in overrides.items():
         name = key.replace('__', '.')
         spec = PARAMETERS.get(name)
