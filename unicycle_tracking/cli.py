@@ -103,13 +103,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides.update({'start.x': args.start[0], 'start.y': args.start[1],
                           'start.theta': args.start[2]})
     path = resolve_scenario_path(args.scenario)
-    scenario = load_scenario(path, **overrides)
+    namespace = _run_namespace(args.namespace)
+    scenario = load_scenario(path, namespace=namespace, **overrides)
     options = RunOptions(
         scenario_path=path, scenario_name=scenario.name, overrides=overrides,
         realtime=args.realtime, record=not args.no_record, bag_dir=Path(args.bag_dir),
         network=args.network, plant=args.plant, odom_topic=args.odom_topic,
         cmd_vel_topic=args.cmd_vel_topic, cmd_vel_type=args.cmd_vel_type,
-        record_topics=tuple(_topic_names(args.record_topic or [], '--record-topic')))
+        record_topics=tuple(_topic_names(args.record_topic or [], '--record-topic')),
+        namespace=namespace)
     try:
         outcome = run_scenario(options, scenario, domain=os.environ.get('ROS_DOMAIN_ID'))
     except (LauncherError, RunError) as exc:
@@ -137,6 +139,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         paths = inspection.write_plots(folder)
         print(f'figures: {folder} ({", ".join(sorted(p.name for p in paths.values()))})')
     return status
+
+
+def _run_namespace(given: str | None) -> str:
+    """Return run's namespace: --namespace, else ROS_NAMESPACE, else the root (absolute)."""
+    from .core.naming import check_namespace
+
+    if given is not None:
+        return check_namespace(given, '--namespace')
+    return check_namespace(os.environ.get('ROS_NAMESPACE', ''), 'ROS_NAMESPACE')
 
 
 def _topic_names(topics: list[str], flag: str) -> list[str]:
@@ -369,6 +380,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help='also write the figures of the run beside its bag')
     run.add_argument('--record-topic', action='append', metavar='T',
                      help="also record topic T (repeatable): a base's ground truth, /tf, /imu")
+    run.add_argument('--namespace', metavar='NS',
+                     help='start every node in namespace NS (one robot of several on a domain; '
+                     'default $ROS_NAMESPACE, else none); see docs/fleet.md')
     run.add_argument('--cmd-vel-type', choices=('twist', 'twist_stamped'),
                      help='command message type (default: the scenario, else twist_stamped)')
     run.set_defaults(func=cmd_run)

@@ -40,10 +40,11 @@ import sys
 import tempfile
 from typing import IO, Any
 
+from ..core.naming import ROOT, resolve_name
 from ..core.scenario import Scenario
 from .domain import domain_lease
 from .plan import (NodeSpec, RunError, RunOptions, RunPlan, default_bag_name, is_bringup,
-                   plan_run, record_topics)
+                   is_realtime, plan_run, record_topics)
 
 __all__ = ['EXIT_INTERRUPTED', 'RunOutcome', 'child_environment', 'execute', 'print_plan',
            'reserve_bag', 'run_scenario', 'write_run_info']
@@ -242,14 +243,11 @@ def _execute(plan: RunPlan, log_dir: Path, out: IO[str]) -> int:
     return status
 
 
-def _absolute(topic: str) -> str:
-    return topic if topic.startswith('/') else '/' + topic
-
-
 def write_run_info(plan: RunPlan, options: RunOptions, scenario: Scenario) -> None:
     """Keep the scenario and the plan beside the bag, so that inspect knows the gains."""
     if plan.bag_path is None or plan.log_dir is None:
         return
+    ns = plan.namespace
     info = {
         'scenario': scenario.name, 'scenario_file': str(options.scenario_path.resolve()),
         'overrides': options.overrides, 'realtime': plan.realtime, 'bringup': plan.bringup,
@@ -260,9 +258,10 @@ def write_run_info(plan: RunPlan, options: RunOptions, scenario: Scenario) -> No
                      'v_r_max': scenario.envelope.v_r_max,
                      'omega_r_max': scenario.envelope.omega_r_max},
         'dt': scenario.dt, 'duration': scenario.duration, 'env': plan.env,
-        'topics': {'odom': _absolute(options.odom_topic), 'reference': '/reference',
-                   'reference_accel': '/reference/accel',
-                   'cmd_vel': _absolute(options.cmd_vel_topic)},
+        'namespace': plan.namespace,
+        'topics': {'odom': plan.odom_topic, 'reference': resolve_name(ns, 'reference'),
+                   'reference_accel': resolve_name(ns, 'reference/accel'),
+                   'cmd_vel': plan.cmd_vel_topic},
         'record_topics': record_topics(options, scenario),
         'nodes': {n.name: n.argv for n in plan.nodes},
     }
@@ -324,15 +323,44 @@ def run_scenario(options: RunOptions, scenario: Scenario, *, out: IO[str] | None
     """
     out = sys.stdout if out is None else out
     is_bringup(options, scenario)  # refused before anything is created
-    with domain_lease(domain) as leased:
+    namespace = options.namespace
+    # A namespaced realtime run may share an exported domain with other namespaces' runs.
+    share_as = namespace if namespace != ROOT and is_realtime(options) else None
+    with domain_lease(domain, share_as=share_as) as leased, \
+            tempfile.TemporaryDirectory(prefix='unicycle_tracking-params-') as scratch:
         options = reserve_bag(options, scenario)
-        plan = plan_run(options, scenario, domain_id=leased)
+        params_file = None
+        if namespace != ROOT:
+            folder = (options.bag_dir / f'{options.bag_name}.logs') if options.record \
+                else Path(scratch)
+            params_file = write_namespaced_parameters(options, folder)
+        plan = plan_run(options, scenario, domain_id=leased, params_file=params_file)
         length = f'{scenario.duration:g} s' if not plan.bringup else (
             'bring-up until interrupted' if plan.session_limit is None
             else f'bring-up for {plan.session_limit:g} s')
-        print(f'{scenario.name}: {length} at dt = {scenario.dt:g} s, '
+        where = f' in namespace {namespace}' if namespace != ROOT else ''
+        print(f'{scenario.name}{where}: {length} at dt = {scenario.dt:g} s, '
               f"{'realtime' if plan.realtime else 'lockstep sim time'}, "
               f'k_e = {scenario.gains.k_e:g}, k_mu = {scenario.gains.k_mu:g}', file=out)
         print_plan(plan, out)
         write_run_info(plan, options, scenario)
         return RunOutcome(plan, execute(plan, out=out))
+
+
+def write_namespaced_parameters(options: RunOptions, folder: Path) -> Path:
+    """Write the scenario for the nodes of options.namespace into `folder`; return the file.
+
+    rcl gives a node only the sections of its fully qualified name and /**, so the plain
+    node sections (and the namespace's own) are written under `/ns/node`.
+    """
+    import yaml
+
+    from ..core.scenario import load_parameter_file, namespaced_parameter_tree
+
+    tree = namespaced_parameter_tree(load_parameter_file(options.scenario_path),
+                                     options.namespace)
+    path = folder / 'parameters.yaml'
+    folder.mkdir(parents=True, exist_ok=True)
+    path.write_text(f'# {options.scenario_path.resolve()} for namespace {options.namespace}\n'
+                    + yaml.safe_dump(tree, sort_keys=False))
+    return path

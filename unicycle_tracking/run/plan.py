@@ -17,11 +17,12 @@ import datetime as _dt
 from pathlib import Path
 from typing import Any
 
+from ..core.naming import ROOT, resolve_name
 from ..core.scenario import Scenario
 from .launch import node_command
 
 __all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'default_bag_name', 'is_bringup',
-           'plan_run', 'record_topics']
+           'is_realtime', 'plan_run', 'record_topics']
 
 
 class RunError(RuntimeError):
@@ -46,6 +47,7 @@ class RunOptions:
     cmd_vel_type: str | None = None
     use_ros2_cli: bool | None = None
     record_topics: tuple[str, ...] = ()  # recorded besides the stack's topics
+    namespace: str = ROOT  # every node's, absolute (core.naming.check_namespace)
 
 
 @dataclass(frozen=True)
@@ -77,6 +79,7 @@ class RunPlan:
     # session_limit seconds (run --duration) after the controller is active.
     bringup: bool = False
     session_limit: float | None = None
+    namespace: str = ROOT  # the nodes' namespace; the watcher joins it
 
 
 def _param(name: str, value: Any) -> list[str]:
@@ -107,7 +110,7 @@ def is_bringup(options: RunOptions, scenario: Scenario) -> bool:
     """Whether the run is a bring-up (trajectory.initial none); RunError if not realtime."""
     if scenario.params.get('trajectory.initial') != 'none':
         return False
-    if not (options.realtime or options.plant == 'none'):
+    if not is_realtime(options):
         raise RunError(
             f'{options.scenario_path}: trajectory.initial is none (the generator waits for '
             'trajectories sent at run time): run it in real time with --realtime (or --plant '
@@ -115,18 +118,28 @@ def is_bringup(options: RunOptions, scenario: Scenario) -> bool:
     return True
 
 
-def _absolute(topic: str) -> str:
-    return topic if topic.startswith('/') else '/' + topic
+def is_realtime(options: RunOptions) -> bool:
+    """Whether the run is in real time (--realtime, or a real base with --plant none)."""
+    return options.realtime or options.plant == 'none'
 
 
-def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunPlan:
-    """Build the processes and their arguments for a run (no side effects)."""
+def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int,
+             params_file: Path | None = None) -> RunPlan:
+    """Build the processes and their arguments for a run (no side effects).
+
+    In a namespace, `params_file` is the scenario written for that namespace's nodes
+    (core.scenario.namespaced_parameter_tree), which rcl matches by fully qualified name.
+    """
     name = options.bag_name or default_bag_name(scenario)
-    realtime = options.realtime or options.plant == 'none'
+    realtime = is_realtime(options)
     bringup = is_bringup(options, scenario)
     bag_path = (options.bag_dir / name).resolve() if options.record else None
     log_dir = (bag_path.parent / f'{name}.logs') if bag_path else None
-    common = ['--params-file', str(options.scenario_path.resolve())]
+    namespace = options.namespace
+    if namespace != ROOT and params_file is None:
+        raise RunError(f'namespace {namespace}: the plan needs the namespaced parameter file')
+    common = ['-r', f'__ns:={namespace}'] if namespace != ROOT else []
+    common += ['--params-file', str((params_file or options.scenario_path).resolve())]
     trajectory = scenario.params.get('profile.path')
     if scenario.params.get('profile.type') == 'file' and trajectory \
             and not Path(trajectory).is_absolute():
@@ -182,7 +195,8 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int) -> RunP
     return RunPlan(nodes=nodes, bag_path=bag_path, log_dir=log_dir,
                    duration=scenario.duration, realtime=realtime, env=env, unset=unset,
                    lockstep_retry=float(scenario.params.get('lockstep_retry', 1.0)),
-                   cmd_vel_topic=_absolute(options.cmd_vel_topic),
-                   odom_topic=_absolute(options.odom_topic), bringup=bringup,
+                   cmd_vel_topic=resolve_name(namespace, options.cmd_vel_topic),
+                   odom_topic=resolve_name(namespace, options.odom_topic), bringup=bringup,
                    session_limit=float(options.overrides['duration'])
-                   if bringup and 'duration' in options.overrides else None)
+                   if bringup and 'duration' in options.overrides else None,
+                   namespace=namespace)

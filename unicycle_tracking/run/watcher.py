@@ -30,6 +30,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from ..core.naming import status_name, strip_namespace
 from ..ros.cdr import CdrError, decode_clock
 from .plan import RunError, RunPlan
 
@@ -114,7 +115,10 @@ class GraphWatcher:
         self.context = Context()
         with _environment(plan.env, plan.unset):
             rclpy.init(context=self.context, domain_id=int(plan.env['ROS_DOMAIN_ID']))
-        self.node = Node('unicycle_tracking_run', context=self.context)
+        # In the robot's namespace: its relative names are the stack's (/clock and /diagnostics
+        # are the domain's, shared by every robot on it).
+        self.namespace = plan.namespace
+        self.node = Node('unicycle_tracking_run', namespace=plan.namespace, context=self.context)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.sim_time = 0.0
@@ -130,7 +134,7 @@ class GraphWatcher:
         if plan.realtime:
             from nav_msgs.msg import Odometry
 
-            self.node.create_subscription(Odometry, '/reference', self._on_reference,
+            self.node.create_subscription(Odometry, 'reference', self._on_reference,
                                           QoSProfile(depth=10), raw=True)
         self.node.create_subscription(
             Clock, '/clock', self._on_clock,
@@ -148,8 +152,8 @@ class GraphWatcher:
         from lifecycle_msgs.srv import ChangeState, GetState
 
         self.change_state = self.node.create_client(ChangeState,
-                                                    '/tracking_controller/change_state')
-        self.get_state = self.node.create_client(GetState, '/tracking_controller/get_state')
+                                                    'tracking_controller/change_state')
+        self.get_state = self.node.create_client(GetState, 'tracking_controller/get_state')
         # With --plant none no plant of ours reports a second cmd_vel publisher: the run does.
         self.own_plant = any(n.name == 'kinematic_plant' for n in plan.nodes)
         self.diag_pub = None if self.own_plant else self.node.create_publisher(
@@ -176,8 +180,12 @@ class GraphWatcher:
     def _on_diagnostics(self, msg: object) -> None:
         now = time.monotonic()
         for status in msg.status:  # type: ignore[attr-defined]
-            self.statuses[status.name] = (now, status)
-            if self.plan.bringup and status.name.endswith(TRAJECTORY_STATUS) \
+            # This robot's statuses only, by their name in the root namespace.
+            name = strip_namespace(status.name, self.namespace)
+            if name is None:
+                continue
+            self.statuses[name] = (now, status)
+            if self.plan.bringup and name.endswith(TRAJECTORY_STATUS) \
                     and status.hardware_id == 'unicycle_tracking':
                 self.trajectory_news.append(status.message)
 
@@ -207,7 +215,8 @@ class GraphWatcher:
         deadline = time.monotonic() + READY_TIMEOUT
         while True:
             check()
-            present = set(self.node.get_node_names())
+            present = {name for name, namespace in self.node.get_node_names_and_namespaces()
+                       if namespace == self.namespace}
             missing = [n for n in names if n not in present]
             if not missing and self._recorder_ready(names):
                 return
@@ -223,9 +232,11 @@ class GraphWatcher:
         for topic, _ in self.node.get_topic_names_and_types():
             if topic in ('/rosout', '/parameter_events') or topic.endswith('transition_event'):
                 continue
-            publishers = {i.node_name for i in self.node.get_publishers_info_by_topic(topic)}
+            publishers = {i.node_name for i in self.node.get_publishers_info_by_topic(topic)
+                          if i.node_namespace == self.namespace}
             if publishers & ours:
-                subs = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
+                subs = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)
+                        if i.node_namespace == self.namespace}
                 if 'recorder' not in subs:
                     return False
         return True
@@ -336,7 +347,7 @@ class GraphWatcher:
             Odometry, topic, lambda _: heard.append(True) if not heard else None,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         status_sub = self.node.create_subscription(
-            DiagnosticArray, '/recorder/status', self._on_diagnostics,
+            DiagnosticArray, 'recorder/status', self._on_diagnostics,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         started = time.monotonic()
         deadline = started + READY_TIMEOUT
@@ -399,7 +410,8 @@ class GraphWatcher:
             print(f'warning: {len(names)} publishers on {topic}: {", ".join(names)} (only '
                   'the controller should command the robot)', file=out, flush=True)
         self.cmd_publishers = names
-        ours = {i.topic_type for i in infos if i.node_name == 'tracking_controller'}
+        ours = {i.topic_type for i in infos if i.node_name == 'tracking_controller'
+                and i.node_namespace == self.namespace}
         if len(ours) == 1:
             (published,) = ours
             other = sorted({(i.topic_type, f'{i.node_namespace.rstrip("/")}/{i.node_name}')
@@ -419,7 +431,7 @@ class GraphWatcher:
             msg = DiagnosticArray()
             msg.header.stamp = self.node.get_clock().now().to_msg()
             msg.status = [DiagnosticStatus(
-                level=level, name=f'{self.node.get_name()}: cmd_vel',
+                level=level, name=status_name(self.namespace, self.node.get_name(), 'cmd_vel'),
                 message=f'{len(names)} publisher(s) on {topic}'
                 + (f': {", ".join(names)}' if len(names) > 1 else ''),
                 hardware_id='unicycle_tracking',
