@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 import sys
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 from .analysis.jsonout import dumps
 from .core.errors import CoreError
@@ -174,15 +174,38 @@ def cmd_bag_repair(args: argparse.Namespace) -> int:
 
 def cmd_inspect(args: argparse.Namespace) -> int:
     """Print the metrics, bounds and loop health of a recorded bag."""
-    from .analysis.inspect import inspect_bag
+    from .analysis.inspect import SeveralRobotsError, inspect_bag
 
     # Only the flags given replace topics: the rest come from run.json, else the bag's types.
     overrides = {role: value for role, value in (
         ('odom', args.odom_topic), ('reference', args.reference_topic),
         ('reference_accel', args.reference_accel_topic), ('cmd_vel', args.cmd_vel_topic))
         if value is not None}
-    inspection = inspect_bag(args.bag, scenario=args.scenario, k_e=args.k_e, k_mu=args.k_mu,
-                             salvage=args.salvage, topic_overrides=overrides)
+
+    def inspect(namespace: str | None) -> Any:
+        return inspect_bag(args.bag, scenario=args.scenario, k_e=args.k_e, k_mu=args.k_mu,
+                           salvage=args.salvage, topic_overrides=overrides, namespace=namespace)
+
+    try:
+        inspection = inspect(args.namespace)
+    except SeveralRobotsError as several:
+        # One inspection per robot, each named (its files get the namespace in their names).
+        robots = [(ns, inspect(ns)) for ns in several.namespaces]
+        for ns, each in robots:
+            tag = ns.strip('/').replace('/', '-')
+            if args.csv:
+                csv = Path(args.csv)
+                each.write_csv(csv.with_name(f'{csv.stem}-{tag}{csv.suffix}'))
+            if args.plots:
+                each.write_plots(args.plots, prefix=f'{tag}-')
+        if args.json:
+            print(dumps({'robots': [{'namespace': ns, **each.as_dict()} for ns, each in robots]}))
+        else:
+            print(f'{len(robots)} robots in the bag: {", ".join(several.namespaces)} '
+                  '(inspect one with --namespace)')
+            for ns, each in robots:
+                print(f'\n=== robot {ns} ===\n{each.table()}')
+        return 0
     if args.csv:
         inspection.write_csv(args.csv)
     if args.plots:
@@ -402,6 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument('--reference-topic', help='reference topic' + topics_help)
     inspect.add_argument('--reference-accel-topic', help='reference accelerations' + topics_help)
     inspect.add_argument('--cmd-vel-topic', help='command topic' + topics_help)
+    inspect.add_argument('--namespace', metavar='NS',
+                         help="the robot to inspect (default: run.json's, else the one the "
+                         "bag's topics show; a bag of several robots is inspected per robot)")
     inspect.add_argument('--salvage', action='store_true',
                          help='inspect a repaired temporary copy of an unfinished bag')
     inspect.set_defaults(func=cmd_inspect)

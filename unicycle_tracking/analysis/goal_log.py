@@ -79,7 +79,8 @@ def _float(text: str | None) -> float | None:
 class GoalLog:
     """Collects the trajectory statuses of a bag, in the order recorded."""
 
-    def __init__(self) -> None:
+    def __init__(self, namespace: str = '/') -> None:
+        self.namespace = namespace  # the robot whose statuses are added (the reader filters)
         # The first receipt of each (goal id, event): (log ns, message, values).
         self.events: dict[tuple[int, str], tuple[int, str, Mapping[str, str]]] = {}
         # Per goal id, the states the summaries listed: {state: first log ns}, and the latest.

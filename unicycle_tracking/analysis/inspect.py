@@ -76,6 +76,7 @@ m, rad, s; null where a value does not exist (e.g. a settling time never reached
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import asdict, dataclass, field
 import json
 import math
@@ -95,6 +96,7 @@ from ..bag.writer import MCAP_MAGIC
 from ..core.bounds import DEFAULT_Q1_FACTOR, READINGS, BoundReport, check_start, compute_bounds
 from ..core.errors import CoreError
 from ..core.law import Gains
+from ..core.naming import ROOT, check_namespace, resolve_name
 from ..core.metrics import TrackingMetrics, tracking_metrics
 from ..core.profiles import Envelope
 from ..core.scenario import Scenario, load_scenario, resolve_scenario_path
@@ -124,6 +126,16 @@ REPAIR_HINT = 'run `unicycle-tracking bag repair {bag}` (or inspect it with --sa
 
 class InspectError(CoreError):
     """A bag or its gains cannot be inspected; the message is one line."""
+
+
+class SeveralRobotsError(InspectError):
+    """The bag holds several robots' stacks (namespaces) and none was chosen."""
+
+    def __init__(self, folder: Path, namespaces: list[str]) -> None:
+        super().__init__(f'{folder}: the bag holds {len(namespaces)} robots '
+                         f'({", ".join(namespaces)}) and no run.json: choose one with '
+                         '--namespace')
+        self.namespaces = namespaces
 
 
 @dataclass(frozen=True)
@@ -276,7 +288,24 @@ def _recorded_names(bag: Path) -> TopicNames | None:
         return None
     default = TopicNames()
     return TopicNames(**{k: str(topics.get(k, getattr(default, k)))
-                         for k in ('odom', 'reference', 'reference_accel', 'cmd_vel')})
+                         for k in ('odom', 'reference', 'reference_accel', 'cmd_vel')},
+                      namespace=recorded_namespace(bag))
+
+
+def recorded_namespace(bag: Path) -> str:
+    """Return the namespace a `run` recorded in its run.json (the root without one)."""
+    with contextlib.suppress(OSError, UnicodeDecodeError, json.JSONDecodeError,
+                             AttributeError, CoreError):
+        return check_namespace(str(json.loads(
+            run_info_path(bag).read_text(encoding='utf-8')).get('namespace') or '/'))
+    return ROOT
+
+
+def names_in(namespace: str) -> TopicNames:
+    """Return the stack's topic names in `namespace` (run's, unremapped)."""
+    return TopicNames(resolve_name(namespace, 'odom'), resolve_name(namespace, 'reference'),
+                      resolve_name(namespace, 'reference/accel'),
+                      resolve_name(namespace, 'cmd_vel'), namespace=namespace)
 
 
 def _read_run_info(path: Path) -> dict[str, Any]:
@@ -327,7 +356,8 @@ def resolve_gains(
             raise InspectError(f'{info_path}: bad gains in run.json: {exc}') from None
         try:
             overrides = {str(k): v for k, v in dict(info.get('overrides') or {}).items()}
-            sc = load_scenario(info['scenario_file'], **overrides)
+            sc = load_scenario(info['scenario_file'], namespace=recorded_namespace(bag),
+                               **overrides)
         except (CoreError, KeyError, TypeError, ValueError):
             sc = None  # the scenario file moved: run.json alone still has what we need
         envelope = _envelope(info.get('envelope') or {})
@@ -570,11 +600,15 @@ def inspect_bag(
     names: TopicNames | None = None,
     salvage: bool = False,
     topic_overrides: Mapping[str, str] | None = None,
+    namespace: str | None = None,
 ) -> Inspection:
     """Read a bag, recompute the run with the core and measure it.
 
     The topics: `names` if given; else run.json's, else found by type in the bag (see
     find_topics), else the defaults; `topic_overrides` ({role: name}) replace single ones.
+    `namespace` chooses the robot: its topics, and only its statuses on /diagnostics (by
+    default run.json's namespace, else the one the bag's topics show; SeveralRobotsError
+    when they show several).
 
     Raises InspectError (a CoreError) with a one-line message for a bag that cannot be
     read, lacks the topics, or has no source of gains. An unfinished bag (killed recorder)
@@ -582,7 +616,9 @@ def inspect_bag(
     repaired temporary copy is inspected and the bag is left as it is.
     """
     folder, state = locate_bag(bag)
-    names, topics_source = _topic_names(folder, state, names, topic_overrides or {})
+    names, topics_source = _topic_names(folder, state, names, topic_overrides or {},
+                                        None if namespace is None else check_namespace(
+                                            namespace, '--namespace'))
     source = resolve_gains(folder, scenario=scenario, k_e=k_e, k_mu=k_mu)
     warnings: list[str] = []
     with tempfile.TemporaryDirectory(prefix='unicycle-inspect-') as tmp:
@@ -626,7 +662,8 @@ def session_summary(bag: Path) -> tuple[str, Inspection | None]:
         inspection = inspect_bag(bag)
     except CoreError as exc:
         try:
-            goals = [g.as_dict() for g in read_goals(locate_bag(bag)[0])]
+            folder = locate_bag(bag)[0]
+            goals = [g.as_dict() for g in read_goals(folder, recorded_namespace(folder))]
         except CoreError:
             goals = []
         lines = [f'nothing tracked to summarise: {exc}']
@@ -662,7 +699,8 @@ ACCEL = 'geometry_msgs/msg/AccelStamped'
 
 
 def _topic_names(folder: Path, state: str, names: TopicNames | None,
-                 overrides: Mapping[str, str]) -> tuple[TopicNames, str]:
+                 overrides: Mapping[str, str], namespace: str | None = None
+                 ) -> tuple[TopicNames, str]:
     """Return the topics to read and where they came from (see inspect_bag)."""
     unknown = sorted(set(overrides) - set(ROLES))
     if unknown:
@@ -671,16 +709,20 @@ def _topic_names(folder: Path, state: str, names: TopicNames | None,
         source = 'arguments'
     else:
         recorded = _recorded_names(folder)
-        if recorded is not None:
+        if recorded is not None and namespace in (None, recorded.namespace):
             names, source = recorded, 'run.json'
+        elif namespace is not None:
+            names, source = names_in(namespace), f'namespace {namespace}'
         else:
             found = find_topics(folder, overrides) if state == 'ok' else None
             names, source = (found, 'by type') if found is not None else \
                 (TopicNames(), 'defaults')
     if overrides:
-        names = TopicNames(**{**{r: getattr(names, r) for r in ROLES}, **overrides})
+        names = TopicNames(**{**{r: getattr(names, r) for r in ROLES}, **overrides},
+                           namespace=names.namespace)
         source += ' + command line'
-    return TopicNames(*(_normal(getattr(names, r)) for r in ROLES)), source
+    return TopicNames(*(_normal(getattr(names, r)) for r in ROLES),
+                      namespace=names.namespace), source
 
 
 def find_topics(folder: Path, given: Mapping[str, str] | None = None) -> TopicNames | None:
@@ -717,6 +759,11 @@ def find_topics(folder: Path, given: Mapping[str, str] | None = None) -> TopicNa
                            f'with --{role.replace("_", "-")}-topic')
 
     odometry = sorted(t for t, m in types.items() if m == ODOMETRY)
+    robots = sorted({t.rpartition('/')[0] or ROOT for t in odometry if t.endswith('/reference')})
+    if len(robots) > 1 and 'reference' not in given:
+        raise SeveralRobotsError(folder, robots)
+    if len(robots) == 1 and robots[0] != ROOT and not given:
+        return names_in(robots[0])  # one robot, in a namespace
     reference = pick('reference', [t for t in odometry if t.endswith('/reference')],
                      'reference')
     odom = pick('odom', [t for t in odometry if t != reference], 'odometry')

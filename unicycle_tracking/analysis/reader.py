@@ -28,6 +28,7 @@ from ..core.alignment import ReferenceBuffer
 from ..core.controller import anchored_pose, quaternion_yaw
 from ..core.errors import CoreError
 from ..core.law import Gains, cascade_law, tracking_error
+from ..core.naming import ROOT, resolve_name, strip_namespace
 from ..core.profiles import ReferenceSample
 from ..core.simulator import SimResult
 from ..core.state import state_fields
@@ -37,7 +38,7 @@ __all__ = ['GAP_FACTOR', 'BagReadError', 'ControllerReport', 'EndOfRun', 'RunDat
 
 # A receipt interval longer than this many times the topic's median interval is a gap.
 GAP_FACTOR = 2.0
-STATE_TOPIC = '/tracking/state'
+STATE_TOPIC = 'tracking/state'  # in the robot's namespace
 DIAGNOSTICS_TOPIC = '/diagnostics'
 # The generator's latched status (its namespace, if any, before it), and its type.
 STATUS_SUFFIX = 'reference_trajectory/status'
@@ -57,6 +58,18 @@ class TopicNames:
     reference: str = '/reference'
     reference_accel: str = '/reference/accel'
     cmd_vel: str = '/cmd_vel'
+    # The robot's namespace: its tracking/state and status topics, and its statuses on the
+    # shared /diagnostics (core.naming), are read; other robots' are left out.
+    namespace: str = ROOT
+
+    @property
+    def state(self) -> str:
+        """The controller's tracking/state topic in the robot's namespace."""
+        return resolve_name(self.namespace, STATE_TOPIC)
+
+    def owns_status_topic(self, topic: str) -> bool:
+        """Whether a generator status topic is this robot's (in the root: any one)."""
+        return self.namespace == ROOT or topic == resolve_name(self.namespace, STATUS_SUFFIX)
 
 
 @dataclass(frozen=True)
@@ -228,17 +241,20 @@ def load_run(bag: str | Path, gains: Gains, *, names: TopicNames | None = None) 
     return run
 
 
-def read_goals(bag: str | Path) -> list[GoalRow]:
+def read_goals(bag: str | Path, namespace: str = ROOT) -> list[GoalRow]:
     """Return the goals the bag's trajectory statuses record (see analysis.goal_log).
 
     Reads only /diagnostics and the generator's status topic: for a bag without anything to
-    track (a bring-up no trajectory reached), where load_run refuses. Raises BagReadError.
+    track (a bring-up no trajectory reached), where load_run refuses. Only the statuses of
+    the robot in `namespace` count. Raises BagReadError.
     """
     path = Path(bag)
     reader, _ = _open(path)
+    names = TopicNames(namespace=namespace)
     try:
-        log = GoalLog()
-        wanted = [c for c in reader.connections if _is_status_topic(c.topic, c.msgtype)]
+        log = GoalLog(namespace)
+        wanted = [c for c in reader.connections if _is_status_topic(c.topic, c.msgtype)
+                  and (c.topic == DIAGNOSTICS_TOPIC or names.owns_status_topic(c.topic))]
         for conn, log_ns, raw in reader.messages(connections=wanted) if wanted else ():
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
@@ -258,8 +274,20 @@ def _is_status_topic(topic: str, msgtype: str) -> bool:
 
 def _add_statuses(log: GoalLog, msgtype: str, msg: Any, log_ns: int) -> None:
     for status in (msg.status if msgtype == DIAGNOSTICS_TYPE else [msg]):
-        log.add(log_ns, status.name, status.hardware_id, status.message,
-                {kv.key: kv.value for kv in status.values})
+        name = strip_namespace(status.name, log.namespace)
+        if name is not None:
+            log.add(log_ns, name, status.hardware_id, status.message,
+                    {kv.key: kv.value for kv in status.values})
+
+
+def _own_statuses(msg: Any, namespace: str) -> list[tuple[str, Any]]:
+    """Return (name in the root namespace, status) of the robot's statuses in a message."""
+    owned = []
+    for status in msg.status:
+        name = strip_namespace(status.name, namespace)
+        if name is not None:
+            owned.append((name, status))
+    return owned
 
 
 def _open(path: Path) -> tuple[Any, list[str]]:
@@ -441,13 +469,13 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
     needed = {names.odom, names.reference, names.reference_accel, names.cmd_vel}
     if types.get(path_topic) == 'nav_msgs/msg/Path':
         needed.add(path_topic)
-    goals = GoalLog()
-    status_topics = {t for t, m in types.items()
-                     if t != DIAGNOSTICS_TOPIC and _is_status_topic(t, m)}
+    goals = GoalLog(names.namespace)
+    status_topics = {t for t, m in types.items() if t != DIAGNOSTICS_TOPIC
+                     and _is_status_topic(t, m) and names.owns_status_topic(t)}
     for conn, log_ns, raw in reader.messages():
         topic = conn.topic
         receipts.setdefault(topic, []).append(log_ns)
-        if topic not in needed and topic not in (STATE_TOPIC, DIAGNOSTICS_TOPIC) \
+        if topic not in needed and topic not in (names.state, DIAGNOSTICS_TOPIC) \
                 and topic not in status_topics:
             continue
         try:
@@ -498,7 +526,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
         elif topic == path_topic:
             if msg.poses and (announced_end is None or log_ns >= announced_end[0]):
                 announced_end = (log_ns, _stamp(msg.poses[-1]))
-        elif topic == STATE_TOPIC and conn.msgtype == 'std_msgs/msg/Float64MultiArray':
+        elif topic == names.state and conn.msgtype == 'std_msgs/msg/Float64MultiArray':
             fields = state_fields(msg.layout.dim[0].label if msg.layout.dim else '')
             index = fields.index('dropped') if 'dropped' in fields else None
             if index is not None and index < len(msg.data) and math.isfinite(msg.data[index]):
@@ -507,7 +535,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
             _add_statuses(goals, conn.msgtype, msg, log_ns)
         elif topic == DIAGNOSTICS_TOPIC and conn.msgtype == DIAGNOSTICS_TYPE:
             _add_statuses(goals, conn.msgtype, msg, log_ns)
-            for status in msg.status:
+            for name, status in _own_statuses(msg, names.namespace):
                 for kv in status.values:
                     if (kv.key == 'dropped' or kv.key.startswith('dropped_')) \
                             and kv.value.isdigit():
@@ -515,7 +543,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                     elif kv.key == 'saturated_time':
                         with contextlib.suppress(ValueError):
                             saturated = max(saturated, float(kv.value))
-                if status.name.endswith('bound monitor'):
+                if name.endswith('bound monitor'):
                     anchor = _anchor_of({kv.key: kv.value for kv in status.values})
                     if anchor is not None:
                         anchors[anchor[0]] = anchor
@@ -524,7 +552,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                         kind = re.sub(r'[-+]?\d[\d.e+-]*', '#', status.message)
                         controller_errors.setdefault(kind, (_stamp(msg), status.message))
                 elif _level(status.level) >= 1 and not _goal_reported(status):
-                    node_warnings[status.name] = status.message
+                    node_warnings[name] = status.message
     odom_non_finite = skips.counts.get(f'{names.odom}: non-finite pose', 0)
     _check_usable(path, names, odom, odom_all_stamps, refs, ref_all_stamps, skips)
     if anchors:
@@ -600,7 +628,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                    after_reference=after, odom_messages=len(odom_stamps),
                    distinct_odom_stamps=len(set(odom_stamps)),
                    odom_non_finite=odom_non_finite,
-                   controller=_controller_report(state_dropped, diag),
+                   controller=_controller_report(state_dropped, diag, names.state),
                    node_warnings=node_warnings, warnings=warnings, saturated_time=saturated,
                    end=end_of_run(odom, _end_of_reference(last_ref, announced_end), cmds,
                                   last_ref),
@@ -706,7 +734,8 @@ def _level(level: Any) -> int:
     return int(level)
 
 
-def _controller_report(state_dropped: int | None, diag: dict[str, int]) -> ControllerReport:
+def _controller_report(state_dropped: int | None, diag: dict[str, int], state_topic: str
+                       ) -> ControllerReport:
     by_reason = {k[len('dropped_'):]: v for k, v in sorted(diag.items()) if k != 'dropped'}
     reported = [v for v in (state_dropped, diag.get('dropped')) if v is not None]
     return ControllerReport(
@@ -714,6 +743,6 @@ def _controller_report(state_dropped: int | None, diag: dict[str, int]) -> Contr
         non_finite=sum(v for k, v in by_reason.items() if k.endswith(':non_finite'))
         if by_reason or reported else None,
         dropped_by_reason=by_reason,
-        source=', '.join(t for t, v in ((STATE_TOPIC, state_dropped),
+        source=', '.join(t for t, v in ((state_topic, state_dropped),
                                         (DIAGNOSTICS_TOPIC, diag or None)) if v is not None)
         or None)
