@@ -141,6 +141,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     return status
 
 
+def cmd_fleet(args: argparse.Namespace) -> int:
+    """Run several robots at once on one ROS domain, a namespace and a bag each."""
+    from .run import LauncherError, RunError
+    from .run.fleet import load_fleet, run_fleet
+
+    plan = load_fleet(args.file)
+    try:
+        return run_fleet(plan, domain=os.environ.get('ROS_DOMAIN_ID'))
+    except (LauncherError, RunError) as exc:
+        raise UserError(str(exc)) from None
+
+
 def _run_namespace(given: str | None) -> str:
     """Return run's namespace: --namespace, else ROS_NAMESPACE, else the root (absolute)."""
     from .core.naming import check_namespace
@@ -528,6 +540,11 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument('--jobs', type=int, metavar='N',
                            help='runs at a time (default 4 with --quick, else 2)')
     reproduce.set_defaults(func=cmd_reproduce)
+
+    fleet = sub.add_parser('fleet', help='several robots on one domain, a namespace each '
+                           '(docs/fleet.md)')
+    fleet.add_argument('file', metavar='FILE', help='the fleet file (robots, scenario, starts)')
+    fleet.set_defaults(func=cmd_fleet)
 
     bag = sub.add_parser('bag', help='bag tools')
     bag_sub = bag.add_subparsers(dest='bag_command', metavar='TOOL', required=True)

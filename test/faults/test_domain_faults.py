@@ -78,3 +78,41 @@ def test_run_with_a_busy_or_bad_domain_exits_2_in_one_line(tmp_path: Path) -> No
             assert 'Traceback' not in done.stdout + done.stderr
     finally:
         lease.release()
+
+
+def free_domain() -> int:
+    """Return a domain no one holds now (leased, then released at once)."""
+    lease = DomainLease.take(None)
+    lease.release()
+    return lease.domain
+
+
+def test_namespaces_share_a_domain_and_one_namespace_is_refused_twice(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(LEASE_ENV, raising=False)
+    domain = free_domain()
+    r1 = DomainLease.take(str(domain), share_as='/r1')
+    r2 = DomainLease.take(str(domain), share_as='/fleet/r2')
+    try:
+        with pytest.raises(DomainBusyError) as info:
+            DomainLease.take(str(domain), share_as='/r1')
+        assert str(info.value).startswith(
+            f'namespace /r1 on ROS_DOMAIN_ID={domain} is in use by another run on this host '
+            f'(pid {os.getpid()}:')
+        # A run that needs the domain alone (the root namespace, lockstep) names the sharers.
+        with pytest.raises(DomainBusyError) as info:
+            DomainLease.take(str(domain))
+        message = str(info.value)
+        assert f'ROS_DOMAIN_ID={domain} is shared by namespaced runs' in message
+        assert '/fleet/r2: pid' in message and '/r1: pid' in message
+        assert DomainLease.sharers(domain) and len(DomainLease.sharers(domain)) == 2
+    finally:
+        r1.release()
+        r2.release()
+    assert DomainLease.sharers(domain) == []  # released: the namespace files are free again
+    alone = DomainLease.take(str(domain))
+    try:
+        with pytest.raises(DomainBusyError, match='is held alone by another run'):
+            DomainLease.take(str(domain), share_as='/r3')
+    finally:
+        alone.release()

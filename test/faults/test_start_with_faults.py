@@ -139,3 +139,46 @@ def test_a_controller_whose_start_up_fails_leaves_the_graph(own_domain: int) -> 
         finally:
             before.destroy_node()
             observer.destroy_node()
+
+
+def test_start_with_resolves_in_the_generators_namespace(own_domain: int) -> None:
+    """A stack in /r1 starts on its own controller, with start_with left at its default."""
+    ns = ['-r', '__ns:=/r1']
+    with private_context() as ctx:
+        controller = TrackingController(context=ctx, cli_args=[*scenario_args(
+            'straight_test1', *REALTIME, 'autostart:=true'), *ns])
+        ref = ReferenceGenerator(context=ctx, cli_args=[
+            *scenario_args('straight_test1', *REALTIME), *ns])
+        stack = NodeStack(ctx, [ref, controller])
+        try:
+            assert ref.start_with_node == '/r1/tracking_controller'
+            assert ref.state_client is not None
+            assert ref.state_client.service_name == '/r1/tracking_controller/get_state'
+            assert stack.spin_until(lambda: ref.start_ns is not None, 20.0), \
+                'the reference never started'
+        finally:
+            stack.close()
+
+
+def test_a_start_with_that_nothing_serves_is_a_warning_naming_it(
+        own_domain: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The absolute /tracking_controller beside /r1's controller: a warning, not silence."""
+    monkeypatch.setattr(reference_generator, 'MISSING_GRACE', 1.0)
+    ns = ['-r', '__ns:=/r1']
+    with private_context() as ctx:
+        controller = TrackingController(context=ctx, cli_args=[*scenario_args(
+            'straight_test1', *REALTIME, 'autostart:=true'), *ns])
+        ref = ReferenceGenerator(context=ctx, cli_args=[*scenario_args(
+            'straight_test1', *REALTIME, 'start_with:=/tracking_controller'), *ns])
+        warned: list[str] = []
+        logger = ref.get_logger()
+        monkeypatch.setattr(logger, 'warning', lambda message, **_: warned.append(message))
+        stack = NodeStack(ctx, [ref, controller])
+        try:
+            assert stack.spin_until(lambda: bool(warned), 10.0), 'no warning'
+            assert warned[0].startswith('start_with names /tracking_controller, but no node '
+                                        'serves /tracking_controller/get_state after ')
+            assert "resolves in this node's namespace, /r1" in warned[0], warned[0]
+            assert ref.start_ns is None  # it still waits: the node may yet come
+        finally:
+            stack.close()

@@ -555,8 +555,16 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
                     node_warnings[name] = status.message
     odom_non_finite = skips.counts.get(f'{names.odom}: non-finite pose', 0)
     _check_usable(path, names, odom, odom_all_stamps, refs, ref_all_stamps, skips)
+    unanchored = 0
     if anchors:
-        refs = _anchored(refs, anchors)
+        # The controller anchors the first sample it handles once active; samples before it
+        # (published while it was not yet handling them) were never tracked: not ours either.
+        first_anchor = min(anchors)
+        unanchored = sum(1 for stamp in refs if stamp < first_anchor)
+        refs = _anchored({s: r for s, r in refs.items() if s >= first_anchor}, anchors)
+        if not refs:
+            raise BagReadError(f'{path}: no {names.reference} sample at or after the anchor '
+                               'the controller reported: nothing was tracked')
     odom.sort()
     buffer = ReferenceBuffer(capacity=len(refs) + 2)  # MAX_EXTRAPOLATION, as the controller
     ref_stamps = sorted(refs)
@@ -611,7 +619,9 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
         warnings.append(f'the reference was anchored to the robot ({len(anchors)} '
                         f'anchor{"s" if len(anchors) > 1 else ""} on {DIAGNOSTICS_TOPIC}): the '
                         'errors are against the anchored reference, as the controller tracked '
-                        f'it; {names.reference} in the bag is the unanchored one')
+                        f'it; {names.reference} in the bag is the unanchored one'
+                        + (f'; {unanchored} sample(s) before the anchor are not tracked'
+                           if unanchored else ''))
     if unstamped_cmd:
         warnings.append(f'{names.cmd_vel} is an unstamped Twist: each command is taken as '
                         'the answer to the latest odometry received before it')

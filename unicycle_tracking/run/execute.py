@@ -280,7 +280,7 @@ def reserve_bag(options: RunOptions, scenario: Scenario) -> RunOptions:
     if not options.record:
         return options
     folder = options.bag_dir
-    base = options.bag_name or default_bag_name(scenario)
+    base = options.bag_name or default_bag_name(scenario, options.namespace)
     try:
         if folder.exists() and not folder.is_dir():
             raise NotADirectoryError

@@ -101,9 +101,13 @@ def record_topics(options: RunOptions, scenario: Scenario) -> list[str]:
     return topics
 
 
-def default_bag_name(scenario: Scenario) -> str:
-    """Return the bag name of a run started now (execute.reserve_bag makes it unique)."""
-    return f"{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{scenario.name}"
+def default_bag_name(scenario: Scenario, namespace: str = ROOT) -> str:
+    """Return the bag name of a run started now (execute.reserve_bag makes it unique).
+
+    In a namespace the robot's name ends it: `<time>-<scenario>-r1`.
+    """
+    robot = '' if namespace == ROOT else '-' + namespace.strip('/').replace('/', '-')
+    return f"{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{scenario.name}{robot}"
 
 
 def is_bringup(options: RunOptions, scenario: Scenario) -> bool:
@@ -130,7 +134,7 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int,
     In a namespace, `params_file` is the scenario written for that namespace's nodes
     (core.scenario.namespaced_parameter_tree), which rcl matches by fully qualified name.
     """
-    name = options.bag_name or default_bag_name(scenario)
+    name = options.bag_name or default_bag_name(scenario, options.namespace)
     realtime = is_realtime(options)
     bringup = is_bringup(options, scenario)
     bag_path = (options.bag_dir / name).resolve() if options.record else None
