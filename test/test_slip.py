@@ -9,13 +9,25 @@ the closed loop on core.basesim (no divergence, the stop, noise).
 from __future__ import annotations
 
 import dataclasses
+import math
 import random
 
+from hypothesis import given, settings, strategies as st
 import pytest
 
+from unicycle_tracking.core.basesim import simulate_on_base
+from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.diffdrive import DiffDriveConfig, DiffDriveModel, OdomSchedule
+from unicycle_tracking.core.errors import ConfigError
+from unicycle_tracking.core.law import Gains, cascade_law
+from unicycle_tracking.core.profiles import ConstantTwist, Envelope
 from unicycle_tracking.core.scenario import (
     base_from_params, load_parameter_file, merge_sections, resolve_scenario_path)
+from unicycle_tracking.core.simulator import StartPose
+from unicycle_tracking.core.slip import PRIOR_WEIGHT, IcrEstimator, SlipConfig, slip_law
+
+GAINS = Gains(0.5, 3.3)
+ICR = SlipConfig('icr')
 
 
 def base(name: str) -> tuple[DiffDriveConfig, OdomSchedule]:
@@ -47,3 +59,240 @@ def test_the_calibrated_base_is_the_skid_base_behind_a_calibrated_driver() -> No
         b.advance(v, omega, 0.02, 0.005)
     assert a.true_pose == pytest.approx(b.true_pose, abs=1e-9)
     assert a.true_pose != pytest.approx((0.0, 0.0, 0.0), abs=0.1)
+
+
+def exact(**options: object) -> DiffDriveConfig:
+    """Return an exact base (no lag, quantisation or limits), ground-truth odometry."""
+    return DiffDriveConfig(motor_time_constant=0.0, ticks_per_rev=0, wheel_speed_max=math.inf,
+                           odom_source='ground_truth', **options)  # type: ignore[arg-type]
+
+
+# -- the law (S2) -------------------------------------------------------------------------------
+
+finite = st.floats(-2.0, 2.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(finite, finite, st.floats(-3.0, 3.0), st.floats(0.1, 2.0), finite, finite, finite)
+def test_without_slip_the_law_is_the_papers(e_x: float, e_y: float, e_theta: float, v_r: float,
+                                            omega_r: float, dv_r: float, domega_r: float
+                                            ) -> None:
+    args = (e_x, e_y, e_theta, v_r, omega_r, dv_r, domega_r, 0.5, 3.3)
+    assert slip_law(*args, 0.0) == cascade_law(*args)
+
+
+@settings(max_examples=200, deadline=None)
+@given(finite, finite, st.floats(-3.0, 3.0), st.floats(0.1, 2.0), finite,
+       st.floats(-0.3, 0.3))
+def test_the_heading_makes_the_slipping_base_move_as_the_law_asks(
+        e_x: float, e_y: float, e_theta: float, v_r: float, omega_r: float, v_y: float) -> None:
+    out = slip_law(e_x, e_y, e_theta, v_r, omega_r, 0.0, 0.0, 0.5, 3.3, v_y)
+    wanted = math.hypot(out.D, out.N)
+    if abs(v_y) > 0.5 * wanted:
+        return  # clamped: see the next test
+    # Holding the heading alpha at speed v, a base sliding at v_y (body frame) moves in the
+    # reference frame at R(alpha) (v, v_y): that must be the law's (D, N) of (19).
+    c, s = math.cos(out.alpha), math.sin(out.alpha)
+    assert (c * out.v - s * v_y, s * out.v + c * v_y) == pytest.approx((out.D, out.N),
+                                                                       abs=1e-9)
+    assert out.v >= 0.0
+
+
+def test_the_slip_is_bounded_by_the_wanted_speed() -> None:
+    # At e = 0 on a straight reference (D, N) = (v_r, 0): a lateral speed above v_r / 2 is
+    # taken as v_r / 2, so that the heading turns by at most 30 degrees.
+    out = slip_law(0.0, 0.0, 0.0, 0.4, 0.0, 0.0, 0.0, 0.5, 3.3, -1.0)
+    assert out.alpha == pytest.approx(math.radians(30.0))
+    assert out.v == pytest.approx(0.4 * math.cos(math.radians(30.0)))
+
+
+# -- the estimator (S1) ------------------------------------------------------------------------
+
+def drive_and_estimate(config: DiffDriveConfig, twist: tuple[float, float], seconds: float,
+                       estimator: IcrEstimator, dt: float = 0.02, *, noise: float = 0.0,
+                       seed: int = 0) -> DiffDriveModel:
+    model = DiffDriveModel(config)
+    rng = random.Random(seed)
+    for k in range(round(seconds / dt) + 1):
+        x, y, theta = model.true_pose
+        if noise:
+            x, y, theta = (x + rng.gauss(0, noise), y + rng.gauss(0, noise),
+                           theta + rng.gauss(0, noise))
+        estimator.update(round(k * dt * 1e9), x, y, theta, twist[1])
+        model.advance(*twist, dt, 0.005)
+    return model
+
+
+def test_a_constant_turn_gives_the_centre_of_rotation_and_the_slide_exactly() -> None:
+    # v = 0.6, omega = 0.5 on a base whose centre of rotation lies c = 0.12 ahead of
+    # base_link: base_link slides at -c omega. Every interval's estimate is exact (the sinc
+    # correction), so the sums are those of constant values:
+    # x = c omega z W / (omega z W + S0), W = sum over n intervals of e^(-(n-1-i) h / T) h.
+    estimator = IcrEstimator(SlipConfig('icr', window=5.0))
+    drive_and_estimate(exact(lateral_slip=0.12), (0.6, 0.5), 3.0, estimator)
+    assert estimator.v_lateral == pytest.approx(-0.12 * 0.5, abs=1e-9)
+    assert estimator.omega == pytest.approx(0.5, abs=1e-9)
+    n, h = 150, 0.02
+    weight = sum(math.exp(-(n - 1 - i) * h / 5.0) * h for i in range(n))
+    expected = 0.12 * 0.25 * weight / (0.25 * weight + PRIOR_WEIGHT)
+    assert estimator.icr == pytest.approx(expected, rel=1e-9)
+    assert 0.118 < estimator.icr < 0.12
+    assert estimator.lateral_velocity(0.3) == pytest.approx(-estimator.icr * 0.3)
+
+
+def test_the_estimate_is_unbiased_under_odometry_noise() -> None:
+    # 1 mm / 1 mrad of white noise on every pose at 50 Hz: the measured yaw rate then has a
+    # noise of 0.07 rad/s, which biases plain least squares towards 0 (errors in the
+    # regressor); the instrument (the reference's omega_r) is free of it.
+    noisy = IcrEstimator(ICR)
+    drive_and_estimate(exact(lateral_slip=0.1), (0.8, 0.25), 20.0, noisy, noise=1e-3)
+    assert noisy.icr == pytest.approx(0.1, rel=0.03)
+    # Plain least squares (instrument = the measured omega) on the same data, for contrast.
+    rng = random.Random(0)
+    model = DiffDriveModel(exact(lateral_slip=0.1))
+    last, sum_vw, sum_ww = None, 0.0, 0.0
+    for k in range(1001):
+        x, y, theta = (value + rng.gauss(0, 1e-3) for value in model.true_pose)
+        if last is not None:
+            turn = theta - last[2]
+            mid = last[2] + turn / 2
+            v_y = (-math.sin(mid) * (x - last[0]) + math.cos(mid) * (y - last[1])) / 0.02
+            w = math.exp(-(1000 - k) * 0.02 / 5.0)
+            sum_vw += w * v_y * turn
+            sum_ww += w * turn * turn / 0.02
+        last = (x, y, theta)
+        model.advance(0.8, 0.25, 0.02, 0.005)
+    assert -sum_vw / sum_ww < 0.09  # biased low by the noise
+
+
+def test_a_base_that_does_not_turn_or_move_adds_nothing() -> None:
+    estimator = IcrEstimator(ICR)
+    model = drive_and_estimate(exact(lateral_slip=0.1), (0.5, 0.4), 10.0, estimator)
+    x, y, theta = model.true_pose
+    estimator.update(round(10.02e9), x, y, theta, 0.4)  # the last interval of motion
+    learned = estimator.icr
+    assert learned == pytest.approx(0.1, rel=0.01)
+    # Stopped (the base held at zero) for 5 s with the reference still turning: v_y = 0 and
+    # omega = 0 add nothing to either sum; only the forgetting acts, which shrinks both
+    # sums alike, so the estimate can only relax towards the prior 0, never grow.
+    values = []
+    for k in range(2, 252):
+        estimator.update(round((10.0 + 0.02 * k) * 1e9), x, y, theta, 0.4)
+        values.append(estimator.icr)
+    assert all(0.0 < b <= a <= learned for a, b in zip([learned, *values], values))
+    assert values[-1] > 0.9 * learned
+
+
+def test_the_estimate_is_clamped_and_long_intervals_restart_the_difference() -> None:
+    estimator = IcrEstimator(SlipConfig('icr', icr_max=0.2))
+    drive_and_estimate(exact(lateral_slip=0.5), (0.5, 0.4), 5.0, estimator)
+    assert estimator.icr == 0.2
+    estimator.reset()
+    assert estimator.icr == 0.0
+    # Two poses 0.6 s apart (longer than MAX_INTERVAL_NS): no difference is taken.
+    estimator.update(0, 0.0, 0.0, 0.0, 0.4)
+    estimator.update(600_000_000, 0.0, 0.3, 0.4, 0.4)
+    assert estimator.icr == 0.0 and estimator.v_lateral == 0.0
+
+
+@pytest.mark.parametrize('kwargs, message', [
+    ({'mode': 'ice'}, r"slip_compensation must be one of none, icr, got 'ice'"),
+    ({'window': 0.0}, r'slip_window must be finite and > 0, got 0.0'),
+    ({'icr_max': math.inf}, r'slip_icr_max must be finite and > 0, got inf'),
+])
+def test_bad_settings(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(ConfigError, match=f'^{message}$'):
+        SlipConfig(**kwargs)  # type: ignore[arg-type]
+
+
+# -- in the controller, closed loop on core.basesim ---------------------------------------------
+
+SCENARIO_BASES = ('skid_steer_calibrated', 'skid_steer')
+
+
+def on_base(name: str, **options: object) -> tuple[float, float]:
+    from unicycle_tracking.core.scenario import load_scenario
+    s = load_scenario(name)
+    config, schedule = base(name)
+    run = simulate_on_base(s.profile, s.gains, s.start, duration=s.duration, config=config,
+                           schedule=schedule, **options)  # type: ignore[arg-type]
+    return run.after(15.0)
+
+
+def test_off_is_the_papers_controller_step_for_step() -> None:
+    profile = ConstantTwist(0.8, 0.25)
+    start = StartPose(0.3, -0.2, 0.4)
+    runs = [simulate_on_base(profile, GAINS, start, duration=6.0,
+                             config=exact(lateral_slip=0.1), schedule=OdomSchedule(50.0),
+                             **({} if slip is None else {'slip': slip}))
+            for slip in (None, SlipConfig('none'))]
+    assert (runs[0].command == runs[1].command).all()
+    core = TrackingCore(GAINS, Envelope(0.8, 0.8, 0.25), slip=SlipConfig('none'))
+    assert core.slip is None
+
+
+def test_on_a_slipping_unicycle_the_compensation_removes_the_offset() -> None:
+    # A circle (v_r = 0.8, omega_r = 0.25) on an exact base sliding out of the turn at
+    # v_y = -c omega, c = 0.1. In steady state e' = 0 and the heading is alpha (measured
+    # alpha'), so the base's velocity R(alpha) (v, v_y) differs from the law's (D, N) by the
+    # slide alone: 0 = -k_e e + R(alpha) (0, v_y), ||e|| = c omega_r / k_e = 50 mm for the
+    # paper's law. With the estimate x of c the slide left is (c - x) omega_r.
+    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
+    from unicycle_tracking.core.basesim import core_controller
+    profile = ConstantTwist(0.8, 0.25)
+    start = StartPose(0.4, 0.4, 0.2)
+    config = exact(lateral_slip=0.1)
+    measured = AlphaDotConfig('measured')
+    paper = simulate_on_base(profile, GAINS, start, duration=30.0, config=config,
+                             schedule=OdomSchedule(50.0), alpha_dot=measured)
+    assert paper.e_truth[-1] == pytest.approx(0.1 * 0.25 / 0.5, abs=1e-5)
+    core = TrackingCore(GAINS, profile.envelope(30.0), exact_alignment=True,
+                        alpha_dot=measured, slip=ICR)
+    compensated = simulate_on_base(profile, GAINS, start, duration=30.0, config=config,
+                                   schedule=OdomSchedule(50.0),
+                                   controller=core_controller(core))
+    assert core.slip is not None and 0.099 < core.slip.icr < 0.1
+    assert compensated.e_truth[-1] == pytest.approx((0.1 - core.slip.icr) * 0.25 / 0.5,
+                                                    abs=1e-5)
+
+
+def test_the_compensation_meets_the_target_on_the_calibrated_base() -> None:
+    # The target (25 % under the finite-difference implementation, which is alpha_dot:
+    # measured with tau = 0 and no restarts) in max and in mean, after 15 s, ground truth.
+    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
+    simple = on_base('skid_steer_calibrated',
+                     alpha_dot=AlphaDotConfig('measured', time_constant=0.0, max_gap=10.0))
+    for options in ({'slip': ICR}, {'slip': ICR, 'alpha_dot': AlphaDotConfig('measured')}):
+        result = on_base('skid_steer_calibrated', **options)
+        assert result[0] <= 0.75 * simple[0] and result[1] <= 0.75 * simple[1], options
+    # On the uncalibrated base the yaw deficit is not a slide: omega_scale takes it.
+    skid = on_base('skid_steer', slip=ICR, omega_scale=1.5,
+                   alpha_dot=AlphaDotConfig('measured'))
+    skid_simple = on_base('skid_steer', omega_scale=1.5, alpha_dot=AlphaDotConfig(
+        'measured', time_constant=0.0, max_gap=10.0))
+    assert skid[0] <= 0.75 * skid_simple[0] and skid[1] <= 0.75 * skid_simple[1]
+
+
+def learned_core() -> TrackingCore:
+    """Return a controller core that has tracked a circle on a slipping base for 5 s."""
+    from unicycle_tracking.core.basesim import core_controller
+    profile = ConstantTwist(0.8, 0.25)
+    core = TrackingCore(GAINS, profile.envelope(5.0), exact_alignment=True, slip=ICR)
+    simulate_on_base(profile, GAINS, StartPose(0.0, 0.0, 0.0), duration=5.0,
+                     config=exact(lateral_slip=0.1), schedule=OdomSchedule(50.0),
+                     controller=core_controller(core))
+    assert core.slip is not None and core.slip.icr > 0.09
+    return core
+
+
+def test_a_replacing_trajectory_or_a_new_anchor_restarts_the_estimate() -> None:
+    core = learned_core()
+    assert core.slip is not None
+    core.set_trajectory(None, 1_000)  # the first trajectory announced: nothing to replace
+    core.set_trajectory(None, 1_000)  # a copy of it: the same trajectory
+    assert core.slip.icr > 0.09
+    core.set_trajectory(None, 2_000)  # a trajectory that replaces it
+    assert core.slip.icr == 0.0
+    core = learned_core()
+    core.request_anchor()
+    assert core.slip is not None and core.slip.icr == 0.0

@@ -26,6 +26,7 @@ from .errors import ConfigError
 from .law import Gains
 from .profiles import Profile, ReferenceSample
 from .simulator import StartPose
+from .slip import SlipConfig
 
 __all__ = ['BaseRun', 'Controller', 'core_controller', 'simulate_on_base']
 
@@ -95,6 +96,7 @@ def simulate_on_base(
     alpha_dot: AlphaDotConfig | None = None,
     limits: CommandLimits | None = None,
     omega_scale: float = 1.0,
+    slip: SlipConfig | None = None,
     controller: Controller | None = None,
     latency: float = 0.0,
     max_step: float = 0.005,
@@ -111,7 +113,7 @@ def simulate_on_base(
     if controller is None:
         core = TrackingCore(gains, profile.envelope(duration), limits=limits,
                             exact_alignment=True, alpha_dot=alpha_dot,
-                            omega_scale=omega_scale)
+                            omega_scale=omega_scale, slip=slip)
         controller = core_controller(core)
     model = DiffDriveModel(config, start.x, start.y, start.theta)
     intervals = schedule.intervals()

@@ -26,6 +26,7 @@ from .errors import ConfigError
 from .laws import LAWS
 from .scenario import PARAMETERS, check_value
 from .simulator import StartPose
+from .slip import SlipConfig
 
 __all__ = [
     'BaseConfig',
@@ -182,6 +183,9 @@ class ControllerConfig(NodeConfig):
     alpha_dot_time_constant: float = param('alpha_dot_time_constant')
     alpha_dot_max_gap: float = param('alpha_dot_max_gap')
     omega_scale: float = param('omega_scale')
+    slip_compensation: str = param('slip_compensation')
+    slip_window: float = param('slip_window')
+    slip_icr_max: float = param('slip_icr_max')
     end_behavior: str = param('end_behavior')
     end_hold_time: float = param('end_hold_time')
     end_zero_time: float = param('end_zero_time')
@@ -210,6 +214,11 @@ class ControllerConfig(NodeConfig):
         """How the controller takes alpha' (analytic or measured, and the filter's settings)."""
         return AlphaDotConfig(self.alpha_dot, self.alpha_dot_time_constant,
                               self.alpha_dot_max_gap)
+
+    @property
+    def slip_config(self) -> SlipConfig:
+        """The slip compensation (none or icr, and the estimator's settings)."""
+        return SlipConfig(self.slip_compensation, self.slip_window, self.slip_icr_max)
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,8 @@ re-sent lockstep step (the plant repeats a step whose answer did not come), coun
 
 The law is the one the gains belong to (core/laws.py): the cascade law is called directly
 (the hot path), a baseline through the registry; the bound monitor covers the cascade only.
+With `slip_compensation: icr` the cascade law is core.slip's, for a base whose centre of
+rotation lies off base_link, with that centre estimated from the odometry while tracking.
 
 Past the end of the trajectory the controller stops or holds the final pose (core.ending);
 `set_trajectory` tells it where the current trajectory ends.
@@ -38,6 +40,7 @@ from .law import Gains, LawOutput, cascade_law, tracking_error
 from .laws import LawGains, evaluate_law
 from .monitor import OK, WARN, BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
+from .slip import IcrEstimator, SlipConfig, slip_law
 
 __all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'anchored_pose', 'quaternion_yaw']
 
@@ -158,6 +161,7 @@ class TrackingCore:
         stamp_tolerance: float = math.inf,
         alpha_dot: AlphaDotConfig | None = None,
         omega_scale: float = 1.0,
+        slip: SlipConfig | None = None,
         end: EndConfig | None = None,
         reference_timeout: float = 0.5,
         control_period: float | None = None,
@@ -219,6 +223,9 @@ class TrackingCore:
         if not (math.isfinite(omega_scale) and omega_scale > 0.0):
             raise ConfigError(f'omega_scale must be finite and > 0, got {omega_scale!r}')
         self.omega_scale = float(omega_scale)  # command = law's omega x omega_scale
+        # slip_compensation: icr plans for the base's lateral slip (core.slip); None: off.
+        # Its estimate restarts with a new anchor or a replacing trajectory.
+        self.slip = IcrEstimator(slip) if slip is not None and slip.mode == 'icr' else None
 
     # -- configuration -------------------------------------------------------------------
 
@@ -246,6 +253,8 @@ class TrackingCore:
         self.references.clear()
         if self.alpha_rate is not None:
             self.alpha_rate.reset()
+        if self.slip is not None:
+            self.slip.reset()
 
     def _anchored(self, stamp_ns: int, x: float, y: float, theta: float
                   ) -> tuple[float, float, float] | None:
@@ -279,10 +288,15 @@ class TrackingCore:
         newest_start_ns: where the newest trajectory in it starts (reference_path's stamp);
         one that starts after the anchor was set is not anchored (see request_anchor).
         final: its final pose (reference_path's last pose), for the arrival (see _arrive).
+        A new newest start (a trajectory that replaces the playing one) restarts the slip
+        compensation's estimate.
         """
         self.trajectory_end_ns = end_ns
         self.final_pose = final
         if newest_start_ns is not None:
+            if self.slip is not None and self._newest_start is not None \
+                    and newest_start_ns != self._newest_start:
+                self.slip.reset()  # a trajectory replaced the playing one
             self._newest_start = newest_start_ns
             self._cut_anchor()
 
@@ -439,8 +453,13 @@ class TrackingCore:
         e_x, e_y, e_theta = tracking_error(x, y, theta, ref.x, ref.y, ref.theta)
         gains = self.gains
         if isinstance(gains, Gains):
-            out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
-                              gains.k_e, gains.k_mu)
+            if self.slip is None:
+                out = cascade_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
+                                  gains.k_e, gains.k_mu)
+            else:
+                self.slip.update(odom_stamp, x, y, theta, ref.omega)
+                out = slip_law(e_x, e_y, e_theta, ref.v, ref.omega, ref.dv, ref.domega,
+                               gains.k_e, gains.k_mu, self.slip.lateral_velocity(ref.omega))
             if self.alpha_rate is not None:  # alpha' is the cascade law's
                 out = self.alpha_rate.apply(odom_stamp, out, ref.omega, gains.k_mu)
         else:

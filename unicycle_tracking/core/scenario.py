@@ -214,6 +214,16 @@ _SPECS = [
               "commanded omega = the law's omega x omega_scale, before the limits: for a base "
               'that turns at 1 / omega_scale of its command (skid steer: effective track / '
               'the track its driver uses)', 0.1, 10.0, read_only=True),
+    ParamSpec('slip_compensation', 'string', 'none',
+              "none (the paper's law) or icr: estimate the base's centre of rotation from the "
+              'odometry and steer for the lateral slip it causes (core/slip.py, skid steer)',
+              read_only=True, choices=('none', 'icr')),
+    ParamSpec('slip_window', 'double', 5.0,
+              "slip_compensation icr: time constant of the estimate's forgetting (s)", 0.1,
+              1e4, read_only=True),
+    ParamSpec('slip_icr_max', 'double', 0.5,
+              'slip_compensation icr: bound on the estimated |x_icr|, the centre of '
+              "rotation's distance ahead of base_link (m)", 1e-3, 10.0, read_only=True),
     # Trajectories received at run time (core/trajectory.py).
     ParamSpec('trajectory.initial', 'string', 'profile',
               "the generator's first trajectory: the scenario's profile, or none (wait for "

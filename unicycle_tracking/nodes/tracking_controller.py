@@ -110,7 +110,7 @@ class TrackingController(TickingNode, LifecycleNode):
             gains, scenario.envelope, q1_factor=config.q1_factor,
             limits=config.limits, exact_alignment=self.mode == 'lockstep',
             stamp_tolerance=self.odom_timeout, alpha_dot=config.alpha_dot_config,
-            omega_scale=config.omega_scale, end=config.end,
+            omega_scale=config.omega_scale, slip=config.slip_config, end=config.end,
             reference_timeout=config.reference_timeout,
             control_period=scenario.dt if self.mode == 'lockstep'
             else 1.0 / config.control_rate if config.control_trigger == 'timer' else None,
