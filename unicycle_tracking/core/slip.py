@@ -12,18 +12,23 @@ nearly constant for a given terrain. base_link then has a lateral velocity
 (for x_icr > 0 it slides out of the turn). Two pieces, both pure:
 
 1. `IcrEstimator`: x_icr by exponentially weighted, regularised least squares on (S1) from
-   the odometry poses alone. Over a stamp interval h the pose moves by (dx, dy) and turns
-   by dtheta; the body-frame lateral velocity is the chord's component normal to the mid
+   the odometry poses. Over a stamp interval h the pose moves by (dx, dy) and turns by
+   dtheta; the body-frame lateral velocity v_y is the chord's component normal to the mid
    heading, divided by h sinc(dtheta / 2) (exact for a constant twist), and
-   omega = dtheta / h. With the weights e^(-(t_now - t_i) / T) h_i,
+   omega = dtheta / h. The measured omega carries the odometry's noise (1 mrad at 50 Hz is
+   0.07 rad/s), which would bias plain least squares towards 0 (errors in the regressor),
+   so the reference's omega_r at that stamp is the instrument z (instrumental variables:
+   correlated with omega, not with the odometry's noise). With the weights
+   w_i = e^(-(t_now - t_i) / T) h_i,
 
-       x_icr = -sum(w v_y omega) / (sum(w omega^2) + S0),
+       x_icr = -sum(w v_y z) / (max(sum(w omega z), 0) + S0),
 
    S0 = PRIOR_WEIGHT a prior of x_icr = 0 (no slip) worth a second of 0.05 rad/s turning.
-   The regressor and the measurement are both measured motion; the command does not enter,
-   so nothing winds up when the base saturates, lags or stops (a base that does not move
-   adds nothing to either sum, and the estimate stays). The estimate is clamped to
-   |x_icr| <= icr_max. A stamp interval longer than MAX_INTERVAL restarts the difference.
+   Both v_y and omega are measured motion; the command does not enter, so nothing winds up
+   when the base saturates, lags or stops (a base that does not move adds nothing to either
+   sum, and the forgetting alone only relaxes the estimate towards the prior). The estimate
+   is clamped to |x_icr| <= icr_max. A stamp interval longer than MAX_INTERVAL_NS restarts
+   the difference.
 2. `slip_law`: the cascade law (19)-(23) for a base with the lateral velocity v_y of (S1).
    The law asks for the robot's velocity in the reference frame to be (D, N), which makes
    e' = -k_e e; the base's velocity there is R(e_theta) (v, v_y). At e_theta = alpha the two
@@ -33,6 +38,8 @@ nearly constant for a given terrain. base_link then has a lateral velocity
 
    the heading turned from the wanted direction by the side-slip angle beta = atan2(v_y, v).
    mu = wrap(e_theta - alpha) / 2 and omega = omega_r + alpha' - 2 k_mu mu as in (23).
+   The controller takes v_y = -x_icr omega_r: the yaw rate the base has while it tracks,
+   a feed-forward that closes no loop through the measured or the commanded omega.
    alpha' is analytic along the slipping unicycle (18) plus R(e_theta) (0, v_y), with v_y
    and beta held (slowly varying); `alpha_dot: measured` differentiates this alpha instead.
    With v_y = 0 this is the paper's law. |v_y| is bounded by MAX_SLIP_RATIO ||(D, N)||
@@ -89,8 +96,8 @@ class IcrEstimator:
     def reset(self) -> None:
         """Forget everything: the estimate returns to the prior, x_icr = 0."""
         self._last: tuple[int, float, float, float] | None = None
-        self._sum_vw = 0.0  # sum of w v_y omega
-        self._sum_ww = 0.0  # sum of w omega^2
+        self._sum_vw = 0.0  # sum of w v_y z
+        self._sum_ww = 0.0  # sum of w omega z
         self.omega = 0.0  # the latest measured yaw rate (rad/s)
         self.v_lateral = 0.0  # the latest measured lateral velocity (m/s)
 
