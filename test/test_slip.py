@@ -13,14 +13,15 @@ import math
 import random
 
 from hypothesis import given, settings, strategies as st
+import numpy as np
 import pytest
 
-from unicycle_tracking.core.basesim import simulate_on_base
+from unicycle_tracking.core.basesim import Controller, simulate_on_base
 from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.diffdrive import DiffDriveConfig, DiffDriveModel, OdomSchedule
 from unicycle_tracking.core.errors import ConfigError
-from unicycle_tracking.core.law import Gains, cascade_law
-from unicycle_tracking.core.profiles import ConstantTwist, Envelope
+from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.profiles import ConstantTwist, Envelope, ReferenceSample
 from unicycle_tracking.core.scenario import (
     base_from_params, load_parameter_file, merge_sections, resolve_scenario_path)
 from unicycle_tracking.core.simulator import StartPose
@@ -296,3 +297,167 @@ def test_a_replacing_trajectory_or_a_new_anchor_restarts_the_estimate() -> None:
     core = learned_core()
     core.request_anchor()
     assert core.slip is not None and core.slip.icr == 0.0
+
+
+# -- robustness on the calibrated base (core.basesim) ---------------------------------------
+
+Pose = tuple[float, float, float]
+
+
+def played(first: ConstantTwist, second: ConstantTwist, switch: float, core: TrackingCore,
+           *, announce: bool, probe: dict[str, float]) -> tuple[Controller, list[object]]:
+    """Return a controller that tracks `first` until `switch` (s), then `second`.
+
+    `second` starts where `first` is at the switch (a trajectory replaced mid-way, without
+    a blend). With `announce` the core is told, as the node tells it on a new
+    reference_path; `probe` gets the estimate just before and after the switch.
+    """
+    from unicycle_tracking.core.basesim import core_controller
+    control = core_controller(core)
+    refs: list[object] = []
+    start_ns = round(switch * 1e9)
+
+    def step(stamp_ns: int, pose: Pose, ref: ReferenceSample) -> tuple[float, float]:
+        t = stamp_ns * 1e-9
+        ref = (first.sample(t) if stamp_ns < start_ns else
+               second.sample(t - switch)._replace(t=t))
+        assert core.slip is not None
+        if stamp_ns >= start_ns and 'before' not in probe:
+            probe['before'] = core.slip.icr
+            if announce:
+                core.set_trajectory(None, 0)
+                core.set_trajectory(None, start_ns)
+            probe['after'] = core.slip.icr
+        refs.append(ref)
+        return control(stamp_ns, pose, ref)
+
+    return step, refs
+
+
+def errors(run: object, refs: list[object]) -> np.ndarray:
+    """Return ||(e_x, e_y)|| of the run's ground truth against the references played."""
+    truth = run.truth  # type: ignore[attr-defined]
+    out = []
+    for (x, y, _), ref in zip(truth, refs):
+        e_x, e_y, _ = tracking_error(x, y, 0.0, ref.x, ref.y, ref.theta)  # type: ignore
+        out.append(math.hypot(e_x, e_y))
+    return np.asarray(out)
+
+
+def limits_then_circle(announce: bool) -> tuple[object, np.ndarray, dict[str, float]]:
+    # 0-5 s: a reference faster (1.3 m/s) and turning faster (2.6 rad/s) than the base can
+    # (1 m/s, 2 rad/s): the command stays beyond the base's limits, which hold it there.
+    # Then a feasible circle from where that reference is.
+    config, schedule = base('skid_steer_calibrated')
+    fast = ConstantTwist(1.3, 2.6)
+    x, y, theta = fast.sample(5.0)[1:4]
+    circle = ConstantTwist(0.8, 0.25, x, y, theta)
+    core = TrackingCore(GAINS, Envelope(0.8, 1.3, 2.6), exact_alignment=True, slip=ICR)
+    probe: dict[str, float] = {}
+    step, refs = played(fast, circle, 5.0, core, announce=announce, probe=probe)
+    run = simulate_on_base(fast, GAINS, StartPose(0.0, 0.0, 0.0), duration=30.0,
+                           config=config, schedule=schedule, controller=step)
+    t, command = run.t, run.command
+    h = np.diff(t)
+    # omega beyond the base's angular limit for the whole 5 s, v beyond its own for most.
+    assert h[np.abs(command[:-1, 1]) > config.angular_speed_max].sum() >= 4.95
+    assert h[command[:-1, 0] > config.linear_speed_max].sum() >= 3.5
+    return run, errors(run, refs), probe
+
+
+def test_held_at_the_base_limits_for_5_s_the_estimate_holds_and_the_loop_converges() -> None:
+    run, e, probe = limits_then_circle(announce=False)
+    # The base turned at its 2 rad/s limit while the reference asked 2.6: the instrument
+    # only scales both sums, so the estimate is still the base's c = 0.1, not wound up.
+    assert probe['before'] == pytest.approx(0.1, rel=0.05)
+    assert np.isfinite(run.command).all()  # type: ignore[attr-defined]
+    t = run.t  # type: ignore[attr-defined]
+    assert e[t >= 25.0].max() < 5e-3  # converged onto the circle, the slide compensated
+
+
+def test_a_trajectory_replaced_mid_way_restarts_the_estimate_and_converges() -> None:
+    run, e, probe = limits_then_circle(announce=True)
+    assert probe['before'] > 0.09 and probe['after'] == 0.0
+    t = run.t  # type: ignore[attr-defined]
+    assert e[t >= 25.0].max() < 5e-3
+
+
+def noisy(control: Controller, std: float, seed: int = 0) -> Controller:
+    """Return the controller fed poses with white Gaussian noise (std in m and in rad)."""
+    rng = random.Random(seed)
+
+    def step(stamp_ns: int, pose: Pose, ref: ReferenceSample) -> tuple[float, float]:
+        return control(stamp_ns, tuple(p + rng.gauss(0.0, std) for p in pose), ref)
+
+    return step
+
+
+def test_noisy_odometry_with_gaps() -> None:
+    # 1 mm / 1 mrad of white noise on every pose, and gaps of up to 0.2 s three times a
+    # second on average (the base's own: 0.5 /s). "simple" is the law with alpha' a plain
+    # finite difference (alpha_dot measured, tau = 0, never restarted).
+    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
+    from unicycle_tracking.core.basesim import core_controller
+    from unicycle_tracking.core.scenario import load_scenario
+    s = load_scenario('skid_steer_calibrated')
+    config, _ = base('skid_steer_calibrated')
+    schedule = OdomSchedule(54.05, 0.0025, gap_rate=3.0, gap_max=0.2, seed=3)
+    options = {'simple': {'alpha_dot': AlphaDotConfig('measured', 0.0, 10.0)},
+               'analytic': {}, 'icr': {'slip': ICR},
+               'icr + measured': {'slip': ICR, 'alpha_dot': AlphaDotConfig('measured')}}
+    results = {}
+    for name, kwargs in options.items():
+        core = TrackingCore(s.gains, s.envelope, exact_alignment=True,
+                            **kwargs)  # type: ignore[arg-type]
+        run = simulate_on_base(s.profile, s.gains, s.start, duration=s.duration,
+                               config=config, schedule=schedule,
+                               controller=noisy(core_controller(core), 1e-3))
+        late = run.command[run.t >= 15.0, 1]
+        results[name] = (*run.after(15.0), float(np.sqrt(np.mean(np.diff(late) ** 2))))
+        if core.slip is not None:
+            assert core.slip.icr == pytest.approx(0.1, rel=0.05)
+    print(results)
+    for name in ('icr', 'icr + measured'):
+        assert results[name][0] <= 0.75 * results['simple'][0]
+        assert results[name][1] <= 0.75 * results['simple'][1]
+    # The compensation passes no more of the noise to omega than the law it modifies.
+    assert results['icr'][2] <= 1.2 * results['analytic'][2]
+    assert results['icr + measured'][2] <= 1.2 * results['simple'][2]
+
+
+def test_the_stop_at_the_end_is_the_papers_controllers() -> None:
+    # The trajectory ends at 20 s at speed (~0.8 m/s): the controller commands zero from the
+    # first odometry past the end, the base brakes at its own 1 m/s^2. The compensation acts
+    # in the law only, so after the end nothing of it is left: every command is zero and the
+    # estimate no longer changes; the base travels no further than under the paper's law.
+    from unicycle_tracking.core.basesim import core_controller
+    from unicycle_tracking.core.scenario import load_scenario
+    s = load_scenario('skid_steer_calibrated')
+    config, schedule = base('skid_steer_calibrated')
+    travelled = {}
+    for name, slip in (('paper', None), ('icr', ICR)):
+        core = TrackingCore(s.gains, s.envelope, exact_alignment=True, slip=slip)
+        core.set_trajectory(20_000_000_000, 0)
+        estimates: list[float] = []
+        control = core_controller(core)
+
+        def step(stamp_ns: int, pose: Pose, ref: ReferenceSample,
+                 control: Controller = control, core: TrackingCore = core,
+                 estimates: list[float] = estimates) -> tuple[float, float]:
+            command = control(stamp_ns, pose, ref)
+            if core.slip is not None and stamp_ns > 20_000_000_000:
+                estimates.append(core.slip.icr)
+            return command
+
+        run = simulate_on_base(s.profile, s.gains, s.start, duration=25.0, config=config,
+                               schedule=schedule, controller=step)
+        after = run.t > 20.0
+        assert (run.command[after] == 0.0).all()
+        assert len(set(estimates)) <= 1
+        path = run.truth[run.t >= 20.0, :2]
+        travelled[name] = float(np.hypot(*np.diff(path, axis=0).T).sum())
+    print(travelled)
+    assert travelled['icr'] <= travelled['paper'] + 1e-3  # it pushes nothing after the end
+    # At most an odometry interval (0.2 s at most) at 0.85 m/s, the motor lag (0.1 s) at
+    # that speed, and braking at 1 m/s^2.
+    assert travelled['icr'] <= 0.85 * (0.2 + 0.1) + 0.85 ** 2 / 2.0
