@@ -1,8 +1,9 @@
-"""Issue 11, section 5: the alpha' options on the emulated skid-steer base and the ideal plant.
+"""The controller options on the emulated skid-steer bases and the ideal plant.
 
     python bench/skid_steer.py            # core lockstep + node stack in lockstep and real time
     python bench/skid_steer.py --quick    # the core lockstep table only (seconds)
     python bench/skid_steer.py --repeat 3 --json bench/skid_steer.json
+    python bench/skid_steer.py --repeat 3 --plants calibrated --controllers simple,icr
 
 Run in the environment `make` gives (the venv, install/setup.sh, the executables on PATH).
 Scenario: the slowed Sec. 4.1 of config/skid_steer.yaml (v_r = 0.8 - 0.05 sin t,
@@ -20,7 +21,10 @@ Controllers:
   node runs it is the controller node with alpha_dot: measured, alpha_dot_time_constant: 0
   and alpha_dot_max_gap: 10 (a plain difference that never restarts; the first sample
   takes the analytic alpha' instead of a spike);
-- "+ scale": the same with omega_scale: 1.5 (the base's effective / geometric track).
+- "+ scale": the same with omega_scale: 1.5 (the base's effective / geometric track);
+- icr: slip_compensation: icr (core/slip.py: the base's centre of rotation, estimated from
+  the odometry, and the heading that allows for the slide), with the analytic alpha' or,
+  "icr + measured", alpha_dot: measured; "icr + scale" adds omega_scale: 1.5.
 
 Plants:
 - ideal: the unicycle (core: DiffDriveModel without lag, quantisation or limits, 50 Hz;
@@ -30,7 +34,10 @@ Plants:
 - skid: config/skid_steer.yaml's diff_drive_base (core: core.basesim with the same
   DiffDriveConfig and odometry clock; nodes: `unicycle-tracking run FILE --plant none
   --odom-topic /diff_drive_controller/odom --cmd-vel-topic /diff_drive_controller/cmd_vel`
-  with a `diff_drive_base` process beside it, the README's real-base command).
+  with a `diff_drive_base` process beside it, the README's real-base command);
+- calibrated: config/skid_steer_calibrated.yaml's, the same base behind a driver that
+  converts with the effective track (yaw efficiency 1; slip, lag and limits kept), run the
+  same way with that file; "calibrated, noisy odometry" feeds its controller 1 mm / 1 mrad.
 
 Core lockstep means core.basesim: the controller core at each odometry stamp with the
 exact reference, the command held until the next stamp (no latency). The node runs take
@@ -68,9 +75,13 @@ from unicycle_tracking.core.profiles import ReferenceSample
 from unicycle_tracking.core.scenario import (
     Scenario, base_from_params, load_parameter_file, load_scenario, merge_sections,
     resolve_scenario_path)
+from unicycle_tracking.core.slip import SlipConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO_FILE = resolve_scenario_path('skid_steer')
+# The scenario file of each plant's node runs (the ideal plant: skid_steer's scenario).
+PLANT_FILES = {'ideal': SCENARIO_FILE, 'skid': SCENARIO_FILE,
+               'calibrated': resolve_scenario_path('skid_steer_calibrated')}
 WINDOW = 15.0
 ODOM = '/diff_drive_controller/odom'
 CMD = '/diff_drive_controller/cmd_vel'
@@ -86,7 +97,15 @@ CONTROLLERS: dict[str, dict[str, Any]] = {
     'measured + scale': {'alpha_dot': 'measured', 'omega_scale': 1.5},
     'simple + scale': {'alpha_dot': 'measured', 'alpha_dot_time_constant': 0.0,
                        'alpha_dot_max_gap': 10.0, 'omega_scale': 1.5},
+    'icr': {'alpha_dot': 'analytic', 'omega_scale': 1.0, 'slip_compensation': 'icr'},
+    'icr + measured': {'alpha_dot': 'measured', 'omega_scale': 1.0,
+                       'slip_compensation': 'icr'},
+    'icr + scale': {'alpha_dot': 'analytic', 'omega_scale': 1.5, 'slip_compensation': 'icr'},
+    'icr + measured + scale': {'alpha_dot': 'measured', 'omega_scale': 1.5,
+                               'slip_compensation': 'icr'},
 }
+CONTROLLER_KEYS = ('alpha_dot', 'alpha_dot_time_constant', 'alpha_dot_max_gap', 'omega_scale',
+                   'slip_compensation', 'slip_window', 'slip_icr_max')
 
 
 def simple_controller(gains: Gains, omega_scale: float) -> Controller:
@@ -106,10 +125,10 @@ def simple_controller(gains: Gains, omega_scale: float) -> Controller:
     return control
 
 
-def skid_base() -> tuple[DiffDriveConfig, OdomSchedule]:
-    """Return the emulated base of config/skid_steer.yaml."""
-    params = merge_sections(load_parameter_file(SCENARIO_FILE), str(SCENARIO_FILE))
-    return base_from_params(params, where=str(SCENARIO_FILE))
+def skid_base(path: Path = SCENARIO_FILE) -> tuple[DiffDriveConfig, OdomSchedule]:
+    """Return the emulated base of a scenario file (config/skid_steer.yaml by default)."""
+    params = merge_sections(load_parameter_file(path), str(path))
+    return base_from_params(params, where=str(path))
 
 
 def roughness(omega: Any) -> float:
@@ -132,22 +151,27 @@ def noisy(controller: Controller, position: float, heading: float, seed: int = 0
     return control
 
 
-def core_table(scenario: Scenario) -> list[dict[str, Any]]:
-    """Run every controller on each plant through core.basesim."""
+def core_table(scenario: Scenario, names: list[str]) -> list[dict[str, Any]]:
+    """Run the named controllers on each plant through core.basesim."""
     rows = []
     skid, schedule = skid_base()
+    calibrated, calibrated_schedule = skid_base(PLANT_FILES['calibrated'])
     steady = OdomSchedule(1.0 / scenario.dt)
     plants = {'ideal': (IDEAL, steady, 0.0), 'ideal, noisy odometry': (IDEAL, steady, 1e-3),
-              'skid': (skid, schedule, 0.0)}
+              'skid': (skid, schedule, 0.0),
+              'calibrated': (calibrated, calibrated_schedule, 0.0),
+              'calibrated, noisy odometry': (calibrated, calibrated_schedule, 1e-3)}
     for plant, (config, clock, noise) in plants.items():
-        for name, params in CONTROLLERS.items():
+        for name in names:
+            params = CONTROLLERS[name]
             scale = float(params['omega_scale'])
             if name.startswith('simple'):
                 controller = simple_controller(scenario.gains, scale)
             else:
                 controller = core_controller(TrackingCore(
                     scenario.gains, scenario.envelope, exact_alignment=True, omega_scale=scale,
-                    alpha_dot=AlphaDotConfig(str(params['alpha_dot']))))
+                    alpha_dot=AlphaDotConfig(str(params['alpha_dot'])),
+                    slip=SlipConfig(str(params.get('slip_compensation', 'none')))))
             if noise:
                 controller = noisy(controller, noise, noise)
             run = simulate_on_base(scenario.profile, scenario.gains, scenario.start,
@@ -180,11 +204,12 @@ def domain() -> Iterator[int]:
     raise RuntimeError('no free ROS domain in 101-149')
 
 
-def scenario_file(folder: Path, controller: dict[str, Any]) -> Path:
-    """Write config/skid_steer.yaml with these controller settings (and a 50 Hz plant)."""
-    tree = yaml.safe_load(SCENARIO_FILE.read_text(encoding='utf-8'))
+def scenario_file(folder: Path, controller: dict[str, Any], source: Path = SCENARIO_FILE
+                  ) -> Path:
+    """Write the scenario file with these controller settings (and a 50 Hz plant)."""
+    tree = yaml.safe_load(source.read_text(encoding='utf-8'))
     params = tree['tracking_controller']['ros__parameters']
-    for key in ('alpha_dot', 'alpha_dot_time_constant', 'alpha_dot_max_gap', 'omega_scale'):
+    for key in CONTROLLER_KEYS:
         params.pop(key, None)
     params.update(controller)
     tree['kinematic_plant'] = {'ros__parameters': {'plant_rate': 50.0}}
@@ -208,7 +233,7 @@ def node_run(scenario: Scenario, plant: str, realtime: bool, controller: dict[st
     from rclpy.experimental import EventsExecutor
     from nav_msgs.msg import Odometry
 
-    path = scenario_file(folder, controller)
+    path = scenario_file(folder, controller, PLANT_FILES[plant])
     with domain() as domain_id:
         env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id),
                'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
@@ -223,7 +248,7 @@ def node_run(scenario: Scenario, plant: str, realtime: bool, controller: dict[st
         base = None
         bags = Path(tempfile.mkdtemp(prefix='bags-', dir=folder))
         command = [*cli(), 'run', str(path), '--bag-dir', str(bags)]
-        if plant == 'skid':
+        if plant != 'ideal':
             command += ['--plant', 'none', '--odom-topic', ODOM, '--cmd-vel-topic', CMD]
             base = subprocess.Popen(
                 ['diff_drive_base', '--ros-args', '--params-file', str(path),
@@ -260,9 +285,10 @@ def node_run(scenario: Scenario, plant: str, realtime: bool, controller: dict[st
             node.destroy_node()
             rclpy.try_shutdown(context=ctx)
     bag = next(p for p in bags.iterdir() if p.is_dir() and not p.name.endswith('.logs'))
-    start_ns, omega, recorded = read_bag(bag, scenario, CMD if plant == 'skid' else '/cmd_vel',
-                                         None if plant == 'skid' else '/odom')
-    result = errors_after(scenario, [_pose(m) for m in truth] if plant == 'skid' else recorded,
+    based = plant != 'ideal'
+    start_ns, omega, recorded = read_bag(bag, scenario, CMD if based else '/cmd_vel',
+                                         None if based else '/odom')
+    result = errors_after(scenario, [_pose(m) for m in truth] if based else recorded,
                           start_ns)
     result['roughness'] = roughness([w for stamp, w in sorted(omega)
                                      if stamp >= start_ns + WINDOW * 1e9])
@@ -348,12 +374,16 @@ def errors_after(scenario: Scenario, truth: list[tuple[int, float, float, float]
             'max_odom_gap': gap}
 
 
-def node_table(scenario: Scenario, repeat: int, log: Callable[[str], None]
-               ) -> list[dict[str, Any]]:
+def node_table(scenario: Scenario, repeat: int, log: Callable[[str], None],
+               plants: list[str], names: list[str]) -> list[dict[str, Any]]:
     """Run the node stack for each plant, time mode and controller."""
-    cases = [('ideal', False, name) for name in ('analytic', 'measured', 'simple')]
-    cases += [('ideal', True, name) for name in ('analytic', 'measured', 'simple')]
-    cases += [('skid', True, name) for name in CONTROLLERS]
+    ideal = [name for name in names if 'scale' not in name]
+    cases = []
+    if 'ideal' in plants:
+        cases += [('ideal', False, name) for name in ideal]
+        cases += [('ideal', True, name) for name in ideal]
+    cases += [('skid', True, name) for name in names if 'skid' in plants]
+    cases += [('calibrated', True, name) for name in names if 'calibrated' in plants]
     rows = []
     with tempfile.TemporaryDirectory(prefix='skid-bench-') as tmp:
         for plant, realtime, name in cases:
@@ -399,16 +429,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--quick', action='store_true', help='the core lockstep table only')
     parser.add_argument('--repeat', type=int, default=1, help='real-time runs per case')
     parser.add_argument('--json', type=Path, help='write the results here')
+    parser.add_argument('--plants', default=','.join(PLANT_FILES),
+                        help='node runs on these plants (comma-separated; default: all)')
+    parser.add_argument('--controllers', default=','.join(CONTROLLERS),
+                        help='these controllers only (comma-separated; default: all)')
     options = parser.parse_args(argv)
     if options.repeat < 1:
         parser.error('--repeat must be >= 1')
+    plants = [p for p in options.plants.split(',') if p]
+    names = [n.strip() for n in options.controllers.split(',') if n.strip()]
+    for plant in plants:
+        if plant not in PLANT_FILES:
+            parser.error(f'--plants: unknown plant {plant!r} (one of {", ".join(PLANT_FILES)})')
+    for name in names:
+        if name not in CONTROLLERS:
+            parser.error(f'--controllers: unknown controller {name!r} '
+                         f'(one of {", ".join(CONTROLLERS)})')
     scenario = load_scenario(SCENARIO_FILE)
     started = time.monotonic()
     load_before = os.getloadavg()[0]
-    rows = core_table(scenario)
+    rows = core_table(scenario, names)
     if not options.quick:
         rows += node_table(scenario, options.repeat,
-                           lambda text: print(text, file=sys.stderr, flush=True))
+                           lambda text: print(text, file=sys.stderr, flush=True), plants, names)
     print(markdown(rows))
     load = (load_before, os.getloadavg()[0])
     print(f'\n({time.monotonic() - started:.0f} s; scenario {SCENARIO_FILE.name}, '
