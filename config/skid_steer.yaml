@@ -6,7 +6,9 @@
 # geometric one) and sliding out of the turn at 0.1 m x omega, with an odometry that sees
 # the slip, published at about 50 Hz with stamps 16-21 ms apart and gaps up to 0.2 s.
 # The tracking_controller section holds the settings that suit such a base; drop them for
-# the paper's law as printed (alpha_dot: analytic, omega_scale: 1.0).
+# the paper's law as printed. omega_scale: 1.5 is for this base only, whose driver converts
+# twists with the geometric track: on a calibrated base (one that turns as commanded) it
+# over-turns; use config/skid_steer_calibrated.yaml's settings there.
 #   unicycle-tracking run config/skid_steer.yaml --plant none \
 #     --odom-topic /diff_drive_controller/odom --cmd-vel-topic /diff_drive_controller/cmd_vel
 # with the emulated base beside it:
@@ -44,6 +46,7 @@ tracking_controller:
     control_trigger: odom    # one command per odometry message, aligned to its stamp
     alpha_dot: measured      # alpha' from the measured alpha over the odometry stamps
     omega_scale: 1.5         # the base turns at 1 / 1.5 of what its driver is told
+    slip_compensation: icr   # estimate the centre of rotation, steer for the slide
 diff_drive_base:
   ros__parameters:
     base:

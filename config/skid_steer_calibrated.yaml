@@ -4,7 +4,8 @@
 # (diff_drive_controller's wheel_separation_multiplier), so in steady state the body turns as
 # commanded (yaw_efficiency 1). What is left is the slide out of the turn at 0.1 m x omega
 # and the base's own dynamics (0.1 s motor lag, speed and acceleration limits).
-# The tracking_controller section holds the settings that suit such a base; drop them for
+# The tracking_controller section holds the setting that suits such a base
+# (slip_compensation: icr; no omega_scale: the driver already turns as told); drop it for
 # the paper's law as printed.
 #   unicycle-tracking run config/skid_steer_calibrated.yaml --plant none \
 #     --odom-topic /diff_drive_controller/odom --cmd-vel-topic /diff_drive_controller/cmd_vel
@@ -41,6 +42,7 @@ reference_generator:
 tracking_controller:
   ros__parameters:
     control_trigger: odom    # one command per odometry message, aligned to its stamp
+    slip_compensation: icr   # estimate the centre of rotation, steer for the slide
 diff_drive_base:
   ros__parameters:
     base:

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 import random
+import re
 
 from hypothesis import given, settings, strategies as st
 import numpy as np
@@ -461,3 +463,59 @@ def test_the_stop_at_the_end_is_the_papers_controllers() -> None:
     # At most an odometry interval (0.2 s at most) at 0.85 m/s, the motor lag (0.1 s) at
     # that speed, and braking at 1 m/s^2.
     assert travelled['icr'] <= 0.85 * (0.2 + 0.1) + 0.85 ** 2 / 2.0
+
+
+@pytest.mark.parametrize('name', SCENARIO_BASES)
+def test_each_shipped_files_settings_beat_the_simple_law_by_a_quarter_on_its_base(
+        name: str) -> None:
+    # The controller settings as the node reads them from the file (ControllerConfig), on
+    # the file's own base; the finite-difference law with the same omega_scale as the
+    # comparison. The target: 25 % under it in max and mean of ||e|| after 15 s.
+    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
+    from unicycle_tracking.core.config import ControllerConfig
+    path = resolve_scenario_path(name)
+    params = merge_sections(load_parameter_file(path), str(path))
+    settings = ControllerConfig.from_params(params, where=name)
+    assert settings.slip_config.mode == 'icr'
+    tuned = on_base(name, alpha_dot=settings.alpha_dot_config, slip=settings.slip_config,
+                    omega_scale=settings.omega_scale)
+    simple = on_base(name, alpha_dot=AlphaDotConfig('measured', 0.0, 10.0),
+                     omega_scale=settings.omega_scale)
+    assert tuned[0] <= 0.75 * simple[0] and tuned[1] <= 0.75 * simple[1]
+    # With the paper's analytic alpha' and no compensation the same base is worse than
+    # under the finite difference, as the held-out base was.
+    paper = on_base(name, omega_scale=settings.omega_scale)
+    assert paper[0] > simple[0] and paper[1] > simple[1]
+
+
+def test_omega_scale_over_turns_a_base_with_the_slide_into_the_turn() -> None:
+    # A calibrated base whose centre of rotation lies behind base_link (x_icr < 0: it slides
+    # into the turn, as the held-out base's ordering suggests): omega_scale 1.5 makes the
+    # error worse than the paper's law, the estimated compensation does not (its sign is
+    # learned).
+    from unicycle_tracking.core.scenario import load_scenario
+    s = load_scenario('skid_steer_calibrated')
+    config, schedule = base('skid_steer_calibrated')
+    config = dataclasses.replace(config, lateral_slip=-0.25)
+    results = {}
+    for label, options in (('paper', {}), ('scale', {'omega_scale': 1.5}), ('icr', {'slip': ICR})):
+        run = simulate_on_base(s.profile, s.gains, s.start, duration=s.duration,
+                               config=config, schedule=schedule, **options)
+        results[label] = run.after(15.0)
+    assert results['scale'][0] > results['paper'][0] > 4 * results['icr'][0]
+
+
+@pytest.mark.parametrize('line, message', [
+    ('slip_compensation: ice', "slip_compensation: 'ice' is not one of none, icr"),
+    ('slip_window: 0.0', r'slip_window: 0.0 is outside \[0.1, 10000\]'),
+    ('slip_icr_max: 20.0', r'slip_icr_max: 20.0 is outside \[0.001, 10\]'),
+])
+def test_a_bad_setting_is_one_line_and_exit_2(tmp_path: Path, line: str, message: str,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    from unicycle_tracking.cli import main
+    path = tmp_path / 'bad.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    duration: 5.0\n'
+                    f'tracking_controller:\n  ros__parameters:\n    {line}\n', encoding='utf-8')
+    assert main(['bounds', str(path)]) == 2
+    err = capsys.readouterr().err
+    assert re.fullmatch(f'error: {re.escape(str(path))}: tracking_controller: {message}\n', err)
