@@ -519,3 +519,11 @@ def test_a_bad_setting_is_one_line_and_exit_2(tmp_path: Path, line: str, message
     assert main(['bounds', str(path)]) == 2
     err = capsys.readouterr().err
     assert re.fullmatch(f'error: {re.escape(str(path))}: tracking_controller: {message}\n', err)
+
+
+def test_the_status_reports_the_estimate() -> None:
+    core = learned_core()
+    assert core.slip is not None
+    assert float(core.status().values['slip_icr']) == pytest.approx(core.slip.icr, abs=1e-4)
+    plain = TrackingCore(GAINS, Envelope(0.8, 0.8, 0.25))
+    assert 'slip_icr' not in plain.status().values

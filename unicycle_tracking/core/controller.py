@@ -665,6 +665,8 @@ class TrackingCore:
         status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
         status.values['resent'] = str(self.resent)
+        if self.slip is not None:  # the estimated centre of rotation ahead of base_link (m)
+            status.values['slip_icr'] = f'{self.slip.icr:.4f}'
         # The stamps this controller has reached (ns; -1: none yet), so that a stalled
         # lockstep run can tell which peer did not answer (run/watcher.py).
         status.values['odom_stamp'] = str(self.odom[0] if self.odom else -1)
