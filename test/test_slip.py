@@ -276,11 +276,13 @@ def test_the_compensation_meets_the_target_on_the_calibrated_base() -> None:
     assert skid[0] <= 0.75 * skid_simple[0] and skid[1] <= 0.75 * skid_simple[1]
 
 
-def learned_core() -> TrackingCore:
+def learned_core(alpha_dot: str = 'analytic') -> TrackingCore:
     """Return a controller core that has tracked a circle on a slipping base for 5 s."""
+    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
     from unicycle_tracking.core.basesim import core_controller
     profile = ConstantTwist(0.8, 0.25)
-    core = TrackingCore(GAINS, profile.envelope(5.0), exact_alignment=True, slip=ICR)
+    core = TrackingCore(GAINS, profile.envelope(5.0), exact_alignment=True, slip=ICR,
+                        alpha_dot=AlphaDotConfig(alpha_dot))
     simulate_on_base(profile, GAINS, StartPose(0.0, 0.0, 0.0), duration=5.0,
                      config=exact(lateral_slip=0.1), schedule=OdomSchedule(50.0),
                      controller=core_controller(core))
@@ -299,6 +301,24 @@ def test_a_replacing_trajectory_or_a_new_anchor_restarts_the_estimate() -> None:
     core = learned_core()
     core.request_anchor()
     assert core.slip is not None and core.slip.icr == 0.0
+    # With the measured alpha' the restart also restarts its filter: the slip-corrected
+    # alpha steps back by the side-slip angle, which must not become an alpha' spike.
+    core = learned_core('measured')
+    assert core.alpha_rate is not None
+    restarts = core.alpha_rate.restarts
+    core.set_trajectory(None, 1_000)
+    core.set_trajectory(None, 2_000)
+    profile = ConstantTwist(0.8, 0.25)
+    stamp = 5_020_000_000
+    ref = profile.sample(stamp * 1e-9)
+    half = 0.5 * ref.theta
+    core.accept_reference_pose(stamp, ref.x, ref.y, (0.0, 0.0, math.sin(half), math.cos(half)),
+                               ref.v, ref.omega)
+    core.accept_reference_accel(stamp, ref.dv, ref.domega)
+    _, x, y, theta = core.odom  # type: ignore[misc]
+    core.accept_odometry(stamp, x + 0.016, y, (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2)))
+    step = core.compute()
+    assert step is not None and core.alpha_rate.restarts == restarts + 1
 
 
 # -- robustness on the calibrated base (core.basesim) ---------------------------------------

@@ -296,7 +296,11 @@ class TrackingCore:
         if newest_start_ns is not None:
             if self.slip is not None and self._newest_start is not None \
                     and newest_start_ns != self._newest_start:
-                self.slip.reset()  # a trajectory replaced the playing one
+                # A trajectory replaced the playing one: the estimate restarts, and with it
+                # the slip-corrected alpha steps (by the side-slip angle), which is no motion.
+                self.slip.reset()
+                if self.alpha_rate is not None:
+                    self.alpha_rate.reset()
             self._newest_start = newest_start_ns
             self._cut_anchor()
 
