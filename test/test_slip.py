@@ -101,6 +101,31 @@ def test_the_heading_makes_the_slipping_base_move_as_the_law_asks(
     assert out.v >= 0.0
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-3.0, 3.0), st.floats(0.3, 2.0),
+       st.floats(-1.0, 1.0), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-0.1, 0.1))
+def test_the_analytic_alpha_dot_follows_the_slipping_base(
+        e_x: float, e_y: float, e_theta: float, v_r: float, omega_r: float, dv_r: float,
+        domega_r: float, v_y: float) -> None:
+    # alpha' is the rate of atan2(N, D) while the base moves at R(e_theta) (v, v_y) in the
+    # reference frame (the side-slip angle held): a central difference of atan2(N, D)
+    # along that motion, with the reference's v_r, omega_r moving at their rates.
+    out = slip_law(e_x, e_y, e_theta, v_r, omega_r, dv_r, domega_r, 0.5, 3.3, v_y)
+    if out.singular or math.hypot(out.D, out.N) < 0.2 or abs(v_y) > 0.5 * math.hypot(out.D,
+                                                                                   out.N):
+        return
+    ex_dot = -v_r + omega_r * e_y + out.v * math.cos(e_theta) - v_y * math.sin(e_theta)
+    ey_dot = -omega_r * e_x + out.v * math.sin(e_theta) + v_y * math.cos(e_theta)
+
+    def direction(h: float) -> float:
+        x, y = e_x + ex_dot * h, e_y + ey_dot * h
+        vr, wr = v_r + dv_r * h, omega_r + domega_r * h
+        return math.atan2(wr * x - 0.5 * y, vr - 0.5 * x - wr * y)
+
+    h = 1e-6
+    assert out.alpha_dot == pytest.approx((direction(h) - direction(-h)) / (2 * h), abs=1e-5)
+
+
 def test_the_slip_is_bounded_by_the_wanted_speed() -> None:
     # At e = 0 on a straight reference (D, N) = (v_r, 0): a lateral speed above v_r / 2 is
     # taken as v_r / 2, so that the heading turns by at most 30 degrees.
