@@ -24,6 +24,7 @@ from unicycle_tracking.core.basesim import simulate_on_base  # noqa: E402
 from unicycle_tracking.core.diffdrive import DiffDriveConfig, OdomSchedule  # noqa: E402
 from unicycle_tracking.core.errors import ScenarioError  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.slip import SlipConfig  # noqa: E402
 from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
 from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase  # noqa: E402
@@ -89,11 +90,14 @@ def test_controller_takes_the_alpha_dot_parameters_and_refuses_bad_ones() -> Non
             assert node.core.alpha_rate.config.time_constant == 0.04
             assert node.core.omega_scale == 1.5
             assert node.get_parameter('alpha_dot').value == 'measured'
+            assert node.core.slip is not None  # slip_compensation: icr
+            assert node.core.slip.config.window == 5.0
         finally:
             node.destroy_node()
         node = TrackingController(context=ctx, cli_args=scenario_args('curvilinear'))
         try:
             assert node.core.alpha_rate is None and node.core.omega_scale == 1.0  # the paper's
+            assert node.core.slip is None
         finally:
             node.destroy_node()
         with pytest.raises(ScenarioError, match="alpha_dot: 'finite' is not one of analytic"):
@@ -101,12 +105,15 @@ def test_controller_takes_the_alpha_dot_parameters_and_refuses_bad_ones() -> Non
                 'curvilinear', 'alpha_dot:=finite'))
 
 
-def test_lockstep_with_measured_alpha_dot_equals_the_core_loop() -> None:
+@pytest.mark.parametrize('slip', ['none', 'icr'])
+def test_lockstep_with_measured_alpha_dot_equals_the_core_loop(slip: str) -> None:
     # The node stack in lockstep (kinematic plant) against core.basesim on the exact base:
-    # the measured alpha' and omega_scale are decided in the core, so they agree to rounding.
+    # the measured alpha', omega_scale and the slip compensation are decided in the core, so
+    # they agree to rounding (the generator's reference_path must not restart the estimate).
     duration = 4.0
     args = scenario_args('curvilinear', f'duration:={duration}', 'alpha_dot:=measured',
-                         'alpha_dot_time_constant:=0.03', 'omega_scale:=1.2')
+                         'alpha_dot_time_constant:=0.03', 'omega_scale:=1.2',
+                         f'slip_compensation:={slip}')
     with private_context() as ctx:
         plant = KinematicPlant(context=ctx, cli_args=args)
         controller = TrackingController(context=ctx, cli_args=args + ['-p', 'autostart:=true'])
@@ -123,7 +130,8 @@ def test_lockstep_with_measured_alpha_dot_equals_the_core_loop() -> None:
     exact = DiffDriveConfig(motor_time_constant=0.0, ticks_per_rev=0, wheel_speed_max=math.inf)
     core = simulate_on_base(sc.profile, sc.gains, sc.start, duration=duration, config=exact,
                             schedule=OdomSchedule(1.0 / sc.dt), omega_scale=1.2,
-                            alpha_dot=AlphaDotConfig('measured', time_constant=0.03))
+                            alpha_dot=AlphaDotConfig('measured', time_constant=0.03),
+                            slip=SlipConfig(slip))
     sent = sorted(((stamp_ns(c), c.twist.linear.x, c.twist.angular.z) for c in cmds))
     assert len(sent) >= len(core.t) == 401
     for k, (stamp, v, omega) in enumerate(sent[:len(core.t)]):
