@@ -223,6 +223,33 @@ def test_the_estimate_is_clamped_and_long_intervals_restart_the_difference() -> 
     assert estimator.icr == 0.0 and estimator.v_lateral == 0.0
 
 
+def test_a_jump_of_the_pose_is_not_slip() -> None:
+    # A localiser's correction moves the odometry frame between two stamps 20 ms apart: by
+    # 0.1 m sideways and 0.05 rad (a rigid motion, the track after it is as consistent as
+    # before). That interval shows 5 m/s of "slide"; taken as motion it would double the
+    # estimate. It is skipped, and the estimate is the one without the jump.
+    clean, jumped = IcrEstimator(ICR), IcrEstimator(ICR)
+    model = DiffDriveModel(exact(lateral_slip=0.1))
+    turn = 0.0
+    pivot = origin = (0.0, 0.0)
+    for k in range(501):
+        x, y, theta = model.true_pose
+        stamp = round(k * 0.02e9)
+        clean.update(stamp, x, y, theta, 0.25)
+        if k == 250:
+            turn, origin = 0.05, (x, y)
+            pivot = (x - 0.1 * math.sin(theta), y + 0.1 * math.cos(theta))
+        if turn:
+            c, s = math.cos(turn), math.sin(turn)
+            dx, dy = x - origin[0], y - origin[1]
+            x, y, theta = pivot[0] + c * dx - s * dy, pivot[1] + s * dx + c * dy, theta + turn
+        jumped.update(stamp, x, y, theta, 0.25)
+        model.advance(0.8, 0.25, 0.02, 0.005)
+    assert jumped.jumps == 1 and clean.jumps == 0
+    assert jumped.icr == pytest.approx(clean.icr, rel=0.01)
+    assert clean.icr == pytest.approx(0.1, rel=0.02)
+
+
 @pytest.mark.parametrize('kwargs, message', [
     ({'mode': 'ice'}, r"slip_compensation must be one of none, icr, got 'ice'"),
     ({'window': 0.0}, r'slip_window must be finite and > 0, got 0.0'),

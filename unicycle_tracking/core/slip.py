@@ -28,7 +28,8 @@ nearly constant for a given terrain. base_link then has a lateral velocity
    when the base saturates, lags or stops (a base that does not move adds nothing to either
    sum, and the forgetting alone only relaxes the estimate towards the prior). The estimate
    is clamped to |x_icr| <= icr_max. A stamp interval longer than MAX_INTERVAL_NS restarts
-   the difference.
+   the difference; one whose v_y or omega no base of the bound could have (LATERAL_MARGIN,
+   MAX_YAW_RATE) is a jump of the pose and is skipped.
 2. `slip_law`: the cascade law (19)-(23) for a base with the lateral velocity v_y of (S1).
    The law asks for the robot's velocity in the reference frame to be (D, N), which makes
    e' = -k_e e; the base's velocity there is R(e_theta) (v, v_y). At e_theta = alpha the two
@@ -61,6 +62,11 @@ SLIP_MODES = ('none', 'icr')
 PRIOR_WEIGHT = 0.05 ** 2 * 1.0  # rad^2/s^2 x s: a second of 0.05 rad/s turning
 MAX_INTERVAL_NS = 500_000_000  # a longer odometry interval restarts the difference
 MAX_SLIP_RATIO = 0.5  # |v_y| <= this x ||(D, N)||: |beta| <= 30 degrees
+# An interval whose lateral speed exceeds icr_max |omega| by more than this (m/s), or whose
+# yaw rate exceeds MAX_YAW_RATE (rad/s), is a jump of the pose (a localiser's correction),
+# not motion: it is skipped. 1 mm of odometry noise at 50 Hz is 0.07 m/s of v_y.
+LATERAL_MARGIN = 0.5
+MAX_YAW_RATE = 10.0
 
 
 @dataclass(frozen=True)
@@ -100,6 +106,7 @@ class IcrEstimator:
         self._sum_ww = 0.0  # sum of w omega z
         self.omega = 0.0  # the latest measured yaw rate (rad/s)
         self.v_lateral = 0.0  # the latest measured lateral velocity (m/s)
+        self.jumps = 0  # intervals skipped as jumps of the pose
 
     @property
     def icr(self) -> float:
@@ -125,8 +132,12 @@ class IcrEstimator:
         half = 0.5 * turn
         sinc = math.sin(half) / half if half else 1.0
         chord = -math.sin(mid) * (x - last[1]) + math.cos(mid) * (y - last[2])
-        self.v_lateral = chord / (h * sinc)
-        self.omega = turn / h
+        v_lateral, omega = chord / (h * sinc), turn / h
+        if abs(omega) > MAX_YAW_RATE or \
+                abs(v_lateral) > self.config.icr_max * abs(omega) + LATERAL_MARGIN:
+            self.jumps += 1
+            return
+        self.v_lateral, self.omega = v_lateral, omega
         forget = math.exp(-h / self.config.window)
         self._sum_vw = forget * self._sum_vw + h * self.v_lateral * instrument
         self._sum_ww = forget * self._sum_ww + h * self.omega * instrument
