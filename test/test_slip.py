@@ -599,3 +599,21 @@ def test_the_status_reports_the_estimate() -> None:
     assert float(core.status().values['slip_icr']) == pytest.approx(core.slip.icr, abs=1e-4)
     plain = TrackingCore(GAINS, Envelope(0.8, 0.8, 0.25))
     assert 'slip_icr' not in plain.status().values
+
+
+@pytest.mark.parametrize('icr, lag', [(-0.25, 0.2), (-0.1, 0.05), (0.25, 0.2), (0.25, 0.05)])
+def test_the_target_holds_across_plausible_bases(icr: float, lag: float) -> None:
+    # The held-out base's slide and lag are not known: on the calibrated emulation with the
+    # centre of rotation from 0.25 m behind to 0.25 m ahead of base_link and motor lags of
+    # 50-200 ms, icr stays 25 % under the finite-difference law in max and mean.
+    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
+    from unicycle_tracking.core.scenario import load_scenario
+    s = load_scenario('skid_steer_calibrated')
+    config, schedule = base('skid_steer_calibrated')
+    config = dataclasses.replace(config, lateral_slip=icr, motor_time_constant=lag)
+    results = [simulate_on_base(s.profile, s.gains, s.start, duration=s.duration,
+                                config=config, schedule=schedule,
+                                **options).after(15.0)  # type: ignore[arg-type]
+               for options in ({'slip': ICR},
+                               {'alpha_dot': AlphaDotConfig('measured', 0.0, 10.0)})]
+    assert results[0][0] <= 0.75 * results[1][0] and results[0][1] <= 0.75 * results[1][1]
