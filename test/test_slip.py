@@ -617,3 +617,21 @@ def test_the_target_holds_across_plausible_bases(icr: float, lag: float) -> None
                for options in ({'slip': ICR},
                                {'alpha_dot': AlphaDotConfig('measured', 0.0, 10.0)})]
     assert results[0][0] <= 0.75 * results[1][0] and results[0][1] <= 0.75 * results[1][1]
+
+
+def test_the_compensation_is_for_the_cascade_law_only(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    from unicycle_tracking.cli import main
+    from unicycle_tracking.core.laws import matched_gains
+    path = tmp_path / 'kanayama.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    duration: 5.0\n    law: kanayama\n'
+                    'tracking_controller:\n  ros__parameters:\n'
+                    '    slip_compensation: icr\n', encoding='utf-8')
+    assert main(['bounds', str(path)]) == 2
+    assert capsys.readouterr().err == (f'error: {path}: slip_compensation: icr applies to the '
+                                       'cascade law only, not to kanayama\n')
+    kanayama = matched_gains(GAINS, Envelope(0.8, 0.8, 0.25))['kanayama']
+    with pytest.raises(ConfigError, match='^slip_compensation: icr applies to the cascade law '
+                                          'only, not to kanayama$'):
+        TrackingCore(kanayama, Envelope(0.8, 0.8, 0.25), slip=ICR)

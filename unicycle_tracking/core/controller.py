@@ -226,6 +226,9 @@ class TrackingCore:
         # slip_compensation: icr plans for the base's lateral slip (core.slip); None: off.
         # Its estimate restarts with a new anchor or a replacing trajectory.
         self.slip = IcrEstimator(slip) if slip is not None and slip.mode == 'icr' else None
+        if self.slip is not None and not isinstance(gains, Gains):
+            raise ConfigError(f'slip_compensation: icr applies to the cascade law only, not '
+                              f'to {gains.law}')
 
     # -- configuration -------------------------------------------------------------------
 

@@ -751,6 +751,9 @@ def scenario_from_params(
     except CoreError as exc:
         raise ScenarioError(f'{source}: {exc}') from None
     law = g('law')
+    if g('slip_compensation') != 'none' and law != 'cascade':
+        raise ScenarioError(f'{source}: slip_compensation: {g("slip_compensation")} '
+                            f'applies to the cascade law only, not to {law}')
     for name in LAW_NAMES:  # every law whose gains are given, and the scenario's own
         given = any(_given_gain(params, gain) is not None for gain in LAWS[name].gain_names)
         if name == law or given:
