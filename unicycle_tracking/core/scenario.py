@@ -216,7 +216,8 @@ _SPECS = [
               'the track its driver uses)', 0.1, 10.0, read_only=True),
     ParamSpec('slip_compensation', 'string', 'none',
               "none (the paper's law) or icr: estimate the base's centre of rotation from the "
-              'odometry and steer for the lateral slip it causes (core/slip.py, skid steer)',
+              'odometry and steer for the lateral slip it causes (core/slip.py, skid steer; '
+              'cascade law only)',
               read_only=True, choices=('none', 'icr')),
     ParamSpec('slip_window', 'double', 5.0,
               "slip_compensation icr: time constant of the estimate's forgetting (s)", 0.1,
