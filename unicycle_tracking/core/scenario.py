@@ -51,7 +51,7 @@ NODE_NAMES = (
     'reference_generator', 'kinematic_plant', 'tracking_controller', 'recorder',
     'diff_drive_base')
 SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative',
-                     'real_base', 'skid_steer')
+                     'real_base', 'skid_steer', 'skid_steer_calibrated')
 PROFILE_TYPES = ('constant_twist', 'terms', 'figure_eight', 'file')
 INF = math.inf
 
@@ -217,6 +217,17 @@ _SPECS = [
               "commanded omega = the law's omega x omega_scale, before the limits: for a base "
               'that turns at 1 / omega_scale of its command (skid steer: effective track / '
               'the track its driver uses)', 0.1, 10.0, read_only=True),
+    ParamSpec('slip_compensation', 'string', 'none',
+              "none (the paper's law) or icr: estimate the base's centre of rotation from the "
+              'odometry and steer for the lateral slip it causes (core/slip.py, skid steer; '
+              'cascade law only)',
+              read_only=True, choices=('none', 'icr')),
+    ParamSpec('slip_window', 'double', 5.0,
+              "slip_compensation icr: time constant of the estimate's forgetting (s)", 0.1,
+              1e4, read_only=True),
+    ParamSpec('slip_icr_max', 'double', 0.5,
+              'slip_compensation icr: bound on the estimated |x_icr|, the centre of '
+              "rotation's distance ahead of base_link (m)", 1e-3, 10.0, read_only=True),
     # Trajectories received at run time (core/trajectory.py).
     ParamSpec('trajectory.initial', 'string', 'profile',
               "the generator's first trajectory: the scenario's profile, or none (wait for "
@@ -802,6 +813,9 @@ def scenario_from_params(
     except CoreError as exc:
         raise ScenarioError(f'{source}: {exc}') from None
     law = g('law')
+    if g('slip_compensation') != 'none' and law != 'cascade':
+        raise ScenarioError(f'{source}: slip_compensation: {g("slip_compensation")} '
+                            f'applies to the cascade law only, not to {law}')
     for name in LAW_NAMES:  # every law whose gains are given, and the scenario's own
         given = any(_given_gain(params, gain) is not None for gain in LAWS[name].gain_names)
         if name == law or given:
