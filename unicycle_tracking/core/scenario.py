@@ -160,8 +160,9 @@ _SPECS = [
     ParamSpec('reference_rate', 'double', 100.0, 'realtime: reference publishing rate (Hz)',
               0.1, 10000.0, read_only=True),
     ParamSpec('start_with', 'string', 'tracking_controller',
-              'realtime: the reference starts (t = 0) when this lifecycle node is active; '
-              "'' starts it when reference has a subscriber", read_only=True),
+              'realtime: the reference starts (t = 0) when this lifecycle node is active (a '
+              "relative name resolves in the generator's namespace); '' starts it when "
+              'reference has a subscriber', read_only=True),
     ParamSpec('plant_rate', 'double', 100.0, 'realtime: plant integration and odom rate (Hz)',
               0.1, 10000.0, read_only=True),
     ParamSpec('cmd_timeout', 'double', 0.5,
