@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 import sys
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 from .analysis.jsonout import dumps
 from .core.errors import CoreError
@@ -117,13 +117,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides.update({'start.x': args.start[0], 'start.y': args.start[1],
                           'start.theta': args.start[2]})
     path = resolve_scenario_path(args.scenario)
-    scenario = load_scenario(path, **overrides)
+    namespace = _run_namespace(args.namespace)
+    scenario = load_scenario(path, namespace=namespace, **overrides)
     options = RunOptions(
         scenario_path=path, scenario_name=scenario.name, overrides=overrides,
         realtime=args.realtime, record=not args.no_record, bag_dir=Path(args.bag_dir),
         network=args.network, plant=args.plant, odom_topic=args.odom_topic,
         cmd_vel_topic=args.cmd_vel_topic, cmd_vel_type=args.cmd_vel_type,
-        record_topics=tuple(_topic_names(args.record_topic or [], '--record-topic')))
+        record_topics=tuple(_topic_names(args.record_topic or [], '--record-topic')),
+        namespace=namespace)
     try:
         outcome = run_scenario(options, scenario, domain=os.environ.get('ROS_DOMAIN_ID'))
     except (LauncherError, RunError) as exc:
@@ -153,6 +155,27 @@ def cmd_run(args: argparse.Namespace) -> int:
     return status
 
 
+def cmd_fleet(args: argparse.Namespace) -> int:
+    """Run several robots at once on one ROS domain, a namespace and a bag each."""
+    from .run import LauncherError, RunError
+    from .run.fleet import load_fleet, run_fleet
+
+    plan = load_fleet(args.file)
+    try:
+        return run_fleet(plan, domain=os.environ.get('ROS_DOMAIN_ID'))
+    except (LauncherError, RunError) as exc:
+        raise UserError(str(exc)) from None
+
+
+def _run_namespace(given: str | None) -> str:
+    """Return run's namespace: --namespace, else ROS_NAMESPACE, else the root (absolute)."""
+    from .core.naming import check_namespace
+
+    if given is not None:
+        return check_namespace(given, '--namespace')
+    return check_namespace(os.environ.get('ROS_NAMESPACE', ''), 'ROS_NAMESPACE')
+
+
 def _topic_names(topics: list[str], flag: str) -> list[str]:
     """Check topic names given on the command line (one-line error for a bad one)."""
     import re
@@ -179,7 +202,7 @@ def cmd_bag_repair(args: argparse.Namespace) -> int:
 
 def cmd_inspect(args: argparse.Namespace) -> int:
     """Print the metrics, bounds and loop health of a recorded bag."""
-    from .analysis.inspect import inspect_bag
+    from .analysis.inspect import SeveralRobotsError, inspect_bag
 
     _gain_flags(args)
     if not args.bag.strip():
@@ -189,8 +212,31 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         ('odom', args.odom_topic), ('reference', args.reference_topic),
         ('reference_accel', args.reference_accel_topic), ('cmd_vel', args.cmd_vel_topic))
         if value is not None}
-    inspection = inspect_bag(args.bag, scenario=args.scenario, k_e=args.k_e, k_mu=args.k_mu,
-                             salvage=args.salvage, topic_overrides=overrides)
+
+    def inspect(namespace: str | None) -> Any:
+        return inspect_bag(args.bag, scenario=args.scenario, k_e=args.k_e, k_mu=args.k_mu,
+                           salvage=args.salvage, topic_overrides=overrides, namespace=namespace)
+
+    try:
+        inspection = inspect(args.namespace)
+    except SeveralRobotsError as several:
+        # One inspection per robot, each named (its files get the namespace in their names).
+        robots = [(ns, inspect(ns)) for ns in several.namespaces]
+        for ns, each in robots:
+            tag = ns.strip('/').replace('/', '-')
+            if args.csv:
+                csv = Path(args.csv)
+                each.write_csv(csv.with_name(f'{csv.stem}-{tag}{csv.suffix}'))
+            if args.plots:
+                each.write_plots(args.plots, prefix=f'{tag}-')
+        if args.json:
+            print(dumps({'robots': [{'namespace': ns, **each.as_dict()} for ns, each in robots]}))
+        else:
+            print(f'{len(robots)} robots in the bag: {", ".join(several.namespaces)} '
+                  '(inspect one with --namespace)')
+            for ns, each in robots:
+                print(f'\n=== robot {ns} ===\n{each.table()}')
+        return 0
     if args.csv:
         inspection.write_csv(args.csv)
     if args.plots:
@@ -391,6 +437,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help='also write the figures of the run beside its bag')
     run.add_argument('--record-topic', action='append', metavar='T',
                      help="also record topic T (repeatable): a base's ground truth, /tf, /imu")
+    run.add_argument('--namespace', metavar='NS',
+                     help='start every node in namespace NS (one robot of several on a domain; '
+                     'default $ROS_NAMESPACE, else none); see docs/fleet.md')
     run.add_argument('--cmd-vel-type', choices=('twist', 'twist_stamped'),
                      help='command message type (default: the scenario, else twist_stamped)')
     run.set_defaults(func=cmd_run)
@@ -414,6 +463,9 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument('--reference-topic', help='reference topic' + topics_help)
     inspect.add_argument('--reference-accel-topic', help='reference accelerations' + topics_help)
     inspect.add_argument('--cmd-vel-topic', help='command topic' + topics_help)
+    inspect.add_argument('--namespace', metavar='NS',
+                         help="the robot to inspect (default: run.json's, else the one the "
+                         "bag's topics show; a bag of several robots is inspected per robot)")
     inspect.add_argument('--salvage', action='store_true',
                          help='inspect a repaired temporary copy of an unfinished bag')
     inspect.set_defaults(func=cmd_inspect)
@@ -518,6 +570,11 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument('--jobs', type=int, metavar='N',
                            help='runs at a time (default 4 with --quick, else 2)')
     reproduce.set_defaults(func=cmd_reproduce)
+
+    fleet = sub.add_parser('fleet', help='several robots on one domain, a namespace each '
+                           '(docs/fleet.md)')
+    fleet.add_argument('file', metavar='FILE', help='the fleet file (robots, scenario, starts)')
+    fleet.set_defaults(func=cmd_fleet)
 
     bag = sub.add_parser('bag', help='bag tools')
     bag_sub = bag.add_subparsers(dest='bag_command', metavar='TOOL', required=True)

@@ -26,6 +26,7 @@ from .errors import ConfigError, CoreError, ScenarioError
 from .filenames import plain_name_problem
 from .law import Gains
 from .laws import LAW_NAMES, LAWS, LawGains, make_gains, matched_gains
+from .naming import ROOT, check_namespace, qualified_name
 from .paramfile import Located, parse_parameter_yaml
 from .profiles import (
     ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
@@ -43,16 +44,18 @@ __all__ = [
     'base_from_params',
     'load_parameter_file',
     'load_scenario',
+    'namespaced_parameter_tree',
     'resolve_scenario_path',
     'sampling_warning',
     'scenario_from_params',
+    'select_sections',
 ]
 
 NODE_NAMES = (
     'reference_generator', 'kinematic_plant', 'tracking_controller', 'recorder',
     'diff_drive_base')
 SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative',
-                     'real_base', 'skid_steer')
+                     'real_base', 'skid_steer', 'skid_steer_calibrated')
 PROFILE_TYPES = ('constant_twist', 'terms', 'figure_eight', 'file')
 INF = math.inf
 
@@ -211,8 +214,9 @@ _SPECS = [
     ParamSpec('reference_rate', 'double', 100.0, 'realtime: reference publishing rate (Hz)',
               0.1, 10000.0, read_only=True),
     ParamSpec('start_with', 'string', 'tracking_controller',
-              'realtime: the reference starts (t = 0) when this lifecycle node is active; '
-              "'' starts it when reference has a subscriber", read_only=True),
+              'realtime: the reference starts (t = 0) when this lifecycle node is active (a '
+              "relative name resolves in the generator's namespace); '' starts it when "
+              'reference has a subscriber', read_only=True),
     ParamSpec('plant_rate', 'double', 100.0, 'realtime: plant integration and odom rate (Hz)',
               0.1, 10000.0, read_only=True),
     ParamSpec('cmd_timeout', 'double', 0.5,
@@ -268,6 +272,17 @@ _SPECS = [
               "commanded omega = the law's omega x omega_scale, before the limits: for a base "
               'that turns at 1 / omega_scale of its command (skid steer: effective track / '
               'the track its driver uses)', 0.1, 10.0, read_only=True),
+    ParamSpec('slip_compensation', 'string', 'none',
+              "none (the paper's law) or icr: estimate the base's centre of rotation from the "
+              'odometry and steer for the lateral slip it causes (core/slip.py, skid steer; '
+              'cascade law only)',
+              read_only=True, choices=('none', 'icr')),
+    ParamSpec('slip_window', 'double', 5.0,
+              "slip_compensation icr: time constant of the estimate's forgetting (s)", 0.1,
+              1e4, read_only=True),
+    ParamSpec('slip_icr_max', 'double', 0.5,
+              'slip_compensation icr: bound on the estimated |x_icr|, the centre of '
+              "rotation's distance ahead of base_link (m)", 1e-3, 10.0, read_only=True),
     # Trajectories received at run time (core/trajectory.py).
     ParamSpec('trajectory.initial', 'string', 'profile',
               "the generator's first trajectory: the scenario's profile, or none (wait for "
@@ -574,10 +589,7 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
             '(or /**) to {ros__parameters: {...}}')
     sections: dict[str, dict[str, Any]] = {}
     for section, body in tree.items():
-        if section != '/**' and str(section).lstrip('/') not in NODE_NAMES:
-            raise ScenarioError(
-                f'{path}: unknown section {section!r}; use /** or one of {", ".join(NODE_NAMES)}')
-        key = str(section).lstrip('/') if section != '/**' else '/**'
+        key = _section_key(str(section), path)
         if key in sections:
             raise ScenarioError(f'{path}: section {section!r} is given twice (as {key} and '
                                 f'/{key}); give each node once')
@@ -596,9 +608,68 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
                 raise ScenarioError(f'{where}: unknown key {name!r}' + _suggest(name))
             flat[name] = check_value(spec, value, where)
             if key != '/**':
-                _check_reader(key, name, where)
+                _check_reader(key.rpartition('/')[2], name, where)
         sections[key] = flat
     return sections
+
+
+def _section_key(section: str, path: Path) -> str:
+    """Return a section's key: `/**`, `node` (also for `/node`), or `/ns/node` in a namespace."""
+    if section == '/**':
+        return section
+    namespace, _, node = ('/' + section.lstrip('/')).rpartition('/')
+    if node not in NODE_NAMES:
+        raise ScenarioError(
+            f'{path}: unknown section {section!r}; use /**, one of {", ".join(NODE_NAMES)}, '
+            'or one of them in a namespace (/r1/tracking_controller)')
+    if not namespace:
+        return node
+    try:
+        return qualified_name(check_namespace(namespace), node)
+    except ConfigError as exc:
+        raise ScenarioError(f'{path}: section {section!r}: {exc}') from None
+
+
+def select_sections(sections: Mapping[str, Mapping[str, Any]], namespace: str = ROOT
+                    ) -> dict[str, dict[str, Any]]:
+    """Return the sections that the nodes of one robot read, by node name, and /**.
+
+    A node in `namespace` reads /**, its own section (`tracking_controller`), and the section
+    of its fully qualified name (`/r1/tracking_controller`), which wins where both give a key.
+    Sections of other namespaces are left out.
+    """
+    selected: dict[str, dict[str, Any]] = {}
+    for key, params in sections.items():
+        if key == '/**' or not key.startswith('/'):
+            selected.setdefault(key, {}).update(params)
+    if namespace != ROOT:
+        for node in NODE_NAMES:
+            own = sections.get(qualified_name(namespace, node))
+            if own is not None:
+                selected.setdefault(node, {}).update(own)
+    return selected
+
+
+def namespaced_parameter_tree(sections: Mapping[str, Mapping[str, Any]], namespace: str
+                              ) -> dict[str, Any]:
+    """Return a parameter file's tree for one robot's nodes in `namespace` (for --params-file).
+
+    rcl gives a node the section of its fully qualified name only: a `tracking_controller`
+    section does not reach /r1/tracking_controller. So each selected node section is written
+    under `/ns/node`, with its dotted names nested again.
+    """
+    tree: dict[str, Any] = {}
+    for key, params in select_sections(sections, namespace).items():
+        nested: dict[str, Any] = {}
+        for name, value in params.items():
+            *parents, leaf = name.split('.')
+            level = nested
+            for part in parents:
+                level = level.setdefault(part, {})
+            level[leaf] = list(value) if isinstance(value, tuple) else value
+        section = key if key == '/**' else qualified_name(namespace, key)
+        tree[section] = {'ros__parameters': nested}
+    return tree
 
 
 def _check_reader(node: str, name: str, where: str) -> None:
@@ -632,8 +703,8 @@ def merge_sections(sections: Mapping[str, Mapping[str, Any]], where: str) -> dic
     merged: dict[str, Any] = dict(sections.get('/**', {}))
     owner = {name: '/**' for name in merged}
     for section, params in sections.items():
-        if section == '/**':
-            continue
+        if section == '/**' or section.startswith('/'):
+            continue  # a namespace's sections: select_sections applies them
         for name, value in params.items():
             if name in merged and merged[name] != value:
                 raise ScenarioError(
@@ -673,14 +744,16 @@ def config_dirs() -> list[Path]:
     return [folder for folder in folders if folder.is_dir()]
 
 
-def load_scenario(name_or_path: str | Path, **overrides: Any) -> Scenario:
+def load_scenario(name_or_path: str | Path, *, namespace: str = ROOT, **overrides: Any
+                  ) -> Scenario:
     """Load a scenario by shipped name or path; overrides replace flat parameters by name.
 
     Overrides use the dotted names with '.' written as '__' (e.g. gains__k_e=0.4) or are
-    given through a dict: load_scenario(path, **{'gains.k_e': 0.4}).
+    given through a dict: load_scenario(path, **{'gains.k_e': 0.4}). `namespace` is the
+    robot's: its sections (`/r1/tracking_controller`) apply over the plain node sections.
     """
     path = resolve_scenario_path(name_or_path)
-    merged = merge_sections(load_parameter_file(path), str(path))
+    merged = merge_sections(select_sections(load_parameter_file(path), namespace), str(path))
     for key, value in overrides.items():
         name = key.replace('__', '.')
         spec = PARAMETERS.get(name)
@@ -845,6 +918,9 @@ def scenario_from_params(
     _check_plausible(envelope, source)
     _check_loop_stability(params, gains, source)
     law = g('law')
+    if g('slip_compensation') != 'none' and law != 'cascade':
+        raise ScenarioError(f'{source}: slip_compensation: {g("slip_compensation")} '
+                            f'applies to the cascade law only, not to {law}')
     for name in LAW_NAMES:  # every law whose gains are given, and the scenario's own
         given = any(_given_gain(params, gain) is not None for gain in LAWS[name].gain_names)
         if name == law or given:
