@@ -31,7 +31,7 @@ def watcher(published: str, subscribers: list[Any]) -> Any:
         get_publishers_info_by_topic=lambda _: [info('tracking_controller', published)],
         get_subscriptions_info_by_topic=lambda _: subscribers)
     return SimpleNamespace(plan=SimpleNamespace(cmd_vel_topic='/cmd_vel'), node=graph,
-                           cmd_publishers=[], cmd_mismatch=[], diag_pub=None)
+                           namespace='/', cmd_publishers=[], cmd_mismatch=[], diag_pub=None)
 
 
 def warnings(fake: Any) -> str:

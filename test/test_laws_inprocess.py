@@ -100,7 +100,7 @@ def test_explicit_baseline_gains_reach_the_law() -> None:
 
 def test_baseline_gains_are_validated_at_start_up_and_at_run_time() -> None:
     with private_context() as ctx:
-        with pytest.raises(ScenarioError, match=r'gains.c3: -2.0 is outside \[-1, inf\]'):
+        with pytest.raises(ScenarioError, match=r'gains.c3: -2.0 is outside \[-1, 1e\+06\]'):
             TrackingController(context=ctx, cli_args=scenario_args(
                 'curvilinear', 'law:=linear_cascade', 'gains.c3:=-2.0'))
         with pytest.raises(ScenarioError, match='gains.k_y: must be finite, got inf'):

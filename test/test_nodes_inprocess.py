@@ -172,7 +172,11 @@ def test_runtime_gain_changes_are_validated() -> None:
     with private_context() as ctx:
         node = TrackingController(context=ctx, cli_args=args)
         try:
+            # Outside the declared range [0, 1000]: rclpy refuses it against the descriptor.
             result = node.set_parameters([Parameter('gains.k_e', value=-1.0)])[0]
+            assert not result.successful and 'out of range' in result.reason, result.reason
+            # In the range but not a gain: the core's check, in the set callback.
+            result = node.set_parameters([Parameter('gains.k_e', value=0.0)])[0]
             assert not result.successful and 'k_e must be finite and > 0' in result.reason
             assert node.core.gains.k_e == 0.5
             assert node.set_parameters([Parameter('gains.k_e', value=1.0)])[0].successful
