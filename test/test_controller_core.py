@@ -559,3 +559,28 @@ def test_completes_exactly_when_exact_compute_would_return_a_step(order: tuple[s
         assert (copy.deepcopy(core).compute() is not None) == (i == 2)
     assert core.compute() is not None
     assert not core.completes(0)  # answered: never twice
+
+
+def test_a_command_stamped_before_the_last_is_rate_limited_and_counted() -> None:
+    """A clock that jumps back (sim time restarted) must not switch the rate limits off."""
+    accel_max = 1.0
+    core = make_core(exact_alignment=True, limits=CommandLimits(accel_max=accel_max))
+    core.note_stop(0)
+    t = 20_000_000
+    v = _command_at(core, t)
+    for _ in range(LIMIT_INTERVALS):  # 50 Hz commands: the period is 0.02 s
+        t += 20_000_000
+        previous, v = v, _command_at(core, t)
+        assert v - previous == pytest.approx(accel_max * 0.02)
+    assert 'time_jumps' not in core.status().values
+    # The command clock jumps 5 s back while the odometry goes on: the law still asks for
+    # 3.1 m/s, and the command may grow by one period's worth, not jump to 3.1.
+    feed_reference(core, t + 20_000_000, ReferenceSample((t + 20_000_000) * 1e-9, 0.0, 0.0,
+                                                         0.0, 1.6, 0.0, 0.0, 0.0))
+    core.accept_odometry(t + 20_000_000, -3.0, 0.0, yaw_quaternion(0.0))
+    step = core.compute(t - 5_000_000_000)
+    assert step is not None and step.law.v == pytest.approx(3.1)
+    assert step.v - v == pytest.approx(accel_max * 0.02)
+    assert step.saturated == 'accel'
+    values = core.status().values
+    assert (values['time_jumps'], values['last_time_jump']) == ('1', '-5.000')

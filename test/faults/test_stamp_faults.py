@@ -146,3 +146,40 @@ def test_the_realtime_controller_drops_a_future_odometry_and_keeps_commanding() 
             assert abs(last - controller.get_clock().now().nanoseconds) < 10**9
         finally:
             stack.close()
+
+
+def test_sim_time_that_jumps_back_is_a_warning(monkeypatch: pytest.MonkeyPatch) -> None:
+    """/clock restarts (a simulator reset): the controller says so with the jump."""
+    pytest.importorskip('rclpy')
+    from rosutil import scenario_args
+
+    from unicycle_tracking.ros.runner import NodeStack, private_context
+
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from unicycle_tracking.nodes.tracking_controller import TrackingController
+    from unicycle_tracking.ros.conversions import ns_to_time
+
+    with private_context() as ctx:
+        controller = TrackingController(context=ctx, cli_args=scenario_args(
+            'straight_test1', 'mode:=realtime', 'use_sim_time:=true'))
+        warned: list[str] = []
+        monkeypatch.setattr(controller.get_logger(), 'warning',
+                            lambda message, **_: warned.append(message))
+        stack = NodeStack(ctx, [controller])
+        clock = stack.add(rclpy.create_node('sim', context=ctx))
+        pub = clock.create_publisher(Clock, '/clock', QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        try:
+            assert stack.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
+            pub.publish(Clock(clock=ns_to_time(10 * 10**9)))
+            assert stack.spin_until(
+                lambda: controller.get_clock().now().nanoseconds == 10 * 10**9, 5.0)
+            assert not warned
+            pub.publish(Clock(clock=ns_to_time(4 * 10**9)))
+            assert stack.spin_until(lambda: bool(warned), 5.0), 'no warning'
+            assert warned[0].startswith('ROS time jumped back by 6.000 s'), warned
+        finally:
+            stack.close()

@@ -193,6 +193,9 @@ class TrackingCore:
         self.sent: tuple[int, float, float] | None = None
         self._last_odom_used: int | None = None
         self.saturated_time = 0.0
+        # Commands stamped before the last one (the clock jumped back), and the last jump (s).
+        self.time_jumps = 0
+        self.last_time_jump = 0.0
         self._pending_pose: dict[int, tuple[float, float, float, float, float]] = {}
         self._pending_accel: dict[int, tuple[float, float]] = {}
         self._last_ref_stamp: int | None = None
@@ -531,6 +534,10 @@ class TrackingCore:
         time in which it could have accelerated. The period only ever shortens the time
         (never beyond the actual interval), so it need only bound a regular interval: a
         burst of commands a stall queued (far shorter intervals) is not recorded in it.
+
+        A command stamped before the last one (the clock jumped back: sim time restarted, a
+        stepped system clock) is limited over one period too, and counted in time_jumps: the
+        negative interval must not switch the rate limits off.
         """
         previous = None
         dt = 0.0
@@ -538,6 +545,10 @@ class TrackingCore:
             previous = (self.sent[1], self.sent[2])
             period = self._period()
             dt = min((command_stamp - self.sent[0]) * 1e-9, period)
+            if dt < 0.0:
+                self.time_jumps += 1
+                self.last_time_jump = dt
+                dt = period
         v, omega, saturated = self.limits.apply(v, omega, previous, dt)
         if saturated and previous is not None:
             self.saturated_time += max(0.0, dt)
@@ -686,6 +697,9 @@ class TrackingCore:
         status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
         status.values['resent'] = str(self.resent)
+        if self.time_jumps:
+            status.values['time_jumps'] = str(self.time_jumps)
+            status.values['last_time_jump'] = f'{self.last_time_jump:.3f}'
         if self.slip is not None:  # the estimated centre of rotation ahead of base_link (m)
             status.values['slip_icr'] = f'{self.slip.icr:.4f}'
         # The stamps this controller has reached (ns; -1: none yet), so that a stalled

@@ -36,6 +36,8 @@ from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -146,6 +148,11 @@ class TrackingController(TickingNode, LifecycleNode):
         self.create_subscription(Path, 'reference_path', self._on_reference_path, LATCHED_QOS,
                                  raw=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        # ROS time that jumps back (sim time restarted) is said at once; the core limits the
+        # commands stamped before the last one over a period and counts them (time_jumps).
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
+                          on_clock_change=False), post_callback=self._on_time_jump)
         self.tickers = [Ticker(1.0, self._publish_diagnostics)]
         if self.mode != 'lockstep':
             self.tickers.append(Ticker(0.05, self._watchdog))
@@ -183,6 +190,12 @@ class TrackingController(TickingNode, LifecycleNode):
                                   f'{reason}')
         response.success = False
         return response
+
+    def _on_time_jump(self, jump: TimeJump) -> None:
+        self.get_logger().warning(
+            f'ROS time jumped back by {-jump.delta.nanoseconds * 1e-9:.3f} s: odometry '
+            'stamped before the last accepted one is dropped (out of order) until time passes '
+            'it, and commands keep their rate limits')
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
