@@ -143,6 +143,7 @@ def test_run_records_a_bag_that_matches_the_pure_simulator(run_factory: object) 
     text = run.output()
     assert text.splitlines()[1].startswith('launcher: ')
     assert 'tracking_controller: ' in text and '--params-file' in text
+    assert text.rstrip().splitlines()[-1] == 'run: exit 0: tracked to the end'
     bag = read_bag(run.bag())
     types = bag.pop('__types__')[0][1]
     for topic, msgtype in TYPES.items():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 from pathlib import Path
 import sys
@@ -104,7 +105,8 @@ def cmd_bounds(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a scenario through the three nodes as processes, recorded to a bag."""
     from .core.scenario import resolve_scenario_path
-    from .run import EXIT_INTERRUPTED, LauncherError, RunError, RunOptions, run_scenario
+    from .run import (EXIT_INTERRUPTED, EXIT_NOT_TRACKED, LauncherError, RunError, RunOptions,
+                      run_scenario)
 
     _gain_flags(args)
     overrides: dict[str, object] = {}
@@ -132,26 +134,46 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     plan, status = outcome.plan, outcome.status
     if plan.bag_path is None:
-        return status
+        return _said(status, 'not recorded, so not checked' if status == 0 else '')
     inspection = None
+    missed: list[str] = []
     if plan.bringup and status in (0, EXIT_INTERRUPTED):
         # A bring-up ends at Ctrl-C, and may have tracked nothing: that is no error.
-        from .analysis.inspect import session_summary
+        from .analysis.inspect import recorded_namespace, session_summary
+        from .analysis.reader import read_goals
 
         text, inspection = session_summary(plan.bag_path)
+        with contextlib.suppress(CoreError):
+            missed = [f'goal {g.id} {g.outcome}' for g in read_goals(
+                plan.bag_path, recorded_namespace(plan.bag_path)) if g.outcome == 'missed']
     elif status == 0:
         from .analysis.inspect import inspect_bag
 
-        inspection = inspect_bag(plan.bag_path)  # gains from the run.json beside the bag
+        try:
+            inspection = inspect_bag(plan.bag_path)  # gains from the run.json beside the bag
+        except CoreError as exc:
+            print(f'summary of {plan.bag_path.name}: nothing tracked: {exc}')
+            return _said(EXIT_NOT_TRACKED, 'nothing tracked')
         text = inspection.table()
     else:
-        return status
+        return _said(status, '')
     print(f'summary of {plan.bag_path.name} (recomputed from the bag):')
     print(text)
     if args.plots and inspection is not None:
         folder = plan.bag_path.parent / f'{plan.bag_path.name}.plots'
         paths = inspection.write_plots(folder)
         print(f'figures: {folder} ({", ".join(sorted(p.name for p in paths.values()))})')
+    if missed and status == 0:
+        return _said(EXIT_NOT_TRACKED, ', '.join(missed))
+    return _said(status, '')
+
+
+def _said(status: int, why: str) -> int:
+    """Print run's last line, the exit status and what it means (RUN_EXIT_CODES)."""
+    from .run import RUN_EXIT_CODES
+
+    meaning = RUN_EXIT_CODES.get(status, 'a node failed')
+    print(f'run: exit {status}: {meaning}' + (f' ({why})' if why else ''))
     return status
 
 

@@ -9,12 +9,18 @@
 
 from __future__ import annotations
 
-from .execute import EXIT_INTERRUPTED, RunOutcome, execute, print_plan, run_scenario
+from .execute import (EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_NODE_FAILED, EXIT_NOT_TRACKED,
+                      EXIT_OK, RUN_EXIT_CODES, RunOutcome, execute, print_plan, run_scenario)
 from .launch import LauncherError
 from .plan import RunError, RunOptions, RunPlan, plan_run
 
 __all__ = [
+    'EXIT_BAD_INPUT',
     'EXIT_INTERRUPTED',
+    'EXIT_NODE_FAILED',
+    'EXIT_NOT_TRACKED',
+    'EXIT_OK',
+    'RUN_EXIT_CODES',
     'LauncherError',
     'RunError',
     'RunOptions',

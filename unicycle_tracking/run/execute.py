@@ -46,10 +46,22 @@ from .domain import domain_lease
 from .plan import (NodeSpec, RunError, RunOptions, RunPlan, default_bag_name, is_bringup,
                    is_realtime, plan_run, record_topics)
 
-__all__ = ['EXIT_INTERRUPTED', 'RunOutcome', 'child_environment', 'execute', 'print_plan',
+__all__ = ['EXIT_BAD_INPUT', 'EXIT_INTERRUPTED', 'EXIT_NODE_FAILED', 'EXIT_NOT_TRACKED', 'EXIT_OK',
+           'RUN_EXIT_CODES', 'RunOutcome', 'child_environment', 'execute', 'print_plan',
            'reserve_bag', 'run_scenario', 'write_run_info']
 
+# run's exit statuses: 0 tracked to the end; 1 a node failed (or stopped the run: a stall, a
+# start-up that never came); 2 bad input (the CLI's status for every user error); 3 nothing
+# tracked, or a goal sent to a bring-up missed; 130 interrupted (Ctrl-C or SIGTERM).
+EXIT_OK = 0
+EXIT_NODE_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_NOT_TRACKED = 3
 EXIT_INTERRUPTED = 130
+RUN_EXIT_CODES = {
+    EXIT_OK: 'tracked to the end', EXIT_NODE_FAILED: 'a node failed',
+    EXIT_BAD_INPUT: 'bad input', EXIT_NOT_TRACKED: 'nothing tracked, or a goal missed',
+    EXIT_INTERRUPTED: 'interrupted'}
 STOP_TIMEOUT = 10.0
 
 
