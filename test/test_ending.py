@@ -263,3 +263,27 @@ def test_free_running_sends_no_tracking_command_stamped_past_the_end() -> None:
         (1004 * MS, 0.0, 0.0, Phase.STOP)
     assert (core.ended_ns, core.stopped_ns, core.end_reason) == (1000 * MS, 1004 * MS,
                                                                   'complete')
+
+
+def test_realtime_messages_give_times_from_the_references_start() -> None:
+    """Stamps on the wall clock (epoch ns): t in messages counts from the first sample."""
+    epoch = 1_797_714_790 * 10**9 + 123 * MS
+    core = TrackingCore(GAINS, ENVELOPE, exact_alignment=True, end=EndConfig('stop'))
+    for k in range(101):
+        sample = LINE.sample(k * 0.01)
+        feed(core, epoch + k * 10 * MS, sample._replace(t=(epoch + k * 10 * MS) * 1e-9))
+    core.set_trajectory(epoch + 1000 * MS)
+    for k in (100, 101):
+        odom(core, epoch + k * 10 * MS, 1.0, 0.1, 0.0)
+        assert core.compute() is not None
+    status = core.status()
+    assert status.message.startswith('trajectory complete at t = 1.00 s; commanding zero '
+                                     'since t = 1.01 s'), status.message
+    # The stamps themselves stay in the key-values, with the origin to convert them.
+    assert status.values['time_origin_ns'] == str(epoch)
+    assert status.values['trajectory_end_ns'] == str(epoch + 1000 * MS)
+
+
+def test_lockstep_messages_need_no_origin() -> None:
+    core = lockstep_core(EndConfig('stop'))
+    assert core.time_origin_ns == 0 and 'time_origin_ns' not in core.status().values

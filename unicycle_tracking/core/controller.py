@@ -193,6 +193,9 @@ class TrackingCore:
         self.sent: tuple[int, float, float] | None = None
         self._last_odom_used: int | None = None
         self.saturated_time = 0.0
+        # The first reference sample's stamp: messages give times from it (t = 0 where the
+        # reference starts), not since the clock's epoch; the key-values keep stamps in ns.
+        self.time_origin_ns: int | None = None
         # Commands stamped before the last one (the clock jumped back), and the last jump (s).
         self.time_jumps = 0
         self.last_time_jump = 0.0
@@ -415,6 +418,8 @@ class TrackingCore:
         self.references.add(stamp_ns, ReferenceSample(stamp_ns * 1e-9, x, y, theta, v, omega,
                                                       dv, domega))
         self._last_ref_stamp = stamp_ns
+        if self.time_origin_ns is None:
+            self.time_origin_ns = stamp_ns
         self._prune(stamp_ns)
 
     def _prune(self, newest: int) -> None:
@@ -482,7 +487,7 @@ class TrackingCore:
         else:
             out = evaluate_law(gains, e_x, e_y, e_theta, ref.v, ref.omega, ref.dv,
                                ref.domega)
-        self.monitor.update(ref.t, out, ref.v)
+        self.monitor.update(self.since_origin(round(ref.t * 1e9)), out, ref.v)
         v, omega, saturated = out.v, out.omega * self.omega_scale, ''
         if not (math.isfinite(v) and math.isfinite(omega)):
             self.dropped['output:non_finite'] += 1
@@ -709,6 +714,8 @@ class TrackingCore:
             -1 if self._last_ref_stamp is None else self._last_ref_stamp)
         status.values['command_stamp'] = str(self.last_step.stamp_ns if self.last_step else -1)
         status.values['phase'] = self.phase
+        if self.time_origin_ns:  # messages' t = 0 (sim time starts at 0: none needed there)
+            status.values['time_origin_ns'] = str(self.time_origin_ns)
         if self.anchor is not None and self._anchor_stamp is not None:
             # The rigid motion the reference is tracked under (request_anchor), so that a
             # recorded run can be measured against what the controller tracked: from the
@@ -721,18 +728,24 @@ class TrackingCore:
             return status
         return self._end_status(status)
 
+    def since_origin(self, stamp_ns: int) -> float:
+        """Return a stamp as seconds since the first reference sample (time_origin_ns)."""
+        return (stamp_ns - (self.time_origin_ns or 0)) * 1e-9
+
     def end_message(self) -> str:
         """Return the one-line report of the end of the trajectory ('' while tracking)."""
         if self.phase == Phase.TRACK:
             return ''
-        at = f't = {self.ended_ns * 1e-9:.2f} s' if self.ended_ns is not None else 'its end'
+        at = f't = {self.since_origin(self.ended_ns):.2f} s' if self.ended_ns is not None \
+            else 'its end'
         if self.end_reason == 'lost':
             what = f'reference lost: no sample since {at}'
         else:
             what = f'trajectory complete at {at}'
         if self.phase == Phase.HOLD:
             return f'{what}; holding the final pose for {self.end.hold_time:g} s'
-        stop = f' since t = {self.stopped_ns * 1e-9:.2f} s' if self.stopped_ns is not None else ''
+        stop = f' since t = {self.since_origin(self.stopped_ns):.2f} s' \
+            if self.stopped_ns is not None else ''
         return f'{what}; commanding zero{stop}' if self.phase == Phase.STOP else \
             f'{what}; stopped{stop}'
 
