@@ -584,3 +584,57 @@ def test_a_command_stamped_before_the_last_is_rate_limited_and_counted() -> None
     assert step.saturated == 'accel'
     values = core.status().values
     assert (values['time_jumps'], values['last_time_jump']) == ('1', '-5.000')
+
+
+def test_an_odometry_reset_is_one_zero_command_and_said_once() -> None:
+    """A base that restarts puts the robot back at the origin: no command explains that."""
+    core = make_core(exact_alignment=True, odom_reset_distance=1.0)
+    stamps = [k * H_NS for k in range(6)]
+    for k, stamp in enumerate(stamps[:4]):  # 3 m behind a 1.6 m/s line, moving with it
+        feed_reference(core, stamp, ReferenceSample(stamp * 1e-9, 10.0 + 0.016 * k, 5.0, 0.0,
+                                                    1.6, 0.0, 0.0, 0.0))
+        core.accept_odometry(stamp, 7.0 + 0.031 * k, 5.0, yaw_quaternion(0.0))
+        step = core.compute()
+        assert step is not None and step.saturated == '' and step.v > 1.0
+    assert core.take_reset() == '' and core.odom_resets == 0
+    # The odometry restarts at the origin: 8.6 m away in one 10 ms step at ~3 m/s.
+    feed_reference(core, stamps[4], ReferenceSample(stamps[4] * 1e-9, 10.064, 5.0, 0.0, 1.6,
+                                                    0.0, 0.0, 0.0))
+    core.accept_odometry(stamps[4], 0.0, 0.0, yaw_quaternion(0.0))
+    step = core.compute()
+    assert step is not None and (step.v, step.omega, step.saturated) == (
+        0.0, 0.0, 'odometry reset')
+    said = core.take_reset()
+    assert said.startswith('odometry jumped by 8.') and 'a restarted base?' in said, said
+    assert core.take_reset() == ''  # said once
+    assert core.odom_resets == 1 and core.status().values['odom_resets'] == '1'
+    # Then it tracks again, from the new pose (the caller re-anchors if it anchors).
+    feed_reference(core, stamps[5], ReferenceSample(stamps[5] * 1e-9, 10.08, 5.0, 0.0, 1.6,
+                                                    0.0, 0.0, 0.0))
+    core.accept_odometry(stamps[5], 0.0, 0.0, yaw_quaternion(0.0))
+    step = core.compute()
+    assert step is not None and step.saturated == '' and step.v > 1.0
+
+
+@pytest.mark.parametrize(('dt_ns', 'moved', 'turned', 'reset'), [
+    (10_000_000, 0.5, 0.0, False),      # within the distance allowed
+    (200_000_000, 1.4, 0.0, False),     # a 0.2 s gap at 2 m/s: 1.5 x 0.4 m + 1 m allowed
+    (10_000_000, 1.2, 0.0, True),       # 1.2 m in 10 ms at 2 m/s
+    (10_000_000, 0.0, 0.9, True),       # a 0.9 rad turn in 10 ms without turning
+    (10_000_000, 0.0, 0.5, False),
+])
+def test_what_counts_as_an_odometry_reset(dt_ns: int, moved: float, turned: float,
+                                          reset: bool) -> None:
+    core = make_core(odom_reset_distance=1.0)
+    core.note_stop(0)
+    core.sent = (0, 2.0, 0.0)  # the last command: 2 m/s straight on
+    core.accept_odometry(0, 0.0, 0.0, yaw_quaternion(0.0))
+    core.accept_odometry(dt_ns, moved, 0.0, yaw_quaternion(turned))
+    assert bool(core.take_reset()) == reset
+
+
+def test_the_reset_check_is_off_by_default() -> None:
+    core = make_core()
+    core.accept_odometry(0, 0.0, 0.0, yaw_quaternion(0.0))
+    core.accept_odometry(H_NS, 100.0, 0.0, yaw_quaternion(3.0))
+    assert core.take_reset() == '' and core.odom_resets == 0

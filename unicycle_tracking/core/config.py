@@ -186,6 +186,7 @@ class ControllerConfig(NodeConfig):
     slip_compensation: str = param('slip_compensation')
     slip_window: float = param('slip_window')
     slip_icr_max: float = param('slip_icr_max')
+    odom_reset_distance: float = param('odom_reset_distance')
     end_behavior: str = param('end_behavior')
     end_hold_time: float = param('end_hold_time')
     end_zero_time: float = param('end_zero_time')

@@ -60,6 +60,10 @@ REST_FACTOR = 1.5
 # long of its end, v is capped by sqrt(2 a d), a = limits.accel_max or ARRIVAL_ACCEL (m/s^2).
 ARRIVAL_WINDOW_NS = 1_000_000_000
 ARRIVAL_ACCEL = 0.5
+# An odometry reset (TrackingCore._check_reset): a move beyond RESET_SLACK times the commanded
+# motion plus odom_reset_distance, or a turn beyond it plus RESET_ANGLE (rad).
+RESET_SLACK = 1.5
+RESET_ANGLE = 0.8
 
 
 def quaternion_yaw(qx: float, qy: float, qz: float, qw: float) -> float | None:
@@ -167,8 +171,14 @@ class TrackingCore:
         reference_timeout: float = 0.5,
         control_period: float | None = None,
         v_min: float = 0.05,
+        odom_reset_distance: float = 0.0,
     ) -> None:
         self.gains = gains
+        # A pose change this much (m) beyond what the commands explain is a reset (0: off).
+        self.odom_reset_distance = odom_reset_distance
+        self.odom_resets = 0
+        self.reset_pending = ''  # the last reset, said once (take_reset), '' if none
+        self._reset_pending_step = False  # the next step is the reset's zero command
         # Seconds a stamp may lie ahead of (or, for odometry, behind) the clock passed in.
         self.stamp_tolerance = stamp_tolerance
         self.limits = limits or CommandLimits()  # the property below keeps _limited with it
@@ -368,9 +378,44 @@ class TrackingCore:
             return 'resent'
         if reason:
             return self._reject('odom', reason)
+        if self.odom is not None and self.odom_reset_distance > 0.0:
+            self._check_reset(self.odom, stamp_ns, x, y, theta)
         self.odom = (stamp_ns, x, y, theta)
         self._odom_raw = (x, y, *quaternion)
         return ''
+
+    def _check_reset(self, last: tuple[int, float, float, float], stamp_ns: int, x: float,
+                     y: float, theta: float) -> None:
+        """Flag an odometry reset: a pose jump the commanded motion cannot explain.
+
+        Between two odometry samples dt apart the robot moves at most about |v| dt and turns
+        |omega| dt for the last command (v, omega); a base that restarted (a respawned
+        driver's odometry starts at the origin again) jumps by far more. RESET_SLACK times
+        the commanded motion plus odom_reset_distance (m), or plus RESET_ANGLE (rad) in
+        heading, is allowed.
+        """
+        dt = max(0.0, (stamp_ns - last[0]) * 1e-9)
+        v, omega = (abs(self.sent[1]), abs(self.sent[2])) if self.sent else (0.0, 0.0)
+        moved = math.hypot(x - last[1], y - last[2])
+        turned = abs(math.remainder(theta - last[3], math.tau))
+        if moved <= RESET_SLACK * v * dt + self.odom_reset_distance \
+                and turned <= RESET_SLACK * omega * dt + RESET_ANGLE:
+            return
+        self.odom_resets += 1
+        self.reset_pending = (
+            f'odometry jumped by {moved:.3f} m and {turned:.3f} rad in {dt:.3f} s, more than '
+            f'the commands explain (v = {v:.3f} m/s, omega = {omega:.3f} rad/s): a reset '
+            'odometry (a restarted base?); stopping')
+        self._reset_pending_step = True
+        if self.alpha_rate is not None:
+            self.alpha_rate.reset()
+        if self.slip is not None:
+            self.slip.reset()
+
+    def take_reset(self) -> str:
+        """Return the last odometry reset's description once ('' if none since the last call)."""
+        said, self.reset_pending = self.reset_pending, ''
+        return said
 
     def accept_reference_pose(self, stamp_ns: int, x: float, y: float,
                               quaternion: tuple[float, float, float, float],
@@ -467,6 +512,12 @@ class TrackingCore:
             # go out after it (a late delivery). No tracking command is stamped past the end:
             # this is the end behaviour's first step, as end_due's between messages.
             return self._end_step(command_stamp, command_stamp, 'complete', odom_stamp)
+        if self._reset_pending_step:
+            # An odometry reset: this step is zero; the next one tracks from the new pose
+            # (re-anchored, if the caller asks for it: request_anchor).
+            self._reset_pending_step = False
+            return self._step(ControlStep(command_stamp, 0.0, 0.0, _NO_LAW, 'odometry reset',
+                                          Phase.STOP), odom_stamp)
         ref = self.references.at(odom_stamp, exact=self.exact_alignment)
         if ref is None:
             return None
@@ -702,6 +753,8 @@ class TrackingCore:
         status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
         status.values['resent'] = str(self.resent)
+        if self.odom_resets:
+            status.values['odom_resets'] = str(self.odom_resets)
         if self.time_jumps:
             status.values['time_jumps'] = str(self.time_jumps)
             status.values['last_time_jump'] = f'{self.last_time_jump:.3f}'

@@ -283,6 +283,11 @@ _SPECS = [
     ParamSpec('slip_icr_max', 'double', 0.5,
               'slip_compensation icr: bound on the estimated |x_icr|, the centre of '
               "rotation's distance ahead of base_link (m)", 1e-3, 10.0, read_only=True),
+    ParamSpec('odom_reset_distance', 'double', 1.0,
+              'odometry that moves this much (m) more between two samples than the commands '
+              'explain is a reset (a restarted base): one zero command and a WARN, and with '
+              'anchor_to_robot the reference is anchored again; 0 turns the check off',
+              0.0, 1e6, read_only=True),
     # Trajectories received at run time (core/trajectory.py).
     ParamSpec('trajectory.initial', 'string', 'profile',
               "the generator's first trajectory: the scenario's profile, or none (wait for "

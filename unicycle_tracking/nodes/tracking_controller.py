@@ -117,7 +117,7 @@ class TrackingController(TickingNode, LifecycleNode):
             reference_timeout=config.reference_timeout,
             control_period=scenario.dt if self.mode == 'lockstep'
             else 1.0 / config.control_rate if config.control_trigger == 'timer' else None,
-            v_min=config.trajectory_v_min)
+            v_min=config.trajectory_v_min, odom_reset_distance=config.odom_reset_distance)
         stability = self.core.sampled_stability()  # past the limit, the scenario was refused
         if stability is not None and stability.caution:
             self.get_logger().warning(f'the sampled loop rings: {stability.describe()}')
@@ -266,6 +266,16 @@ class TrackingController(TickingNode, LifecycleNode):
         if self.stale:
             self.get_logger().info('odometry is back: resuming')
             self.stale = ''
+        reset = self.core.take_reset()
+        if reset:
+            # A restarted base: this step is zero; with anchor_to_robot the reference is
+            # anchored again to where the odometry now puts the robot.
+            again = self.anchor_to_robot and self.active
+            self.get_logger().warning(reset + ('; anchoring the reference to the robot again'
+                                               if again else ''))
+            if again:
+                self.core.request_anchor()
+            self._report_if_changed()
         if self.trigger_on_odom:
             self._control()
 
