@@ -60,6 +60,10 @@ REST_FACTOR = 1.5
 # long of its end, v is capped by sqrt(2 a d), a = limits.accel_max or ARRIVAL_ACCEL (m/s^2).
 ARRIVAL_WINDOW_NS = 1_000_000_000
 ARRIVAL_ACCEL = 0.5
+# An odometry reset (TrackingCore._check_reset): a move beyond RESET_SLACK times the commanded
+# motion plus odom_reset_distance, or a turn beyond it plus RESET_ANGLE (rad).
+RESET_SLACK = 1.5
+RESET_ANGLE = 0.8
 
 
 def quaternion_yaw(qx: float, qy: float, qz: float, qw: float) -> float | None:
@@ -167,8 +171,14 @@ class TrackingCore:
         reference_timeout: float = 0.5,
         control_period: float | None = None,
         v_min: float = 0.05,
+        odom_reset_distance: float = 0.0,
     ) -> None:
         self.gains = gains
+        # A pose change this much (m) beyond what the commands explain is a reset (0: off).
+        self.odom_reset_distance = odom_reset_distance
+        self.odom_resets = 0
+        self.reset_pending = ''  # the last reset, said once (take_reset), '' if none
+        self._reset_pending_step = False  # the next step is the reset's zero command
         # Seconds a stamp may lie ahead of (or, for odometry, behind) the clock passed in.
         self.stamp_tolerance = stamp_tolerance
         self.limits = limits or CommandLimits()  # the property below keeps _limited with it
@@ -193,6 +203,12 @@ class TrackingCore:
         self.sent: tuple[int, float, float] | None = None
         self._last_odom_used: int | None = None
         self.saturated_time = 0.0
+        # The first reference sample's stamp: messages give times from it (t = 0 where the
+        # reference starts), not since the clock's epoch; the key-values keep stamps in ns.
+        self.time_origin_ns: int | None = None
+        # Commands stamped before the last one (the clock jumped back), and the last jump (s).
+        self.time_jumps = 0
+        self.last_time_jump = 0.0
         self._pending_pose: dict[int, tuple[float, float, float, float, float]] = {}
         self._pending_accel: dict[int, tuple[float, float]] = {}
         self._last_ref_stamp: int | None = None
@@ -362,9 +378,44 @@ class TrackingCore:
             return 'resent'
         if reason:
             return self._reject('odom', reason)
+        if self.odom is not None and self.odom_reset_distance > 0.0:
+            self._check_reset(self.odom, stamp_ns, x, y, theta)
         self.odom = (stamp_ns, x, y, theta)
         self._odom_raw = (x, y, *quaternion)
         return ''
+
+    def _check_reset(self, last: tuple[int, float, float, float], stamp_ns: int, x: float,
+                     y: float, theta: float) -> None:
+        """Flag an odometry reset: a pose jump the commanded motion cannot explain.
+
+        Between two odometry samples dt apart the robot moves at most about |v| dt and turns
+        |omega| dt for the last command (v, omega); a base that restarted (a respawned
+        driver's odometry starts at the origin again) jumps by far more. RESET_SLACK times
+        the commanded motion plus odom_reset_distance (m), or plus RESET_ANGLE (rad) in
+        heading, is allowed.
+        """
+        dt = max(0.0, (stamp_ns - last[0]) * 1e-9)
+        v, omega = (abs(self.sent[1]), abs(self.sent[2])) if self.sent else (0.0, 0.0)
+        moved = math.hypot(x - last[1], y - last[2])
+        turned = abs(math.remainder(theta - last[3], math.tau))
+        if moved <= RESET_SLACK * v * dt + self.odom_reset_distance \
+                and turned <= RESET_SLACK * omega * dt + RESET_ANGLE:
+            return
+        self.odom_resets += 1
+        self.reset_pending = (
+            f'odometry jumped by {moved:.3f} m and {turned:.3f} rad in {dt:.3f} s, more than '
+            f'the commands explain (v = {v:.3f} m/s, omega = {omega:.3f} rad/s): a reset '
+            'odometry (a restarted base?); stopping')
+        self._reset_pending_step = True
+        if self.alpha_rate is not None:
+            self.alpha_rate.reset()
+        if self.slip is not None:
+            self.slip.reset()
+
+    def take_reset(self) -> str:
+        """Return the last odometry reset's description once ('' if none since the last call)."""
+        said, self.reset_pending = self.reset_pending, ''
+        return said
 
     def accept_reference_pose(self, stamp_ns: int, x: float, y: float,
                               quaternion: tuple[float, float, float, float],
@@ -412,6 +463,8 @@ class TrackingCore:
         self.references.add(stamp_ns, ReferenceSample(stamp_ns * 1e-9, x, y, theta, v, omega,
                                                       dv, domega))
         self._last_ref_stamp = stamp_ns
+        if self.time_origin_ns is None:
+            self.time_origin_ns = stamp_ns
         self._prune(stamp_ns)
 
     def _prune(self, newest: int) -> None:
@@ -459,6 +512,12 @@ class TrackingCore:
             # go out after it (a late delivery). No tracking command is stamped past the end:
             # this is the end behaviour's first step, as end_due's between messages.
             return self._end_step(command_stamp, command_stamp, 'complete', odom_stamp)
+        if self._reset_pending_step:
+            # An odometry reset: this step is zero; the next one tracks from the new pose
+            # (re-anchored, if the caller asks for it: request_anchor).
+            self._reset_pending_step = False
+            return self._step(ControlStep(command_stamp, 0.0, 0.0, _NO_LAW, 'odometry reset',
+                                          Phase.STOP), odom_stamp)
         ref = self.references.at(odom_stamp, exact=self.exact_alignment)
         if ref is None:
             return None
@@ -479,7 +538,7 @@ class TrackingCore:
         else:
             out = evaluate_law(gains, e_x, e_y, e_theta, ref.v, ref.omega, ref.dv,
                                ref.domega)
-        self.monitor.update(ref.t, out, ref.v)
+        self.monitor.update(self.since_origin(round(ref.t * 1e9)), out, ref.v)
         v, omega, saturated = out.v, out.omega * self.omega_scale, ''
         if not (math.isfinite(v) and math.isfinite(omega)):
             self.dropped['output:non_finite'] += 1
@@ -531,6 +590,10 @@ class TrackingCore:
         time in which it could have accelerated. The period only ever shortens the time
         (never beyond the actual interval), so it need only bound a regular interval: a
         burst of commands a stall queued (far shorter intervals) is not recorded in it.
+
+        A command stamped before the last one (the clock jumped back: sim time restarted, a
+        stepped system clock) is limited over one period too, and counted in time_jumps: the
+        negative interval must not switch the rate limits off.
         """
         previous = None
         dt = 0.0
@@ -538,6 +601,10 @@ class TrackingCore:
             previous = (self.sent[1], self.sent[2])
             period = self._period()
             dt = min((command_stamp - self.sent[0]) * 1e-9, period)
+            if dt < 0.0:
+                self.time_jumps += 1
+                self.last_time_jump = dt
+                dt = period
         v, omega, saturated = self.limits.apply(v, omega, previous, dt)
         if saturated and previous is not None:
             self.saturated_time += max(0.0, dt)
@@ -686,6 +753,11 @@ class TrackingCore:
         status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
         status.values['resent'] = str(self.resent)
+        if self.odom_resets:
+            status.values['odom_resets'] = str(self.odom_resets)
+        if self.time_jumps:
+            status.values['time_jumps'] = str(self.time_jumps)
+            status.values['last_time_jump'] = f'{self.last_time_jump:.3f}'
         if self.slip is not None:  # the estimated centre of rotation ahead of base_link (m)
             status.values['slip_icr'] = f'{self.slip.icr:.4f}'
         # The stamps this controller has reached (ns; -1: none yet), so that a stalled
@@ -695,6 +767,8 @@ class TrackingCore:
             -1 if self._last_ref_stamp is None else self._last_ref_stamp)
         status.values['command_stamp'] = str(self.last_step.stamp_ns if self.last_step else -1)
         status.values['phase'] = self.phase
+        if self.time_origin_ns:  # messages' t = 0 (sim time starts at 0: none needed there)
+            status.values['time_origin_ns'] = str(self.time_origin_ns)
         if self.anchor is not None and self._anchor_stamp is not None:
             # The rigid motion the reference is tracked under (request_anchor), so that a
             # recorded run can be measured against what the controller tracked: from the
@@ -707,18 +781,24 @@ class TrackingCore:
             return status
         return self._end_status(status)
 
+    def since_origin(self, stamp_ns: int) -> float:
+        """Return a stamp as seconds since the first reference sample (time_origin_ns)."""
+        return (stamp_ns - (self.time_origin_ns or 0)) * 1e-9
+
     def end_message(self) -> str:
         """Return the one-line report of the end of the trajectory ('' while tracking)."""
         if self.phase == Phase.TRACK:
             return ''
-        at = f't = {self.ended_ns * 1e-9:.2f} s' if self.ended_ns is not None else 'its end'
+        at = f't = {self.since_origin(self.ended_ns):.2f} s' if self.ended_ns is not None \
+            else 'its end'
         if self.end_reason == 'lost':
             what = f'reference lost: no sample since {at}'
         else:
             what = f'trajectory complete at {at}'
         if self.phase == Phase.HOLD:
             return f'{what}; holding the final pose for {self.end.hold_time:g} s'
-        stop = f' since t = {self.stopped_ns * 1e-9:.2f} s' if self.stopped_ns is not None else ''
+        stop = f' since t = {self.since_origin(self.stopped_ns):.2f} s' \
+            if self.stopped_ns is not None else ''
         return f'{what}; commanding zero{stop}' if self.phase == Phase.STOP else \
             f'{what}; stopped{stop}'
 
