@@ -31,6 +31,8 @@ setup(
     # `pip install .` without ROS gives working tools; the pins are in requirements.txt. ROS
     # itself (rclpy, the message packages) comes from the ROS install or requirements-ros.txt.
     install_requires=['setuptools', *RUNTIME_REQUIREMENTS],
+    # `--scheduler` of roa, compare and tune runs their chunks on Dask (docs/scaling.md).
+    extras_require={'distributed': ['dask==2026.8.0', 'distributed==2026.8.0']},
     zip_safe=True,
     maintainer='unicycle_tracking maintainers',
     maintainer_email='maintainers@unicycle-tracking.invalid',

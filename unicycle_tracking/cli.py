@@ -6,13 +6,16 @@ import argparse
 import os
 from pathlib import Path
 import sys
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from .analysis.jsonout import dumps
 from .core.errors import CoreError
 from .core.metrics import tracking_metrics
 from .core.scenario import SHIPPED_SCENARIOS, Scenario, load_scenario
 from .core.simulator import simulate_continuous, simulate_sampled
+
+if TYPE_CHECKING:
+    from .analysis.backend import Backend
 
 __all__ = ['main']
 
@@ -262,13 +265,20 @@ def cmd_compare(args: argparse.Namespace) -> int:
     gains = comparison_gains(scenario, laws, overrides)
     # With --json, stdout carries the JSON only (gains included); the rest goes to stderr.
     talk = sys.stderr if args.json else sys.stdout
+    if args.stack and (args.scheduler is not None or args.workers is not None):
+        raise UserError('--scheduler and --workers are for the pure runs, not --stack')
     if args.stack:
         runs = run_stack(scenario, resolve_scenario_path(args.scenario), gains,
                          bag_dir=Path(args.bag_dir), out=talk,
                          domain=os.environ.get('ROS_DOMAIN_ID'))
         source = 'lockstep node stack, one bag per law'
     else:
-        runs = run_pure(scenario, gains)
+        from .analysis.backend import run_chunks
+        from .core.comparison import run_law
+
+        backend = _backend(args, 'compare', workers=1, progress=False)
+        runs = run_pure(scenario, gains, lambda spec: run_chunks(run_law, spec, len(spec.laws),
+                                                                 backend))
         source = 'pure simulator (sampled data)'
     if args.json:
         print(dumps(comparison_data(runs)))
@@ -281,6 +291,26 @@ def cmd_compare(args: argparse.Namespace) -> int:
         paths = write_comparison_csv(runs, args.csv, stem=scenario.name)
         print(f'csv: {", ".join(str(p) for p in paths.values())}', file=talk)
     return 0
+
+
+def _backend(args: argparse.Namespace, label: str, *, workers: int | None = None,
+             progress: bool = True) -> Backend:
+    """Return where a sweep's chunks run: --scheduler, else --workers local processes."""
+    from .analysis.backend import Backend
+
+    if args.workers is not None:
+        workers = args.workers
+    elif workers is None:
+        workers = os.cpu_count() or 1
+    return Backend(workers=workers, scheduler=args.scheduler,
+                   progress=progress and not getattr(args, 'quiet', False), label=label)
+
+
+def _add_backend_options(parser: argparse.ArgumentParser, workers_help: str) -> None:
+    parser.add_argument('--workers', type=int, metavar='N', help=workers_help)
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='run the chunks on a Dask cluster (tcp://host:8786), or `local` '
+                             'for a LocalCluster of --workers processes (docs/scaling.md)')
 
 
 def cmd_roa(args: argparse.Namespace) -> int:
@@ -297,13 +327,10 @@ def cmd_roa(args: argparse.Namespace) -> int:
                         ('--rays', args.rays)):
         if value < (0 if name == '--inside' else 1):
             raise UserError(f'{name} must be >= {0 if name == "--inside" else 1}, got {value}')
-    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     report = run_roa(scenario, gains, shape=shape, scale=args.scale, inside=args.inside,
-                     seed=args.seed, duration=args.horizon, workers=workers,
+                     seed=args.seed, duration=args.horizon, backend=_backend(args, 'roa'),
                      chunk_size=args.chunk, dtype='float32' if args.float32 else 'float64',
-                     directions=args.rays,
-                     progress=None if args.quiet else lambda line: print(line, file=talk,
-                                                                         flush=True))
+                     directions=args.rays)
     if args.plots:
         path = write_roa_figure(report, args.plots)
         report.data['figure'] = str(path)
@@ -447,6 +474,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument('--bag-dir', default='bags', help='with --stack: folder for the bags')
     compare.add_argument('--dt', type=float, help='step (s); default from the scenario')
     compare.add_argument('--duration', type=float, help='length (s); default from the scenario')
+    _add_backend_options(compare, 'processes for the pure runs, one law each (default 1)')
     compare.add_argument('--json', action='store_true', help='machine-readable output')
     compare.add_argument('--plots', metavar='DIR', help='write the overlaid figures into DIR')
     compare.add_argument('--csv', metavar='DIR',
@@ -468,8 +496,7 @@ def build_parser() -> argparse.ArgumentParser:
     roa.add_argument('--horizon', type=float, metavar='S',
                      help='length of each run (default: long enough for the far corner)')
     roa.add_argument('--dt', type=float, help='step (s); default from the scenario')
-    roa.add_argument('--workers', type=int, metavar='N',
-                     help='processes (default: the number of CPUs)')
+    _add_backend_options(roa, 'processes (default: the number of CPUs)')
     roa.add_argument('--chunk', type=int, default=16384, metavar='N', help='starts per chunk')
     roa.add_argument('--rays', type=int, default=8, metavar='N', help='directions of the rays')
     roa.add_argument('--float32', action='store_true',

@@ -485,6 +485,7 @@ def run_regions(out_dir: Path, *, quick: bool, say: Callable[[str], None]
     """Measure the region of attraction of the cascade law for the four scenarios."""
     import os
 
+    from .backend import Backend
     from .roa import run_roa, write_roa_figure
 
     options = ROA_QUICK if quick else ROA_FULL
@@ -494,7 +495,8 @@ def run_regions(out_dir: Path, *, quick: bool, say: Callable[[str], None]
         say(f'{name}: measuring the region of attraction ({options["shape"]} grid, '
             f'{options["inside"]} starts inside the analytic region)')
         report = run_roa(sc, sc.gains, shape=options['shape'], inside=options['inside'],
-                         directions=options['directions'], workers=os.cpu_count() or 1)
+                         directions=options['directions'],
+                         backend=Backend(workers=os.cpu_count() or 1, progress=False))
         reports[name] = report
         figures[f'roa:{name}'] = {'slices': write_roa_figure(report, out_dir / 'figures' /
                                                              'roa')}

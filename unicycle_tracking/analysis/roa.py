@@ -2,9 +2,9 @@
 
 run_roa builds a core.roa.RoaSpec from a scenario (the default box is `scale` times the
 larger e0 bound in e_x0 and e_y0, all of e_theta0; a horizon long enough for the box's far
-corner), maps core.roa.run_chunk over the chunks with a process pool of `workers` (the
-chunks are independent; docs/roa.md shows the same map on Ray or Dask), adds the rays and
-the timing, and returns a RoaReport: `data` is the JSON, `table()` the text.
+corner), maps core.roa.run_chunk over the chunks on a backend (analysis.backend: a local
+process pool of `workers`, or a Dask cluster; docs/scaling.md), adds the rays and the
+timing, and returns a RoaReport: `data` is the JSON, `table()` the text.
 
 The slice figure (roa_figure) shows, for a few fixed e_theta0, the grid's outcome per cell
 (not converged / converged / converged with ||e|| < s and D > 0 throughout) with the
@@ -13,12 +13,11 @@ analytic boundary of (54) and (55) drawn over it for both readings of q1.
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
 import time
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Sequence
 
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
@@ -31,9 +30,11 @@ from ..core.errors import CoreError
 from ..core.laws import LawGains
 from ..core.profiles import TrajectoryFile
 from ..core.roa import (
-    DEFAULT_CHUNK, DEFAULT_SHAPE, READINGS, RoaChunk, RoaResult, RoaSpec, default_duration,
+    DEFAULT_CHUNK, DEFAULT_SHAPE, READINGS, RoaResult, RoaSpec, default_duration,
     default_grid, flag_bit, ray_sweep, run_chunk, start_flags)
 from ..core.scenario import Scenario
+from ..core.simulator import step_count
+from .backend import Backend, check_size, run_chunks, write_atomic
 from .plots import DPI
 
 __all__ = ['RoaError', 'RoaReport', 'parse_grid', 'roa_figure', 'roa_table', 'run_roa',
@@ -72,26 +73,18 @@ class RoaReport:
         return roa_table(self.data)
 
 
-def _mapper(workers: int) -> tuple[Any, Callable[..., Iterable[RoaChunk]]]:
-    if workers <= 1:
-        return None, map
-    pool = ProcessPoolExecutor(max_workers=workers)
-    return pool, pool.map
-
-
 def run_roa(scenario: Scenario, gains: LawGains, *, shape: tuple[int, int, int] = DEFAULT_SHAPE,
             scale: float = 3.0, inside: int = 20_000, seed: int = 0,
-            duration: float | None = None, workers: int = 1, chunk_size: int = DEFAULT_CHUNK,
-            dtype: str = 'float64', directions: int = 8,
-            progress: Callable[[str], None] | None = None) -> RoaReport:
+            duration: float | None = None, backend: Backend | None = None,
+            chunk_size: int = DEFAULT_CHUNK, dtype: str = 'float64',
+            directions: int = 8) -> RoaReport:
     """Sweep the scenario's initial errors under `gains`' law; return the report.
 
     The analytic region is always the cascade law's, for the scenario's k_e, k_mu and
     envelope; `gains` may belong to any law (its empirical region is then measured
-    against the cascade's bounds).
+    against the cascade's bounds). backend: where the chunks run (default: this process).
     """
-    if workers < 1:
-        raise RoaError(f'--workers must be >= 1, got {workers}')
+    backend = backend or Backend(progress=False)
     if seed < 0:
         raise RoaError(f'--seed must be >= 0, got {seed}')
     if duration is not None and not (math.isfinite(duration) and duration >= scenario.dt):
@@ -108,24 +101,13 @@ def run_roa(scenario: Scenario, gains: LawGains, *, shape: tuple[int, int, int] 
                            f'used for (duration {scenario.duration:g} s, of '
                            f'{scenario.profile.t_end:g} s in the file): raise duration')
         horizon = scenario.duration  # the far corner may not converge in it: the rays say
+    check_size(step_count(horizon, scenario.dt), grid.size + inside, what='roa')
     t0 = time.perf_counter()
     reference = BatchReference.sample(scenario.profile, dt=scenario.dt, duration=horizon)
     spec = RoaSpec(reference, gains, scenario.gains, bounds, grid, inside=inside, seed=seed,
                    chunk_size=chunk_size, dtype=dtype, threshold=THRESHOLD)
-    pool, mapper = _mapper(workers)
-    chunks: list[RoaChunk] = []
-    try:
-        started = time.perf_counter()
-        for chunk in mapper(run_chunk, [spec] * spec.chunks, range(spec.chunks)):
-            chunks.append(chunk)
-            if progress is not None:
-                done = len(chunks)
-                elapsed = time.perf_counter() - started
-                progress(f'  roa {scenario.name}: chunk {done}/{spec.chunks} '
-                         f'({elapsed:.0f} s)')
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    started = time.perf_counter()
+    chunks = run_chunks(run_chunk, spec, spec.chunks, backend)
     sweep_s = time.perf_counter() - started
     result = RoaResult.combine(spec, chunks)
     rays_started = time.perf_counter()
@@ -137,7 +119,9 @@ def run_roa(scenario: Scenario, gains: LawGains, *, shape: tuple[int, int, int] 
         'scenario': scenario.name,
         'rays': rays,
         'timing': {'sweep_s': sweep_s, 'rays_s': rays_s,
-                   'total_s': time.perf_counter() - t0, 'workers': workers,
+                   'total_s': time.perf_counter() - t0,
+                   'workers': min(backend.workers, spec.chunks),
+                   'backend': backend.describe(spec.chunks),
                    'starts': starts, 'steps_per_s': starts * spec.reference.steps / sweep_s},
     })
     return RoaReport(scenario, result, data)
@@ -205,7 +189,7 @@ def roa_table(data: dict[str, Any]) -> str:
                      f'{a["q1_factor_2"]:.3f} m)')
     timing = data['timing']
     lines.append(f'  {timing["starts"]} starts x {data["steps"]} steps in '
-                 f'{timing["sweep_s"]:.1f} s on {timing["workers"]} worker(s): '
+                 f'{timing["sweep_s"]:.1f} s on {timing.get("backend", "1 process")}: '
                  f'{timing["steps_per_s"]:.3g} steps/s')
     return '\n'.join(lines)
 
@@ -284,7 +268,8 @@ def write_roa_figure(report: RoaReport, folder: str | Path, *, name: str | None 
     path = folder / (name or f'roa_{report.scenario.name}.png')
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        roa_figure(report).savefig(path, dpi=DPI, format='png')
+        figure = roa_figure(report)
+        write_atomic(path, lambda tmp: figure.savefig(tmp, dpi=DPI, format='png'))
     except OSError as exc:
         raise RoaError(f'{folder}: cannot write the figure: {exc.strerror or exc}') from None
     return path

@@ -19,7 +19,7 @@ then the user's overrides.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -35,11 +35,13 @@ __all__ = [
     'LawMetrics',
     'LawRun',
     'METRIC_KEYS',
+    'PureRuns',
     'comparison_data',
     'comparison_gains',
     'gains_dict',
     'law_metrics',
     'parse_laws',
+    'run_law',
     'run_pure',
     'scenario_limits',
 ]
@@ -138,17 +140,43 @@ class LawRun:
     metrics: LawMetrics
 
 
-def run_pure(scenario: Scenario, gains: Mapping[str, LawGains]) -> dict[str, LawRun]:
-    """Run the sampled-data simulator once per law, under the scenario's limits."""
-    limits = scenario_limits(scenario)
-    runs = {}
-    for law, law_gains in gains.items():
-        result = simulate_sampled(scenario.profile, law_gains, scenario.start, dt=scenario.dt,
-                                  duration=scenario.duration, limits=limits)
-        runs[law] = LawRun(law, law_gains, result, law_metrics(
-            result.t, result.e_x, result.e_y, result.v, result.omega,
-            saturated_s=result.saturated_time))
-    return runs
+@dataclass(frozen=True)
+class PureRuns:
+    """The pure runs of a comparison, one chunk per law (picklable, for any executor)."""
+
+    scenario: Scenario
+    laws: tuple[tuple[str, LawGains], ...]
+    limits: CommandLimits
+
+    @classmethod
+    def build(cls, scenario: Scenario, gains: Mapping[str, LawGains]) -> PureRuns:
+        """Return the runs of `gains` (law: gains) under the scenario's limits."""
+        return cls(scenario, tuple(gains.items()), scenario_limits(scenario))
+
+
+def run_law(runs: PureRuns, index: int) -> LawRun:
+    """Run law `index` of `runs` on the sampled-data simulator: a pure function."""
+    law, law_gains = runs.laws[index]
+    sc = runs.scenario
+    result = simulate_sampled(sc.profile, law_gains, sc.start, dt=sc.dt, duration=sc.duration,
+                              limits=runs.limits)
+    return LawRun(law, law_gains, result, law_metrics(
+        result.t, result.e_x, result.e_y, result.v, result.omega,
+        saturated_s=result.saturated_time))
+
+
+def run_pure(scenario: Scenario, gains: Mapping[str, LawGains],
+             mapper: Callable[[PureRuns], Sequence[LawRun]] | None = None
+             ) -> dict[str, LawRun]:
+    """Run the sampled-data simulator once per law, under the scenario's limits.
+
+    mapper(runs) returns [run_law(runs, i) for each law i], computed anywhere (the
+    command's --workers / --scheduler backend); by default here, one after the other.
+    """
+    runs = PureRuns.build(scenario, gains)
+    done = (mapper(runs) if mapper is not None
+            else [run_law(runs, i) for i in range(len(runs.laws))])
+    return {run.law: run for run in done}
 
 
 def gains_dict(gains: LawGains) -> dict[str, float]:
