@@ -17,6 +17,8 @@ import pytest
 
 from unicycle_tracking.core.batch import (
     BatchReference, BatchResult, SERIES_LIMIT, simulate_batch)
+from unicycle_tracking.core.comparison import LawMetrics, law_metrics
+from unicycle_tracking.core.controller import CommandLimits
 from unicycle_tracking.core.law import Gains
 from unicycle_tracking.core.laws import matched_gains
 from unicycle_tracking.core.metrics import TrackingMetrics, tracking_metrics
@@ -226,3 +228,66 @@ def test_bad_arguments_are_rejected() -> None:
     with pytest.raises(ValueError, match='settle_threshold'):
         simulate_batch(sc.profile, sc.gains, [0.0, 0.0, 0.0], dt=0.01, duration=1.0,
                        settle_threshold=0.0)
+
+
+def _law_run(sc: Scenario, gains: Gains, pose: np.ndarray,
+             limits: CommandLimits | None) -> LawMetrics:
+    result = simulate_sampled(sc.profile, gains, StartPose(*map(float, pose)), dt=sc.dt,
+                              duration=sc.duration, limits=limits)
+    return law_metrics(result.t, result.e_x, result.e_y, result.v, result.omega,
+                       saturated_s=result.saturated_time)
+
+
+@pytest.mark.parametrize('limited', [False, True])
+def test_full_metrics_and_limits_equal_compare_figures(limited: bool) -> None:
+    """Effort, peaks, both settling times and the saturated share, as compare measures them.
+
+    The oracle is simulate_sampled with CommandLimits.apply, one start at a time, measured by
+    comparison.law_metrics on the whole time series; the batch keeps running reductions.
+    """
+    sc = scenario('curvilinear', 20.0)
+    limits = CommandLimits(v_max=1.9, omega_max=1.2, accel_max=2.0, alpha_max=4.0) \
+        if limited else None
+    poses = starts_for(sc)
+    batch = simulate_batch(sc.profile, sc.gains, poses, dt=sc.dt, duration=sc.duration,
+                           limits=limits, full_metrics=True)
+    saturated_any = False
+    for i, pose in enumerate(poses):
+        m = _law_run(sc, sc.gains, pose, limits)
+        for got, want in ((batch.settle_time[i], m.ts_5cm),
+                          (batch.settle_time_fine[i], m.ts_1cm)):
+            assert (math.isnan(got) and want is None) or got == pytest.approx(want, abs=1e-9)
+        assert batch.effort[i] == pytest.approx(m.effort, rel=1e-9)
+        assert batch.peak_v[i] == pytest.approx(m.peak_v, rel=1e-9)
+        assert batch.peak_omega[i] == pytest.approx(m.peak_omega,
+                                                    rel=1e-9)
+        share = m.saturated_s / sc.duration
+        assert batch.saturated[i] == pytest.approx(share, abs=1e-9)
+        assert batch.max_e[i] == pytest.approx(m.max_e, rel=1e-9)
+        saturated_any |= share > 0.0
+    assert saturated_any == limited  # the limits act, and only when given
+
+
+def test_per_start_gains_equal_one_batch_per_gain_pair() -> None:
+    """A batch over a grid of gain pairs gives each start what a batch of its own gains does."""
+    sc = scenario('curvilinear', 10.0)
+    poses = starts_for(sc)
+    pairs = [(0.5, 3.3), (1.0, 1.5), (0.25, 6.0)]
+    values = np.array([pair for pair in pairs for _ in poses])
+    mixed = simulate_batch(sc.profile, sc.gains, np.tile(poses, (len(pairs), 1)), dt=sc.dt,
+                           duration=sc.duration, gain_values=values, full_metrics=True)
+    for j, (k_e, k_mu) in enumerate(pairs):
+        alone = simulate_batch(sc.profile, Gains(k_e, k_mu), poses, dt=sc.dt,
+                               duration=sc.duration, full_metrics=True)
+        rows = slice(j * len(poses), (j + 1) * len(poses))
+        for name in ('x', 'y', 'theta', 'max_e', 'min_D', 'effort', 'peak_omega'):
+            np.testing.assert_allclose(getattr(mixed, name)[rows], getattr(alone, name),
+                                       rtol=1e-11, atol=1e-11, err_msg=name)
+    same = simulate_batch(sc.profile, sc.gains, poses, dt=sc.dt, duration=sc.duration,
+                          gain_values=np.tile(sc.gains.values(), (len(poses), 1)))
+    plain = simulate_batch(sc.profile, sc.gains, poses, dt=sc.dt, duration=sc.duration)
+    for name in ('x', 'y', 'theta', 'max_e', 'settle_time', 'min_D'):  # the same arithmetic
+        assert np.array_equal(getattr(same, name), getattr(plain, name), equal_nan=True)
+    with pytest.raises(ValueError, match='gain_values must have shape'):
+        simulate_batch(sc.profile, sc.gains, poses, dt=sc.dt, duration=1.0,
+                       gain_values=np.ones((1, 2)))

@@ -26,6 +26,17 @@ computed, so that one step of N robots costs a few dozen numpy passes over N val
 - Per-state metrics are the tracking_metrics ones over the samples t_0..t_n: max ||e||, the
   5 cm settling time (first time after which ||e|| stays below the threshold) and min D.
   ||e||^2 goes into a block of BLOCK rows that is reduced once per block.
+- With full_metrics, also compare's figures (core.comparison.law_metrics), as running
+  reductions, never a time series: the settling time to fine_threshold (1 cm), the effort
+  (the trapezoid of v^2 + omega^2: dt (sum - (first + last) / 2)), peak |v| and |omega|, and
+  the share of the held commands (samples 0..n-1) that a limit changed.
+- With limits (controller.CommandLimits), each command is limited after the law exactly as
+  CommandLimits.apply does in simulate_sampled: |v| and |omega| clipped, then the change
+  from the previous command clipped to accel_max dt and alpha_max dt (none at t_0).
+- gain_values gives each start its own gains (a column per gain of the law, in the order of
+  gains.values()): a batch then spans a grid of gain pairs. For the cascade law the
+  per-step scalars that depend on k_e (-K, i (omega_r' + omega_r K), v_r' + K v_r) become
+  per-robot arrays, written into buffers each step.
 
 Arrays are float64 or float32 (complex128 or complex64 inside); the dtype is kept
 throughout, reference samples included (they are computed in float64 and rounded once per
@@ -49,6 +60,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .controller import CommandLimits
 from .law import Gains, V_SINGULAR
 from .laws import LawGains
 from .profiles import Profile
@@ -143,6 +155,12 @@ class BatchResult:
     settle_time: FloatArray
     settle_threshold: float
     min_D: FloatArray
+    # full_metrics only (else None): see the module docstring.
+    settle_time_fine: FloatArray | None = None
+    effort: FloatArray | None = None
+    peak_v: FloatArray | None = None
+    peak_omega: FloatArray | None = None
+    saturated: FloatArray | None = None
 
     @property
     def size(self) -> int:
@@ -177,6 +195,8 @@ class _Schedule:
     h0: list[complex]       # v_r' + K v_r
     t: list[float]
     theta_r_last: float
+    dv: list[float]
+    domega: list[float]
 
     @classmethod
     def build(cls, ref: BatchReference, gains: LawGains) -> _Schedule:
@@ -191,7 +211,9 @@ class _Schedule:
             g=(1j * (ref.domega + ref.omega * k_law)).tolist(),
             h0=(ref.dv + k_law * ref.v).tolist(),
             t=ref.t.tolist(),
-            theta_r_last=float(ref.theta[-1]))
+            theta_r_last=float(ref.theta[-1]),
+            dv=ref.dv.tolist(),
+            domega=ref.domega.tolist())
 
 
 class _Chunk:
@@ -214,11 +236,25 @@ class _Chunk:
         self.omega, self.h, self.h2, self.tmp = r(), r(), r(), r()
         self.min_d, self.max_e2 = r(), r()
         self.last_above = np.empty(size, dtype=np.int64)
+        # full_metrics, limits and per-robot gains.
+        self.last_fine = np.empty(size, dtype=np.int64)
+        self.saturated = np.empty(size, dtype=np.int64)
+        self.changed, self.changed2 = np.empty(size, bool), np.empty(size, bool)
+        self.effort, self.peak_v, self.peak_w, self.y2, self.y_first = r(), r(), r(), r(), r()
+        self.v_raw, self.w_raw, self.v_prev, self.w_prev, self.lo, self.hi = (
+            r(), r(), r(), r(), r(), r())
+        self.mk, self.gk, self.h0k = c(), c(), c()
         self.block = np.empty((BLOCK, size), dtype=real)
 
     def run(self, sched: _Schedule, gains: LawGains, dt: float, x0: FloatArray,
-            y0: FloatArray, theta0: FloatArray, settle2: float) -> dict[str, FloatArray]:
-        """Simulate the robots of this chunk over every step; return their metrics."""
+            y0: FloatArray, theta0: FloatArray, settle2: float, *,
+            values: FloatArray | None = None, command_limits: CommandLimits | None = None,
+            fine2: float | None = None) -> dict[str, FloatArray]:
+        """Simulate the robots of this chunk over every step; return their metrics.
+
+        values: per-robot gains (size, gains); command_limits: the limits; fine2: the
+        square of the fine settling threshold, and with it the full metrics.
+        """
         n = len(sched.t) - 1
         size = len(x0)
         sl = slice(0, size)
@@ -241,8 +277,33 @@ class _Chunk:
         law = gains.law
         cascade = law == 'cascade'
         kanayama = law == 'kanayama'
-        g1, g2, g3 = (*gains.values(), 0.0, 0.0)[:3]
+        full = fine2 is not None
+        cl = command_limits if command_limits is not None and command_limits.active else None
+        gain_columns: tuple[Any, ...]
+        if values is None:
+            gain_columns = tuple(gains.values())
+        else:
+            gain_columns = tuple(values[:, j].astype(self.real_dtype)
+                                 for j in range(values.shape[1]))
+        g1, g2, g3 = (*gain_columns, 0.0, 0.0)[:3]
         minus_kmu = -g2
+        per_robot = values is not None and cascade
+        mk, gk, h0k = self.mk[sl], self.gk[sl], self.h0k[sl]
+        if per_robot:
+            np.negative(g1, out=mk.real)  # -K = -k_e + i omega_r: the real part is fixed
+        last_fine, saturated = self.last_fine[sl], self.saturated[sl]
+        changed, changed2 = self.changed[sl], self.changed2[sl]
+        effort, peak_v, peak_w, y2, y_first = (self.effort[sl], self.peak_v[sl],
+                                               self.peak_w[sl], self.y2[sl], self.y_first[sl])
+        v_raw, w_raw, v_prev, w_prev, lo, hi = (self.v_raw[sl], self.w_raw[sl],
+                                                self.v_prev[sl], self.w_prev[sl], self.lo[sl],
+                                                self.hi[sl])
+        if full:
+            last_fine.fill(-1)
+            saturated.fill(0)
+            effort.fill(0.0)
+            peak_v.fill(0.0)
+            peak_w.fill(0.0)
         if not cascade:
             min_d.fill(np.nan)
             phi.fill(np.nan)
@@ -255,12 +316,29 @@ class _Chunk:
             sub(p, sched.p_r[k], out=e)
             mul(e, rot, out=e)
             mul(rot_p, rot, out=big_e)
-            if cascade:
-                self._cascade(k, sched, minus_kmu, v_singular2, e, big_e, z, zd, zc, u, w,
-                              vsq, v, ad, phi, omega, tmp, min_d)
+            if per_robot:
+                omega_r, v_r = sched.omega_r[k], sched.v_r[k]
+                mk.imag.fill(omega_r)
+                gk.real.fill(omega_r * omega_r)
+                mul(g1, omega_r, out=gk.imag)
+                add(gk.imag, sched.domega[k], out=gk.imag)
+                mul(g1, v_r, out=h0k.real)
+                add(h0k.real, sched.dv[k], out=h0k.real)
+                h0k.imag.fill(-omega_r * v_r)
+                self._cascade(mk, gk, h0k, v_r, omega_r, minus_kmu, v_singular2, e, big_e,
+                              z, zd, zc, u, w, vsq, v, ad, phi, omega, tmp, min_d)
+            elif cascade:
+                self._cascade(sched.minus_k[k], sched.g[k], sched.h0[k], sched.v_r[k],
+                              sched.omega_r[k], minus_kmu, v_singular2, e, big_e, z, zd, zc,
+                              u, w, vsq, v, ad, phi, omega, tmp, min_d)
             else:
                 self._baseline(kanayama, g1, g2, g3, sched.v_r[k], sched.omega_r[k], e, big_e,
                                w, v, omega, tmp)
+            if cl is not None:
+                self._limit(cl, k, dt, v, omega, v_raw, w_raw, v_prev, w_prev, lo, hi)
+            if full:
+                self._commands(k, n, cl is not None, v, omega, v_raw, w_raw, changed,
+                               changed2, saturated, effort, peak_v, peak_w, y2, y_first, tmp)
             # Metrics: ||e||^2 into the block (D into its minimum was the cascade's).
             er, ei = re(e), im(e)
             e2 = block[row]
@@ -270,6 +348,8 @@ class _Chunk:
             row += 1
             if row == BLOCK or k == n:
                 self._reduce(block[:row], k + 1 - row, max_e2, last_above, settle2)
+                if fine2 is not None:
+                    self._reduce(block[:row], k + 1 - row, max_e2, last_fine, fine2)
                 row = 0
             if k == n:
                 break
@@ -295,13 +375,65 @@ class _Chunk:
         settled = last_above < n
         settle[settled] = np.asarray(sched.t)[last_above[settled] + 1]
         theta_r = sched.theta_r_last
-        return {
+        out = {
             'x': re(p).copy(), 'y': im(p).copy(), 'theta': theta.copy(),
             'e_x': re(e).copy(), 'e_y': im(e).copy(),
             'e_theta': _wrap(theta - theta_r).astype(self.real_dtype),
             'mu': (0.5 * phi).astype(self.real_dtype),
             'max_e': np.sqrt(max_e2), 'settle_time': settle, 'min_D': min_d.copy(),
         }
+        if full:
+            fine = np.full(size, np.nan, dtype=self.real_dtype)
+            settled = last_fine < n
+            fine[settled] = np.asarray(sched.t)[last_fine[settled] + 1]
+            # The trapezoid: dt (sum over the samples - (first + last) / 2); y2 is the last.
+            total = (effort - 0.5 * (y_first + y2)) * dt
+            out.update({'settle_time_fine': fine, 'effort': total.astype(self.real_dtype),
+                        'peak_v': peak_v.copy(), 'peak_omega': peak_w.copy(),
+                        'saturated': (saturated / max(n, 1)).astype(self.real_dtype)})
+        return out
+
+    @staticmethod
+    def _limit(cl: CommandLimits, k: int, dt: float, v: FloatArray, omega: FloatArray,
+               v_raw: FloatArray, w_raw: FloatArray, v_prev: FloatArray, w_prev: FloatArray,
+               lo: FloatArray, hi: FloatArray) -> None:
+        """Limit (v, omega) in place as CommandLimits.apply does; keep the law's in *_raw."""
+        np.copyto(v_raw, v)
+        np.copyto(w_raw, omega)
+        for value, bound in ((v, cl.v_max), (omega, cl.omega_max)):
+            if math.isfinite(bound):
+                np.clip(value, -bound, bound, out=value)
+        if k > 0:
+            for value, prev, rate in ((v, v_prev, cl.accel_max), (omega, w_prev, cl.alpha_max)):
+                if math.isfinite(rate):
+                    np.subtract(prev, rate * dt, out=lo)
+                    np.add(prev, rate * dt, out=hi)
+                    np.clip(value, lo, hi, out=value)
+        np.copyto(v_prev, v)
+        np.copyto(w_prev, omega)
+
+    @staticmethod
+    def _commands(k: int, n: int, limited: bool, v: FloatArray, omega: FloatArray,
+                  v_raw: FloatArray, w_raw: FloatArray, changed: npt.NDArray[np.bool_],
+                  changed2: npt.NDArray[np.bool_], saturated: npt.NDArray[np.int64],
+                  effort: FloatArray, peak_v: FloatArray, peak_w: FloatArray, y2: FloatArray,
+                  y_first: FloatArray, tmp: FloatArray) -> None:
+        """Fold the command of sample k into the effort, the peaks and the saturation count."""
+        np.multiply(v, v, out=y2)
+        np.multiply(omega, omega, out=tmp)
+        np.add(y2, tmp, out=y2)
+        np.add(effort, y2, out=effort)
+        if k == 0:
+            np.copyto(y_first, y2)
+        np.abs(v, out=tmp)
+        np.maximum(peak_v, tmp, out=peak_v)
+        np.abs(omega, out=tmp)
+        np.maximum(peak_w, tmp, out=peak_w)
+        if limited and k < n:
+            np.not_equal(v, v_raw, out=changed)
+            np.not_equal(omega, w_raw, out=changed2)
+            np.logical_or(changed, changed2, out=changed)
+            np.add(saturated, changed, out=saturated)
 
     @staticmethod
     def _baseline(kanayama: bool, g1: float, g2: float, g3: float, v_r: float, omega_r: float,
@@ -340,24 +472,29 @@ class _Chunk:
         add(v, tmp, out=v)
         add(v, v_r, out=v)
 
-    def _cascade(self, k: int, sched: _Schedule, minus_kmu: float, v_singular2: float,
-                 e: ComplexArray, big_e: ComplexArray, z: ComplexArray, zd: ComplexArray,
-                 zc: ComplexArray, u: ComplexArray, w: ComplexArray, vsq: FloatArray,
+    def _cascade(self, minus_k: Any, g: Any, h0: Any, v_r: float, omega_r: float,
+                 minus_kmu: Any, v_singular2: float, e: ComplexArray, big_e: ComplexArray,
+                 z: ComplexArray, zd: ComplexArray, zc: ComplexArray, u: ComplexArray,
+                 w: ComplexArray, vsq: FloatArray,
                  v: FloatArray, ad: FloatArray, phi: FloatArray, omega: FloatArray,
                  tmp: FloatArray, min_d: FloatArray) -> None:
-        """Evaluate the cascade law (19)-(23) at sample k: (v, omega), 2 mu, D into min_d."""
+        """Evaluate the cascade law (19)-(23) at one sample: (v, omega), 2 mu, D into min_d.
+
+        minus_k, g, h0: -K, i (omega_r' + omega_r K) and v_r' + K v_r at the sample, scalars
+        or (with per-robot gains) arrays.
+        """
         re, im = np.real, np.imag
         mul, add, div = np.multiply, np.add, np.divide
-        mul(e, sched.minus_k[k], out=z)
-        add(z, sched.v_r[k], out=z)
+        mul(e, minus_k, out=z)
+        add(z, v_r, out=z)
         zr, zi = re(z), im(z)
         mul(zr, zr, out=vsq)
         mul(zi, zi, out=tmp)
         add(vsq, tmp, out=vsq)
         np.sqrt(vsq, out=v)
-        mul(e, sched.g[k], out=zd)
-        add(zd, sched.h0[k], out=zd)
-        mul(big_e, sched.minus_k[k], out=u)
+        mul(e, g, out=zd)
+        add(zd, h0, out=zd)
+        mul(big_e, minus_k, out=u)
         mul(u, v, out=u)
         add(zd, u, out=zd)
         np.conjugate(z, out=zc)
@@ -369,7 +506,7 @@ class _Chunk:
             self._singular(vsq < v_singular2, ad, phi, big_e, z)
         mul(phi, minus_kmu, out=omega)
         add(omega, ad, out=omega)
-        add(omega, sched.omega_r[k], out=omega)
+        add(omega, omega_r, out=omega)
         np.minimum(min_d, zr, out=min_d)
 
     @staticmethod
@@ -431,6 +568,10 @@ def simulate_batch(
     dtype: npt.DTypeLike = np.float64,
     settle_threshold: float = 0.05,
     chunk: int = DEFAULT_CHUNK,
+    gain_values: npt.ArrayLike | None = None,
+    limits: CommandLimits | None = None,
+    full_metrics: bool = False,
+    fine_threshold: float = 0.01,
 ) -> BatchResult:
     """Run simulate_sampled's closed loop for N starts at once; return per-state results.
 
@@ -438,6 +579,9 @@ def simulate_batch(
     BatchReference sampled once and reused. starts: (N, 3) poses (x, y, theta) at t = 0, or
     a single (3,) pose. dtype: float64 or float32, kept throughout. The law is the one the
     gains belong to (Gains: the cascade law; KanayamaGains, LinearCascadeGains: baselines).
+    gain_values: per-start gains of that law, shape (N, number of gains), instead of the
+    gains' own values. limits: the command limits (None: none). full_metrics: also the
+    settling time to fine_threshold, the effort, the peaks and the saturated share.
     """
     real = np.dtype(dtype)
     if real not in _LIMITS:
@@ -460,17 +604,29 @@ def simulate_batch(
     if chunk < 1:
         raise ValueError(f'chunk must be >= 1, got {chunk}')
     count = len(poses)
+    values = None
+    if gain_values is not None:
+        values = np.asarray(gain_values, dtype=np.float64)
+        if values.shape != (count, len(gains.values())):
+            raise ValueError(f'gain_values must have shape ({count}, {len(gains.values())}), '
+                             f'got {values.shape}')
+    if full_metrics and not (math.isfinite(fine_threshold) and fine_threshold > 0.0):
+        raise ValueError(f'fine_threshold must be finite and > 0, got {fine_threshold}')
     sched = _Schedule.build(ref, gains)
-    names = ('x', 'y', 'theta', 'e_x', 'e_y', 'e_theta', 'mu', 'max_e', 'settle_time',
-             'min_D')
+    names: tuple[str, ...] = ('x', 'y', 'theta', 'e_x', 'e_y', 'e_theta', 'mu', 'max_e',
+                              'settle_time', 'min_D')
+    if full_metrics:
+        names += ('settle_time_fine', 'effort', 'peak_v', 'peak_omega', 'saturated')
+    fine2 = fine_threshold * fine_threshold if full_metrics else None
     out = {name: np.empty(count, dtype=real) for name in names}
     work = _Chunk(min(chunk, max(count, 1)), real)
     settle2 = settle_threshold * settle_threshold
     with np.errstate(all='ignore'):
         for start in range(0, count, chunk):
             part = poses[start:start + chunk].astype(real)
+            part_values = None if values is None else values[start:start + chunk]
             result = work.run(sched, gains, ref.dt, part[:, 0], part[:, 1], part[:, 2],
-                              settle2)
+                              settle2, values=part_values, command_limits=limits, fine2=fine2)
             for name in names:
                 out[name][start:start + len(part)] = result[name]
     return BatchResult(dtype=real, steps=ref.steps, t_final=float(ref.t[-1]),
