@@ -339,6 +339,33 @@ def cmd_roa(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    """Simulate a grid of gains under the scenario's limits; report, recommend, write."""
+    from .analysis.tune import DEFAULT_BOX, parse_box, run_tune
+    from .core.tune import parse_axis
+
+    scenario = _scenario(args)
+    log = not args.linear
+    axes = []
+    for name, text, own in (('k-e', args.k_e, scenario.gains.k_e),
+                            ('k-mu', args.k_mu, scenario.gains.k_mu)):
+        axes.append(parse_axis(text if text is not None else f'{own / 4:g}:{own * 4:g}:5',
+                               name, log=log))
+    box = parse_box(args.start_box) if args.start_box is not None else DEFAULT_BOX
+    talk = sys.stderr if args.json else sys.stdout
+    report = run_tune(scenario, axes[0], axes[1], law=args.law, starts=args.starts, box=box,
+                      seed=args.seed, backend=_backend(args, 'tune'))
+    if args.csv:
+        print(f'csv: {report.write_csv(args.csv)}', file=talk)
+    if args.plots:
+        paths = report.write_plots(args.plots)
+        print(f'figures: {", ".join(str(p) for p in paths.values())}', file=talk)
+    if args.write_scenario:
+        print(f'scenario: {report.write_scenario(args.write_scenario)}', file=talk)
+    print(dumps(report.data) if args.json else report.table())
+    return 0
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's four scenarios through the stack and write DIR/REPORT.md."""
     from .analysis.reproduce import reproduce, summary_lines
@@ -505,6 +532,35 @@ def build_parser() -> argparse.ArgumentParser:
     roa.add_argument('--plots', metavar='DIR', help='write the slice figure into DIR')
     roa.add_argument('--quiet', action='store_true', help='no progress lines')
     roa.set_defaults(func=cmd_roa)
+
+    tune = sub.add_parser('tune', help="choose gains for the scenario's trajectory and limits "
+                                       '(docs/tune.md)')
+    tune.add_argument('scenario', metavar='SCENARIO', help=scenario_help)
+    tune.add_argument('--k-e', dest='k_e', metavar='LO:HI:N',
+                      help="k_e grid (default: the scenario's k_e / 4 to x 4, 5 values)")
+    tune.add_argument('--k-mu', dest='k_mu', metavar='LO:HI:N',
+                      help="k_mu grid (default: the scenario's k_mu / 4 to x 4, 5 values)")
+    tune.add_argument('--linear', action='store_true',
+                      help='space the grids linearly (default: geometrically)')
+    tune.add_argument('--law', choices=('cascade', 'kanayama', 'linear_cascade'),
+                      default='cascade',
+                      help="the law simulated (a baseline's gains are matched to each pair)")
+    tune.add_argument('--starts', type=int, default=50, metavar='N',
+                      help="random starts besides the scenario's own (default 50)")
+    tune.add_argument('--start-box', metavar='DX,DY,DTHETA',
+                      help="half-widths of the random starts' box around the scenario's "
+                           'start (default 0.5,0.5,0.3)')
+    tune.add_argument('--seed', type=int, default=0, help='seed of the random starts')
+    tune.add_argument('--dt', type=float, help='step (s); default from the scenario')
+    tune.add_argument('--duration', type=float, help='length (s); default from the scenario')
+    _add_backend_options(tune, 'processes (default: the number of CPUs)')
+    tune.add_argument('--json', action='store_true', help='machine-readable output')
+    tune.add_argument('--csv', metavar='FILE', help='write one line per gain pair')
+    tune.add_argument('--plots', metavar='DIR', help='write the heat maps and Pareto fronts')
+    tune.add_argument('--write-scenario', metavar='FILE',
+                      help='write the scenario with the recommended gains (for run)')
+    tune.add_argument('--quiet', action='store_true', help='no progress bar')
+    tune.set_defaults(func=cmd_tune)
 
     reproduce = sub.add_parser('reproduce',
                                help="run the paper's scenarios through the stack, check claims")
