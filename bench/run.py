@@ -1,7 +1,7 @@
 """The benchmark suite: `make bench` (under 5 minutes) or `make bench-quick` (under 60 s).
 
     python bench/run.py [--quick]
-                        [--only core,latency,lockstep,profile,ablation,freerun,recorder,roa]
+                        [--only core,latency,lockstep,profile,ablation,freerun,recorder,roa,tune]
                         [--no-readme] [--keep]
 
 Writes bench/results.json (bench/results-quick.json with --quick; with --only, which runs
@@ -31,7 +31,7 @@ from typing import Any, Callable
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench import ablation, core, freerun, hotpath, latency, lockstep, recording  # noqa: E402
-from bench import regress, roa  # noqa: E402
+from bench import regress, roa, tune  # noqa: E402
 from bench.common import (  # noqa: E402
     DEADLINE, ROOT, calibration_us, cpu_counters, cpu_share, machine)
 
@@ -45,6 +45,7 @@ SECTIONS: dict[str, tuple[Callable[[bool, Path], dict[str, Any]],
     'freerun': (freerun.measure, freerun.rows),
     'recorder': (recording.measure, recording.rows),
     'roa': (lambda quick, work: roa.measure(quick), roa.rows),
+    'tune': (lambda quick, work: tune.measure(quick), tune.rows),
 }
 # Evidence, not targets: left out of --quick to keep it under a minute.
 FULL_ONLY = {'ablation'}
