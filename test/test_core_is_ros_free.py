@@ -28,6 +28,9 @@ NEEDS_ROS = {('analysis/reproduce.py', 'run'), ('analysis/compare.py', 'run')}
 # are setup.py's RUNTIME_REQUIREMENTS, pinned in requirements.txt.
 THIRD_PARTY = {'numpy': 'numpy', 'scipy': 'scipy', 'yaml': 'pyyaml', 'rosbags': 'rosbags',
                'mcap': 'mcap', 'matplotlib': 'matplotlib', 'tqdm': 'tqdm'}
+# Optional extras (setup.py's extras_require): import name -> (extra, the one module that
+# may import it, lazily). test_backend.py checks that a default run never does.
+OPTIONAL = {'distributed': ('distributed', 'analysis/backend.py')}
 
 
 def is_ros(name: str) -> bool:
@@ -72,6 +75,9 @@ def test_no_ros_imports_in_core_bag_and_analysis_sources() -> None:
                 if sub == 'core':
                     assert not name.startswith(BAG_LIBRARIES), f'{rel} imports {name}'
                 top = name.split('.')[0]
+                if top in OPTIONAL:
+                    assert OPTIONAL[top][1] == rel, f'{rel} imports the optional {name}'
+                    continue
                 assert top in sys.stdlib_module_names or top in THIRD_PARTY \
                     or top == 'unicycle_tracking', \
                     f'{rel} imports {name}, which setup.py does not require'
@@ -112,3 +118,10 @@ def test_pip_install_brings_what_the_ros_free_modules_import() -> None:
               (PACKAGE.parent / 'requirements.txt').read_text().splitlines()
               if line.strip() and not line.startswith('#')}
     assert names <= pinned
+    (extras,) = [ast.literal_eval(kw.value) for node in ast.walk(tree)
+                 if isinstance(node, ast.Call) for kw in node.keywords
+                 if kw.arg == 'extras_require']
+    test_pins = (PACKAGE.parent / 'requirements-test.txt').read_text().splitlines()
+    for name, (extra, _) in OPTIONAL.items():
+        pins = [r for r in extras[extra] if re.split('[<>=]', r)[0].lower() == name]
+        assert pins and all(pin in test_pins for pin in extras[extra])  # the suite tests them
