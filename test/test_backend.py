@@ -59,46 +59,6 @@ def test_dask_gives_the_local_pool_bytes(command: list[str], cluster: Any,
     assert chunks >= 2  # several chunks, so their order could differ
 
 
-def test_a_worker_killed_mid_sweep_is_retried_or_named(capsys: pytest.CaptureFixture[str]
-                                                        ) -> None:
-    """SIGKILL one of two workers while chunks run: the right result, or the lost chunks."""
-    from unicycle_tracking.analysis.roa import run_roa
-    from unicycle_tracking.core.scenario import load_scenario
-
-    sc = load_scenario('straight_test1')
-    options = dict(shape=(24, 24, 8), inside=0, duration=10.0, chunk_size=128, directions=2)
-    expected = run_roa(sc, sc.gains, **options).data  # type: ignore[arg-type]
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as local:
-        with distributed.Client(local) as client:
-            pids = list(client.run(os.getpid).values())
-        outcome: dict[str, Any] = {}
-
-        def sweep() -> None:
-            try:
-                outcome['data'] = run_roa(sc, sc.gains, backend=Backend(
-                    scheduler=local.scheduler_address, progress=False),
-                    **options).data  # type: ignore[arg-type]
-            except BackendError as exc:
-                outcome['error'] = str(exc)
-
-        thread = threading.Thread(target=sweep)
-        thread.start()
-        time.sleep(1.5)  # connected, the spec scattered, chunks running (36 of ~0.1 s each)
-        assert thread.is_alive(), 'the sweep ended before a worker could be killed'
-        os.kill(pids[0], signal.SIGKILL)
-        thread.join(timeout=120)
-        assert not thread.is_alive()
-    if 'error' in outcome:
-        print(f'killed worker: {outcome["error"]}')
-        assert 'chunk(s) lost' in outcome['error']
-        return
-    print('killed worker: its chunks were retried')
-    for data in (expected, outcome['data']):
-        data.pop('timing')
-    assert json.dumps(outcome['data']) == json.dumps(expected)
-
-
 def _dies_on_three(spec: int, index: int) -> int:
     """Return spec + index, except that chunk 3 kills its process."""
     if index == 3:
@@ -185,3 +145,43 @@ def test_compare_on_dask_equals_the_local_runs(cluster: Any,
     local = capsys.readouterr().out
     assert main([*args, '--scheduler', cluster.scheduler_address]) == 0
     assert capsys.readouterr().out == local
+
+
+def test_a_worker_killed_mid_sweep_is_retried_or_named(cluster: Any) -> None:
+    """SIGKILL one of two workers while chunks run: the right result, or the lost chunks.
+
+    Last in the module: its nanny restarts the killed worker, the cluster is then torn down.
+    """
+    from unicycle_tracking.analysis.roa import run_roa
+    from unicycle_tracking.core.scenario import load_scenario
+
+    sc = load_scenario('straight_test1')
+    options = dict(shape=(16, 16, 8), inside=0, duration=10.0, chunk_size=64, directions=1)
+    expected = run_roa(sc, sc.gains, **options).data  # type: ignore[arg-type]
+    with distributed.Client(cluster) as client:
+        pids = list(client.run(os.getpid).values())
+    outcome: dict[str, Any] = {}
+
+    def sweep() -> None:
+        try:
+            outcome['data'] = run_roa(sc, sc.gains, backend=Backend(
+                scheduler=cluster.scheduler_address, progress=False),
+                **options).data  # type: ignore[arg-type]
+        except BackendError as exc:
+            outcome['error'] = str(exc)
+
+    thread = threading.Thread(target=sweep)
+    thread.start()
+    time.sleep(0.5)  # connected, the spec scattered, chunks running (32 of about 0.05 s)
+    assert thread.is_alive(), 'the sweep ended before a worker could be killed'
+    os.kill(pids[0], signal.SIGKILL)
+    thread.join(timeout=120)
+    assert not thread.is_alive()
+    if 'error' in outcome:
+        print(f'killed worker: {outcome["error"]}')
+        assert 'chunk(s) lost' in outcome['error']
+        return
+    print('killed worker: its chunks were retried')
+    for data in (expected, outcome['data']):
+        data.pop('timing')
+    assert json.dumps(outcome['data']) == json.dumps(expected)

@@ -107,7 +107,7 @@ def run_chunks(function: ChunkFunction[T], spec: Any, count: int, backend: Backe
     if count < 0:
         raise BackendError(f'a sweep needs a chunk count >= 0, got {count}')
     results: list[Any] = [None] * count
-    connection = _connect(backend) if backend.scheduler is not None and count else None
+    connection = _connect(backend, count) if backend.scheduler is not None and count else None
     with _bar(count, backend) as bar:
         if connection is not None:
             stream = _dask(function, spec, count, connection)
@@ -158,15 +158,15 @@ def _lost_message(lost: Sequence[int], why: str) -> str:
             'sweep again')
 
 
-def _connect(backend: Backend) -> tuple[Any, Any]:
-    """Return (client, cluster or None) for the backend's scheduler."""
+def _connect(backend: Backend, count: int) -> tuple[Any, Any]:
+    """Return (client, cluster or None) for the backend's scheduler (count: the chunks)."""
     try:
         from distributed import Client, LocalCluster
     except ImportError:
         raise BackendError('--scheduler needs dask and distributed: pip install '
                            "'unicycle_tracking[distributed]'") from None
     if backend.scheduler == 'local':
-        cluster = LocalCluster(n_workers=backend.workers, threads_per_worker=1,
+        cluster = LocalCluster(n_workers=min(backend.workers, count), threads_per_worker=1,
                                processes=True, dashboard_address=None)
         return Client(cluster), cluster
     try:
