@@ -102,12 +102,14 @@ def test_a_default_run_does_not_import_dask(tmp_path: Path) -> None:
     assert done.stderr.strip().splitlines()[-1] == '[]'
 
 
-@pytest.mark.parametrize('workers', ['1', '2'])
-def test_ctrl_c_exits_130_and_writes_nothing(workers: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize('backend', [['--workers', '1'], ['--workers', '2'],
+                                     ['--scheduler', 'local', '--workers', '2']],
+                         ids=['process', 'pool', 'dask'])
+def test_ctrl_c_exits_130_and_writes_nothing(backend: list[str], tmp_path: Path) -> None:
     out = tmp_path / 'figures'
-    proc = _cli(['roa', 'straight_test1', '--workers', workers, '--plots', str(out),
-                 '--grid', '48,48,32', '--chunk', '2048'])
-    time.sleep(2.5)  # imports done, the sweep (about 20 s of CPU, 36 chunks) under way
+    proc = _cli(['roa', 'straight_test1', *backend, '--plots', str(out), '--grid', '48,48,32',
+                 '--chunk', '2048'])
+    time.sleep(3.0)  # imports done, the sweep (about 20 s of CPU, 36 chunks) under way
     assert proc.poll() is None
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
@@ -185,3 +187,26 @@ def test_a_worker_killed_mid_sweep_is_retried_or_named(cluster: Any) -> None:
     for data in (expected, outcome['data']):
         data.pop('timing')
     assert json.dumps(outcome['data']) == json.dumps(expected)
+
+
+def test_a_chunk_whose_worker_always_dies_is_named_after_the_retries(tmp_path: Path) -> None:
+    """Chunk 3 kills every worker that runs it: after Dask's retries, the error names it."""
+    import cloudpickle
+    import dask
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers cannot import us
+    try:
+        # One death per try (not the default 3) keeps the retries to seconds.
+        with dask.config.set({'distributed.scheduler.allowed-failures': 0}), \
+                distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                         dashboard_address=None) as local:
+            with pytest.raises(BackendError, match=r'^\d chunk\(s\) lost \(after 2 retries, '
+                                                   r'KilledWorker: [^)]*\): [\d, ]+; nothing '
+                                                   'was written') as info:
+                run_chunks(_dies_on_three, 100, 6,
+                           Backend(scheduler=local.scheduler_address, progress=False))
+        # 3, and any chunk that ran beside it on a dying worker once its tries ran out.
+        lost = info.value.args[0].split('): ')[1].split(';')[0].split(', ')
+        assert '3' in lost and set(lost) <= {str(i) for i in range(6)}
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])

@@ -200,7 +200,8 @@ def _dask(function: ChunkFunction[T], spec: Any, count: int, connection: tuple[A
             else:
                 lost.append(index)
                 error = future.exception()
-                why = f'{type(error).__name__}: {error}'.splitlines()[0]
+                # The first sentence: KilledWorker's goes on about logs and a web page.
+                why = f'{type(error).__name__}: {error}'.splitlines()[0].split('. ')[0]
         if lost:
             raise BackendError(_lost_message(sorted(lost), f'after {RETRIES} retries, {why}'))
     finally:
