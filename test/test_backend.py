@@ -36,7 +36,7 @@ TUNE = ['tune', 'straight_test1', '--k-e', '0.3:0.9:3', '--k-mu', '1:4:3', '--st
 def cluster() -> Iterator[Any]:
     """Yield a LocalCluster of 2 worker processes, one thread each (no mocks)."""
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as local:
+                                  dashboard_address=':0') as local:
         yield local
 
 
@@ -109,10 +109,17 @@ def test_ctrl_c_exits_130_and_writes_nothing(backend: list[str], tmp_path: Path)
     out = tmp_path / 'figures'
     proc = _cli(['roa', 'straight_test1', *backend, '--plots', str(out), '--grid', '48,48,32',
                  '--chunk', '2048'])
-    time.sleep(3.0)  # imports done, the sweep (about 20 s of CPU, 36 chunks) under way
+    assert proc.stderr is not None
+    seen = ''
+    while 'roa:' not in seen:  # the progress bar: connected, the sweep (20 CPU-s) under way
+        char = proc.stderr.read(1)
+        assert char, f'the command ended before its sweep: {seen}'
+        seen += char
+    time.sleep(0.5)
     assert proc.poll() is None
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, rest = proc.communicate(timeout=60)
+    stderr = seen + rest
     assert proc.returncode == 130, stderr
     assert stdout == '' and stderr.rstrip().endswith('interrupted')
     assert not out.exists() or not any(out.iterdir())
@@ -199,7 +206,7 @@ def test_a_chunk_whose_worker_always_dies_is_named_after_the_retries(tmp_path: P
         # One death per try (not the default 3) keeps the retries to seconds.
         with dask.config.set({'distributed.scheduler.allowed-failures': 0}), \
                 distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                         dashboard_address=None) as local:
+                                         dashboard_address=':0') as local:
             with pytest.raises(BackendError, match=r'^\d chunk\(s\) lost \(after 2 retries, '
                                                    r'KilledWorker: [^)]*\): [\d, ]+; nothing '
                                                    'was written') as info:

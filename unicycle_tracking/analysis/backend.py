@@ -167,7 +167,7 @@ def _connect(backend: Backend, count: int) -> tuple[Any, Any]:
                            "'unicycle_tracking[distributed]'") from None
     if backend.scheduler == 'local':
         cluster = LocalCluster(n_workers=min(backend.workers, count), threads_per_worker=1,
-                               processes=True, dashboard_address=None)
+                               processes=True, dashboard_address=':0')
         return Client(cluster), cluster
     try:
         client = Client(backend.scheduler, timeout=CONNECT_TIMEOUT_S)
