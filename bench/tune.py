@@ -4,10 +4,10 @@ analysis.tune.run_tune on the curvilinear scenario (20 s at dt = 0.01: 2000 step
 geometric grid of k_e in [0.2, 2] x k_mu in [0.5, 5] (no pair near the sampled loop's
 limit: every pair is simulated), the scenario's start and 999 random starts, under its
 limits, in float64, on the local process pool of analysis/backend.py. The full run measures
-400 pairs (8e8 steps) with 2 workers, and 40 pairs with 1 and with 2 workers (the speed-up);
---quick measures 40 pairs with 2 workers and projects. Beside it, roa's batch loop on 1e5
-starts (bench/roa.py's sweep) gives the cost per step of the same loop without per-start
-gains, limits and the command figures.
+400 pairs (8e8 steps) with 2 workers, and 64 pairs (8 chunks) with 1 and with 2 workers
+(the speed-up); --quick measures 64 pairs with 2 workers and projects. Beside it, roa's
+batch loop on 1e5 starts (bench/roa.py's sweep) gives the cost per step of the same loop
+without per-start gains, limits and the command figures.
 
 Figures: wall time, the workers' CPU time (getrusage of the children, collected when the
 pool shuts down; CPU / workers is the wall time with the cores to itself), and ns per step
@@ -70,10 +70,10 @@ def _roa_cost() -> dict[str, Any]:
 def measure(quick: bool) -> dict[str, Any]:
     """Run the tunings; return the figures."""
     runs = [_tune(sqrt, workers) for sqrt, workers in
-            ([(6, 2)] if quick else [(20, 2), (6, 1), (6, 2)])]
+            ([(8, 2)] if quick else [(20, 2), (8, 1), (8, 2)])]
     largest = max(runs, key=lambda r: r['steps_total'])
     scale = 400 * STARTS * 2000 / largest['steps_total']
-    small = {r['workers']: r for r in runs if r['pairs'] == 36}
+    small = {r['workers']: r for r in runs if r['pairs'] == 64}
     speedup = small[1]['wall_s'] / small[2]['wall_s'] if 1 in small and 2 in small else None
     return {'scenario': SCENARIO, 'runs': runs, 'roa': _roa_cost(),
             'projected_400_s': largest['wall_s'] * scale,
@@ -98,7 +98,7 @@ def rows(res: dict[str, Any]) -> list[tuple[str, str, str]]:
     out.append(('9. roa batch loop, 1e5 starts, for comparison: CPU per step',
                 f'{roa["ns_per_step"]:.0f} ns/step', ''))
     if res['speedup_2_vs_1'] is not None:
-        out.append(('9. tune 36 pairs: wall with 1 worker / with 2',
+        out.append(('9. tune 64 pairs (8 chunks): wall with 1 worker / with 2',
                     f'{res["speedup_2_vs_1"]:.2f}×', ''))
     if not any(r['pairs'] >= 400 for r in res['runs']):
         out.append(('9. tune 400 × 1000 × 2000 projected from the largest run',

@@ -288,6 +288,17 @@ def test_per_start_gains_equal_one_batch_per_gain_pair() -> None:
     plain = simulate_batch(sc.profile, sc.gains, poses, dt=sc.dt, duration=sc.duration)
     for name in ('x', 'y', 'theta', 'max_e', 'settle_time', 'min_D'):  # the same arithmetic
         assert np.array_equal(getattr(same, name), getattr(plain, name), equal_nan=True)
+    for law in ('kanayama', 'linear_cascade'):  # the baselines take per-start gains too
+        matched = [matched_gains(Gains(*pair), sc.envelope)[law] for pair in pairs]
+        mixed = simulate_batch(sc.profile, matched[0], np.tile(poses, (len(pairs), 1)),
+                               dt=sc.dt, duration=sc.duration,
+                               gain_values=[g.values() for g in matched for _ in poses])
+        for j, gains in enumerate(matched):
+            alone = simulate_batch(sc.profile, gains, poses, dt=sc.dt, duration=sc.duration)
+            rows = slice(j * len(poses), (j + 1) * len(poses))
+            for name in ('x', 'y', 'theta', 'max_e'):
+                np.testing.assert_allclose(getattr(mixed, name)[rows], getattr(alone, name),
+                                           rtol=1e-11, atol=1e-11, err_msg=f'{law} {name}')
     with pytest.raises(ValueError, match='gain_values must have shape'):
         simulate_batch(sc.profile, sc.gains, poses, dt=sc.dt, duration=1.0,
                        gain_values=np.ones((1, 2)))

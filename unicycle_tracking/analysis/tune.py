@@ -120,6 +120,8 @@ class TuneReport:
             raise TuneError(f'{source}: no ros__parameters block to put the gains in')
         gains = params.setdefault('gains', {})
         gains.update(chosen['gains'])
+        if self.data['law'] != 'cascade' or 'law' in params:
+            params['law'] = self.data['law']  # the gains belong to the law that was tuned
         header = (f'# {self.scenario.name} with the gains that `unicycle-tracking tune` '
                   f'recommended:\n# {self.data["rule"]}\n')
         text = header + yaml.safe_dump(document, sort_keys=False)
