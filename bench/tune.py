@@ -4,10 +4,11 @@ analysis.tune.run_tune on the curvilinear scenario (20 s at dt = 0.01: 2000 step
 geometric grid of k_e in [0.2, 2] x k_mu in [0.5, 5] (no pair near the sampled loop's
 limit: every pair is simulated), the scenario's start and 999 random starts, under its
 limits, in float64, on the local process pool of analysis/backend.py. The full run measures
-400 pairs (8e8 steps) with 2 workers, and 64 pairs (8 chunks) with 1 and with 2 workers
-(the speed-up); --quick measures 64 pairs with 2 workers and projects. Beside it, roa's
-batch loop on 1e5 starts (bench/roa.py's sweep) gives the cost per step of the same loop
-without per-start gains, limits and the command figures.
+400 pairs (8e8 steps) with 2 workers, then, while the suite's deadline leaves time, 64
+pairs (8 chunks) with 1 and with 2 workers (the speed-up); --quick measures 64 pairs with 2
+workers and projects. Beside it, roa's batch loop on 2e4 starts (bench/roa.py's sweep, one
+chunk in one process) gives the cost per step of the same loop without per-start gains,
+limits and the command figures.
 
 Figures: wall time, the workers' CPU time (getrusage of the children, collected when the
 pool shuts down; CPU / workers is the wall time with the cores to itself), and ns per step
@@ -21,10 +22,11 @@ import resource
 import time
 from typing import Any
 
-from bench.common import fmt
+from bench.common import fmt, time_left
 
 SCENARIO = 'curvilinear'
 TARGET_S = 60.0
+SPEEDUP_S = 30.0  # the two 64-pair runs take about 12 s; skipped when the suite is late
 STARTS = 1000
 
 
@@ -61,7 +63,7 @@ def _tune(pairs_side: int, workers: int) -> dict[str, Any]:
 def _roa_cost() -> dict[str, Any]:
     from bench.roa import _sweep
 
-    run = _sweep(100_000, 1, 'float64')
+    run = _sweep(20_000, 1, 'float64')
     steps = run['starts'] * run['steps']
     return {'starts': run['starts'], 'steps': run['steps'], 'cpu_s': run['cpu_s'],
             'ns_per_step': 1e9 * run['cpu_s'] / steps if run['cpu_s'] > 0 else math.nan}
@@ -69,8 +71,9 @@ def _roa_cost() -> dict[str, Any]:
 
 def measure(quick: bool) -> dict[str, Any]:
     """Run the tunings; return the figures."""
-    runs = [_tune(sqrt, workers) for sqrt, workers in
-            ([(8, 2)] if quick else [(20, 2), (8, 1), (8, 2)])]
+    runs = [_tune(8, 2)] if quick else [_tune(20, 2)]
+    if not quick and time_left() > SPEEDUP_S:
+        runs += [_tune(8, 1), _tune(8, 2)]
     largest = max(runs, key=lambda r: r['steps_total'])
     scale = 400 * STARTS * 2000 / largest['steps_total']
     small = {r['workers']: r for r in runs if r['pairs'] == 64}
@@ -95,7 +98,7 @@ def rows(res: dict[str, Any]) -> list[tuple[str, str, str]]:
                     f'{fmt(run["steps_per_s"])} steps/s, {run["ns_per_step"]:.0f} ns/step CPU',
                     target))
     roa = res['roa']
-    out.append(('9. roa batch loop, 1e5 starts, for comparison: CPU per step',
+    out.append(('9. roa batch loop, 2e4 starts, for comparison: CPU per step',
                 f'{roa["ns_per_step"]:.0f} ns/step', ''))
     if res['speedup_2_vs_1'] is not None:
         out.append(('9. tune 64 pairs (8 chunks): wall with 1 worker / with 2',
