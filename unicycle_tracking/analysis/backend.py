@@ -95,10 +95,10 @@ class Backend:
     def describe(self, chunks: int) -> str:
         """Return where the chunks run, for the report."""
         if self.scheduler == 'local':
-            return f'Dask LocalCluster of {min(self.workers, chunks)} worker(s)'
+            return f'Dask LocalCluster of {max(1, min(self.workers, chunks))} worker(s)'
         if self.scheduler is not None:
             return f'Dask scheduler {self.scheduler}'
-        return f'{min(self.workers, chunks)} local process(es)'
+        return f'{max(1, min(self.workers, chunks))} local process(es)'
 
 
 def run_chunks(function: ChunkFunction[T], spec: Any, count: int, backend: Backend
