@@ -32,7 +32,7 @@ import os
 from pathlib import Path
 import sys
 import tempfile
-from typing import Any, Callable, Iterator, Sequence, TypeVar
+from typing import Any, Callable, Generator, Sequence, TypeVar
 
 from ..core.errors import CoreError
 
@@ -41,6 +41,7 @@ __all__ = ['Backend', 'BackendError', 'CONNECT_TIMEOUT_S', 'MAX_STEPS', 'MAX_WOR
 
 T = TypeVar('T')
 ChunkFunction = Callable[[Any, int], T]
+Stream = Generator[tuple[int, T], None, None]
 
 # The scheduler must answer within this long (s): an unreachable address is an error, fast.
 CONNECT_TIMEOUT_S = 3.0
@@ -108,17 +109,27 @@ def run_chunks(function: ChunkFunction[T], spec: Any, count: int, backend: Backe
         raise BackendError(f'a sweep needs a chunk count >= 0, got {count}')
     results: list[Any] = [None] * count
     connection = _connect(backend, count) if backend.scheduler is not None and count else None
+    stream: Stream[T]
     with _bar(count, backend) as bar:
         if connection is not None:
             stream = _dask(function, spec, count, connection)
         elif backend.workers <= 1 or count <= 1:
-            stream = ((i, function(spec, i)) for i in range(count))
+            stream = _serial(function, spec, count)
         else:
             stream = _pool(function, spec, count, min(backend.workers, count))
-        for index, result in stream:
-            results[index] = result
-            bar.update(1)
+        try:
+            for index, result in stream:
+                results[index] = result
+                bar.update(1)
+        finally:
+            stream.close()  # now, not when the traceback lets go: cancel, shut down
     return results
+
+
+def _serial(function: ChunkFunction[T], spec: Any, count: int) -> Stream[T]:
+    """Yield (index, result) computed here, in order."""
+    for i in range(count):
+        yield i, function(spec, i)
 
 
 def _bar(count: int, backend: Backend) -> Any:
@@ -129,7 +140,7 @@ def _bar(count: int, backend: Backend) -> Any:
 
 
 def _pool(function: ChunkFunction[T], spec: Any, count: int, workers: int
-          ) -> Iterator[tuple[int, T]]:
+          ) -> Stream[T]:
     """Yield (index, result) from a process pool, as the chunks finish."""
     pool = ProcessPoolExecutor(max_workers=workers)
     pending: dict[Future[T], int] = {}
@@ -180,7 +191,7 @@ def _connect(backend: Backend, count: int) -> tuple[Any, Any]:
 
 
 def _dask(function: ChunkFunction[T], spec: Any, count: int, connection: tuple[Any, Any]
-          ) -> Iterator[tuple[int, T]]:
+          ) -> Stream[T]:
     """Yield (index, result) from Dask futures, as the chunks finish; then disconnect."""
     client, cluster = connection
     futures: list[Any] = []
