@@ -241,3 +241,18 @@ def test_memory_does_not_grow_with_the_grid() -> None:
                               scenario_limits(sc))
         sizes.append(len(pickle.dumps(run_chunk(spec, 0))))
     assert sizes[0] == sizes[1] < 3000
+
+
+def test_a_diverging_pair_is_a_marked_row_without_nan(capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    """The linear cascaded law at c2 dt = 2 k_e dt = 3.98 diverges; the row says so."""
+    data = _tune(['curvilinear', '--dt', '0.1', '--duration', '30', '--law', 'linear_cascade',
+                  '--k-e', '1:19.9:2', '--k-mu', '1', '--starts', '10', '--start-box', '2,2,3'],
+                 capsys)  # _tune parses the JSON strictly: a NaN or Infinity fails it
+    calm, wild = data['pairs']
+    assert calm['status'] == 'ok' and calm['metrics']['diverged_starts'] == 0
+    assert wild['status'] == 'diverged' and wild['metrics']['diverged_starts'] > 0
+    assert wild['metrics']['converged'] < 1.0
+    for value in wild['metrics'].values():
+        assert value is None or (isinstance(value, (int, float)) and math.isfinite(value))
+    assert data['recommended']['index'] == 0  # never the diverged pair
