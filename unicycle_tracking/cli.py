@@ -7,13 +7,16 @@ import contextlib
 import os
 from pathlib import Path
 import sys
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from .analysis.jsonout import dumps
 from .core.errors import CoreError
 from .core.metrics import tracking_metrics
 from .core.scenario import SHIPPED_SCENARIOS, Scenario, load_scenario, sampling_warning
 from .core.simulator import simulate_continuous, simulate_sampled
+
+if TYPE_CHECKING:
+    from .analysis.backend import Backend
 
 __all__ = ['main']
 
@@ -351,13 +354,20 @@ def cmd_compare(args: argparse.Namespace) -> int:
     gains = comparison_gains(scenario, laws, overrides)
     # With --json, stdout carries the JSON only (gains included); the rest goes to stderr.
     talk = sys.stderr if args.json else sys.stdout
+    if args.stack and (args.scheduler is not None or args.workers is not None):
+        raise UserError('--scheduler and --workers are for the pure runs, not --stack')
     if args.stack:
         runs = run_stack(scenario, resolve_scenario_path(args.scenario), gains,
                          bag_dir=Path(args.bag_dir or 'bags'), out=talk,
                          domain=os.environ.get('ROS_DOMAIN_ID'))
         source = 'lockstep node stack, one bag per law'
     else:
-        runs = run_pure(scenario, gains)
+        from .analysis.backend import run_chunks
+        from .core.comparison import run_law
+
+        backend = _backend(args, 'compare', workers=1, progress=False)
+        runs = run_pure(scenario, gains, lambda spec: run_chunks(run_law, spec, len(spec.laws),
+                                                                 backend))
         source = 'pure simulator (sampled data)'
     if args.json:
         print(dumps(comparison_data(runs)))
@@ -370,6 +380,26 @@ def cmd_compare(args: argparse.Namespace) -> int:
         paths = write_comparison_csv(runs, args.csv, stem=scenario.name)
         print(f'csv: {", ".join(str(p) for p in paths.values())}', file=talk)
     return 0
+
+
+def _backend(args: argparse.Namespace, label: str, *, workers: int | None = None,
+             progress: bool = True) -> Backend:
+    """Return where a sweep's chunks run: --scheduler, else --workers local processes."""
+    from .analysis.backend import Backend
+
+    if args.workers is not None:
+        workers = args.workers
+    elif workers is None:
+        workers = os.cpu_count() or 1
+    return Backend(workers=workers, scheduler=args.scheduler,
+                   progress=progress and not getattr(args, 'quiet', False), label=label)
+
+
+def _add_backend_options(parser: argparse.ArgumentParser, workers_help: str) -> None:
+    parser.add_argument('--workers', type=int, metavar='N', help=workers_help)
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='run the chunks on a Dask cluster (tcp://host:8786), or `local` '
+                             'for a LocalCluster of --workers processes (docs/scaling.md)')
 
 
 def cmd_roa(args: argparse.Namespace) -> int:
@@ -386,17 +416,41 @@ def cmd_roa(args: argparse.Namespace) -> int:
                         ('--rays', args.rays)):
         if value < (0 if name == '--inside' else 1):
             raise UserError(f'{name} must be >= {0 if name == "--inside" else 1}, got {value}')
-    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     report = run_roa(scenario, gains, shape=shape, scale=args.scale, inside=args.inside,
-                     seed=args.seed, duration=args.horizon, workers=workers,
+                     seed=args.seed, duration=args.horizon, backend=_backend(args, 'roa'),
                      chunk_size=args.chunk, dtype='float32' if args.float32 else 'float64',
-                     directions=args.rays,
-                     progress=None if args.quiet else lambda line: print(line, file=talk,
-                                                                         flush=True))
+                     directions=args.rays)
     if args.plots:
         path = write_roa_figure(report, args.plots)
         report.data['figure'] = str(path)
         print(f'figure: {path}', file=talk)
+    print(dumps(report.data) if args.json else report.table())
+    return 0
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    """Simulate a grid of gains under the scenario's limits; report, recommend, write."""
+    from .analysis.tune import DEFAULT_BOX, parse_box, run_tune
+    from .core.tune import parse_axis
+
+    scenario = _scenario(args)
+    log = not args.linear
+    axes = []
+    for name, text, own in (('k-e', args.k_e, scenario.gains.k_e),
+                            ('k-mu', args.k_mu, scenario.gains.k_mu)):
+        axes.append(parse_axis(text if text is not None else f'{own / 4:g}:{own * 4:g}:5',
+                               name, log=log))
+    box = parse_box(args.start_box) if args.start_box is not None else DEFAULT_BOX
+    talk = sys.stderr if args.json else sys.stdout
+    report = run_tune(scenario, axes[0], axes[1], law=args.law, starts=args.starts, box=box,
+                      seed=args.seed, backend=_backend(args, 'tune'))
+    if args.csv:
+        print(f'csv: {report.write_csv(args.csv)}', file=talk)
+    if args.plots:
+        paths = report.write_plots(args.plots)
+        print(f'figures: {", ".join(str(p) for p in paths.values())}', file=talk)
+    if args.write_scenario:
+        print(f'scenario: {report.write_scenario(args.write_scenario)}', file=talk)
     print(dumps(report.data) if args.json else report.table())
     return 0
 
@@ -548,6 +602,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument('--bag-dir', help='with --stack: folder for the bags (default bags/)')
     compare.add_argument('--dt', type=float, help='step (s); default from the scenario')
     compare.add_argument('--duration', type=float, help='length (s); default from the scenario')
+    _add_backend_options(compare, 'processes for the pure runs, one law each (default 1)')
     compare.add_argument('--json', action='store_true', help='machine-readable output')
     compare.add_argument('--plots', metavar='DIR',
                          help='write the overlaid figures into DIR (overwriting figures of '
@@ -572,8 +627,7 @@ def build_parser() -> argparse.ArgumentParser:
     roa.add_argument('--horizon', type=float, metavar='S',
                      help='length of each run (default: long enough for the far corner)')
     roa.add_argument('--dt', type=float, help='step (s); default from the scenario')
-    roa.add_argument('--workers', type=int, metavar='N',
-                     help='processes (default: the number of CPUs)')
+    _add_backend_options(roa, 'processes (default: the number of CPUs)')
     roa.add_argument('--chunk', type=int, default=16384, metavar='N', help='starts per chunk')
     roa.add_argument('--rays', type=int, default=8, metavar='N', help='directions of the rays')
     roa.add_argument('--float32', action='store_true',
@@ -582,6 +636,35 @@ def build_parser() -> argparse.ArgumentParser:
     roa.add_argument('--plots', metavar='DIR', help='write the slice figure into DIR')
     roa.add_argument('--quiet', action='store_true', help='no progress lines')
     roa.set_defaults(func=cmd_roa)
+
+    tune = sub.add_parser('tune', help="choose gains for the scenario's trajectory and limits "
+                                       '(docs/tune.md)')
+    tune.add_argument('scenario', metavar='SCENARIO', help=scenario_help)
+    tune.add_argument('--k-e', dest='k_e', metavar='LO:HI:N',
+                      help="k_e grid (default: the scenario's k_e / 4 to x 4, 5 values)")
+    tune.add_argument('--k-mu', dest='k_mu', metavar='LO:HI:N',
+                      help="k_mu grid (default: the scenario's k_mu / 4 to x 4, 5 values)")
+    tune.add_argument('--linear', action='store_true',
+                      help='space the grids linearly (default: geometrically)')
+    tune.add_argument('--law', choices=('cascade', 'kanayama', 'linear_cascade'),
+                      default='cascade',
+                      help="the law simulated (a baseline's gains are matched to each pair)")
+    tune.add_argument('--starts', type=int, default=50, metavar='N',
+                      help="random starts besides the scenario's own (default 50)")
+    tune.add_argument('--start-box', metavar='DX,DY,DTHETA',
+                      help="half-widths of the random starts' box around the scenario's "
+                           'start (default 0.5,0.5,0.3)')
+    tune.add_argument('--seed', type=int, default=0, help='seed of the random starts')
+    tune.add_argument('--dt', type=float, help='step (s); default from the scenario')
+    tune.add_argument('--duration', type=float, help='length (s); default from the scenario')
+    _add_backend_options(tune, 'processes (default: the number of CPUs)')
+    tune.add_argument('--json', action='store_true', help='machine-readable output')
+    tune.add_argument('--csv', metavar='FILE', help='write one line per gain pair')
+    tune.add_argument('--plots', metavar='DIR', help='write the heat maps and Pareto fronts')
+    tune.add_argument('--write-scenario', metavar='FILE',
+                      help='write the scenario with the recommended gains (for run)')
+    tune.add_argument('--quiet', action='store_true', help='no progress bar')
+    tune.set_defaults(func=cmd_tune)
 
     reproduce = sub.add_parser('reproduce',
                                help="run the paper's scenarios through the stack, check claims")
