@@ -103,12 +103,7 @@ def load_fleet(path: str | Path) -> FleetPlan:
 
 def fleet_from_tree(tree: Any, where: str, *, base_dir: Path = Path('.')) -> FleetPlan:
     """Check a parsed fleet file (see the module's docstring)."""
-    if not isinstance(tree, Mapping):
-        raise FleetError(f'{where}: a fleet file is a mapping with a robots list')
-    unknown = sorted(set(map(str, tree)) - _FLEET_KEYS)
-    if unknown:
-        raise FleetError(f'{where}: unknown key(s) {", ".join(unknown)}; use '
-                         f'{", ".join(sorted(_FLEET_KEYS))}')
+    _check_mapping(tree, _FLEET_KEYS, where, 'a fleet file is a mapping with a robots list')
     robots = tree.get('robots')
     if not isinstance(robots, list) or not robots:
         raise FleetError(f'{where}: robots must be a non-empty list of robots')
@@ -132,13 +127,18 @@ def fleet_from_tree(tree: Any, where: str, *, base_dir: Path = Path('.')) -> Fle
                      where)
 
 
-def _robot(item: Any, where: str, default: Any, base_dir: Path) -> Robot:
-    if not isinstance(item, Mapping):
-        raise FleetError(f'{where}: a robot is a mapping with at least a name')
-    unknown = sorted(set(map(str, item)) - _ROBOT_KEYS)
+def _check_mapping(tree: Any, keys: set[str], where: str, what: str) -> None:
+    """Refuse a non-mapping (saying `what` it must be) or a mapping with unknown keys."""
+    if not isinstance(tree, Mapping):
+        raise FleetError(f'{where}: {what}')
+    unknown = sorted(set(map(str, tree)) - keys)
     if unknown:
         raise FleetError(f'{where}: unknown key(s) {", ".join(unknown)}; use '
-                         f'{", ".join(sorted(_ROBOT_KEYS))}')
+                         f'{", ".join(sorted(keys))}')
+
+
+def _robot(item: Any, where: str, default: Any, base_dir: Path) -> Robot:
+    _check_mapping(item, _ROBOT_KEYS, where, 'a robot is a mapping with at least a name')
     name = item.get('name')
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise FleetError(f'{where}: name must be a plain ROS name (letters, digits, '
