@@ -25,7 +25,8 @@ from unicycle_tracking.run.fleet import FleetError, fleet_from_tree, load_fleet,
      'start must be [x, y, theta]'),
     ({'scenario': 'c', 'robots': [{'name': 'r1', 'plant': 'gazebo'}]}, 'plant must be'),
     ({'scenario': 'c', 'robots': [{'name': 'r1', 'odom_topic': 'a b'}]}, 'odom_topic must be'),
-    ({'scenario': 'c', 'duration': -1, 'robots': [{'name': 'r1'}]}, 'duration must be a positive number'),
+    ({'scenario': 'c', 'duration': -1, 'robots': [{'name': 'r1'}]},
+     'duration must be a positive number'),
 ])
 def test_a_malformed_fleet_is_one_line_naming_the_robot_and_key(tree: object, reason: str
                                                                  ) -> None:
