@@ -134,10 +134,12 @@ def check_limits(cmds: list[TwistStamped]) -> None:
     """No command reverses or exceeds limits.* (rates between consecutive stamps)."""
     v = np.array([c.twist.linear.x for c in cmds])
     w = np.array([c.twist.angular.z for c in cmds])
-    t = np.array([stamp(c) for c in cmds]) * 1e-9
+    # Intervals from the integer stamps: epoch seconds in a float64 are only good to ~0.2 us,
+    # a 1e-3 error on the 0.5 ms between a tracking command and the end's first one.
+    stamps_ns = np.array([stamp(c) for c in cmds], dtype=np.int64)
     assert v.min() >= 0.0, 'the robot was commanded backwards'
     assert v.max() <= LIMITS['v_max'] + 1e-9 and np.abs(w).max() <= LIMITS['omega_max'] + 1e-9
-    dt = np.diff(t)
+    dt = np.diff(stamps_ns) * 1e-9
     ok = dt > 1e-4
     for name, values, limit in (('accel', v, LIMITS['accel_max']),
                                 ('alpha', w, LIMITS['alpha_max'])):

@@ -14,7 +14,7 @@ from pathlib import Path
 import random
 import re
 
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -104,6 +104,7 @@ def test_the_heading_makes_the_slipping_base_move_as_the_law_asks(
 @settings(max_examples=200, deadline=None)
 @given(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-3.0, 3.0), st.floats(0.3, 2.0),
        st.floats(-1.0, 1.0), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-0.1, 0.1))
+@example(0.5, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0)  # (D, N) = (-0.25, 0): atan2's branch cut
 def test_the_analytic_alpha_dot_follows_the_slipping_base(
         e_x: float, e_y: float, e_theta: float, v_r: float, omega_r: float, dv_r: float,
         domega_r: float, v_y: float) -> None:
@@ -123,7 +124,10 @@ def test_the_analytic_alpha_dot_follows_the_slipping_base(
         return math.atan2(wr * x - 0.5 * y, vr - 0.5 * x - wr * y)
 
     h = 1e-6
-    assert out.alpha_dot == pytest.approx((direction(h) - direction(-h)) / (2 * h), abs=1e-5)
+    # The difference is wrapped: on the branch cut of atan2 (N = 0, D < 0) the two sides
+    # read -pi and pi.
+    change = math.remainder(direction(h) - direction(-h), math.tau)
+    assert out.alpha_dot == pytest.approx(change / (2 * h), abs=1e-5)
 
 
 def test_the_slip_is_bounded_by_the_wanted_speed() -> None:
