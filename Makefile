@@ -23,8 +23,16 @@ ENV = . $(BIN)/activate && . install/setup.sh && \
 run: setup
 	$(ENV) unicycle-tracking run $(SCENARIO) --plots
 
+# The ROS-free tests in JOBS processes (pytest-xdist), then the ROS tests (real nodes, real
+# DDS; marked `ros`) one at a time. Exit 5 (no test ran) only when neither part ran one.
+JOBS ?= 2
 test: setup $(VENV)/.stamp-test
-	$(ENV) python -m pytest $(PYTEST_ARGS) $(TESTS)
+	$(ENV) python -m pytest $(PYTEST_ARGS) -m 'not ros' -n $(JOBS) $(TESTS); free=$$?; \
+	python -m pytest $(PYTEST_ARGS) -m ros $(TESTS); ros=$$?; \
+	if [ $$free -eq 5 ] && [ $$ros -eq 5 ]; then exit 5; fi; \
+	for status in $$free $$ros; do \
+		if [ $$status -ne 0 ] && [ $$status -ne 5 ]; then exit $$status; fi; \
+	done
 
 # The multi-process and fault tests STRESS_RUNS times in a row, every other run beside a
 # CPU hog (test/stress.py); all must pass. STRESS_TESTS overrides the test paths.
