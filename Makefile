@@ -38,7 +38,8 @@ test: setup $(VENV)/.stamp-test
 # CPU hog (test/stress.py); all must pass. STRESS_TESTS overrides the test paths.
 STRESS_RUNS ?= 8
 STRESS_TESTS ?= test/test_run.py test/test_nodes_multiprocess.py test/test_real_base.py test/faults \
-	test/test_bringup.py test/test_send_wait.py test/test_send_trajectories.py test/test_planner_stack.py
+	test/test_bringup.py test/test_send_wait.py test/test_send_trajectories.py test/test_planner_stack.py \
+	test/test_fleet.py
 stress: setup $(VENV)/.stamp-test
 	$(ENV) python test/stress.py --runs $(STRESS_RUNS) $(PYTEST_ARGS) $(STRESS_TESTS)
 
