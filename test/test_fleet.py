@@ -174,9 +174,13 @@ def test_a_fleet_tracks_each_robot_alone_and_stops_them_all(tmp_path: Path) -> N
     r1_there = inspect_bag(bags['r2'], namespace='/r1')
     assert r1_there.names.odom == '/r1/odom'
     assert len([w for w in r1_there.warnings if 'anchored to the robot' in w]) == 1
+    # Each bag's t = 0 is its own first tracked sample (r2's recorder may have heard r1 a
+    # little later): compare on r1's stamps.
     t1, e1 = e_norm(own['r1'])
     t2, e2 = e_norm(r1_there)
+    t2 = t2 + (r1_there.run.t0_ns - own['r1'].run.t0_ns) * 1e-9
     common = (t2 >= t1[0]) & (t2 <= t1[-1])
+    assert common.sum() > 100, (t1[[0, -1]], t2[[0, -1]])
     assert np.abs(np.interp(t2[common], t1, e1) - e2[common]).max() < 0.01
 
     # Without run.json, the bag's topics show two robots: inspect takes each in turn.
