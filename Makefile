@@ -18,7 +18,7 @@ ENV = . $(BIN)/activate && . install/setup.sh && \
 	export AMENT_PREFIX_PATH="$$AMENT_PREFIX_PATH:$(ROOT)/$(VENV)/share" && \
 	export ROS_AUTOMATIC_DISCOVERY_RANGE="$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" &&
 
-.PHONY: run test stress setup bench bench-quick clean
+.PHONY: run test stress chaos setup bench bench-quick clean
 
 run: setup
 	$(ENV) unicycle-tracking run $(SCENARIO) --plots
@@ -42,6 +42,13 @@ STRESS_TESTS ?= test/test_run.py test/test_nodes_multiprocess.py test/test_real_
 	test/test_fleet.py
 stress: setup $(VENV)/.stamp-test
 	$(ENV) python test/stress.py --runs $(STRESS_RUNS) $(PYTEST_ARGS) $(STRESS_TESTS)
+
+# The chaos soak (docs/chaos.md): CHAOS_MINUTES of the realtime stack under seeded random
+# faults, judged by an independent observer; exit 0 only if no invariant broke.
+CHAOS_MINUTES ?= 10
+CHAOS_SEED ?=
+chaos: setup $(VENV)/.stamp-test
+	$(ENV) unicycle-tracking chaos --minutes $(CHAOS_MINUTES) $(if $(CHAOS_SEED),--seed $(CHAOS_SEED))
 
 bench: setup $(VENV)/.stamp-test
 	$(ENV) python bench/run.py

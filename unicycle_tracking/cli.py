@@ -192,6 +192,25 @@ def cmd_fleet(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
 
 
+def cmd_chaos(args: argparse.Namespace) -> int:
+    """Soak the realtime stack under a seeded random fault plan; 0 only if nothing broke."""
+    import random
+    import time
+
+    from .chaos.soak import soak
+    from .run import LauncherError, RunError
+
+    if not (args.minutes > 0.0 and args.minutes < 1e4):
+        raise UserError(f'--minutes must be in (0, 10000), got {args.minutes:g}')
+    seed = args.seed if args.seed is not None else random.SystemRandom().randrange(1 << 31)
+    out = Path(args.out) if args.out else \
+        Path('bags') / f'chaos-{time.strftime("%Y%m%d-%H%M%S")}-seed{seed}'
+    try:
+        return soak(args.minutes, seed, out).status
+    except (LauncherError, RunError) as exc:
+        raise UserError(str(exc)) from None
+
+
 def _run_namespace(given: str | None) -> str:
     """Return run's namespace: --namespace, else ROS_NAMESPACE, else the root (absolute)."""
     from .core.naming import check_namespace
@@ -266,7 +285,16 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         inspection.write_csv(args.csv)
     if args.plots:
         inspection.write_plots(args.plots)
-    print(dumps(inspection.as_dict()) if args.json else inspection.table())
+    if not args.timeline:
+        print(dumps(inspection.as_dict()) if args.json else inspection.table())
+        return 0
+    from .analysis.timeline import format_timeline, timeline
+
+    events = timeline(inspection.inspected)
+    if args.json:
+        print(dumps({**inspection.as_dict(), 'timeline': events}))
+    else:
+        print(inspection.table() + '\n' + format_timeline(events))
     return 0
 
 
@@ -544,6 +572,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "bag's topics show; a bag of several robots is inspected per robot)")
     inspect.add_argument('--salvage', action='store_true',
                          help='inspect a repaired temporary copy of an unfinished bag')
+    inspect.add_argument('--timeline', action='store_true',
+                         help="also list when the gaps, the controller's drops and the nodes' "
+                         'warnings happened (analysis/timeline.py)')
     inspect.set_defaults(func=cmd_inspect)
 
     send = sub.add_parser(
@@ -680,6 +711,15 @@ def build_parser() -> argparse.ArgumentParser:
                            '(docs/fleet.md)')
     fleet.add_argument('file', metavar='FILE', help='the fleet file (robots, scenario, starts)')
     fleet.set_defaults(func=cmd_fleet)
+
+    chaos = sub.add_parser('chaos', help='soak the realtime stack under random faults '
+                           '(docs/chaos.md)')
+    chaos.add_argument('--minutes', type=float, default=10.0, help='length (default 10)')
+    chaos.add_argument('--seed', type=int, help="the fault plan's seed (default: random, "
+                       'printed; the same seed gives the same plan)')
+    chaos.add_argument('--out', metavar='DIR', help='output folder (default '
+                       'bags/chaos-<time>-seed<seed>): plan, logs, bag, report.md')
+    chaos.set_defaults(func=cmd_chaos)
 
     bag = sub.add_parser('bag', help='bag tools')
     bag_sub = bag.add_subparsers(dest='bag_command', metavar='TOOL', required=True)

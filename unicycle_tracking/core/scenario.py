@@ -55,7 +55,7 @@ NODE_NAMES = (
     'reference_generator', 'kinematic_plant', 'tracking_controller', 'recorder',
     'diff_drive_base')
 SHIPPED_SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative',
-                     'real_base', 'skid_steer', 'skid_steer_calibrated')
+                     'real_base', 'skid_steer', 'skid_steer_calibrated', 'chaos')
 PROFILE_TYPES = ('constant_twist', 'terms', 'figure_eight', 'file')
 INF = math.inf
 

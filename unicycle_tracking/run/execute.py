@@ -178,6 +178,7 @@ def execute(plan: RunPlan, *, out: IO[str] = sys.stdout, summary: bool = True) -
 
 
 def _execute(plan: RunPlan, log_dir: Path, out: IO[str]) -> int:
+    from .deadline import ros_init_deadline
     from .watcher import GraphWatcher
 
     children = Children(log_dir, child_environment(plan))
@@ -187,7 +188,9 @@ def _execute(plan: RunPlan, log_dir: Path, out: IO[str]) -> int:
         interrupted['signal'] = signal.Signals(signum).name
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    watcher = GraphWatcher(plan)
+    with ros_init_deadline("creating the run's own ROS node",
+                           plan.env.get('ROS_DOMAIN_ID', '0'), out=out):
+        watcher = GraphWatcher(plan)
     status = 0
     failed: str | None = None
     try:
