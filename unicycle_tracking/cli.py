@@ -595,7 +595,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                          'kanayama,linear_cascade)')
     compare.add_argument('--gains', metavar='LAW:NAME=VALUE,...', action='append',
                          help='override gains, e.g. kanayama:k_x=1.0,k_y=0.5,linear_cascade:c3=0'
-                              ' (default: matched to k_e, see BASELINES.md); repeatable, merged; '
+                              ' (default: matched to k_e, see docs/laws.md); repeatable, merged; '
                               'each gain once')
     compare.add_argument('--stack', action='store_true',
                          help='run each law through the lockstep node stack, one bag per law')

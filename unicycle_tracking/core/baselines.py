@@ -1,4 +1,4 @@
-"""Two baseline tracking laws, for comparison with the cascade law (../shared/spec/BASELINES.md).
+"""Two baseline tracking laws, for comparison with the cascade law (docs/laws.md).
 
 Both are written in the robot-frame errors of Kanayama et al. (1990), the reference seen from
 the robot:

@@ -6,8 +6,8 @@ convention converts at its own boundary (core/baselines.py). Each law's gains ar
 dataclass that validates itself and names its law (`gains.law`), so a gains object alone
 selects the law: evaluate_law(gains, ...) cannot pair one law with another law's gains.
 
-matched_gains picks the baselines' gains from the cascade's (BASELINES.md, "Comparing
-fairly"): each baseline gets the slowest linearised rate k_e of the cascade law.
+matched_gains picks the baselines' gains from the cascade's (docs/laws.md, "Matched
+gains"): each baseline gets the slowest linearised rate k_e of the cascade law.
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ def evaluate_law(
 
 
 def matched_gains(cascade: Gains, envelope: Envelope) -> dict[str, LawGains]:
-    """Return each law's gains matched to the cascade's k_e (BASELINES.md "Comparing fairly").
+    """Return each law's gains matched to the cascade's k_e (docs/laws.md, "Matched gains").
 
     - kanayama: linearised about a straight reference at v_r,max its x_e decays at k_x and
       (y_e, theta_e) obey s^2 + v_r k_theta s + v_r^2 k_y = 0; a double pole at -k_e gives

@@ -458,7 +458,7 @@ class Scenario:
         """Return the gains of `law`: the scenario's gains.* values over the matched ones.
 
         The cascade's are `gains`. A baseline gain that the scenario does not set is matched
-        to the cascade's k_e (laws.matched_gains, BASELINES.md "Comparing fairly").
+        to the cascade's k_e (laws.matched_gains, docs/laws.md, "Matched gains").
         """
         return _law_gains(law, self.gains, self.envelope, self.params)
 
