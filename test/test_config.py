@@ -15,7 +15,7 @@ from unicycle_tracking.core.config import (
 from unicycle_tracking.core.controller import CommandLimits
 from unicycle_tracking.core.diffdrive import DiffDriveConfig
 from unicycle_tracking.core.errors import ConfigError, ScenarioError
-from unicycle_tracking.core.scenario import PARAMETERS
+from unicycle_tracking.core.schema import PARAMETERS
 
 NODES = Path(__file__).resolve().parents[1] / 'unicycle_tracking' / 'nodes'
 CONFIGS: list[type[NodeConfig]] = [PlantConfig, ReferenceConfig, ControllerConfig, BaseConfig]

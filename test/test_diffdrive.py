@@ -12,7 +12,7 @@ from unicycle_tracking.core.diffdrive import (
     covariance_matrix, quantisation_bound)
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.kinematics import integrate_arc
-from unicycle_tracking.core.scenario import PARAMETERS
+from unicycle_tracking.core.schema import PARAMETERS
 
 IDEAL = DiffDriveConfig(motor_time_constant=0.0, ticks_per_rev=0, encoder_noise=0.0,
                         wheel_speed_max=math.inf)

@@ -22,7 +22,7 @@ from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 import yaml  # noqa: E402
 
-from unicycle_tracking.core.scenario import PARAMETERS  # noqa: E402
+from unicycle_tracking.core.schema import PARAMETERS  # noqa: E402
 from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase  # noqa: E402
 from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
 from unicycle_tracking.nodes.recorder import Recorder  # noqa: E402

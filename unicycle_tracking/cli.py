@@ -40,7 +40,7 @@ def _scenario(args: argparse.Namespace) -> Scenario:
 
 def _gain_flags(args: argparse.Namespace) -> None:
     """Check --k-e and --k-mu themselves, so that a bad one names the flag, not a file."""
-    from .core.scenario import GAIN_MAX
+    from .core.schema import GAIN_MAX
 
     for flag, value in (('--k-e', args.k_e), ('--k-mu', args.k_mu)):
         if value is not None and not 0.0 < value <= GAIN_MAX:

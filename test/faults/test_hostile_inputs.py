@@ -467,7 +467,7 @@ def test_implausible_values_are_refused_with_the_reason(
 
 
 def test_every_plausibility_limit_in_the_schema_has_its_reason() -> None:
-    from unicycle_tracking.core.scenario import PARAMETERS
+    from unicycle_tracking.core.schema import PARAMETERS
 
     limited = [spec for name, spec in PARAMETERS.items()
                if name.startswith(('gains.', 'envelope.v_r', 'envelope.omega'))

@@ -27,7 +27,8 @@ from .controller import CommandLimits
 from .errors import ConfigError
 from .laws import LAW_NAMES, LawGains, law_spec, override_gains
 from .metrics import settling_time
-from .scenario import PARAMETERS, Scenario, check_value
+from .scenario import Scenario
+from .schema import PARAMETERS, check_value
 from .simulator import SimResult, simulate_sampled
 
 __all__ = [

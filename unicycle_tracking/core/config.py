@@ -1,6 +1,6 @@
 """One frozen, validated configuration per node, built from the parameter schema.
 
-Each field of a node's configuration names its parameter in core.scenario.PARAMETERS
+Each field of a node's configuration names its parameter in core.schema.PARAMETERS
 (`param('lockstep_retry')`), and takes its default from there: the schema is the one place
 where defaults live. `from_params` fills the fields from flat parameters (a scenario file's,
 or a node's ROS parameters as ros.parameters.parameter_values reads them, which leaves out
@@ -24,7 +24,7 @@ from .diffdrive import DiffDriveConfig, OdomSchedule
 from .ending import EndConfig
 from .errors import ConfigError
 from .laws import LAWS
-from .scenario import PARAMETERS, check_value
+from .schema import PARAMETERS, check_value
 from .simulator import StartPose
 from .slip import SlipConfig
 
