@@ -145,21 +145,3 @@ def test_every_shipped_scenario_is_a_scenario() -> None:
         scenario = load_scenario(name)
         assert scenario.name == name and scenario.envelope.v_r_min > 0.0
         assert scenario.bounds().s > 0.0
-
-
-def test_node_parameters_are_what_each_node_declares() -> None:
-    """The loader's table of what each node section may hold (core) matches the nodes."""
-    pytest.importorskip('rclpy')
-    from unicycle_tracking.core.config import node_parameters
-    from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase
-    from unicycle_tracking.nodes.kinematic_plant import KinematicPlant
-    from unicycle_tracking.nodes.reference_generator import ReferenceGenerator
-    from unicycle_tracking.nodes.tracking_controller import TrackingController
-
-    table = node_parameters()
-    for name, node in (('reference_generator', ReferenceGenerator),
-                       ('kinematic_plant', KinematicPlant),
-                       ('tracking_controller', TrackingController),
-                       ('diff_drive_base', DiffDriveBase)):
-        assert table[name] == frozenset(node.PARAMETERS), name
-    assert table['recorder'] == {item.name for item in fields(RecorderConfig)}

@@ -22,6 +22,7 @@ from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 import yaml  # noqa: E402
 
+from unicycle_tracking.core.config import node_parameters  # noqa: E402
 from unicycle_tracking.core.schema import PARAMETERS  # noqa: E402
 from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase  # noqa: E402
 from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
@@ -39,6 +40,8 @@ NODES: dict[str, Callable[..., Node]] = {
     'diff_drive_base': DiffDriveBase,
     'recorder': Recorder,
 }
+# The parameters rclpy declares on every node.
+ROS_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
 # The curvilinear scenario gives sin_amplitude and sin_frequency of v_r and omega_r; every
 # other term array (phases, rationals) and wait_for_nodes is left unset.
 UNSET_ARRAYS = {'profile.v_r.sin_phase', 'profile.v_r.rational_a', 'profile.v_r.rational_b',
@@ -81,6 +84,8 @@ def test_every_listed_parameter_is_gettable(name: str, tmp_path: Path) -> None:
             assert client.wait_for_services(timeout_sec=20.0)
             values = dump(stack, client)
             assert len(values) >= 5
+            # the node declares its schema entry, and rclpy its own two
+            assert set(values) - ROS_PARAMETERS == set(node_parameters()[name])
             for key, value in values.items():
                 assert value.type != ParameterType.PARAMETER_NOT_SET, key
                 one = wait(stack, client.get_parameters([key])).values

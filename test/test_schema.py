@@ -1,18 +1,23 @@
-"""The parameter schema is the one source of parameter knowledge, below the rest of the core."""
+"""The parameter schema is the one source: below the rest of the core, and of the nodes."""
 
 from __future__ import annotations
 
 import ast
+from dataclasses import fields
 from pathlib import Path
 
 import pytest
 
+from unicycle_tracking.core.config import RecorderConfig, node_parameters
 from unicycle_tracking.core.laws import LAWS
 from unicycle_tracking.core.schema import (
-    ENVELOPE_PARAMETERS, GAIN_PARAMETERS, GROUPS, PARAMETERS, PROFILE_PARAMETERS)
+    ENVELOPE_PARAMETERS, GAIN_PARAMETERS, GROUPS, NODE_NAMES, PARAMETERS, PROFILE_PARAMETERS)
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / 'unicycle_tracking' / 'core'
+NODES = ROOT / 'unicycle_tracking' / 'nodes'
+# The one parameter a node declares that the schema leaves out: a file cannot set it.
+NOT_IN_SCHEMA = {'recorder': {'bag_path'}}
 
 
 def core_imports(path: Path) -> tuple[set[str], set[str]]:
@@ -87,3 +92,50 @@ def test_groups_hold_every_parameter_once_in_schema_order() -> None:
     assert ENVELOPE_PARAMETERS == tuple(n for n in PARAMETERS if n.startswith('envelope.'))
     assert PROFILE_PARAMETERS == ('scenario', 'dt', 'duration', *(
         name for name in PARAMETERS if name.startswith('profile.')))
+
+
+def test_every_parameter_is_read_by_a_node_and_every_node_reads_the_schema() -> None:
+    table = node_parameters()
+    assert set(table) == set(NODE_NAMES)
+    for node, names in table.items():
+        assert len(set(names)) == len(names), node
+        assert set(names) - set(PARAMETERS) == NOT_IN_SCHEMA.get(node, set()), node
+    read = set().union(*map(set, table.values()))
+    assert [name for name in PARAMETERS if name not in read] == []
+    assert set(table['recorder']) == {item.name for item in fields(RecorderConfig)}
+
+
+def _declared_by_hand(path: Path) -> list[str]:
+    """Return the names a node module passes to declare_parameter itself, in order."""
+    tree = ast.parse(path.read_text(encoding='utf-8'))
+    names: list[str] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) \
+                and node.func.attr == 'declare_parameter':
+            first = node.args[0]
+            assert isinstance(first, ast.Constant), f'{path.name}: declare_parameter({first})'
+            names.append(first.value)
+    return names
+
+
+def test_nodes_declare_their_parameters_from_the_schema() -> None:
+    """Each node's parameter set is its entry of node_parameters (built from the schema)."""
+    pytest.importorskip('rclpy')
+    from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase
+    from unicycle_tracking.nodes.kinematic_plant import KinematicPlant
+    from unicycle_tracking.nodes.reference_generator import ReferenceGenerator
+    from unicycle_tracking.nodes.tracking_controller import TrackingController
+
+    table = node_parameters()
+    for name, node in (('reference_generator', ReferenceGenerator),
+                       ('kinematic_plant', KinematicPlant),
+                       ('tracking_controller', TrackingController),
+                       ('diff_drive_base', DiffDriveBase)):
+        assert node.PARAMETERS == table[name], name
+        text = (NODES / f'{name}.py').read_text(encoding='utf-8')
+        assert f"PARAMETERS = node_parameters()['{name}']" in text, name
+        assert f"super().__init__('{name}'" in text, name
+        assert _declared_by_hand(NODES / f'{name}.py') == [], name
+    # The recorder declares its own (bag_path is not in the schema), and exactly its entry.
+    assert sorted(_declared_by_hand(NODES / 'recorder.py')) == sorted(table['recorder'])
+    assert {path.stem for path in NODES.glob('*.py')} - {'__init__'} == set(NODE_NAMES)

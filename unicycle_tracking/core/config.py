@@ -23,8 +23,8 @@ from .controller import CommandLimits
 from .diffdrive import DiffDriveConfig, OdomSchedule
 from .ending import EndConfig
 from .errors import ConfigError
-from .laws import LAWS
-from .schema import PARAMETERS, check_value
+from .schema import (
+    ENVELOPE_PARAMETERS, GAIN_PARAMETERS, PARAMETERS, PROFILE_PARAMETERS, check_value)
 from .simulator import StartPose
 from .slip import SlipConfig
 
@@ -345,25 +345,23 @@ class RecorderConfig:
         return self.topics == (ALL_TOPICS,)
 
 
-def node_parameters() -> dict[str, frozenset[str]]:
-    """Return the schema parameters each node declares: what its section of a file can hold.
+def node_parameters() -> dict[str, tuple[str, ...]]:
+    """Return the parameters each node declares, in order: what its section of a file can hold.
 
     A node reads its own section and /** only, and ignores keys it does not declare; so a key
     in another node's section (gains under kinematic_plant) would change nothing in a run,
     while the offline tools, which merge the sections, would use it. The loader refuses it
-    (core.scenario.load_parameter_file). test_config checks this table against the nodes'
-    own PARAMETERS.
+    (core.scenario.load_parameter_file). Each node declares its entry (PARAMETERS) from this
+    table; all are schema parameters but the recorder's bag_path, which a file cannot set.
     """
-    profile = ('scenario', 'dt', 'duration',
-               *(name for name in PARAMETERS if name.startswith('profile.')))
-    gains = (f'gains.{gain}' for spec in LAWS.values() for gain in spec.gain_names)
-    envelope = ('envelope.from_profile', 'envelope.v_r_min', 'envelope.v_r_max',
-                'envelope.omega_r_max')
+    def ordered(*names: str) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(names))
+
     return {
-        'reference_generator': frozenset((*profile, *ReferenceConfig.parameter_names())),
-        'kinematic_plant': frozenset(PlantConfig.parameter_names()),
-        'tracking_controller': frozenset((*profile, 'law', *gains, *envelope,
-                                          *ControllerConfig.parameter_names())),
-        'diff_drive_base': frozenset(BaseConfig.parameter_names()),
-        'recorder': frozenset(('topics', 'extra_topics', 'bag_path', 'flush_interval')),
+        'reference_generator': ordered(*PROFILE_PARAMETERS, *ReferenceConfig.parameter_names()),
+        'kinematic_plant': PlantConfig.parameter_names(),
+        'tracking_controller': ordered(*PROFILE_PARAMETERS, 'law', *GAIN_PARAMETERS,
+                                       *ENVELOPE_PARAMETERS, *ControllerConfig.parameter_names()),
+        'diff_drive_base': BaseConfig.parameter_names(),
+        'recorder': tuple(item.name for item in fields(RecorderConfig)),
     }

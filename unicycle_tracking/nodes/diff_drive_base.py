@@ -43,7 +43,7 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
-from ..core.config import BaseConfig
+from ..core.config import BaseConfig, node_parameters
 from ..core.diffdrive import DiffDriveModel, covariance_matrix
 from ..core.errors import ConfigError, ScenarioError
 from ..ros.conversions import odometry_msg, time_to_ns
@@ -60,7 +60,7 @@ MAX_CATCH_UP = 1.0
 class DiffDriveBase(TickingNode):
     """Drives core.diffdrive.DiffDriveModel in real time from cmd_vel; publishes odom."""
 
-    PARAMETERS = BaseConfig.parameter_names()
+    PARAMETERS = node_parameters()['diff_drive_base']
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('diff_drive_base', **kwargs)

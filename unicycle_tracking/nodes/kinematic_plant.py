@@ -31,7 +31,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 
-from ..core.config import PlantConfig
+from ..core.config import PlantConfig, node_parameters
 from ..core.kinematics import integrate_arc
 from ..core.simulator import step_count, step_time_ns
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
@@ -51,7 +51,7 @@ WATCH_PERIOD = 0.05
 class KinematicPlant(TickingNode):
     """Integrates the unicycle from cmd_vel and publishes odometry (and /clock in lockstep)."""
 
-    PARAMETERS = PlantConfig.parameter_names()
+    PARAMETERS = node_parameters()['kinematic_plant']
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('kinematic_plant', **kwargs)

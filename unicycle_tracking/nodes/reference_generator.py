@@ -50,7 +50,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..core.config import ReferenceConfig
+from ..core.config import ReferenceConfig, node_parameters
 from ..core.controller import quaternion_yaw
 from ..core.goals import KEEP, GoalEvent, GoalTolerance, goal_key
 from ..core.law import Gains
@@ -63,7 +63,7 @@ from ..core.trajectory import (
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
 from ..ros.diagnostics import make_status
 from ..ros.graph import publisher_reaches
-from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
+from ..ros.parameters import declare_parameters, parameter_values
 from ..ros import steptrace
 from ..ros.conversions import ns_to_time
 from ..ros.qos import CONTROL_QOS, LATCHED_QOS, STATE_QOS, control_qos
@@ -94,8 +94,7 @@ DUPLICATE_WINDOW = 10.0
 class ReferenceGenerator(TickingNode):
     """Samples the profile and publishes each sample with its accelerations."""
 
-    PARAMETERS = tuple(dict.fromkeys((*profile_parameter_names(),
-                                      *ReferenceConfig.parameter_names())))
+    PARAMETERS = node_parameters()['reference_generator']
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference_generator', **kwargs)

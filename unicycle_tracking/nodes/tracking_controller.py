@@ -43,29 +43,27 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
-from ..core.config import ControllerConfig
+from ..core.config import ControllerConfig, node_parameters
 from ..core.controller import ControlStep, TrackingCore
 from ..core.ending import Phase
 from ..core.errors import CoreError
 from ..core.laws import LAWS, make_gains
 from ..core.monitor import ERROR, MonitorStatus
 from ..core.scenario import scenario_from_params
+from ..core.schema import GAIN_PARAMETERS
 from ..ros.cdr import (
     CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
     decode_accel_stamped, encode_twist)
 from ..ros.diagnostics import make_status
 from ..ros import steptrace
 from ..ros.conversions import STATE_FIELDS, ns_to_time
-from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
+from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.path_codec import decode_path_end, decode_path_span
 from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['TrackingController', 'main']
 
-_GAIN_PARAMETERS = tuple(f'gains.{gain}' for spec in LAWS.values() for gain in spec.gain_names)
-_OWN = ('law', *_GAIN_PARAMETERS, 'envelope.from_profile', 'envelope.v_r_min',
-        'envelope.v_r_max', 'envelope.omega_r_max', *ControllerConfig.parameter_names())
 # Free-running: how often the controller checks whether the announced end has passed, so that
 # it stops at the end itself rather than at the next odometry after it (s).
 END_CHECK_PERIOD = 0.005
@@ -74,7 +72,7 @@ END_CHECK_PERIOD = 0.005
 class TrackingController(TickingNode, LifecycleNode):
     """Thin ROS wrapper over core.controller.TrackingCore."""
 
-    PARAMETERS = (*profile_parameter_names(), *_OWN)
+    PARAMETERS = node_parameters()['tracking_controller']
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('tracking_controller', **kwargs)
@@ -477,7 +475,7 @@ class TrackingController(TickingNode, LifecycleNode):
                     return SetParametersResult(
                         successful=False, reason=f'{param.name} must be a double')
                 gains[param.name] = param.value
-            elif param.name in _GAIN_PARAMETERS:
+            elif param.name in GAIN_PARAMETERS:
                 return SetParametersResult(
                     successful=False,
                     reason=f'{param.name} is not a gain of the running law {self.law}')

@@ -13,7 +13,7 @@ from rclpy.parameter import Parameter
 from ..core.errors import ScenarioError
 from ..core.schema import PARAMETERS, ParamSpec, check_value
 
-__all__ = ['declare_parameters', 'parameter_values', 'profile_parameter_names']
+__all__ = ['declare_parameters', 'parameter_values']
 
 _TYPES = {
     'double': Parameter.Type.DOUBLE,
@@ -23,12 +23,6 @@ _TYPES = {
     'double_array': Parameter.Type.DOUBLE_ARRAY,
     'string_array': Parameter.Type.STRING_ARRAY,
 }
-
-
-def profile_parameter_names() -> list[str]:
-    """Return every parameter that describes the reference profile and the run's timing."""
-    return ['scenario', 'dt', 'duration',
-            *[name for name in PARAMETERS if name.startswith('profile.')]]
 
 
 def descriptor(spec: ParamSpec, *, read_only: bool | None = None) -> ParameterDescriptor:
