@@ -1,10 +1,15 @@
-"""The parameter schema is the one source: below the rest of the core, and of the nodes."""
+"""The parameter schema is the one source: of the core's imports, of the nodes, of the docs."""
 
 from __future__ import annotations
 
 import ast
 from dataclasses import fields
+import difflib
+from functools import cache
+import importlib.util
 from pathlib import Path
+import re
+from types import ModuleType
 
 import pytest
 
@@ -139,3 +144,40 @@ def test_nodes_declare_their_parameters_from_the_schema() -> None:
     # The recorder declares its own (bag_path is not in the schema), and exactly its entry.
     assert sorted(_declared_by_hand(NODES / 'recorder.py')) == sorted(table['recorder'])
     assert {path.stem for path in NODES.glob('*.py')} - {'__init__'} == set(NODE_NAMES)
+
+
+@cache
+def _param_tables() -> ModuleType:
+    """Return tools/param_tables.py as a module (tools/ is not a package)."""
+    path = ROOT / 'tools' / 'param_tables.py'
+    spec = importlib.util.spec_from_file_location('param_tables', path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_readme_tables_are_the_schema() -> None:
+    tables = _param_tables()
+    text = tables.README.read_text(encoding='utf-8')
+    start, end = text.find(tables.BEGIN), text.find(tables.END)
+    assert 0 <= start < end, 'config/README.md lost its generated-tables markers'
+    found = text[start:end + len(tables.END)]
+    wanted = tables.tables()
+    if found != wanted:
+        diff = '\n'.join(difflib.unified_diff(
+            found.splitlines(), wanted.splitlines(), 'config/README.md', 'core/schema.py',
+            lineterm='', n=0))
+        pytest.fail("the parameter tables in config/README.md are not the schema's: "
+                    f'regenerate them with `python tools/param_tables.py`\n{diff}')
+    for name in PARAMETERS:  # every key has its row, under its own name
+        assert re.search(rf'^\| `{re.escape(name)}` \|', found, re.MULTILINE), name
+
+
+def test_the_generator_rewrites_only_the_tables() -> None:
+    tables = _param_tables()
+    stale = f'# prose\n\n{tables.BEGIN}\n| old |\n{tables.END}\n\nmore prose\n'
+    assert tables.updated(stale) == f'# prose\n\n{tables.tables()}\n\nmore prose\n'
+    with pytest.raises(ValueError, match='no .* block'):
+        tables.updated('# no markers\n')
+    assert tables.main(['--check']) == 0

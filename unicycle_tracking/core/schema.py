@@ -3,8 +3,9 @@
 Every key of a scenario file, and every ROS parameter of the nodes but the recorder's
 bag_path, is declared here: the nodes build their ROS parameter descriptors from PARAMETERS
 (ros.parameters), core.config builds each node's configuration from it and says which node
-reads which parameter (node_parameters), and core.scenario validates files against it.
-check_value checks one value against its entry, for files and ROS parameters alike.
+reads which parameter (node_parameters), core.scenario validates files against it, and
+config/README.md's tables are generated from it (tools/param_tables.py). check_value checks
+one value against its entry, for files and ROS parameters alike.
 """
 
 from __future__ import annotations
@@ -110,7 +111,7 @@ def _terms(prefix: str, what: str) -> list[ParamSpec]:
     ]
 
 
-# The schema in groups, in order.
+# The schema in groups, in order; each group is one table in config/README.md.
 _RUN: list[ParamSpec] = [
     ParamSpec('scenario', 'string', 'custom',
               'name of the scenario; it names the CSVs and bags, so it must be a plain file '
