@@ -40,7 +40,7 @@ def _scenario(args: argparse.Namespace) -> Scenario:
 
 def _gain_flags(args: argparse.Namespace) -> None:
     """Check --k-e and --k-mu themselves, so that a bad one names the flag, not a file."""
-    from .core.scenario import GAIN_MAX
+    from .core.schema import GAIN_MAX
 
     for flag, value in (('--k-e', args.k_e), ('--k-mu', args.k_mu)):
         if value is not None and not 0.0 < value <= GAIN_MAX:
@@ -626,7 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                          'kanayama,linear_cascade)')
     compare.add_argument('--gains', metavar='LAW:NAME=VALUE,...', action='append',
                          help='override gains, e.g. kanayama:k_x=1.0,k_y=0.5,linear_cascade:c3=0'
-                              ' (default: matched to k_e, see BASELINES.md); repeatable, merged; '
+                              ' (default: matched to k_e, see docs/laws.md); repeatable, merged; '
                               'each gain once')
     compare.add_argument('--stack', action='store_true',
                          help='run each law through the lockstep node stack, one bag per law')
