@@ -6,8 +6,8 @@ runs interleaved with the unchanged stack (and, in one process, the floor with t
 outputs of bench/lockstep.py). In one process:
 - `with_controller_clock_sub`: the controller with `use_sim_time:=true`, i.e. with the rclpy
   TimeSource /clock subscription it had before it took its lockstep time from the odometry
-  stamps (docs/time.md): a DDS delivery, an executor event and a Clock message object per
-  step. Its "saving" is negative: the cost that change removed. (No node of the stack
+  stamps (docs/time_and_alignment.md): a DDS delivery, an executor event and a Clock message
+  object per step. Its "saving" is negative: the cost that change removed. (No node of the stack
   sets use_sim_time in lockstep now.)
 - `no_state`: publish_state:=false (no tracking/error, tracking/state per step);
 - `no_status`: no per-step status check for the diagnostics;

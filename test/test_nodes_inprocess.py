@@ -124,7 +124,7 @@ def test_state_topics_come_with_every_command_or_every_nth() -> None:
 def test_in_lockstep_only_the_nodes_that_read_their_clock_follow_clock() -> None:
     # The plant makes sim time, the generator answers /clock raw and the controller takes
     # its time from the odometry's stamps: none sets use_sim_time, so /clock has exactly one
-    # reader in the stack, the generator's own subscription (docs/time.md).
+    # reader in the stack, the generator's own subscription (docs/time_and_alignment.md).
     args = scenario_args('curvilinear', 'duration:=1.0')
     with private_context() as ctx:
         plant = KinematicPlant(context=ctx, cli_args=args)

@@ -7,7 +7,8 @@ Lockstep mode (default): the plant owns time. At step k it publishes `/clock` an
 t_k = k dt, waits for the command stamped t_k (any Twist, for plain Twist), holds it over
 [t_k, t_k+1) on the exact arc, and only then advances. It does not set `use_sim_time`: its
 stamps are t_k itself (its /diagnostics too), so rclpy's TimeSource would only subscribe to
-its own /clock to hear it back every step (docs/time.md). It starts once its peers are matched
+its own /clock to hear it back every step (docs/time_and_alignment.md). It starts once its
+peers are matched
 (`wait_for_nodes` adds nodes that must listen first, such as the recorder). The lockstep
 QoS is transient local, so a reader that matches late still gets step 0 (ros/qos.py). A
 step without an answer after `lockstep_retry` seconds is re-sent, identical (a stalled or

@@ -23,8 +23,8 @@ Publishes
 Lockstep mode: one sample per `/clock` tick, for exactly that time (profile time = sim time),
 stamped with the stamp of that /clock message. It does not set `use_sim_time`: rclpy's
 TimeSource would add a second, typed subscription to the /clock it already receives raw
-(docs/time.md). Its "now" in lockstep (a run-time trajectory stamped zero, the stamps of its
-/diagnostics) is the last /clock stamp it answered.
+(docs/time_and_alignment.md). Its "now" in lockstep (a run-time trajectory stamped zero, the
+stamps of its /diagnostics) is the last /clock stamp it answered.
 A tick it has already answered (the plant re-sent a step) is skipped and counted as `resent`:
 no sample is ever published twice (the transient-local QoS already delivered it).
 Realtime mode: samples at `reference_rate`, stamped with the node clock; profile time t = 0

@@ -321,7 +321,8 @@ class TrackingController(TickingNode, LifecycleNode):
 
         In lockstep the plant's odometry carries sim time: every step's odom is stamped like
         its /clock, so the controller needs no TimeSource subscription to /clock for its own
-        stamps (diagnostics, the zero at activation, deactivation and exit); see docs/time.md.
+        stamps (diagnostics, the zero at activation, deactivation and exit); see
+        docs/time_and_alignment.md.
         """
         if self.mode == 'lockstep':
             odom = self.core.odom
