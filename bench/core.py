@@ -58,7 +58,7 @@ def _simulator(reps: int) -> dict[str, Any]:
 
 
 def _reference(reps: int) -> dict[str, Any]:
-    from unicycle_tracking.core.profiles import TermsProfile
+    from unicycle_tracking.core.reference.terms import TermsProfile
     from unicycle_tracking.core.scenario import load_scenario
     from unicycle_tracking.core.simulator import step_time_ns
 

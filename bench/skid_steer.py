@@ -71,7 +71,7 @@ from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.diffdrive import DiffDriveConfig, OdomSchedule
 from unicycle_tracking.core.kinematics import wrap_angle
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
-from unicycle_tracking.core.profiles import ReferenceSample
+from unicycle_tracking.core.reference.profile import ReferenceSample
 from unicycle_tracking.core.scenario import (
     Scenario, base_from_params, load_parameter_file, load_scenario, merge_sections,
     resolve_scenario_path)

@@ -26,8 +26,10 @@ import pytest
 
 from unicycle_tracking.core.alignment import ReferenceBuffer
 from unicycle_tracking.core.kinematics import wrap_angle
-from unicycle_tracking.core.profiles import (
-    ConstantTwist, FigureEight, Profile, ReferenceSample, Sinusoid, TermsProfile, TimeSeries)
+from unicycle_tracking.core.reference.constant import ConstantTwist
+from unicycle_tracking.core.reference.figure_eight import FigureEight
+from unicycle_tracking.core.reference.profile import Profile, ReferenceSample
+from unicycle_tracking.core.reference.terms import Sinusoid, TermsProfile, TimeSeries
 
 H_NS = 10_000_000  # h = 0.01 s
 H = H_NS * 1e-9

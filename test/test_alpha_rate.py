@@ -16,7 +16,8 @@ from unicycle_tracking.core.alpha_rate import AlphaDotConfig, MeasuredAlphaRate,
 from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
-from unicycle_tracking.core.profiles import Envelope, ReferenceSample
+from unicycle_tracking.core.reference.envelope import Envelope
+from unicycle_tracking.core.reference.profile import ReferenceSample
 
 GAINS = Gains(0.5, 3.3)
 

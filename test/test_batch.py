@@ -22,7 +22,8 @@ from unicycle_tracking.core.controller import CommandLimits
 from unicycle_tracking.core.law import Gains
 from unicycle_tracking.core.laws import matched_gains
 from unicycle_tracking.core.metrics import TrackingMetrics, tracking_metrics
-from unicycle_tracking.core.profiles import ConstantTwist, Profile
+from unicycle_tracking.core.reference.constant import ConstantTwist
+from unicycle_tracking.core.reference.profile import Profile
 from unicycle_tracking.core.scenario import Scenario, load_scenario
 from unicycle_tracking.core.simulator import SimResult, StartPose, simulate_sampled
 

@@ -124,7 +124,7 @@ def test_one_extrapolation_default() -> None:
     from unicycle_tracking.core.alignment import MAX_EXTRAPOLATION, ReferenceBuffer
     from unicycle_tracking.core.controller import TrackingCore
     from unicycle_tracking.core.law import Gains
-    from unicycle_tracking.core.profiles import Envelope
+    from unicycle_tracking.core.reference.envelope import Envelope
 
     assert MAX_EXTRAPOLATION == 0.1  # the README's figure
     core = TrackingCore(Gains(0.5, 3.3), Envelope(1.0, 2.0, 0.5))

@@ -21,8 +21,9 @@ from unicycle_tracking.core.controller import (
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.kinematics import integrate_arc, wrap_angle
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
-from unicycle_tracking.core.profiles import (
-    Envelope, ReferenceSample, Sinusoid, TermsProfile, TimeSeries)
+from unicycle_tracking.core.reference.envelope import Envelope
+from unicycle_tracking.core.reference.profile import ReferenceSample
+from unicycle_tracking.core.reference.terms import Sinusoid, TermsProfile, TimeSeries
 from unicycle_tracking.core.scenario import load_scenario
 from unicycle_tracking.core.simulator import simulate_sampled, step_count, step_time_ns
 

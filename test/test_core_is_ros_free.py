@@ -65,7 +65,7 @@ def imports(source: str, module: str) -> tuple[set[str], set[str]]:
 def test_no_ros_imports_in_core_bag_and_analysis_sources() -> None:
     checked = 0
     for sub, allowed in ROS_FREE.items():
-        for path in sorted((PACKAGE / sub).glob('*.py')):
+        for path in sorted((PACKAGE / sub).rglob('*.py')):
             checked += 1
             rel = path.relative_to(PACKAGE).as_posix()
             module = '.'.join(path.relative_to(PACKAGE.parent).with_suffix('').parts)

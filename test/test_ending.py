@@ -17,7 +17,9 @@ from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.kinematics import integrate_arc
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
 from unicycle_tracking.core.monitor import OK, WARN
-from unicycle_tracking.core.profiles import ConstantTwist, Envelope, ReferenceSample
+from unicycle_tracking.core.reference.constant import ConstantTwist
+from unicycle_tracking.core.reference.envelope import Envelope
+from unicycle_tracking.core.reference.profile import ReferenceSample
 
 GAINS = Gains(0.5, 3.3)
 ENVELOPE = Envelope(1.0, 1.0, 0.1)

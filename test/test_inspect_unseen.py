@@ -424,7 +424,7 @@ def test_an_anchored_run_is_measured_against_the_reference_the_controller_tracke
         tmp_path: Path, sim: SimResult, clean: dict[str, Any]) -> None:
     """The robot far from the origin: the bag's /reference is the unanchored one."""
     from unicycle_tracking.core.controller import TrackingCore, anchored_pose
-    from unicycle_tracking.core.profiles import Envelope
+    from unicycle_tracking.core.reference.envelope import Envelope
 
     # The controller's own anchor: the first reference sample onto the robot's pose.
     core = TrackingCore(load_scenario(SCENARIO).gains, Envelope(1.0, 2.0, 1.0))

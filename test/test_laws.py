@@ -23,7 +23,8 @@ from unicycle_tracking.core.law import Gains, tracking_error
 from unicycle_tracking.core.laws import (
     LAW_NAMES, LAWS, evaluate_law, law_spec, make_gains, matched_gains, override_gains,
     parse_gain_overrides)
-from unicycle_tracking.core.profiles import ConstantTwist, Envelope
+from unicycle_tracking.core.reference.constant import ConstantTwist
+from unicycle_tracking.core.reference.envelope import Envelope
 from unicycle_tracking.core.scenario import load_scenario
 from unicycle_tracking.core.simulator import StartPose, simulate_continuous, simulate_sampled
 

@@ -14,7 +14,7 @@ from scipy.optimize import brentq
 
 from unicycle_tracking.core.law import Gains, LawOutput, cascade_law
 from unicycle_tracking.core.monitor import ERROR, OK, WARN, BoundMonitor
-from unicycle_tracking.core.profiles import Envelope
+from unicycle_tracking.core.reference.envelope import Envelope
 
 GAINS = Gains(0.5, 3.3)
 ENVELOPE = Envelope(1.5, 1.7, 0.5)

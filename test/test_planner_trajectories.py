@@ -15,7 +15,8 @@ import pytest
 from unicycle_tracking.core.controller import CommandLimits, TrackingCore
 from unicycle_tracking.core.goals import GoalTolerance, GoalTracker, parse_goals
 from unicycle_tracking.core.law import Gains
-from unicycle_tracking.core.profiles import ConstantTwist, Envelope
+from unicycle_tracking.core.reference.constant import ConstantTwist
+from unicycle_tracking.core.reference.envelope import Envelope
 from unicycle_tracking.core.retime import speed_profile_times
 from unicycle_tracking.core.trajectory import (
     Acceptance, PathTiming, TrajectoryError, TrajectoryInput, TrajectoryManager, plan_segment)

@@ -11,9 +11,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from unicycle_tracking.core.errors import ProfileError
-from unicycle_tracking.core.profiles import (
-    ConstantTwist, FigureEight, Profile, Rational, Sinusoid, TermsProfile, TimeSeries,
-    TrajectoryFile)
+from unicycle_tracking.core.reference.constant import ConstantTwist
+from unicycle_tracking.core.reference.figure_eight import FigureEight
+from unicycle_tracking.core.reference.profile import Profile
+from unicycle_tracking.core.reference.spline import TrajectoryFile
+from unicycle_tracking.core.reference.terms import Rational, Sinusoid, TermsProfile, TimeSeries
 
 # ---------------------------------------------------------------------------------------
 # The paper's time-varying references, written as TermsProfile and as plain formulas.

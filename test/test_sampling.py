@@ -8,7 +8,7 @@ import pytest
 
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.law import Gains
-from unicycle_tracking.core.profiles import ConstantTwist
+from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.sampling import (
     STABILITY_LIMIT, check_sampled_stability, sampled_stability)
 from unicycle_tracking.core.simulator import StartPose, simulate_sampled

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from unicycle_tracking.core.metrics import decay_rate, settling_time, tracking_metrics
-from unicycle_tracking.core.profiles import ConstantTwist
+from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.scenario import Scenario, load_scenario
 from unicycle_tracking.core.simulator import (
     CSV_COLUMNS, SimResult, StartPose, simulate_continuous, simulate_sampled)

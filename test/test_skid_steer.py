@@ -20,7 +20,7 @@ from unicycle_tracking.core.diffdrive import DiffDriveConfig, DiffDriveModel, Od
 from unicycle_tracking.core.errors import ConfigError, ScenarioError
 from unicycle_tracking.core.kinematics import integrate_arc
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
-from unicycle_tracking.core.profiles import ReferenceSample
+from unicycle_tracking.core.reference.profile import ReferenceSample
 from unicycle_tracking.core.scenario import (
     base_from_params, load_parameter_file, load_scenario, merge_sections,
     resolve_scenario_path)

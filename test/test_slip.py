@@ -23,7 +23,9 @@ from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.diffdrive import DiffDriveConfig, DiffDriveModel, OdomSchedule
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
-from unicycle_tracking.core.profiles import ConstantTwist, Envelope, ReferenceSample
+from unicycle_tracking.core.reference.constant import ConstantTwist
+from unicycle_tracking.core.reference.envelope import Envelope
+from unicycle_tracking.core.reference.profile import ReferenceSample
 from unicycle_tracking.core.scenario import (
     base_from_params, load_parameter_file, merge_sections, resolve_scenario_path)
 from unicycle_tracking.core.simulator import StartPose

@@ -13,7 +13,7 @@ import pytest
 
 from unicycle_tracking.core.kinematics import integrate_arc
 from unicycle_tracking.core.law import Gains
-from unicycle_tracking.core.profiles import ConstantTwist
+from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.trajectory import (
     PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput, TrajectoryManager,
     plan_segment, start_jump, trapezoid_times)

@@ -260,7 +260,7 @@ def test_a_gain_update_past_the_limit_is_refused_by_the_core() -> None:
     from unicycle_tracking.core.controller import TrackingCore
     from unicycle_tracking.core.errors import ConfigError
     from unicycle_tracking.core.law import Gains
-    from unicycle_tracking.core.profiles import Envelope
+    from unicycle_tracking.core.reference.envelope import Envelope
 
     core = TrackingCore(Gains(0.5, 3.3), Envelope(1.0, 1.0, 0.0), control_period=0.1)
     with pytest.raises(ConfigError, match=r'k_mu·dt = 2 .*dt = 0.1 s|dt = 0.1 s.*k_mu·dt = 2 '):
@@ -294,7 +294,7 @@ def test_an_envelope_given_in_full_is_used_as_given(
 
     from unicycle_tracking.core.bounds import compute_bounds
     from unicycle_tracking.core.law import Gains
-    from unicycle_tracking.core.profiles import Envelope
+    from unicycle_tracking.core.reference.envelope import Envelope
     from unicycle_tracking.core.scenario import load_scenario
 
     text = (CONFIG / 'curvilinear.yaml').read_text(encoding='utf-8').replace(

@@ -16,8 +16,9 @@ import pytest
 
 from unicycle_tracking.core.errors import ProfileError, ScenarioError
 from unicycle_tracking.core.paramfile import parse_parameter_yaml, ros_scalar
-from unicycle_tracking.core.profiles import (
-    FigureEight, Rational, Sinusoid, TermsProfile, TimeSeries, TrajectoryFile)
+from unicycle_tracking.core.reference.figure_eight import FigureEight
+from unicycle_tracking.core.reference.spline import TrajectoryFile
+from unicycle_tracking.core.reference.terms import Rational, Sinusoid, TermsProfile, TimeSeries
 from unicycle_tracking.core.scenario import load_scenario
 
 SCENARIO = '''\

@@ -14,7 +14,8 @@ import pytest
 
 from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
-from unicycle_tracking.core.profiles import Envelope, ReferenceSample
+from unicycle_tracking.core.reference.envelope import Envelope
+from unicycle_tracking.core.reference.profile import ReferenceSample
 
 GAINS = Gains(0.5, 3.3)
 ENVELOPE = Envelope(1.5, 1.7, 0.5)

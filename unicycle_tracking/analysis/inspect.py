@@ -98,7 +98,7 @@ from ..core.errors import CoreError
 from ..core.law import Gains
 from ..core.naming import ROOT, check_namespace, resolve_name
 from ..core.metrics import TrackingMetrics, tracking_metrics
-from ..core.profiles import Envelope
+from ..core.reference.envelope import Envelope
 from ..core.scenario import Scenario, load_scenario, resolve_scenario_path
 from ..core.simulator import SimResult, step_count
 

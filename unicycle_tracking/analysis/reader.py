@@ -29,7 +29,7 @@ from ..core.controller import anchored_pose, quaternion_yaw
 from ..core.errors import CoreError
 from ..core.law import Gains, cascade_law, tracking_error
 from ..core.naming import ROOT, resolve_name, strip_namespace
-from ..core.profiles import ReferenceSample
+from ..core.reference.profile import ReferenceSample
 from ..core.simulator import SimResult
 from ..core.state import state_fields
 

@@ -28,7 +28,7 @@ import numpy as np
 from ..core.batch import BatchReference
 from ..core.errors import CoreError
 from ..core.laws import LawGains
-from ..core.profiles import TrajectoryFile
+from ..core.reference.spline import TrajectoryFile
 from ..core.roa import (
     DEFAULT_CHUNK, DEFAULT_SHAPE, READINGS, RoaResult, RoaSpec, default_duration,
     default_grid, flag_bit, ray_sweep, run_chunk, start_flags)

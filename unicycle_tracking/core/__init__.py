@@ -12,9 +12,12 @@ from .kinematics import integrate_arc, wrap_angle
 from .law import Gains, LawOutput, cascade_law, error_norm, pose_from_error, tracking_error
 from .laws import LAW_NAMES, LAWS, LawGains, evaluate_law, make_gains, matched_gains
 from .metrics import TrackingMetrics, decay_rate, settling_time, tracking_metrics
-from .profiles import (
-    ConstantTwist, Envelope, FigureEight, Profile, ReferenceSample, TermsProfile, TimeSeries,
-    TrajectoryFile)
+from .reference.constant import ConstantTwist
+from .reference.envelope import Envelope
+from .reference.figure_eight import FigureEight
+from .reference.profile import Profile, ReferenceSample
+from .reference.spline import TrajectoryFile
+from .reference.terms import TermsProfile, TimeSeries
 from .scenario import Scenario, load_scenario, scenario_from_params
 from .simulator import CSV_COLUMNS, SimResult, StartPose, simulate_continuous, simulate_sampled
 

@@ -20,7 +20,7 @@ import bisect
 import math
 
 from .kinematics import integrate_arc, wrap_angle
-from .profiles import ReferenceSample
+from .reference.profile import ReferenceSample
 
 __all__ = ['MAX_EXTRAPOLATION', 'ReferenceBuffer']
 

@@ -24,7 +24,7 @@ from .controller import CommandLimits, TrackingCore
 from .diffdrive import DiffDriveConfig, DiffDriveModel, OdomSchedule
 from .errors import ConfigError
 from .law import Gains
-from .profiles import Profile, ReferenceSample
+from .reference.profile import Profile, ReferenceSample
 from .simulator import StartPose
 from .slip import SlipConfig
 

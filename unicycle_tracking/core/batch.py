@@ -63,7 +63,7 @@ import numpy.typing as npt
 from .controller import CommandLimits
 from .law import Gains, V_SINGULAR
 from .laws import LawGains
-from .profiles import Profile
+from .reference.profile import Profile
 from .simulator import step_count, step_time_ns
 
 __all__ = ['BLOCK', 'BatchReference', 'BatchResult', 'DEFAULT_CHUNK', 'REFRESH',

@@ -22,7 +22,7 @@ import math
 
 from .errors import ConfigError
 from .law import Gains
-from .profiles import Envelope
+from .reference.envelope import Envelope
 
 __all__ = [
     'DEFAULT_Q1_FACTOR',

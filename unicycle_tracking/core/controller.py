@@ -39,7 +39,8 @@ from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law, tracking_error
 from .laws import LawGains, evaluate_law
 from .monitor import OK, WARN, BoundMonitor, MonitorStatus
-from .profiles import Envelope, ReferenceSample
+from .reference.envelope import Envelope
+from .reference.profile import ReferenceSample
 from .sampling import SampledStability, check_sampled_stability, sampled_stability
 from .slip import IcrEstimator, SlipConfig, slip_law
 

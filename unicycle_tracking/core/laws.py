@@ -20,7 +20,7 @@ from .baselines import KanayamaGains, LinearCascadeGains, kanayama_law, linear_c
 from .errors import ConfigError
 from .law import Gains, LawOutput, cascade_law
 from .paramfile import ros_scalar
-from .profiles import Envelope
+from .reference.envelope import Envelope
 
 __all__ = [
     'LAWS',

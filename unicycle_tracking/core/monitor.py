@@ -27,7 +27,7 @@ from .bounds import (
     within_s)
 from .law import Gains, LawOutput
 from .laws import LawGains
-from .profiles import Envelope
+from .reference.envelope import Envelope
 
 __all__ = ['ERROR', 'OK', 'WARN', 'BoundMonitor', 'MonitorStatus']
 

@@ -44,7 +44,7 @@ from .bounds import BoundReport, compute_bounds
 from .errors import ConfigError
 from .law import Gains, pose_from_error
 from .laws import LawGains
-from .profiles import Envelope
+from .reference.envelope import Envelope
 
 __all__ = [
     'CONDITIONS',

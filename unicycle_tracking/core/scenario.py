@@ -28,9 +28,12 @@ from .law import Gains
 from .laws import LAW_NAMES, LAWS, LawGains, make_gains, matched_gains
 from .naming import ROOT, check_namespace, qualified_name
 from .paramfile import Located, parse_parameter_yaml
-from .profiles import (
-    ConstantTwist, Envelope, FigureEight, Profile, Rational, Sinusoid, TermsProfile,
-    TimeSeries, TrajectoryFile)
+from .reference.constant import ConstantTwist
+from .reference.envelope import Envelope
+from .reference.figure_eight import FigureEight
+from .reference.profile import Profile
+from .reference.spline import TrajectoryFile
+from .reference.terms import Rational, Sinusoid, TermsProfile, TimeSeries
 from .sampling import loop_periods, sampled_stability
 from .simulator import StartPose
 from .textfiles import SCENARIO_FILE_LIMIT, read_bounded

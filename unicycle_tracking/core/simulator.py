@@ -24,7 +24,7 @@ from .errors import ConfigError, CoreError
 from .kinematics import integrate_arc
 from .law import LawOutput, tracking_error
 from .laws import LawGains, evaluate_law
-from .profiles import Profile, ReferenceSample
+from .reference.profile import Profile, ReferenceSample
 
 __all__ = [
     'CSV_COLUMNS', 'IntegrationError', 'MAX_EVALUATIONS', 'MAX_STEPS', 'SimResult', 'StartPose',

@@ -31,7 +31,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .profiles import Envelope, Profile, ReferenceSample
+from .reference.envelope import Envelope
+from .reference.profile import Profile, ReferenceSample
 
 __all__ = ['BLEND_CHECKS', 'Blend', 'smoothstep']
 

@@ -52,7 +52,9 @@ from .errors import ConfigError, CoreError, ProfileError
 from .goals import GoalEvent, GoalTolerance, GoalTracker
 from .kinematics import wrap_angle
 from .law import Gains, cascade_law, pose_from_error, tracking_error
-from .profiles import REST_SPEED, Envelope, Profile, ReferenceSample, TrajectoryFile
+from .reference.envelope import Envelope
+from .reference.profile import Profile, ReferenceSample
+from .reference.spline import REST_SPEED, TrajectoryFile
 from .retime import (
     Peaks, floor_speed, limit_violations, peaks, project_on_polyline, speed_profile_times,
     time_scale)

@@ -39,7 +39,7 @@ from .controller import CommandLimits
 from .errors import ConfigError
 from .law import Gains
 from .laws import LawGains, matched_gains
-from .profiles import Envelope
+from .reference.envelope import Envelope
 from .roa import start_mu
 from .sampling import sampled_stability
 

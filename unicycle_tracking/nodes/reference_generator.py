@@ -55,7 +55,7 @@ from ..core.controller import quaternion_yaw
 from ..core.goals import KEEP, GoalEvent, GoalTolerance, goal_key
 from ..core.law import Gains
 from ..core.naming import qualified_name
-from ..core.profiles import ReferenceSample
+from ..core.reference.profile import ReferenceSample
 from ..core.scenario import profile_from_params
 from ..core.trajectory import (
     Acceptance, Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,

@@ -1,0 +1,8 @@
+"""The reference robot (16): profiles of time, their certified envelope (Assumption 1).
+
+- `profile`: ReferenceSample and the Profile interface;
+- `envelope`: Envelope, and its certified bounds of a twist over [0, duration];
+- `constant`: ConstantTwist (lines and circles), `figure_eight`: FigureEight, exact;
+- `terms`: TermsProfile, sums of sinusoids and rationals, positions by quadrature;
+- `spline`: TrajectoryFile, time-stamped samples interpolated by quintic splines.
+"""
