@@ -3,7 +3,7 @@
 `core/` imports neither ROS nor the bag libraries; `bag/` and `analysis/` may use rosbags and
 mcap (pure pip packages) but no rclpy, no message package and none of our ROS layer (`ros/`,
 `nodes/`, `run/`), so a laptop without ROS inspects a bag. The exceptions are
-`analysis/reproduce.py` and `analysis/compare.py` (`--stack`), which run the node stack
+`analysis/reproduce/stack.py` and `analysis/compare.py` (`--stack`), which run the node stack
 through `run/` (lazily, when asked to).
 test_without_ros.py runs the commands with every ROS module import-blocked.
 """
@@ -23,7 +23,7 @@ BAG_LIBRARIES = ('rosbags', 'mcap')
 # Subpackages a ROS-free module may import (relative imports), per subpackage.
 ROS_FREE = {'core': {'core'}, 'bag': {'bag'}, 'analysis': {'core', 'bag', 'analysis'}}
 # (module, subpackage): the imports that need ROS on purpose.
-NEEDS_ROS = {('analysis/reproduce.py', 'run'), ('analysis/compare.py', 'run')}
+NEEDS_ROS = {('analysis/reproduce/stack.py', 'run'), ('analysis/compare.py', 'run')}
 # The third-party packages these modules may import: import name -> distribution name. They
 # are setup.py's RUNTIME_REQUIREMENTS, pinned in requirements.txt.
 THIRD_PARTY = {'numpy': 'numpy', 'scipy': 'scipy', 'yaml': 'pyyaml', 'rosbags': 'rosbags',

@@ -15,12 +15,12 @@ from unicycle_tracking.cli import main  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 from unicycle_tracking.analysis.plots import FIGURES  # noqa: E402
-from unicycle_tracking.analysis.reproduce import (  # noqa: E402
+from unicycle_tracking.analysis.reproduce import reproduce  # noqa: E402
+from unicycle_tracking.analysis.reproduce.result import (  # noqa: E402
     QUICK_DURATION,
     SCENARIOS,
     VERDICTS,
     ReproduceError,
-    reproduce,
 )
 
 pytestmark = pytest.mark.ros
