@@ -329,7 +329,8 @@ def run_scenario(options: RunOptions, scenario: Scenario, *, out: IO[str] | None
                  domain: str | None = None) -> RunOutcome:
     """Lease a domain, plan, print the plan, keep run.json beside the bag, and execute.
 
-    The one way to run a scenario through the node stack, used by `run` and `reproduce`.
+    The one way to run a scenario through the node stack: `run`, `reproduce` and
+    `compare --stack` call it.
     `domain` is a ROS_DOMAIN_ID the user asked for (None: lease a free one). Must be called
     from the main thread (execute() handles signals). Raises RunError or LauncherError.
     """

@@ -10,18 +10,19 @@ from typing import IO, Any, Callable
 from ...core.scenario import load_scenario, resolve_scenario_path
 from .result import ReproduceError
 
-__all__ = ['run_all', 'run_logged', 'run_scenario']
+__all__ = ['record_scenario', 'run_all', 'run_logged']
 
 
-def run_scenario(name: str, bags_dir: Path, *, duration: float | None = None,
-                 out: IO[str] | None = None) -> Path:
-    """Run one scenario through the node stack in lockstep, recorded; return the bag.
+def record_scenario(name: str, bags_dir: Path, *, duration: float | None = None,
+                    out: IO[str] | None = None) -> Path:
+    """Run the shipped scenario `name` through the node stack in lockstep; return its bag.
 
-    The run leases a ROS domain of its own; the orchestrator's output goes to `out`. Must be
-    called from the main thread (execute() handles signals).
+    run.run_scenario makes the run; this names the bag after the scenario, shortens the run
+    to `duration` when given, and raises ReproduceError when the run fails. The run leases a
+    ROS domain of its own; the orchestrator's output goes to `out`. Must be called from the
+    main thread (execute() handles signals).
     """
-    from ...run import EXIT_INTERRUPTED, LauncherError, RunError, RunOptions
-    from ...run import run_scenario as run_stack
+    from ...run import EXIT_INTERRUPTED, LauncherError, RunError, RunOptions, run_scenario
 
     path = resolve_scenario_path(name)
     overrides: dict[str, Any] = {} if duration is None else {'duration': float(duration)}
@@ -29,7 +30,7 @@ def run_scenario(name: str, bags_dir: Path, *, duration: float | None = None,
     options = RunOptions(scenario_path=path, scenario_name=scenario.name, overrides=overrides,
                          bag_dir=bags_dir, bag_name=name)
     try:
-        outcome = run_stack(options, scenario, out=out or io.StringIO())
+        outcome = run_scenario(options, scenario, out=out or io.StringIO())
     except (LauncherError, RunError) as exc:
         raise ReproduceError(f'{name}: {exc}') from None
     plan, status = outcome.plan, outcome.status
@@ -46,7 +47,7 @@ def run_logged(name: str, bags_dir: Path, duration: float | None,
     """Run a scenario with its output in log_path; return (bag, wall seconds)."""
     started = time.monotonic()
     with log_path.open('w', encoding='utf-8') as stream:
-        bag = run_scenario(name, bags_dir, duration=duration, out=stream)
+        bag = record_scenario(name, bags_dir, duration=duration, out=stream)
     return bag, time.monotonic() - started
 
 
