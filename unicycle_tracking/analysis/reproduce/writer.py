@@ -23,7 +23,6 @@ def _md(text: str) -> str:
     return text.replace('|', '\\|')
 
 
-
 def write_report(out_dir: Path, result: ReproduceResult,
                  bounds: dict[str, dict[str, Any]]) -> Path:
     """Write DIR/REPORT.md and DIR/reproduce.json."""
@@ -130,7 +129,6 @@ def write_report(out_dir: Path, result: ReproduceResult,
     (out_dir / 'reproduce.json').write_text(dumps(data) + '\n',
                                             encoding='utf-8')
     return report
-
 
 
 def beyond_lines(out_dir: Path, result: ReproduceResult) -> list[str]:

@@ -1,7 +1,7 @@
 """A reference's envelope (Assumption 1), certified: bounds of its twist over [0, duration].
 
-The bounds come from a branch and bound over the interval (envelope_range) whose memory and
-time do not grow with the duration: no grid that grows with it.
+The bounds come from a branch and bound over the interval (envelope_range), whose memory and
+time do not grow with the duration.
 """
 
 from __future__ import annotations
@@ -46,7 +46,6 @@ class Envelope:
                 f'envelope v_r_max ({self.v_r_max}) is below v_r_min ({self.v_r_min})')
         if self.omega_r_max < 0.0:
             raise ProfileError(f'envelope omega_r_max must be >= 0, got {self.omega_r_max}')
-
 
 
 # ---------------------------------------------------------------------------------------

@@ -34,7 +34,6 @@ class ReferenceSample(NamedTuple):
     domega: float
 
 
-
 class Profile(ABC):
     """A reference trajectory. Subclasses give the twist; the pose follows from it."""
 
@@ -95,6 +94,7 @@ def planar_twist(
 
 
 def require_finite(obj: object, names: Sequence[str]) -> None:
+    """Raise ProfileError unless each of the attributes `names` of obj is a finite number."""
     for name in names:
         value = getattr(obj, name)
         if isinstance(value, bool) or not isinstance(value, (int, float)) \

@@ -335,7 +335,6 @@ class TermsProfile(Profile):
         return envelope_from(*ranges)
 
 
-
 def _rates(speed: float, theta: float, omega: float,
            dv: float) -> tuple[float, float, float, float]:
     """Return g = v (cos, sin) theta and g' = v' (cos, sin) theta + v omega (-sin, cos) theta."""
