@@ -168,7 +168,7 @@ def test_a_worker_killed_mid_sweep_is_retried_or_named(cluster: Any) -> None:
     options = dict(shape=(16, 16, 8), inside=0, duration=10.0, chunk_size=64, directions=1)
     expected = run_roa(sc, sc.gains, **options).data  # type: ignore[arg-type]
     with distributed.Client(cluster) as client:
-        pids = list(client.run(os.getpid).values())
+        victim, pid = next(iter(client.run(os.getpid).items()))
     outcome: dict[str, Any] = {}
 
     def sweep() -> None:
@@ -180,10 +180,16 @@ def test_a_worker_killed_mid_sweep_is_retried_or_named(cluster: Any) -> None:
             outcome['error'] = str(exc)
 
     thread = threading.Thread(target=sweep)
-    thread.start()
-    time.sleep(0.5)  # connected, the spec scattered, chunks running (32 of about 0.05 s)
-    assert thread.is_alive(), 'the sweep ended before a worker could be killed'
-    os.kill(pids[0], signal.SIGKILL)
+    with distributed.Client(cluster) as watcher:
+        thread.start()
+        # Kill once the victim runs chunks (32 of about 0.05 s): not after a fixed sleep,
+        # which on an idle host can outlast the sweep and on a loaded one the connection.
+        deadline = time.monotonic() + 60.0
+        while not watcher.processing().get(victim):
+            assert thread.is_alive(), 'the sweep ended before a worker could be killed'
+            assert time.monotonic() < deadline, 'the victim ran no chunk within 60 s'
+            time.sleep(0.005)
+    os.kill(pid, signal.SIGKILL)
     thread.join(timeout=120)
     assert not thread.is_alive()
     if 'error' in outcome:

@@ -25,41 +25,67 @@ NODES = ROOT / 'unicycle_tracking' / 'nodes'
 NOT_IN_SCHEMA = {'recorder': {'bag_path'}}
 
 
-def core_imports(path: Path) -> tuple[set[str], set[str]]:
+def module_name(path: Path) -> str:
+    """Return a core module's dotted name below core: `reference.terms`, `config`.
+
+    A package's __init__ is the package itself (`reference`).
+    """
+    parts = list(path.relative_to(CORE).with_suffix('').parts)
+    if parts[-1] == '__init__':
+        parts.pop()
+    return '.'.join(parts)
+
+
+def core_imports(path: Path, modules: set[str]) -> tuple[set[str], set[str]]:
     """Return the core modules a core module imports: (at the top, anywhere).
 
-    `from .x import y` and `from unicycle_tracking.core.x import y` both count; `anywhere`
-    includes imports inside functions, which hide a cycle from import time but not from a
-    reader.
+    `from .x import y`, `from ..x import y` inside a subpackage and
+    `from unicycle_tracking.core.x import y` all count; `anywhere` includes imports inside
+    functions, which hide a cycle from import time but not from a reader. `from .pkg import
+    mod` names the module pkg.mod when there is one.
     """
     tree = ast.parse(path.read_text(encoding='utf-8'))
+    package = module_name(path).split('.') if path.stem == '__init__' else \
+        module_name(path).split('.')[:-1]
+    package = [p for p in package if p]
     top_level = {id(node) for node in tree.body}
     top: set[str] = set()
     anywhere: set[str] = set()
     for node in ast.walk(tree):
         if not isinstance(node, ast.ImportFrom):
             continue
-        if node.level == 1:
-            names = [node.module] if node.module else [alias.name for alias in node.names]
-        elif node.level == 0 and (node.module or '').startswith('unicycle_tracking.core.'):
-            names = [(node.module or '').removeprefix('unicycle_tracking.core.')]
+        if node.level >= 1:
+            if node.level - 1 > len(package):
+                continue  # above core: ros/, bag/, ...
+            base = package[:len(package) - (node.level - 1)]
+            target = [*base, *(node.module.split('.') if node.module else [])]
+        elif (node.module or '').startswith('unicycle_tracking.core.'):
+            target = (node.module or '').removeprefix('unicycle_tracking.core.').split('.')
         else:
             continue
-        modules = {name.split('.')[0] for name in names}
-        anywhere |= modules
+        found: set[str] = set()
+        for alias in node.names:
+            name = '.'.join([*target, alias.name])
+            if name in modules:
+                found.add(name)
+            elif '.'.join(target) in modules:
+                found.add('.'.join(target))
+        anywhere |= found
         if id(node) in top_level:
-            top |= modules
+            top |= found
     return top, anywhere
 
 
 def core_graph() -> dict[str, tuple[set[str], set[str]]]:
-    return {path.stem: core_imports(path) for path in sorted(CORE.glob('*.py'))
-            if path.stem != '__init__'}
+    paths = [path for path in sorted(CORE.rglob('*.py')) if path != CORE / '__init__.py']
+    modules = {module_name(path) for path in paths}
+    return {module_name(path): core_imports(path, modules) for path in paths}
 
 
 def test_core_imports_form_no_cycle() -> None:
-    graph = {module: anywhere for module, (_, anywhere) in core_graph().items()}
+    graph = {module: anywhere - {module} for module, (_, anywhere) in core_graph().items()}
     assert set().union(*graph.values()) <= set(graph)
+    assert {'reference.terms', 'config', 'schema'} <= set(graph)  # subpackages are walked
     done: set[str] = set()
 
     def visit(module: str, path: list[str]) -> None:
