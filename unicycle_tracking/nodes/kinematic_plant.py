@@ -26,7 +26,7 @@ import math
 import time
 from typing import Any, Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -35,7 +35,7 @@ from ..core.config import PlantConfig
 from ..core.kinematics import integrate_arc
 from ..core.simulator import step_count, step_time_ns
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
-from ..ros.diagnostics import make_status
+from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros import steptrace
 from ..ros.conversions import ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values
@@ -225,14 +225,12 @@ class KinematicPlant(TickingNode):
         if len(names) > 1:
             level, message = DiagnosticStatus.WARN, \
                 f'{len(names)} publishers on {topic}: {", ".join(names)}'
-        msg = DiagnosticArray()
-        msg.header.stamp = ns_to_time(self.now_ns())
         values = {'cmd_vel_publishers': ','.join(names), 'rejected': str(self.rejected)}
         if self.mode == 'lockstep':
             values.update(step=str(self.k), resent=str(self.resent), late=str(self.late))
-        msg.status = [make_status(self, 'cmd_vel', level, message,
-                                  [KeyValue(key=k, value=v) for k, v in values.items()])]
-        self.diag_pub.publish(msg)
+        self.diag_pub.publish(make_array(
+            [make_status(self, 'cmd_vel', level, message, key_values(values))],
+            ns_to_time(self.now_ns())))
 
     # -- realtime --------------------------------------------------------------------------
 

@@ -7,7 +7,7 @@ import importlib
 import sys
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 import rclpy.logging
@@ -30,7 +30,7 @@ from ..bag import (
 from ..bag.schemas import schema_for
 from ..core.config import ALL_TOPICS, RECORDER_TOPICS, RecorderConfig
 from ..core.errors import ConfigError, CoreError
-from ..ros.diagnostics import make_status
+from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros.runner import TickingNode, run_node
 
 __all__ = ['ALL_TOPICS', 'DEFAULT_TOPICS', 'Recorder', 'RecorderError', 'main']
@@ -273,12 +273,11 @@ class Recorder(TickingNode):
             return
         counts = self.bag.counts
         self._heard = {topic for topic, n in counts.items() if n > 0}
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [make_status(
-            self, 'bag', DiagnosticStatus.OK, f'recording to {self.bag.path}',
-            [KeyValue(key=f'count {topic}', value=str(n)) for topic, n in sorted(counts.items())])]
-        self._status_pub.publish(msg)
+        values = key_values({f'count {topic}': str(n) for topic, n in sorted(counts.items())})
+        self._status_pub.publish(make_array(
+            [make_status(self, 'bag', DiagnosticStatus.OK, f'recording to {self.bag.path}',
+                         values)],
+            self.get_clock().now().to_msg()))
 
     # --- closing ---
 

@@ -41,7 +41,7 @@ import threading
 import time
 from typing import Any, Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import AccelStamped
 from lifecycle_msgs.msg import State
 from lifecycle_msgs.srv import GetState
@@ -61,7 +61,7 @@ from ..core.trajectory import (
     Acceptance, Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
     TrajectoryManager, duration_ns)
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
-from ..ros.diagnostics import make_status
+from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros.graph import publisher_reaches
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
 from ..ros import steptrace
@@ -444,32 +444,26 @@ class ReferenceGenerator(TickingNode):
 
     def _publish_status(self, status: DiagnosticStatus) -> None:
         self.status_pub.publish(status)
-        msg = DiagnosticArray()
-        msg.header.stamp = ns_to_time(self.now_ns())
-        msg.status = [status]
-        self.diag_pub.publish(msg)
+        self.diag_pub.publish(make_array([status], ns_to_time(self.now_ns())))
 
     def _status(self, level: bytes, message: str, event: GoalEvent | None = None
                 ) -> DiagnosticStatus:
         m = self.trajectories
         end = self.timeline.end_ns
-        values = [KeyValue(key='received', value=str(m.received)),
-                  KeyValue(key='accepted', value=str(m.accepted)),
-                  KeyValue(key='refused', value=str(m.refused)),
-                  KeyValue(key='end_ns', value='' if end is None else str(end)),
-                  KeyValue(key='goals', value=m.goals.summary())]
+        values = {'received': str(m.received), 'accepted': str(m.accepted),
+                  'refused': str(m.refused), 'end_ns': '' if end is None else str(end),
+                  'goals': m.goals.summary()}
         if event is not None:
             goal = event.goal
-            values += [KeyValue(key='goal_id', value=str(goal.id)),
-                       KeyValue(key='goal_event',
-                                value='accepted' if goal.state == 'active' else goal.state),
-                       KeyValue(key='goal_key', value=self._keys.get(goal.id, ''))]
+            values.update(goal_id=str(goal.id),
+                          goal_event='accepted' if goal.state == 'active' else goal.state,
+                          goal_key=self._keys.get(goal.id, ''))
             if goal.state not in ('active', 'refused'):
-                values += [KeyValue(key='goal_error_xy', value=repr(goal.error_xy)),
-                           KeyValue(key='goal_error_yaw', value=repr(goal.error_yaw))]
+                values.update(goal_error_xy=repr(goal.error_xy),
+                              goal_error_yaw=repr(goal.error_yaw))
         else:
-            values += [KeyValue(key='goal_id', value=''), KeyValue(key='goal_event', value='')]
-        return make_status(self, 'trajectory', level, message, values)
+            values.update(goal_id='', goal_event='')
+        return make_status(self, 'trajectory', level, message, key_values(values))
 
     def _publish_at(self, stamp_ns: int) -> None:
         """Publish the timeline's sample at stamp_ns, if a trajectory plays then."""

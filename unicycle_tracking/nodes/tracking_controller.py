@@ -31,7 +31,7 @@ import math
 import time
 from typing import Any, Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from lifecycle_msgs.srv import ChangeState
@@ -53,7 +53,7 @@ from ..core.scenario import scenario_from_params
 from ..ros.cdr import (
     CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
     decode_accel_stamped, encode_twist)
-from ..ros.diagnostics import make_status
+from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros import steptrace
 from ..ros.conversions import STATE_FIELDS, ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values, profile_parameter_names
@@ -531,13 +531,10 @@ class TrackingController(TickingNode, LifecycleNode):
     def _publish_diagnostics(self, status: MonitorStatus | None = None) -> None:
         status = status or self.status()
         self.last_level = status.level
-        msg = DiagnosticArray()
-        msg.header.stamp = ns_to_time(self.now_ns())
-        values = [KeyValue(key=k, value=v) for k, v in status.values.items()]
-        values.append(KeyValue(key='active', value=str(self.active)))
-        msg.status = [make_status(self, 'bound monitor', bytes([status.level]), status.message,
-                                  values)]
-        self.diag_pub.publish(msg)
+        values = key_values({**status.values, 'active': str(self.active)})
+        self.diag_pub.publish(make_array(
+            [make_status(self, 'bound monitor', bytes([status.level]), status.message, values)],
+            ns_to_time(self.now_ns())))
         if status.level == ERROR:
             self.get_logger().error(status.message, throttle_duration_sec=1.0)
 
