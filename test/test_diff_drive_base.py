@@ -159,7 +159,7 @@ def test_cut_odometry_makes_the_controller_stop_the_robot() -> None:
             published = loop.base.odom_published
             loop.stack.spin_for(1.5)
             assert loop.base.odom_published == published
-            assert loop.controller.stale
+            assert loop.controller.watchdog.stale
             after = [(stamp(m), m.twist.twist.linear.x, m.twist.twist.angular.z)
                      for m in loop.truth if stamp(m) > cut]
             # Still driving at odom_timeout - 0.1 s (the held command) ...

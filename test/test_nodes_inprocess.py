@@ -241,15 +241,15 @@ def test_bad_odometry_is_dropped_and_stale_odometry_stops_the_robot() -> None:
             stack.spin_for(0.05)
             assert controller.core.dropped['odom:stale'] == 1
             # Cut the odometry: within odom_timeout plus a watchdog tick, zero and ERROR.
-            stack.spin_until(lambda: bool(controller.stale), 2.0)
-            assert controller.stale and controller.status().level == 2
+            stack.spin_until(lambda: bool(controller.watchdog.stale), 2.0)
+            assert controller.watchdog.stale and controller.status().level == 2
             stack.spin_for(0.1)
             last = cmds[-1].twist
             assert last.linear.x == 0.0 and last.angular.z == 0.0
             # It resumes when odometry returns.
             send(0.0)
             stack.spin_for(0.1)
-            assert not controller.stale
+            assert not controller.watchdog.stale
             assert all(math.isfinite(c.twist.linear.x) and math.isfinite(c.twist.angular.z)
                        for c in cmds)
             assert cmds[-1].twist.linear.x > 0.5

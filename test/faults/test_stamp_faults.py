@@ -138,7 +138,7 @@ def test_the_realtime_controller_drops_a_future_odometry_and_keeps_commanding() 
                 send()
                 stack.spin_for(0.02)
             assert moving() - before >= 10, [c.twist.linear.x for c in cmds[-5:]]
-            assert not controller.stale
+            assert not controller.watchdog.stale
             assert controller.core.dropped == {'odom:future': 1}
             status = controller.status()
             assert status.values['dropped_odom:future'] == '1'

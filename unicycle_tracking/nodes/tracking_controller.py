@@ -50,6 +50,7 @@ from ..core.errors import CoreError
 from ..core.laws import LAWS, make_gains
 from ..core.monitor import ERROR, MonitorStatus
 from ..core.scenario import scenario_from_params
+from ..core.watchdog import OdometryWatchdog
 from ..ros.cdr import (
     CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
     decode_accel_stamped, encode_twist)
@@ -123,8 +124,7 @@ class TrackingController(TickingNode, LifecycleNode):
             self.get_logger().warning(f'the sampled loop rings: {stability.describe()}')
         self._phase_seen = Phase.TRACK
         self.active = False
-        self.odom_received = -float('inf')  # steady time of the last accepted odometry
-        self.stale = ''
+        self.watchdog = OdometryWatchdog(self.odom_timeout)
         self.last_level = -1
         self._level_key: tuple[object, ...] | None = None  # see _report_if_changed
         self._key_level = -1
@@ -200,7 +200,7 @@ class TrackingController(TickingNode, LifecycleNode):
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
         # Odometry has odom_timeout from now to arrive; the limits start from rest.
-        self.odom_received = max(self.odom_received, time.monotonic())
+        self.watchdog.arm(time.monotonic())
         self.core.note_stop(self.now_ns())
         if self.anchor_to_robot:
             self.core.request_anchor()
@@ -262,10 +262,8 @@ class TrackingController(TickingNode, LifecycleNode):
             self._warn_dropped_odometry(reason, stamp_ns)
             self._report_if_changed()
             return
-        self.odom_received = time.monotonic()
-        if self.stale:
+        if self.watchdog.feed(time.monotonic()):
             self.get_logger().info('odometry is back: resuming')
-            self.stale = ''
         reset = self.core.take_reset()
         if reset:
             # A restarted base: this step is zero; with anchor_to_robot the reference is
@@ -359,7 +357,7 @@ class TrackingController(TickingNode, LifecycleNode):
     # -- control ---------------------------------------------------------------------------
 
     def _control(self) -> None:
-        if not self.active or self.stale:
+        if not self.active or self.watchdog.stale:
             return
         stamp = None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
         step = self.core.compute(stamp)
@@ -369,7 +367,7 @@ class TrackingController(TickingNode, LifecycleNode):
             self._send(step)
 
     def _check_end(self) -> None:
-        if not self.active or self.stale:
+        if not self.active or self.watchdog.stale:
             return
         step = self.core.end_due(self.get_clock().now().nanoseconds)
         if step is not None:
@@ -451,20 +449,15 @@ class TrackingController(TickingNode, LifecycleNode):
     def _watchdog(self) -> None:
         if not self.active:
             return
-        age = time.monotonic() - self.odom_received
-        if age > self.odom_timeout:
-            if not self.stale and self.core.odom is None:
-                # Activated before the base's odometry came (activate right after start-up):
-                # the robot was never commanded, so this is a wait, not a failure to report.
-                self.get_logger().warning(f'no odometry yet {self.odom_timeout:g} s after '
-                                          'activation: commanding zero until it comes')
-            elif not self.stale:
-                self.get_logger().error(f'no fresh odometry for {self.odom_timeout:g} s: '
-                                        'stopping the robot')
-            self.stale = f'odometry stale: none fresh for {min(age, 1e9):.2f} s > ' \
-                         f'odom_timeout = {self.odom_timeout:g} s; commanding zero'
-            self.send_zero()
-            self._report_if_changed()
+        expiry = self.watchdog.check(time.monotonic(), have_odometry=self.core.odom is not None)
+        if expiry is None:
+            return
+        if expiry.failure:
+            self.get_logger().error(expiry.announcement)
+        elif expiry.announcement:
+            self.get_logger().warning(expiry.announcement)
+        self.send_zero()
+        self._report_if_changed()
 
     # -- parameters ------------------------------------------------------------------------
 
@@ -504,13 +497,14 @@ class TrackingController(TickingNode, LifecycleNode):
         for param in params:
             if param.name == 'odom_timeout':
                 self.odom_timeout = self.core.stamp_tolerance = float(param.value)
+                self.watchdog.timeout = self.odom_timeout
         return SetParametersResult(successful=True)
 
     # -- diagnostics -----------------------------------------------------------------------
 
     def status(self) -> MonitorStatus:
         """Return the monitor's current status."""
-        return self.core.status(stale=self.stale)
+        return self.core.status(stale=self.watchdog.stale)
 
     def _report_if_changed(self) -> None:
         # Called every step: status() formats every monitor value (5-20 us a step), but the
@@ -518,7 +512,7 @@ class TrackingController(TickingNode, LifecycleNode):
         # once made), so status() runs only when the key or the last published level changed.
         core, monitor = self.core, self.core.monitor
         step = core.last_step
-        key = (bool(self.stale), monitor.samples > 0, monitor.d_ok, monitor.s_ok,
+        key = (bool(self.watchdog.stale), monitor.samples > 0, monitor.d_ok, monitor.s_ok,
                monitor.start is None, bool(step.saturated) if step is not None else False,
                core.dropped_total > 0, core.phase)
         if key == self._level_key and self.last_level == self._key_level:
