@@ -46,6 +46,7 @@ from rclpy.parameter import Parameter
 from ..core.config import BaseConfig
 from ..core.diffdrive import DiffDriveModel, covariance_matrix
 from ..core.errors import ConfigError, ScenarioError
+from ..core.param_updates import base_switches, base_update_refusal
 from ..ros.conversions import odometry_msg, time_to_ns
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import CONTROL_QOS
@@ -99,6 +100,7 @@ class DiffDriveBase(TickingNode):
         self.create_subscription(TwistStamped if self.stamped else Twist, 'cmd_vel',
                                  self._on_cmd, CONTROL_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.intervals = self.schedule.intervals()
         self.odom_ticker = Ticker(next(self.intervals), self._on_odom_tick)
         self.tickers = [self.odom_ticker]
@@ -199,17 +201,15 @@ class DiffDriveBase(TickingNode):
     # -- parameters ------------------------------------------------------------------------
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        switches = {'base.publish_odom': 'publish_odom',
-                    'base.publish_ground_truth': 'publish_ground_truth'}
-        for param in params:
-            if param.name in switches and param.type_ != Parameter.Type.BOOL:
-                return SetParametersResult(successful=False,
-                                           reason=f'{param.name} must be a bool')
-        for param in params:
-            if param.name in switches:
-                setattr(self, switches[param.name], bool(param.value))
-                self.get_logger().info(f'{param.name} set to {param.value}')
-        return SetParametersResult(successful=True)
+        """Validate an update before rclpy stores it (core.param_updates)."""
+        reason = base_update_refusal(params)
+        return SetParametersResult(successful=reason is None, reason=reason or '')
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """Apply an update that rclpy has stored: switch the outputs it names."""
+        for name, output, on in base_switches(params):
+            setattr(self, output, on)
+            self.get_logger().info(f'{name} set to {on}')
 
 
 def main(args: Sequence[str] | None = None) -> int:

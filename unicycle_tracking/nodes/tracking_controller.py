@@ -46,9 +46,9 @@ from std_msgs.msg import Float64MultiArray
 from ..core.config import ControllerConfig
 from ..core.controller import ControlStep, TrackingCore
 from ..core.ending import Phase
-from ..core.errors import CoreError
-from ..core.laws import LAWS, make_gains
+from ..core.laws import LAWS
 from ..core.monitor import ERROR, MonitorStatus
+from ..core.param_updates import controller_update, controller_update_refusal
 from ..core.scenario import scenario_from_params
 from ..core.watchdog import OdometryWatchdog
 from ..ros.cdr import (
@@ -148,6 +148,7 @@ class TrackingController(TickingNode, LifecycleNode):
         self.create_subscription(Path, 'reference_path', self._on_reference_path, LATCHED_QOS,
                                  raw=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         # ROS time that jumps back (sim time restarted) is said at once; the core limits the
         # commands stamped before the last one over a period and counts them (time_jumps).
         self._jump_handle = self.get_clock().create_jump_callback(
@@ -462,43 +463,28 @@ class TrackingController(TickingNode, LifecycleNode):
     # -- parameters ------------------------------------------------------------------------
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        current = self.core.gains
-        gains = {f'gains.{n}': v for n, v in zip(type(current).names, current.values())}
-        for param in params:
-            if param.name in gains:
-                if param.type_ != Parameter.Type.DOUBLE:
-                    return SetParametersResult(
-                        successful=False, reason=f'{param.name} must be a double')
-                gains[param.name] = param.value
-            elif param.name in _GAIN_PARAMETERS:
-                return SetParametersResult(
-                    successful=False,
-                    reason=f'{param.name} is not a gain of the running law {self.law}')
-            elif param.name == 'odom_timeout':
-                if not (isinstance(param.value, float) and param.value > 0):
-                    return SetParametersResult(successful=False,
-                                               reason='odom_timeout must be a double > 0')
-        try:
-            new = make_gains(self.law, {k.removeprefix('gains.'): v for k, v in gains.items()})
-            changed = new != self.core.gains
-            if changed:
-                self.core.set_gains(new)  # refuses gains the sampled loop cannot hold
-        except CoreError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        stability = self.core.sampled_stability()
-        if changed and stability is not None and stability.caution:
-            self.get_logger().warning(f'the sampled loop rings: {stability.describe()}')
-        if changed:
+        """Validate an update before rclpy stores it (core.param_updates)."""
+        reason = controller_update_refusal(self.law, self.core.gains, params,
+                                           period=self.core._period())
+        return SetParametersResult(successful=reason is None, reason=reason or '')
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """Apply an update that rclpy has stored, after _on_set_parameters accepted it."""
+        update = controller_update(self.law, self.core.gains, params)
+        new = update.gains
+        if new is not None:
+            self.core.set_gains(new)
+            stability = self.core.sampled_stability()
+            if stability is not None and stability.caution:
+                self.get_logger().warning(f'the sampled loop rings: {stability.describe()}')
             named = ', '.join(f'{n} = {v:g}' for n, v in zip(type(new).names, new.values()))
             bounds = self.core.monitor.bounds
             self.get_logger().info(
                 f'gains changed to {named}; ' + (f'bounds recomputed (s = {bounds.s:.3f})'
                                                   if bounds else 'no bounds apply'))
-        for param in params:
-            if param.name == 'odom_timeout':
-                self.odom_timeout = self.core.stamp_tolerance = float(param.value)
-                self.watchdog.timeout = self.odom_timeout
-        return SetParametersResult(successful=True)
+        if update.odom_timeout is not None:
+            self.odom_timeout = self.core.stamp_tolerance = update.odom_timeout
+            self.watchdog.timeout = update.odom_timeout
 
     # -- diagnostics -----------------------------------------------------------------------
 
