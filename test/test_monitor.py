@@ -12,6 +12,7 @@ import math
 import pytest
 from scipy.optimize import brentq
 
+from unicycle_tracking.core.baselines import KanayamaGains
 from unicycle_tracking.core.law import Gains, LawOutput, cascade_law
 from unicycle_tracking.core.monitor import ERROR, OK, WARN, BoundMonitor
 from unicycle_tracking.core.profiles import Envelope
@@ -272,3 +273,27 @@ def test_the_worst_level_names_the_message_and_the_rest_go_to_also() -> None:
     assert warn.message == ('command limited (omega_max): no exponential guarantee; '
                             '2 input message(s) dropped')
     assert 'also' not in warn.values
+
+
+def test_the_level_key_decides_the_level() -> None:
+    # Along a run of starts, violations, slow stretches and a gain change: wherever the key
+    # (and the arguments) are the same, so is the level.
+    baseline = BoundMonitor(KanayamaGains(0.5, 0.25, 1.0), ENVELOPE)
+    levels: dict[tuple[object, ...], int] = {}
+    for m in (monitor(), baseline):
+        for t, out, v_r in ((0.0, start_41(), 1.6), (0.1, law(0.0, 0.0, 0.0), 1.6),
+                            (0.2, law(4.0, 0.0, 0.0), 1.6), (0.3, law(4.0, 0.0, 0.0), 1.0),
+                            (0.4, law(0.1, 0.0, 0.0), 1.6), (0.5, law(1.2, 0.0, 0.0), 1.6)):
+            for args in ({}, {'stale': 'stale'}, {'dropped': 2}, {'saturated': 'v_max'}):
+                key = (m.bounds is None, m.level_key, *(bool(v) for v in args.values()),
+                       tuple(args))
+                level = m.status(**args).level  # type: ignore[arg-type]
+                assert levels.setdefault(key, level) == level, (t, args)
+            m.update(t, out, v_r)
+            if t == 0.3 and m.bounds is not None:
+                m.set_gains(Gains(0.2, 0.7))  # new bounds; the start check stays
+    assert monitor().level_key == (False, True, True, True)
+    m = started()
+    assert m.level_key == (True, True, True, False)
+    m.update(1.0, law(4.0, 0.0, 0.0))  # D = 1.6 - 0.5 * 4 < 0, ||e|| >= s
+    assert m.level_key == (True, False, False, False)

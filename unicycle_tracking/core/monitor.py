@@ -104,6 +104,16 @@ class BoundMonitor:
         if not self.s_ok and self.first_s_violation is None:
             self.first_s_violation = (t, e)
 
+    @property
+    def level_key(self) -> tuple[bool, bool, bool, bool]:
+        """Return what the level of status() depends on, besides its arguments.
+
+        Two calls with the same key and the same arguments' truth values give the same level:
+        the start check, once made, is fixed (and so is what it says), and the slow-reference
+        note is OK.
+        """
+        return (self.samples > 0, self.d_ok, self.s_ok, self.start is None)
+
     def status(self, *, stale: str = '', dropped: int = 0, saturated: str = '') -> MonitorStatus:
         """Combine the conditions into one status; the worst condition names the message."""
         b = self.bounds

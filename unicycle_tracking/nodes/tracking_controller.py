@@ -50,6 +50,7 @@ from ..core.laws import LAWS
 from ..core.monitor import ERROR, MonitorStatus
 from ..core.param_updates import controller_update, controller_update_refusal
 from ..core.scenario import scenario_from_params
+from ..core.status_gate import StatusGate, level_key
 from ..core.watchdog import OdometryWatchdog
 from ..ros.cdr import (
     CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
@@ -125,9 +126,7 @@ class TrackingController(TickingNode, LifecycleNode):
         self._phase_seen = Phase.TRACK
         self.active = False
         self.watchdog = OdometryWatchdog(self.odom_timeout)
-        self.last_level = -1
-        self._level_key: tuple[object, ...] | None = None  # see _report_if_changed
-        self._key_level = -1
+        self.gate = StatusGate()
         self.commands = 0
         self.resent_answered = 0  # re-sent steps answered again with the cached command
         qos = control_qos(self.mode)
@@ -421,7 +420,7 @@ class TrackingController(TickingNode, LifecycleNode):
         self.state_pub.publish(self.state_codec.encode_values(
             odom_stamp * 1e-9, e_x, e_y, law.e_theta, law.mu, law.alpha, law.D, law.N, step.v,
             step.omega, law.alpha_dot, e_norm, s_margin, mu_margin,
-            float(max(self.last_level, 0)),
+            float(max(self.gate.published, 0)),
             1.0 if step.saturated else 0.0, float(core.dropped_total)))
 
     def _resend(self, stamp_ns: int) -> None:
@@ -493,24 +492,17 @@ class TrackingController(TickingNode, LifecycleNode):
         return self.core.status(stale=self.watchdog.stale)
 
     def _report_if_changed(self) -> None:
-        # Called every step: status() formats every monitor value (5-20 us a step), but the
-        # level depends only on this key (see BoundMonitor.status; the start check is fixed
-        # once made), so status() runs only when the key or the last published level changed.
-        core, monitor = self.core, self.core.monitor
-        step = core.last_step
-        key = (bool(self.watchdog.stale), monitor.samples > 0, monitor.d_ok, monitor.s_ok,
-               monitor.start is None, bool(step.saturated) if step is not None else False,
-               core.dropped_total > 0, core.phase)
-        if key == self._level_key and self.last_level == self._key_level:
+        """Publish the status when its level changed (called every step; core.status_gate)."""
+        key = level_key(self.core, self.watchdog.stale)
+        if not self.gate.needs_status(key):
             return
         status = self.status()
-        self._level_key, self._key_level = key, status.level
-        if status.level != self.last_level:
+        if self.gate.computed(key, status.level):
             self._publish_diagnostics(status)
 
     def _publish_diagnostics(self, status: MonitorStatus | None = None) -> None:
         status = status or self.status()
-        self.last_level = status.level
+        self.gate.published = status.level
         values = key_values({**status.values, 'active': str(self.active)})
         self.diag_pub.publish(make_array(
             [make_status(self, 'bound monitor', bytes([status.level]), status.message, values)],
