@@ -297,3 +297,10 @@ def test_the_level_key_decides_the_level() -> None:
     assert m.level_key == (True, True, True, False)
     m.update(1.0, law(4.0, 0.0, 0.0))  # D = 1.6 - 0.5 * 4 < 0, ||e|| >= s
     assert m.level_key == (True, False, False, False)
+
+
+def test_margins_are_to_s_and_the_mu_bound_and_nan_without_bounds() -> None:
+    m = monitor()
+    assert m.margins(0.5, -0.1) == pytest.approx((S - 0.5, MU0_BOUND - 0.1), rel=1e-9)
+    baseline = BoundMonitor(KanayamaGains(0.5, 0.25, 1.0), ENVELOPE)
+    assert all(math.isnan(v) for v in baseline.margins(0.5, 0.1))

@@ -114,6 +114,13 @@ class BoundMonitor:
         """
         return (self.samples > 0, self.d_ok, self.s_ok, self.start is None)
 
+    def margins(self, e_norm: float, mu: float) -> tuple[float, float]:
+        """Return the margins (s - ||e||, mu0_bound - |mu|) of a sample; NaN without bounds."""
+        b = self.bounds
+        if b is None:
+            return math.nan, math.nan
+        return b.s - e_norm, b.mu0_bound - abs(mu)
+
     def status(self, *, stale: str = '', dropped: int = 0, saturated: str = '') -> MonitorStatus:
         """Combine the conditions into one status; the worst condition names the message."""
         b = self.bounds

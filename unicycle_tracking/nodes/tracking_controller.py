@@ -27,7 +27,6 @@ zero for `end_zero_time`, and reports "trajectory complete" (core.ending).
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any, Sequence
 
@@ -50,6 +49,7 @@ from ..core.laws import LAWS
 from ..core.monitor import ERROR, MonitorStatus
 from ..core.param_updates import controller_update, controller_update_refusal
 from ..core.scenario import scenario_from_params
+from ..core.state_row import state_row
 from ..core.status_gate import StatusGate, level_key
 from ..core.watchdog import OdometryWatchdog
 from ..ros.cdr import (
@@ -407,21 +407,12 @@ class TrackingController(TickingNode, LifecycleNode):
         self._report_if_changed()
 
     def _publish_state(self, step: ControlStep) -> None:
-        law = step.law
-        core = self.core
+        core, law = self.core, step.law
         odom_stamp = core.odom[0] if core.odom else step.stamp_ns
-        e_x, e_y = law.e_x, law.e_y
-        self.error_pub.publish(self.error_codec.encode(odom_stamp, e_x, e_y, law.e_theta))
-        bounds = core.monitor.bounds
-        e_norm = math.hypot(e_x, e_y)
-        # Without bounds (a baseline law) the margins are NaN, as mu, alpha and D are.
-        s_margin = bounds.s - e_norm if bounds else math.nan
-        mu_margin = bounds.mu0_bound - abs(law.mu) if bounds else math.nan
-        self.state_pub.publish(self.state_codec.encode_values(
-            odom_stamp * 1e-9, e_x, e_y, law.e_theta, law.mu, law.alpha, law.D, law.N, step.v,
-            step.omega, law.alpha_dot, e_norm, s_margin, mu_margin,
-            float(max(self.gate.published, 0)),
-            1.0 if step.saturated else 0.0, float(core.dropped_total)))
+        self.error_pub.publish(self.error_codec.encode(odom_stamp, law.e_x, law.e_y,
+                                                       law.e_theta))
+        self.state_pub.publish(self.state_codec.encode_values(*state_row(
+            odom_stamp, step, core.monitor, self.gate.published, core.dropped_total)))
 
     def _resend(self, stamp_ns: int) -> None:
         """Answer a re-sent step: the cached command, or the first one if none went out."""
