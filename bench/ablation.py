@@ -78,22 +78,22 @@ def _run(variant: str, duration: float) -> dict[str, float]:
         times: dict[str, float] = {}
 
         def done() -> bool:
-            if 'start' not in times and plant.started:
+            if 'start' not in times and plant.lockstep.started:
                 times['start'] = time.monotonic()
-            return bool(plant.finished)
+            return bool(plant.lockstep.finished)
 
         try:
-            if not stack.spin_until(lambda: bool(plant.started), timeout=60.0):
+            if not stack.spin_until(lambda: bool(plant.lockstep.started), timeout=60.0):
                 raise SystemExit(f'ablation {variant}: never started')
             cpu = time.thread_time()
             if not stack.spin_until(done, timeout=120.0):
-                raise SystemExit(f'ablation {variant}: stalled at step {plant.k}')
+                raise SystemExit(f'ablation {variant}: stalled at step {plant.lockstep.k}')
             end = time.monotonic()
             cpu = time.thread_time() - cpu
         finally:
             stack.close()
-    return {'steps_per_s': plant.steps / (end - times['start']),
-            'cpu_us_per_step': 1e6 * cpu / plant.steps}
+    return {'steps_per_s': plant.lockstep.steps / (end - times['start']),
+            'cpu_us_per_step': 1e6 * cpu / plant.lockstep.steps}
 
 
 def _child(args: argparse.Namespace) -> None:

@@ -186,7 +186,7 @@ def _run(kind: str, duration: float) -> dict[str, Any]:
             if kind == 'probes':
                 _install_instances(probes, controller)
             stack = NodeStack(ctx, [generator, controller, plant])
-            if not stack.spin_until(lambda: bool(plant.started), timeout=60.0):
+            if not stack.spin_until(lambda: bool(plant.lockstep.started), timeout=60.0):
                 raise SystemExit(f'profile {kind}: never started')
             # Only the stepping counts (start-up and activation are not per-step work).
             for table in (probes.incl, probes.self_ns, probes.calls):
@@ -196,19 +196,19 @@ def _run(kind: str, duration: float) -> dict[str, Any]:
             wall = time.monotonic()
             if profiler is not None:
                 profiler.enable()
-            ok = stack.spin_until(lambda: bool(plant.finished), timeout=300.0)
+            ok = stack.spin_until(lambda: bool(plant.lockstep.finished), timeout=300.0)
             if profiler is not None:
                 profiler.disable()
             wall = time.monotonic() - wall
             cpu = time.thread_time() - cpu
             probes.active = False
             if not ok:
-                raise SystemExit(f'profile {kind}: stalled at step {plant.k}')
+                raise SystemExit(f'profile {kind}: stalled at step {plant.lockstep.k}')
         finally:
             if stack is not None:
                 stack.close()
             restore()
-    steps = plant.steps
+    steps = plant.lockstep.steps
     out: dict[str, Any] = {'steps': steps, 'steps_per_s': steps / wall,
                            'cpu_us_per_step': 1e6 * cpu / steps}
     if kind == 'probes':

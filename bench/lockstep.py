@@ -69,23 +69,24 @@ def _inproc(variant: str, duration: float) -> dict[str, float]:
         times: dict[str, float] = {}
 
         def done() -> bool:
-            if 'start' not in times and plant.started:
+            if 'start' not in times and plant.lockstep.started:
                 times['start'] = time.monotonic()
-            return plant.finished
+            return plant.lockstep.finished
 
         try:
-            if not stack.spin_until(lambda: bool(plant.started), timeout=60.0):
+            if not stack.spin_until(lambda: bool(plant.lockstep.started), timeout=60.0):
                 raise SystemExit(f'lockstep {variant}: never started')
             cpu = time.thread_time()
             if not stack.spin_until(done, timeout=120.0):
-                raise SystemExit(f'lockstep {variant}: stalled at step {plant.k}')
+                raise SystemExit(f'lockstep {variant}: stalled at step {plant.lockstep.k}')
             end = time.monotonic()
             cpu = time.thread_time() - cpu
         finally:
             stack.close()
     wall = end - times['start']
-    return {'steps': plant.steps, 'wall_s': wall, 'steps_per_s': plant.steps / wall,
-            'rtf': plant.steps * DT / wall, 'cpu_us_per_step': 1e6 * cpu / plant.steps}
+    steps = plant.lockstep.steps
+    return {'steps': steps, 'wall_s': wall, 'steps_per_s': steps / wall,
+            'rtf': steps * DT / wall, 'cpu_us_per_step': 1e6 * cpu / steps}
 
 
 def _child(args: argparse.Namespace) -> None:

@@ -46,8 +46,9 @@ def lockstep_poses(name: str, duration: float, *overrides: str
         collect(spy, DiagnosticArray, '/diagnostics', diags)
         collect(spy, Float64MultiArray, 'tracking/state', states)
         try:
-            assert stack.spin_until(lambda: plant.finished, timeout=60.0), 'lockstep stalled'
-            stack.spin_until(lambda: len(odom) >= plant.steps + 1, timeout=5.0)
+            assert stack.spin_until(lambda: plant.lockstep.finished, timeout=60.0), \
+                'lockstep stalled'
+            stack.spin_until(lambda: len(odom) >= plant.lockstep.steps + 1, timeout=5.0)
             message = controller.status().message
         finally:
             stack.close()

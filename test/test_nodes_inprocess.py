@@ -61,8 +61,9 @@ def run_lockstep(name: str, *overrides: str, duration: float = 4.0, states: int 
                     timeout=30.0), 'state topics never matched'
             plant = KinematicPlant(context=ctx, cli_args=args)
             stack.add(plant)
-            assert stack.spin_until(lambda: plant.finished, timeout=60.0), 'lockstep stalled'
-            stack.spin_until(lambda: min(len(odom), len(cmds)) >= plant.steps + 1
+            assert stack.spin_until(lambda: plant.lockstep.finished, timeout=60.0), \
+                'lockstep stalled'
+            stack.spin_until(lambda: min(len(odom), len(cmds)) >= plant.lockstep.steps + 1
                              and min(len(state), len(error)) >= states, timeout=5.0)
             status = controller.status()
             return {'odom': odom, 'cmds': cmds, 'diags': diags, 'status': status,

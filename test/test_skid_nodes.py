@@ -122,8 +122,9 @@ def test_lockstep_with_measured_alpha_dot_equals_the_core_loop(slip: str) -> Non
         cmds: list[TwistStamped] = []
         collect(spy, TwistStamped, 'cmd_vel', cmds)
         try:
-            assert stack.spin_until(lambda: plant.finished, timeout=60.0), 'lockstep stalled'
-            stack.spin_until(lambda: len(cmds) >= plant.steps + 1, timeout=5.0)
+            assert stack.spin_until(lambda: plant.lockstep.finished, timeout=60.0), \
+                'lockstep stalled'
+            stack.spin_until(lambda: len(cmds) >= plant.lockstep.steps + 1, timeout=5.0)
         finally:
             stack.close()
     sc = load_scenario('curvilinear', duration=duration)

@@ -157,14 +157,15 @@ def test_a_step_sent_before_activation_is_answered_on_activation() -> None:
         generator = ReferenceGenerator(context=ctx, cli_args=args)
         stack = NodeStack(ctx, [generator, controller, plant])
         try:
-            assert stack.spin_until(lambda: plant.started and controller.core.odom is not None
+            assert stack.spin_until(lambda: plant.lockstep.started
+                                    and controller.core.odom is not None
                                     and len(controller.core.references) == 1, 30.0)
             stack.spin_for(0.3)
-            assert plant.k == 0 and controller.commands == 0  # inactive: no answer yet
+            assert plant.lockstep.k == 0 and controller.commands == 0  # inactive: no answer yet
             controller.trigger_configure()
             controller.trigger_activate()
-            assert stack.spin_until(lambda: plant.finished, 30.0), plant.k
-            assert plant.resent == 0 and controller.core.resent == 0
+            assert stack.spin_until(lambda: plant.lockstep.finished, 30.0), plant.lockstep.k
+            assert plant.lockstep.resent == 0 and controller.core.resent == 0
             assert controller.core.dropped_total == 0 and generator.resent == 0
             sc = load_scenario('straight_test1', duration=1.0)
             pure = simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt,

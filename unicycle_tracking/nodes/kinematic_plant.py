@@ -33,7 +33,8 @@ from rosgraph_msgs.msg import Clock
 
 from ..core.config import PlantConfig
 from ..core.kinematics import integrate_arc
-from ..core.simulator import step_count, step_time_ns
+from ..core.lockstep import Answer, PlantSteps
+from ..core.simulator import step_count
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
 from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros import steptrace
@@ -60,14 +61,12 @@ class KinematicPlant(TickingNode):
         self.config = config = PlantConfig.from_params(
             parameter_values(self, self.PARAMETERS), where=f'node {self.get_name()}')
         self.dt = config.dt
-        self.steps = step_count(config.duration, self.dt)
         self.x, self.y, self.theta = config.start_x, config.start_y, config.start_theta
         self.mode = config.mode
         self.stamped = config.stamped
         self.frame_id = config.odom_frame_id
         self.child_frame_id = config.base_frame_id
         self.cmd_timeout = config.cmd_timeout
-        self.retry = config.lockstep_retry
         self.wait_for_peers = config.wait_for_peers
         self.wait_for_nodes = list(config.wait_for_nodes)
         qos = control_qos(self.mode)
@@ -79,19 +78,15 @@ class KinematicPlant(TickingNode):
         self.command = (0.0, 0.0)
         self.command_received = -math.inf  # steady time of the last accepted command
         self.rejected = 0
-        self.resent = 0  # lockstep: steps published again for want of an answer
-        self.late = 0  # lockstep: answers to a step the plant had already advanced past
-        self.k = 0
-        self.started = False
-        self.finished = False
-        self.sent_at = 0.0
+        self.lockstep = PlantSteps(self.dt, step_count(config.duration, self.dt),
+                                   retry=config.lockstep_retry, watch_period=WATCH_PERIOD,
+                                   now=time.monotonic())
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', STATE_QOS)
         self.cmd_publishers: list[str] = []  # the nodes publishing cmd_vel, as last seen
         self.tickers: list[Ticker] = [Ticker(1.0, self.report)]
         if self.mode == 'lockstep':
             self.clock_pub = self.create_publisher(Clock, '/clock', qos)
             self.tickers.append(Ticker(WATCH_PERIOD, self._lockstep_watch))
-            self._watched_at = time.monotonic()
         else:
             self.last_ns: int | None = None
             self.tickers.append(Ticker(1.0 / config.plant_rate, self._on_tick))
@@ -128,35 +123,25 @@ class KinematicPlant(TickingNode):
             self.command[1]))
 
     def _publish_step(self) -> None:
-        stamp_ns = step_time_ns(self.k, self.dt)
+        stamp_ns = self.lockstep.stamp_ns
         steptrace.trace(steptrace.SEND, stamp_ns)
         self.clock_pub.publish(encode_clock(stamp_ns))
         self._publish_odom(stamp_ns)
-        self.sent_at = time.monotonic()
+        self.lockstep.sent(time.monotonic())
 
     def _lockstep_watch(self) -> None:
-        now = time.monotonic()
-        stalled = now - self._watched_at > 4 * WATCH_PERIOD
-        self._watched_at = now
-        if self.finished:
-            return
-        if stalled and self.started:
-            # This process itself was stalled (a loaded machine): an answer may be waiting
-            # in the queue. Let the executor take it before calling the step unanswered.
-            return
-        if not self.started:
-            if self.wait_for_peers and not self.peers_ready():
-                return
-            self.started = True
-            self.get_logger().info(f'lockstep: starting, {self.steps} steps of {self.dt:g} s')
+        steps = self.lockstep
+        watch = steps.watch(time.monotonic(),
+                            lambda: not self.wait_for_peers or self.peers_ready())
+        if watch.action == 'start':
+            self.get_logger().info(f'lockstep: starting, {steps.steps} steps of {self.dt:g} s')
             self.report()
             self._publish_step()
-        elif (waited := now - self.sent_at) > self.retry:
+        elif watch.action == 'resend':
             # The answer is late (a stalled or paused peer) or the controller is not active.
-            self.resent += 1
             self.get_logger().warning(
-                f'lockstep: re-sent step {self.k} (t = {step_time_ns(self.k, self.dt) * 1e-9:g} '
-                f's): no answer for {waited:.2f} s ({self.resent} re-sent so far)',
+                f'lockstep: re-sent step {steps.k} (t = {steps.stamp_ns * 1e-9:g} s): no '
+                f'answer for {watch.waited:.2f} s ({steps.resent} re-sent so far)',
                 throttle_duration_sec=1.0)
             self._publish_step()
 
@@ -181,27 +166,24 @@ class KinematicPlant(TickingNode):
         if self.mode != 'lockstep':
             self._apply(v, omega)
             return
-        if not self.started or self.finished:
+        steps = self.lockstep
+        answer = steps.judge(stamp_ns if self.stamped else None)
+        if answer is Answer.IGNORED:
             return
-        steptrace.trace(steptrace.CMD, step_time_ns(self.k, self.dt))  # the step it answers
-        if self.stamped and stamp_ns != step_time_ns(self.k, self.dt):
-            if stamp_ns < step_time_ns(self.k, self.dt):
-                self.late += 1  # the second answer to a re-sent step: already applied
-            else:
-                self.rejected += 1  # a stamp this plant never sent
+        steptrace.trace(steptrace.CMD, steps.stamp_ns)  # the step it answers
+        if answer is Answer.REJECTED:
+            self.rejected += 1  # a stamp this plant never sent
             return
-        if not self._apply(v, omega):
-            return
-        if self.k >= self.steps:
-            self.finished = True
+        if answer is Answer.LATE or not self._apply(v, omega):
+            return  # late: the second answer to a re-sent step, already applied
+        if not steps.advance():
             self.get_logger().info(
-                f'lockstep: finished at step {self.k} ({self.resent} re-sent, {self.late} '
+                f'lockstep: finished at step {steps.k} ({steps.resent} re-sent, {steps.late} '
                 f'late answers, {self.rejected} rejected commands)')
             self.report()
             return
         self.x, self.y, self.theta = integrate_arc(
             self.x, self.y, self.theta, self.command[0], self.command[1], self.dt)
-        self.k += 1
         self._publish_step()
 
     # -- diagnostics -----------------------------------------------------------------------
@@ -209,7 +191,7 @@ class KinematicPlant(TickingNode):
     def now_ns(self) -> int:
         """Return the time now: in lockstep the sim time this plant owns (its current step)."""
         if self.mode == 'lockstep':
-            return step_time_ns(self.k, self.dt)
+            return self.lockstep.stamp_ns
         return self.get_clock().now().nanoseconds
 
     def report(self) -> None:
@@ -227,7 +209,8 @@ class KinematicPlant(TickingNode):
                 f'{len(names)} publishers on {topic}: {", ".join(names)}'
         values = {'cmd_vel_publishers': ','.join(names), 'rejected': str(self.rejected)}
         if self.mode == 'lockstep':
-            values.update(step=str(self.k), resent=str(self.resent), late=str(self.late))
+            steps = self.lockstep
+            values.update(step=str(steps.k), resent=str(steps.resent), late=str(steps.late))
         self.diag_pub.publish(make_array(
             [make_status(self, 'cmd_vel', level, message, key_values(values))],
             ns_to_time(self.now_ns())))

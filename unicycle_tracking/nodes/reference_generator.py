@@ -54,6 +54,7 @@ from ..core.config import ReferenceConfig
 from ..core.controller import quaternion_yaw
 from ..core.goals import KEEP, GoalEvent, GoalTolerance, goal_key
 from ..core.law import Gains
+from ..core.lockstep import Tick, clock_tick
 from ..core.naming import qualified_name
 from ..core.profiles import ReferenceSample
 from ..core.scenario import profile_from_params
@@ -210,9 +211,10 @@ class ReferenceGenerator(TickingNode):
         except CdrError:
             return
         steptrace.trace(steptrace.CLOCK, stamp_ns)
-        if self.answered_ns is not None and stamp_ns <= self.answered_ns:
+        tick = clock_tick(stamp_ns, self.answered_ns)
+        if tick is not Tick.NEW:
             self.resent += 1
-            if stamp_ns < self.answered_ns:
+            if tick is Tick.BACK:
                 self.get_logger().warning(
                     f'/clock went back to {stamp_ns * 1e-9:.3f} s after '
                     f'{self.answered_ns * 1e-9:.3f} s: ignored', throttle_duration_sec=1.0)

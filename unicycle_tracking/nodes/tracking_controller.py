@@ -46,6 +46,7 @@ from ..core.config import ControllerConfig
 from ..core.controller import ControlStep, TrackingCore
 from ..core.ending import Phase
 from ..core.laws import LAWS
+from ..core.lockstep import Resent, resent_answer
 from ..core.monitor import ERROR, MonitorStatus
 from ..core.param_updates import controller_update, controller_update_refusal
 from ..core.scenario import scenario_from_params
@@ -420,15 +421,12 @@ class TrackingController(TickingNode, LifecycleNode):
         self.get_logger().info(
             f'lockstep: step at t = {stamp_ns * 1e-9:.3f} s re-sent by the plant '
             f'({self.core.resent} so far)', throttle_duration_sec=1.0)
-        if not self.active:
-            return
-        if last is not None and last.stamp_ns == stamp_ns:
-            # Only a stamped command can be told apart from the next step's answer; a plain
-            # Twist sent twice would be taken by the plant as the answer to the next step.
-            if self.stamped:
-                self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
-                self.resent_answered += 1
-        else:
+        answer = resent_answer(stamp_ns, last.stamp_ns if last is not None else None,
+                               active=self.active, stamped=self.stamped)
+        if answer is Resent.REPEAT and last is not None:
+            self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
+            self.resent_answered += 1
+        elif answer is Resent.COMPUTE:
             self._control()  # e.g. the step came before activation: it is answered now
 
     def send_zero(self) -> None:
