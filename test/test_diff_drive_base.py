@@ -281,7 +281,7 @@ def test_bad_parameters_fail_with_a_readable_message() -> None:
 
 
 def test_the_timeout_cuts_in_exactly_and_catch_up_is_bounded() -> None:
-    from unicycle_tracking.nodes.diff_drive_base import MAX_CATCH_UP
+    from unicycle_tracking.core.base_commands import MAX_CATCH_UP
 
     with private_context() as ctx:
         base = DiffDriveBase(context=ctx, cli_args=scenario_args('curvilinear'))

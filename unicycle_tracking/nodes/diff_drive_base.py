@@ -15,7 +15,7 @@ As in ros2_control's diff_drive_controller (Jazzy), a command holds until `base.
 after its stamp (after its arrival, for Twist), then the base stops; a TwistStamped whose
 stamp is already older than `base.cmd_timeout` is ignored (counted in `rejected['stale']`,
 logged throttled); a zero stamp is taken as "now" (warned once); a future stamp counts as
-now. Non-finite commands are ignored too.
+now. Non-finite commands are ignored too (core.base_commands decides).
 Publishes, at `base.odom_rate`:
 - `odom` (nav_msgs/Odometry, frame `odom_frame_id`, child `base_frame_id`, twist in the
   child frame: REP-105): the dead-reckoned pose, the rolling-mean velocity estimate, and
@@ -35,7 +35,6 @@ latest one, and the command timeout cuts in at its exact instant.
 from __future__ import annotations
 
 from collections import Counter
-import math
 from typing import Any, Sequence
 
 from geometry_msgs.msg import Twist, TwistStamped
@@ -43,6 +42,7 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
+from ..core.base_commands import MAX_CATCH_UP, catch_up_from, check_command, hold_spans
 from ..core.config import BaseConfig
 from ..core.diffdrive import DiffDriveModel, covariance_matrix
 from ..core.errors import ConfigError, ScenarioError
@@ -54,9 +54,6 @@ from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['DiffDriveBase', 'main']
 
-# Longest stretch of time the model catches up in one go (s): after a longer stall (a
-# suspended process, a clock jump) the base resumes from where it was instead.
-MAX_CATCH_UP = 1.0
 
 class DiffDriveBase(TickingNode):
     """Drives core.diffdrive.DiffDriveModel in real time from cmd_vel; publishes odom."""
@@ -122,58 +119,45 @@ class DiffDriveBase(TickingNode):
 
     def advance_to(self, now_ns: int) -> None:
         """Advance the model to now_ns, with the command held until its timeout."""
-        if self.last_ns is None or now_ns < self.last_ns:
-            self.last_ns = now_ns  # the first call, or the clock went back: restart here
-            return
-        if now_ns - self.last_ns > MAX_CATCH_UP * 1e9:
+        start = catch_up_from(self.last_ns, now_ns, round(MAX_CATCH_UP * 1e9))
+        if self.last_ns is not None and start > self.last_ns:
             self.get_logger().warning(
                 f'no physics update for {(now_ns - self.last_ns) * 1e-9:.2f} s: skipping '
                 f'all but the last {MAX_CATCH_UP:g} s', throttle_duration_sec=5.0)
-            self.last_ns = now_ns - round(MAX_CATCH_UP * 1e9)
-        while self.last_ns < now_ns:
-            end, command = now_ns, (0.0, 0.0)
-            if self.command_ns is not None:
-                deadline = self.command_ns + self.cmd_timeout_ns
-                if self.last_ns < deadline:
-                    end, command = min(now_ns, deadline), self.command
-            self.model.advance(command[0], command[1], (end - self.last_ns) * 1e-9,
-                               self.max_step)
-            self.last_ns = end
+        for end, v, omega in hold_spans(start, now_ns, self.command, self.command_ns,
+                                        self.cmd_timeout_ns):
+            self.model.advance(v, omega, (end - start) * 1e-9, self.max_step)
+            start = end
+        self.last_ns = now_ns
 
     # -- commands ------------------------------------------------------------------------
 
     def _on_cmd(self, msg: Twist | TwistStamped) -> None:
         now_ns = self._now_ns()
         if isinstance(msg, TwistStamped):
-            twist = msg.twist
-            stamp_ns = time_to_ns(msg.header.stamp)
-            if stamp_ns == 0:
-                if not self._warned_zero_stamp:
-                    self.get_logger().warning(
-                        'received a TwistStamped with a zero stamp: taking it as now '
-                        '(shown once)')
-                    self._warned_zero_stamp = True
-                stamp_ns = now_ns
-            elif now_ns - stamp_ns > self.cmd_timeout_ns:
-                self.rejected['stale'] += 1
+            twist, stamp_ns = msg.twist, time_to_ns(msg.header.stamp)
+        else:
+            twist, stamp_ns = msg, None
+        v, omega = twist.linear.x, twist.angular.z
+        check = check_command(v, omega, stamp_ns, now_ns, self.cmd_timeout_ns)
+        if check.zero_stamp and not self._warned_zero_stamp:
+            self.get_logger().warning(
+                'received a TwistStamped with a zero stamp: taking it as now (shown once)')
+            self._warned_zero_stamp = True
+        if check.rejected:
+            self.rejected[check.rejected] += 1
+            if check.rejected == 'stale':
                 self.get_logger().warning(
-                    f'ignored a cmd_vel stamped {(now_ns - stamp_ns) * 1e-9:.3f} s ago '
+                    f'ignored a cmd_vel stamped {check.age_ns * 1e-9:.3f} s ago '
                     f'(> base.cmd_timeout = {self.cmd_timeout_ns * 1e-9:g} s); '
                     f'{self.rejected["stale"]} so far', throttle_duration_sec=1.0)
-                return
-            stamp_ns = min(stamp_ns, now_ns)
-        else:
-            twist = msg
-            stamp_ns = now_ns
-        v, omega = twist.linear.x, twist.angular.z
-        if not (math.isfinite(v) and math.isfinite(omega)):
-            self.rejected['non_finite'] += 1
-            self.get_logger().warning('ignored a non-finite cmd_vel',
-                                      throttle_duration_sec=1.0)
+            else:
+                self.get_logger().warning('ignored a non-finite cmd_vel',
+                                          throttle_duration_sec=1.0)
             return
         self.advance_to(now_ns)  # the previous command holds up to its arrival
         self.command = (float(v), float(omega))
-        self.command_ns = stamp_ns
+        self.command_ns = check.hold_from_ns
         self.commands += 1
 
     # -- outputs -------------------------------------------------------------------------
