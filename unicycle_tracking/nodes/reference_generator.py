@@ -57,6 +57,7 @@ from ..core.law import Gains
 from ..core.lockstep import Tick, clock_tick
 from ..core.naming import qualified_name
 from ..core.profiles import ReferenceSample
+from ..core.redelivery import Redeliveries
 from ..core.scenario import profile_from_params
 from ..core.trajectory import (
     Acceptance, Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
@@ -147,9 +148,9 @@ class ReferenceGenerator(TickingNode):
         self._worker: threading.Thread | None = None
         self._in_flight = 0  # jobs put and not yet applied (executor thread only)
         self._stopped_before = 0  # an empty trajectory of this id came before their plans
-        self._keys: dict[int, str] = {}  # goal id: goal_key (core.goals) of its bytes
-        self._copies: dict[str, float] = {}  # goal_key: steady time of its last copy
-        self._answers: dict[str, DiagnosticStatus] = {}  # goal_key: its answer
+        # Copies of a trajectory received before (core.redelivery), as many as the goals
+        # listed (core.goals.KEEP), and some.
+        self.copies: Redeliveries[DiagnosticStatus] = Redeliveries(DUPLICATE_WINDOW, 4 * KEEP)
         if self.mode != 'lockstep':
             self._worker = threading.Thread(target=self._plan_loop, name='trajectory planner',
                                             daemon=True)
@@ -288,26 +289,19 @@ class ReferenceGenerator(TickingNode):
     def _receive(self, data: bytes, decode: Any, kind: str) -> None:
         """Take a received trajectory's bytes: plan it here (lockstep) or on the worker."""
         key = goal_key(data)
-        now = time.monotonic()
-        last = self._copies.get(key)
-        self._copies[key] = now
-        if last is not None and now - last < DUPLICATE_WINDOW:
-            answer = self._answers.get(key)
+        ago = self.copies.repeat_of(key, time.monotonic())
+        if ago is not None:
+            answer = self.copies.answer(key)
             self.get_logger().info(
-                f'{kind} {key}: the bytes of one received {now - last:.1f} s ago, a '
-                're-delivery and not a new goal' + ('; answered again' if answer else ''))
+                f'{kind} {key}: the bytes of one received {ago:.1f} s ago, a re-delivery and '
+                'not a new goal' + ('; answered again' if answer is not None else ''))
             if answer is not None:
                 self._publish_status(answer)
             return
-        for table in (self._copies, self._answers):
-            while len(table) > 4 * KEEP:
-                del table[next(iter(table))]
         now_ns = self.now_ns()
         self._subscribe_odom()
         goal_id = self.trajectories.begin()
-        self._keys[goal_id] = key
-        while len(self._keys) > 4 * KEEP:  # as many as the goals listed, and some
-            del self._keys[next(iter(self._keys))]
+        self.copies.begin(goal_id, key)
         # An untimed path continues from the reference playing now: read it here, where the
         # timeline is changed, not on the worker.
         job = (data, decode, kind, goal_id, now_ns, self.timeline.sample(now_ns))
@@ -430,9 +424,7 @@ class ReferenceGenerator(TickingNode):
             self._report_event(event)  # an empty trajectory's own goal: succeeded at once
         # The answer last: the latched status then says accepted (or refused) and why.
         answer = self._status(level, message, event)
-        key = self._keys.get(decision.goal_id)
-        if key is not None:
-            self._answers[key] = answer  # a re-delivered copy gets it again
+        self.copies.answered(decision.goal_id, answer)  # a re-delivered copy gets it again
         self._publish_status(answer)
 
     def _report_event(self, event: GoalEvent) -> None:
@@ -459,7 +451,7 @@ class ReferenceGenerator(TickingNode):
             goal = event.goal
             values.update(goal_id=str(goal.id),
                           goal_event='accepted' if goal.state == 'active' else goal.state,
-                          goal_key=self._keys.get(goal.id, ''))
+                          goal_key=self.copies.key(goal.id))
             if goal.state not in ('active', 'refused'):
                 values.update(goal_error_xy=repr(goal.error_xy),
                               goal_error_yaw=repr(goal.error_yaw))
