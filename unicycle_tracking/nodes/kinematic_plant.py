@@ -12,7 +12,7 @@ its own /clock to hear it back every step (docs/time.md). It starts once its pee
 QoS is transient local, so a reader that matches late still gets step 0 (ros/qos.py). A
 step without an answer after `lockstep_retry` seconds is re-sent, identical (a stalled or
 paused peer): it is logged and counted as `resent`, and an answer to a step already
-advanced past is counted as `late`, not as a rejected command.
+advanced past is counted as `late`, not as a rejected command (core.lockstep decides).
 Realtime mode: integrates at `plant_rate` on the node clock with the last command, which it
 holds for `cmd_timeout` seconds before it stops the robot.
 Both modes: it reports on /diagnostics (`kinematic_plant: cmd_vel`, at 1 Hz and at the start
