@@ -159,7 +159,7 @@ def test_cut_odometry_makes_the_controller_stop_the_robot() -> None:
             published = loop.base.odom_published
             loop.stack.spin_for(1.5)
             assert loop.base.odom_published == published
-            assert loop.controller.stale
+            assert loop.controller.watchdog.stale
             after = [(stamp(m), m.twist.twist.linear.x, m.twist.twist.angular.z)
                      for m in loop.truth if stamp(m) > cut]
             # Still driving at odom_timeout - 0.1 s (the held command) ...
@@ -281,7 +281,7 @@ def test_bad_parameters_fail_with_a_readable_message() -> None:
 
 
 def test_the_timeout_cuts_in_exactly_and_catch_up_is_bounded() -> None:
-    from unicycle_tracking.nodes.diff_drive_base import MAX_CATCH_UP
+    from unicycle_tracking.core.base_commands import MAX_CATCH_UP
 
     with private_context() as ctx:
         base = DiffDriveBase(context=ctx, cli_args=scenario_args('curvilinear'))

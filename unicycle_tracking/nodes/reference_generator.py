@@ -41,7 +41,7 @@ import threading
 import time
 from typing import Any, Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import AccelStamped
 from lifecycle_msgs.msg import State
 from lifecycle_msgs.srv import GetState
@@ -54,14 +54,16 @@ from ..core.config import ReferenceConfig, node_parameters
 from ..core.controller import quaternion_yaw
 from ..core.goals import KEEP, GoalEvent, GoalTolerance, goal_key
 from ..core.law import Gains
+from ..core.lockstep import Tick, clock_tick
 from ..core.naming import qualified_name
+from ..core.redelivery import Redeliveries
 from ..core.reference.profile import ReferenceSample
 from ..core.scenario import profile_from_params
 from ..core.trajectory import (
     Acceptance, Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
     TrajectoryManager, duration_ns)
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
-from ..ros.diagnostics import make_status
+from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros.graph import publisher_reaches
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros import steptrace
@@ -145,9 +147,9 @@ class ReferenceGenerator(TickingNode):
         self._worker: threading.Thread | None = None
         self._in_flight = 0  # jobs put and not yet applied (executor thread only)
         self._stopped_before = 0  # an empty trajectory of this id came before their plans
-        self._keys: dict[int, str] = {}  # goal id: goal_key (core.goals) of its bytes
-        self._copies: dict[str, float] = {}  # goal_key: steady time of its last copy
-        self._answers: dict[str, DiagnosticStatus] = {}  # goal_key: its answer
+        # Copies of a trajectory received before (core.redelivery), as many as the goals
+        # listed (core.goals.KEEP), and some.
+        self.copies: Redeliveries[DiagnosticStatus] = Redeliveries(DUPLICATE_WINDOW, 4 * KEEP)
         if self.mode != 'lockstep':
             self._worker = threading.Thread(target=self._plan_loop, name='trajectory planner',
                                             daemon=True)
@@ -209,9 +211,10 @@ class ReferenceGenerator(TickingNode):
         except CdrError:
             return
         steptrace.trace(steptrace.CLOCK, stamp_ns)
-        if self.answered_ns is not None and stamp_ns <= self.answered_ns:
+        tick = clock_tick(stamp_ns, self.answered_ns)
+        if tick is not Tick.NEW:
             self.resent += 1
-            if stamp_ns < self.answered_ns:
+            if tick is Tick.BACK:
                 self.get_logger().warning(
                     f'/clock went back to {stamp_ns * 1e-9:.3f} s after '
                     f'{self.answered_ns * 1e-9:.3f} s: ignored', throttle_duration_sec=1.0)
@@ -285,26 +288,19 @@ class ReferenceGenerator(TickingNode):
     def _receive(self, data: bytes, decode: Any, kind: str) -> None:
         """Take a received trajectory's bytes: plan it here (lockstep) or on the worker."""
         key = goal_key(data)
-        now = time.monotonic()
-        last = self._copies.get(key)
-        self._copies[key] = now
-        if last is not None and now - last < DUPLICATE_WINDOW:
-            answer = self._answers.get(key)
+        ago = self.copies.repeat_of(key, time.monotonic())
+        if ago is not None:
+            answer = self.copies.answer(key)
             self.get_logger().info(
-                f'{kind} {key}: the bytes of one received {now - last:.1f} s ago, a '
-                're-delivery and not a new goal' + ('; answered again' if answer else ''))
+                f'{kind} {key}: the bytes of one received {ago:.1f} s ago, a re-delivery and '
+                'not a new goal' + ('; answered again' if answer is not None else ''))
             if answer is not None:
                 self._publish_status(answer)
             return
-        for table in (self._copies, self._answers):
-            while len(table) > 4 * KEEP:
-                del table[next(iter(table))]
         now_ns = self.now_ns()
         self._subscribe_odom()
         goal_id = self.trajectories.begin()
-        self._keys[goal_id] = key
-        while len(self._keys) > 4 * KEEP:  # as many as the goals listed, and some
-            del self._keys[next(iter(self._keys))]
+        self.copies.begin(goal_id, key)
         # An untimed path continues from the reference playing now: read it here, where the
         # timeline is changed, not on the worker.
         job = (data, decode, kind, goal_id, now_ns, self.timeline.sample(now_ns))
@@ -427,9 +423,7 @@ class ReferenceGenerator(TickingNode):
             self._report_event(event)  # an empty trajectory's own goal: succeeded at once
         # The answer last: the latched status then says accepted (or refused) and why.
         answer = self._status(level, message, event)
-        key = self._keys.get(decision.goal_id)
-        if key is not None:
-            self._answers[key] = answer  # a re-delivered copy gets it again
+        self.copies.answered(decision.goal_id, answer)  # a re-delivered copy gets it again
         self._publish_status(answer)
 
     def _report_event(self, event: GoalEvent) -> None:
@@ -443,32 +437,26 @@ class ReferenceGenerator(TickingNode):
 
     def _publish_status(self, status: DiagnosticStatus) -> None:
         self.status_pub.publish(status)
-        msg = DiagnosticArray()
-        msg.header.stamp = ns_to_time(self.now_ns())
-        msg.status = [status]
-        self.diag_pub.publish(msg)
+        self.diag_pub.publish(make_array([status], ns_to_time(self.now_ns())))
 
     def _status(self, level: bytes, message: str, event: GoalEvent | None = None
                 ) -> DiagnosticStatus:
         m = self.trajectories
         end = self.timeline.end_ns
-        values = [KeyValue(key='received', value=str(m.received)),
-                  KeyValue(key='accepted', value=str(m.accepted)),
-                  KeyValue(key='refused', value=str(m.refused)),
-                  KeyValue(key='end_ns', value='' if end is None else str(end)),
-                  KeyValue(key='goals', value=m.goals.summary())]
+        values = {'received': str(m.received), 'accepted': str(m.accepted),
+                  'refused': str(m.refused), 'end_ns': '' if end is None else str(end),
+                  'goals': m.goals.summary()}
         if event is not None:
             goal = event.goal
-            values += [KeyValue(key='goal_id', value=str(goal.id)),
-                       KeyValue(key='goal_event',
-                                value='accepted' if goal.state == 'active' else goal.state),
-                       KeyValue(key='goal_key', value=self._keys.get(goal.id, ''))]
+            values.update(goal_id=str(goal.id),
+                          goal_event='accepted' if goal.state == 'active' else goal.state,
+                          goal_key=self.copies.key(goal.id))
             if goal.state not in ('active', 'refused'):
-                values += [KeyValue(key='goal_error_xy', value=repr(goal.error_xy)),
-                           KeyValue(key='goal_error_yaw', value=repr(goal.error_yaw))]
+                values.update(goal_error_xy=repr(goal.error_xy),
+                              goal_error_yaw=repr(goal.error_yaw))
         else:
-            values += [KeyValue(key='goal_id', value=''), KeyValue(key='goal_event', value='')]
-        return make_status(self, 'trajectory', level, message, values)
+            values.update(goal_id='', goal_event='')
+        return make_status(self, 'trajectory', level, message, key_values(values))
 
     def _publish_at(self, stamp_ns: int) -> None:
         """Publish the timeline's sample at stamp_ns, if a trajectory plays then."""

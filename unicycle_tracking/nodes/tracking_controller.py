@@ -27,11 +27,10 @@ zero for `end_zero_time`, and reports "trajectory complete" (core.ending).
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any, Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from lifecycle_msgs.srv import ChangeState
@@ -46,15 +45,18 @@ from std_msgs.msg import Float64MultiArray
 from ..core.config import ControllerConfig, node_parameters
 from ..core.controller import ControlStep, TrackingCore
 from ..core.ending import Phase
-from ..core.errors import CoreError
-from ..core.laws import LAWS, make_gains
+from ..core.laws import LAWS
+from ..core.lockstep import Resent, resent_answer
 from ..core.monitor import ERROR, MonitorStatus
+from ..core.param_updates import controller_update, controller_update_refusal
 from ..core.scenario import scenario_from_params
-from ..core.schema import GAIN_PARAMETERS
+from ..core.state_row import state_row
+from ..core.status_gate import StatusGate, level_key
+from ..core.watchdog import OdometryWatchdog
 from ..ros.cdr import (
     CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
     decode_accel_stamped, encode_twist)
-from ..ros.diagnostics import make_status
+from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros import steptrace
 from ..ros.conversions import STATE_FIELDS, ns_to_time
 from ..ros.parameters import declare_parameters, parameter_values
@@ -121,11 +123,8 @@ class TrackingController(TickingNode, LifecycleNode):
             self.get_logger().warning(f'the sampled loop rings: {stability.describe()}')
         self._phase_seen = Phase.TRACK
         self.active = False
-        self.odom_received = -float('inf')  # steady time of the last accepted odometry
-        self.stale = ''
-        self.last_level = -1
-        self._level_key: tuple[object, ...] | None = None  # see _report_if_changed
-        self._key_level = -1
+        self.watchdog = OdometryWatchdog(self.odom_timeout)
+        self.gate = StatusGate()
         self.commands = 0
         self.resent_answered = 0  # re-sent steps answered again with the cached command
         qos = control_qos(self.mode)
@@ -146,6 +145,7 @@ class TrackingController(TickingNode, LifecycleNode):
         self.create_subscription(Path, 'reference_path', self._on_reference_path, LATCHED_QOS,
                                  raw=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         # ROS time that jumps back (sim time restarted) is said at once; the core limits the
         # commands stamped before the last one over a period and counts them (time_jumps).
         self._jump_handle = self.get_clock().create_jump_callback(
@@ -198,7 +198,7 @@ class TrackingController(TickingNode, LifecycleNode):
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
         # Odometry has odom_timeout from now to arrive; the limits start from rest.
-        self.odom_received = max(self.odom_received, time.monotonic())
+        self.watchdog.arm(time.monotonic())
         self.core.note_stop(self.now_ns())
         if self.anchor_to_robot:
             self.core.request_anchor()
@@ -260,10 +260,8 @@ class TrackingController(TickingNode, LifecycleNode):
             self._warn_dropped_odometry(reason, stamp_ns)
             self._report_if_changed()
             return
-        self.odom_received = time.monotonic()
-        if self.stale:
+        if self.watchdog.feed(time.monotonic()):
             self.get_logger().info('odometry is back: resuming')
-            self.stale = ''
         reset = self.core.take_reset()
         if reset:
             # A restarted base: this step is zero; with anchor_to_robot the reference is
@@ -358,7 +356,7 @@ class TrackingController(TickingNode, LifecycleNode):
     # -- control ---------------------------------------------------------------------------
 
     def _control(self) -> None:
-        if not self.active or self.stale:
+        if not self.active or self.watchdog.stale:
             return
         stamp = None if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
         step = self.core.compute(stamp)
@@ -368,7 +366,7 @@ class TrackingController(TickingNode, LifecycleNode):
             self._send(step)
 
     def _check_end(self) -> None:
-        if not self.active or self.stale:
+        if not self.active or self.watchdog.stale:
             return
         step = self.core.end_due(self.get_clock().now().nanoseconds)
         if step is not None:
@@ -408,21 +406,12 @@ class TrackingController(TickingNode, LifecycleNode):
         self._report_if_changed()
 
     def _publish_state(self, step: ControlStep) -> None:
-        law = step.law
-        core = self.core
+        core, law = self.core, step.law
         odom_stamp = core.odom[0] if core.odom else step.stamp_ns
-        e_x, e_y = law.e_x, law.e_y
-        self.error_pub.publish(self.error_codec.encode(odom_stamp, e_x, e_y, law.e_theta))
-        bounds = core.monitor.bounds
-        e_norm = math.hypot(e_x, e_y)
-        # Without bounds (a baseline law) the margins are NaN, as mu, alpha and D are.
-        s_margin = bounds.s - e_norm if bounds else math.nan
-        mu_margin = bounds.mu0_bound - abs(law.mu) if bounds else math.nan
-        self.state_pub.publish(self.state_codec.encode_values(
-            odom_stamp * 1e-9, e_x, e_y, law.e_theta, law.mu, law.alpha, law.D, law.N, step.v,
-            step.omega, law.alpha_dot, e_norm, s_margin, mu_margin,
-            float(max(self.last_level, 0)),
-            1.0 if step.saturated else 0.0, float(core.dropped_total)))
+        self.error_pub.publish(self.error_codec.encode(odom_stamp, law.e_x, law.e_y,
+                                                       law.e_theta))
+        self.state_pub.publish(self.state_codec.encode_values(*state_row(
+            odom_stamp, step, core.monitor, self.gate.published, core.dropped_total)))
 
     def _resend(self, stamp_ns: int) -> None:
         """Answer a re-sent step: the cached command, or the first one if none went out."""
@@ -430,15 +419,12 @@ class TrackingController(TickingNode, LifecycleNode):
         self.get_logger().info(
             f'lockstep: step at t = {stamp_ns * 1e-9:.3f} s re-sent by the plant '
             f'({self.core.resent} so far)', throttle_duration_sec=1.0)
-        if not self.active:
-            return
-        if last is not None and last.stamp_ns == stamp_ns:
-            # Only a stamped command can be told apart from the next step's answer; a plain
-            # Twist sent twice would be taken by the plant as the answer to the next step.
-            if self.stamped:
-                self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
-                self.resent_answered += 1
-        else:
+        answer = resent_answer(stamp_ns, last.stamp_ns if last is not None else None,
+                               active=self.active, stamped=self.stamped)
+        if answer is Resent.REPEAT and last is not None:
+            self.cmd_pub.publish(self._command(last.v, last.omega, stamp_ns))
+            self.resent_answered += 1
+        elif answer is Resent.COMPUTE:
             self._control()  # e.g. the step came before activation: it is answered now
 
     def send_zero(self) -> None:
@@ -450,93 +436,64 @@ class TrackingController(TickingNode, LifecycleNode):
     def _watchdog(self) -> None:
         if not self.active:
             return
-        age = time.monotonic() - self.odom_received
-        if age > self.odom_timeout:
-            if not self.stale and self.core.odom is None:
-                # Activated before the base's odometry came (activate right after start-up):
-                # the robot was never commanded, so this is a wait, not a failure to report.
-                self.get_logger().warning(f'no odometry yet {self.odom_timeout:g} s after '
-                                          'activation: commanding zero until it comes')
-            elif not self.stale:
-                self.get_logger().error(f'no fresh odometry for {self.odom_timeout:g} s: '
-                                        'stopping the robot')
-            self.stale = f'odometry stale: none fresh for {min(age, 1e9):.2f} s > ' \
-                         f'odom_timeout = {self.odom_timeout:g} s; commanding zero'
-            self.send_zero()
-            self._report_if_changed()
+        expiry = self.watchdog.check(time.monotonic(), have_odometry=self.core.odom is not None)
+        if expiry is None:
+            return
+        if expiry.failure:
+            self.get_logger().error(expiry.announcement)
+        elif expiry.announcement:
+            self.get_logger().warning(expiry.announcement)
+        self.send_zero()
+        self._report_if_changed()
 
     # -- parameters ------------------------------------------------------------------------
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        current = self.core.gains
-        gains = {f'gains.{n}': v for n, v in zip(type(current).names, current.values())}
-        for param in params:
-            if param.name in gains:
-                if param.type_ != Parameter.Type.DOUBLE:
-                    return SetParametersResult(
-                        successful=False, reason=f'{param.name} must be a double')
-                gains[param.name] = param.value
-            elif param.name in GAIN_PARAMETERS:
-                return SetParametersResult(
-                    successful=False,
-                    reason=f'{param.name} is not a gain of the running law {self.law}')
-            elif param.name == 'odom_timeout':
-                if not (isinstance(param.value, float) and param.value > 0):
-                    return SetParametersResult(successful=False,
-                                               reason='odom_timeout must be a double > 0')
-        try:
-            new = make_gains(self.law, {k.removeprefix('gains.'): v for k, v in gains.items()})
-            changed = new != self.core.gains
-            if changed:
-                self.core.set_gains(new)  # refuses gains the sampled loop cannot hold
-        except CoreError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        stability = self.core.sampled_stability()
-        if changed and stability is not None and stability.caution:
-            self.get_logger().warning(f'the sampled loop rings: {stability.describe()}')
-        if changed:
+        """Validate an update before rclpy stores it (core.param_updates)."""
+        reason = controller_update_refusal(self.law, self.core.gains, params,
+                                           period=self.core._period())
+        return SetParametersResult(successful=reason is None, reason=reason or '')
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """Apply an update that rclpy has stored, after _on_set_parameters accepted it."""
+        update = controller_update(self.law, self.core.gains, params)
+        new = update.gains
+        if new is not None:
+            self.core.set_gains(new)
+            stability = self.core.sampled_stability()
+            if stability is not None and stability.caution:
+                self.get_logger().warning(f'the sampled loop rings: {stability.describe()}')
             named = ', '.join(f'{n} = {v:g}' for n, v in zip(type(new).names, new.values()))
             bounds = self.core.monitor.bounds
             self.get_logger().info(
                 f'gains changed to {named}; ' + (f'bounds recomputed (s = {bounds.s:.3f})'
                                                   if bounds else 'no bounds apply'))
-        for param in params:
-            if param.name == 'odom_timeout':
-                self.odom_timeout = self.core.stamp_tolerance = float(param.value)
-        return SetParametersResult(successful=True)
+        if update.odom_timeout is not None:
+            self.odom_timeout = self.core.stamp_tolerance = update.odom_timeout
+            self.watchdog.timeout = update.odom_timeout
 
     # -- diagnostics -----------------------------------------------------------------------
 
     def status(self) -> MonitorStatus:
         """Return the monitor's current status."""
-        return self.core.status(stale=self.stale)
+        return self.core.status(stale=self.watchdog.stale)
 
     def _report_if_changed(self) -> None:
-        # Called every step: status() formats every monitor value (5-20 us a step), but the
-        # level depends only on this key (see BoundMonitor.status; the start check is fixed
-        # once made), so status() runs only when the key or the last published level changed.
-        core, monitor = self.core, self.core.monitor
-        step = core.last_step
-        key = (bool(self.stale), monitor.samples > 0, monitor.d_ok, monitor.s_ok,
-               monitor.start is None, bool(step.saturated) if step is not None else False,
-               core.dropped_total > 0, core.phase)
-        if key == self._level_key and self.last_level == self._key_level:
+        """Publish the status when its level changed (called every step; core.status_gate)."""
+        key = level_key(self.core, self.watchdog.stale)
+        if not self.gate.needs_status(key):
             return
         status = self.status()
-        self._level_key, self._key_level = key, status.level
-        if status.level != self.last_level:
+        if self.gate.computed(key, status.level):
             self._publish_diagnostics(status)
 
     def _publish_diagnostics(self, status: MonitorStatus | None = None) -> None:
         status = status or self.status()
-        self.last_level = status.level
-        msg = DiagnosticArray()
-        msg.header.stamp = ns_to_time(self.now_ns())
-        values = [KeyValue(key=k, value=v) for k, v in status.values.items()]
-        values.append(KeyValue(key='active', value=str(self.active)))
-        msg.status = [make_status(self, 'bound monitor', bytes([status.level]), status.message,
-                                  values)]
-        self.diag_pub.publish(msg)
+        self.gate.published = status.level
+        values = key_values({**status.values, 'active': str(self.active)})
+        self.diag_pub.publish(make_array(
+            [make_status(self, 'bound monitor', bytes([status.level]), status.message, values)],
+            ns_to_time(self.now_ns())))
         if status.level == ERROR:
             self.get_logger().error(status.message, throttle_duration_sec=1.0)
 
