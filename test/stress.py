@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterator
 import contextlib
-import ctypes
+import functools
 import os
 from pathlib import Path
 import re
@@ -25,15 +25,11 @@ import sys
 import tempfile
 import time
 
+from helpers.proc import die_with_parent
+
 HOG = 'import time\nend = time.monotonic() + 3600.0\nwhile time.monotonic() < end:\n    pass\n'
 DEFAULT_TESTS = ['test/test_run.py', 'test/test_nodes_multiprocess.py', 'test/test_real_base.py',
                  'test/faults']
-
-
-def _die_with_parent() -> None:
-    """In the hog: get SIGKILL when this process dies (Linux prctl PR_SET_PDEATHSIG)."""
-    with contextlib.suppress(Exception):
-        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGKILL)
 
 
 @contextlib.contextmanager
@@ -43,7 +39,7 @@ def cpu_hog(enabled: bool) -> Iterator[subprocess.Popen[bytes] | None]:
         yield None
         return
     hog = subprocess.Popen([sys.executable, '-c', HOG], stdin=subprocess.DEVNULL,
-                           preexec_fn=_die_with_parent)
+                           preexec_fn=functools.partial(die_with_parent, signal.SIGKILL))
     try:
         yield hog
     finally:

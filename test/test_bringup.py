@@ -28,7 +28,7 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 import rclpy  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 
-from procutil import die_with_parent  # noqa: E402
+from helpers.proc import die_with_parent, wait_for  # noqa: E402
 from unicycle_tracking.analysis.inspect import inspect_bag  # noqa: E402
 from unicycle_tracking.core.trajectory_files import Samples  # noqa: E402
 from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
@@ -85,15 +85,6 @@ def output(out: Any) -> str:
     out.flush()
     out.seek(0)
     return str(out.read())
-
-
-def wait_for(predicate: Any, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 def robot_x() -> float:

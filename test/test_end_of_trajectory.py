@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from rosutil import collect, scenario_args
+from helpers.ros import collect, scenario_args
 
 import rclpy  # noqa: E402
 

@@ -31,7 +31,7 @@ from unicycle_tracking.analysis.inspect import SeveralRobotsError, inspect_bag  
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import StartPose, simulate_sampled  # noqa: E402
 
-from procutil import alive, children_of, die_with_parent  # noqa: E402
+from helpers.proc import alive, children_of, die_with_parent  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

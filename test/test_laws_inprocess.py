@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rosutil import collect, scenario_args
+from helpers.ros import collect, scenario_args
 
 import rclpy  # noqa: E402
 

@@ -60,7 +60,7 @@ def test_the_generator_subscribes_clock_only_once_its_samples_reach_the_controll
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
-    from rosutil import scenario_args
+    from helpers.ros import scenario_args
     from unicycle_tracking.nodes.reference_generator import ReferenceGenerator
     from unicycle_tracking.ros.runner import NodeStack, private_context
 
@@ -100,7 +100,7 @@ def test_without_its_controller_the_generator_answers_after_the_grace_and_warns(
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
-    from rosutil import scenario_args
+    from helpers.ros import scenario_args
     from unicycle_tracking.nodes import reference_generator as module
     from unicycle_tracking.ros.runner import NodeStack, private_context
 

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rosutil import collect, scenario_args
+from helpers.ros import collect, scenario_args
 
 import rclpy  # noqa: E402
 

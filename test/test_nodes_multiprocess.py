@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from rosutil import collect, scenario_args
+from helpers.ros import collect, scenario_args
 
 import rclpy  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
@@ -28,7 +28,7 @@ from unicycle_tracking.ros.conversions import time_to_ns  # noqa: E402
 from unicycle_tracking.ros.qos import LOCKSTEP_QOS  # noqa: E402
 from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
 
-from stream_checks import check_stream, logged_count, step_stamps  # noqa: E402
+from helpers.streams import check_stream, logged_count, step_stamps  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

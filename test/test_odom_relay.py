@@ -10,7 +10,7 @@ import time
 from typing import Any
 
 import pytest
-from rosutil import collect
+from helpers.ros import collect
 
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.node import Node  # noqa: E402

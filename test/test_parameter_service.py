@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 import pytest
 
-from rosutil import scenario_args
+from helpers.ros import scenario_args
 
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rclpy.node import Node  # noqa: E402

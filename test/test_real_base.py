@@ -22,7 +22,7 @@ from unicycle_tracking.core.scenario import resolve_scenario_path  # noqa: E402
 from unicycle_tracking.analysis.inspect import inspect_bag  # noqa: E402
 from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
 
-from stream_checks import first_reference_has_odometry  # noqa: E402
+from helpers.streams import first_reference_has_odometry  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

@@ -23,8 +23,9 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 
-from procutil import alive, child_running, children_of, die_with_parent  # noqa: E402,F401
-from stream_checks import check_stream, logged_count, step_stamps  # noqa: E402
+from helpers.proc import (  # noqa: E402,F401
+    alive, child_running, children_of, die_with_parent, wait_for)
+from helpers.streams import check_stream, logged_count, step_stamps  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -71,17 +72,6 @@ def odom_content(msg: object) -> tuple[float, ...]:
     p, t = msg.pose.pose, msg.twist.twist  # type: ignore[attr-defined]
     return (p.position.x, p.position.y, p.orientation.z, p.orientation.w, t.linear.x,
             t.angular.z)
-
-
-
-
-def wait_for(predicate: object, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():  # type: ignore[operator]
-            return True
-        time.sleep(0.05)
-    return False
 
 
 class Run:

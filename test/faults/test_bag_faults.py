@@ -17,7 +17,7 @@ from mcap.opcode import Opcode
 from mcap.reader import make_reader
 import pytest
 
-from faultrun import ROOT, RunProcess, alive, command, wait_for
+from helpers.runs import ROOT, RunProcess, alive, command, wait_for
 
 from unicycle_tracking.bag import BagLockedError, BagWriter, read_counts, repair_bag
 from unicycle_tracking.bag.schemas import jazzy_typestore

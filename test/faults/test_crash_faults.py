@@ -12,8 +12,8 @@ import time
 
 import pytest
 
-from faultrun import RunProcess, wait_for
-from rosutil import collect, scenario_args
+from helpers.runs import RunProcess, wait_for
+from helpers.ros import collect, scenario_args
 
 from geometry_msgs.msg import AccelStamped, TwistStamped  # noqa: E402
 from lifecycle_msgs.msg import State, Transition  # noqa: E402

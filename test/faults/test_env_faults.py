@@ -18,7 +18,7 @@ from typing import Any
 
 import pytest
 
-from faultrun import RunProcess, wait_for
+from helpers.runs import RunProcess, wait_for
 
 from unicycle_tracking.core.scenario import load_scenario, resolve_scenario_path
 from unicycle_tracking.run.domain import DomainLease

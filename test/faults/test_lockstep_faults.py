@@ -33,7 +33,7 @@ pytest.importorskip('rclpy')
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 
-from stream_checks import check_stream, logged_count, step_stamps  # noqa: E402
+from helpers.streams import check_stream, logged_count, step_stamps  # noqa: E402
 from test_run import (  # noqa: E402,F401  (run_factory is a fixture)
     odom_content, read_bag, run_factory, stamp_ns, wait_for)
 
@@ -142,7 +142,7 @@ def test_a_step_sent_before_activation_is_answered_on_activation() -> None:
     # In one process: the plant starts while the controller is still inactive, so step 0
     # waits. Activation answers it at once (lockstep_retry is far longer than the test),
     # and the run is the pure simulation with nothing dropped and nothing re-sent.
-    from rosutil import scenario_args
+    from helpers.ros import scenario_args
 
     from unicycle_tracking.ros.runner import NodeStack, private_context
 

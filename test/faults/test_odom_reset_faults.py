@@ -17,7 +17,7 @@ import rclpy  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 
-from rosutil import collect, scenario_args  # noqa: E402
+from helpers.ros import collect, scenario_args  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
 from unicycle_tracking.nodes.tracking_controller import TrackingController  # noqa: E402
 from unicycle_tracking.ros.conversions import odometry_msg, time_to_ns  # noqa: E402

@@ -96,7 +96,7 @@ def test_without_a_clock_stamps_are_time_itself() -> None:
 @pytest.mark.ros
 def test_the_realtime_controller_drops_a_future_odometry_and_keeps_commanding() -> None:
     pytest.importorskip('rclpy')
-    from rosutil import collect, scenario_args
+    from helpers.ros import collect, scenario_args
 
     from unicycle_tracking.ros.runner import NodeStack, private_context
 
@@ -151,7 +151,7 @@ def test_the_realtime_controller_drops_a_future_odometry_and_keeps_commanding() 
 def test_sim_time_that_jumps_back_is_a_warning(monkeypatch: pytest.MonkeyPatch) -> None:
     """/clock restarts (a simulator reset): the controller says so with the jump."""
     pytest.importorskip('rclpy')
-    from rosutil import scenario_args
+    from helpers.ros import scenario_args
 
     from unicycle_tracking.ros.runner import NodeStack, private_context
 

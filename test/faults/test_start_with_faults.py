@@ -13,8 +13,7 @@ lifecycle services, to the garbage collector.
 
 from __future__ import annotations
 
-import time
-from typing import Any, Callable, Iterator
+from typing import Any, Iterator
 
 import pytest
 
@@ -24,7 +23,8 @@ from lifecycle_msgs.srv import GetState  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 
-from rosutil import scenario_args  # noqa: E402
+from helpers.proc import wait_for  # noqa: E402
+from helpers.ros import scenario_args  # noqa: E402
 from unicycle_tracking.core.errors import ScenarioError  # noqa: E402
 from unicycle_tracking.nodes import reference_generator  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
@@ -49,16 +49,6 @@ def own_domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
         lease.release()
 
 
-def wait_until(predicate: Callable[[], bool], timeout: float) -> bool:
-    """Poll `predicate` (no spinning: discovery runs on DDS's threads) for `timeout` s."""
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() >= deadline:
-            return False
-        time.sleep(0.01)
-    return True
-
-
 def test_the_reference_starts_beside_a_server_the_client_never_reports_ready(
         own_domain: int) -> None:
     # A foreign get_state server with transient-local durability: the client's volatile
@@ -80,7 +70,7 @@ def test_the_reference_starts_beside_a_server_the_client_never_reports_ready(
                 stack = NodeStack(ctx, [ref, controller])
                 try:
                     assert ref.state_client is not None
-                    assert wait_until(lambda: ref.count_services(GET_STATE) == 2, 30.0), \
+                    assert wait_for(lambda: ref.count_services(GET_STATE) == 2, 30.0), \
                         'the foreign server was never discovered'
                     assert not ref.state_client.service_is_ready()  # the trap is set
                     # One unanswered question at most, then an answered one.
@@ -104,11 +94,11 @@ def test_a_destroyed_controller_leaves_the_graph_at_once(own_domain: int) -> Non
         try:
             controller = TrackingController(context=ctx, cli_args=scenario_args(
                 'straight_test1', *REALTIME))
-            assert wait_until(lambda: get_state_servers(observer) == 1, 30.0), \
+            assert wait_for(lambda: get_state_servers(observer) == 1, 30.0), \
                 'the controller never appeared'
             controller.destroy_node()
             # `controller` is still referenced: only destroy_node can take its services away.
-            assert wait_until(lambda: get_state_servers(observer) == 0, 30.0), \
+            assert wait_for(lambda: get_state_servers(observer) == 0, 30.0), \
                 'the destroyed controller still serves get_state'
         finally:
             observer.destroy_node()
@@ -123,7 +113,7 @@ def test_a_controller_whose_start_up_fails_leaves_the_graph(own_domain: int) -> 
         observer = rclpy.create_node('observer', context=watch)
         before = rclpy.create_node('before', context=ctx)
         try:
-            assert wait_until(lambda: 'before' in node_names(observer), 30.0), \
+            assert wait_for(lambda: 'before' in node_names(observer), 30.0), \
                 'the context never appeared'
             with pytest.raises(ScenarioError, match='gains.k_mu') as failure:
                 TrackingController(context=ctx, cli_args=scenario_args('curvilinear',
@@ -132,7 +122,7 @@ def test_a_controller_whose_start_up_fails_leaves_the_graph(own_domain: int) -> 
             # announces all its nodes in each update, in order: once the observer has the
             # one with `after`, it knows whether tracking_controller is still there.
             after = rclpy.create_node('after', context=ctx)
-            assert wait_until(lambda: 'after' in node_names(observer), 30.0), \
+            assert wait_for(lambda: 'after' in node_names(observer), 30.0), \
                 'the context never announced its new node'
             assert 'tracking_controller' not in node_names(observer), failure.value
             after.destroy_node()

@@ -15,7 +15,7 @@ import pytest
 
 pytest.importorskip('rclpy')
 
-from stream_checks import first_reference_has_odometry  # noqa: E402
+from helpers.streams import first_reference_has_odometry  # noqa: E402
 from test_run import read_bag, run_factory, stamp_ns  # noqa: E402,F401  (a fixture)
 
 pytestmark = pytest.mark.ros

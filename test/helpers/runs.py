@@ -1,39 +1,16 @@
-"""Helpers of the fault suite: `unicycle-tracking run` as a process, its children, deadlines."""
+"""`unicycle-tracking run` as a process of a test: its output in a file, its children."""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-import shutil
 import subprocess
-import sys
-import time
-from typing import Callable
 
-from procutil import alive, child_running, children_of, die_with_parent
+from .proc import alive, child_running, children_of, command, die_with_parent, wait_for
 
 __all__ = ['ROOT', 'RunProcess', 'alive', 'children_of', 'command', 'wait_for']
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def command() -> list[str]:
-    """Return the `unicycle-tracking` command (the installed one, else the module)."""
-    exe = shutil.which('unicycle-tracking')
-    return [exe] if exe else [sys.executable, '-m', 'unicycle_tracking.cli']
-
-
-
-
-def wait_for(predicate: Callable[[], object], timeout: float, period: float = 0.05) -> bool:
-    """Poll `predicate` until it holds or `timeout` s (steady clock) pass; return whether."""
-    deadline = time.monotonic() + timeout
-    while True:
-        if predicate():
-            return True
-        if time.monotonic() >= deadline:
-            return False
-        time.sleep(period)
 
 
 class RunProcess:

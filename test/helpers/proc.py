@@ -11,9 +11,13 @@ from __future__ import annotations
 import contextlib
 import ctypes
 from pathlib import Path
+import shutil
 import signal
+import sys
+import time
+from typing import Callable
 
-__all__ = ['alive', 'child_running', 'children_of', 'die_with_parent']
+__all__ = ['alive', 'child_running', 'children_of', 'command', 'die_with_parent', 'wait_for']
 
 PR_SET_PDEATHSIG = 1
 
@@ -63,3 +67,23 @@ def alive(pid: int) -> bool:
     except OSError:
         return False
     return state != 'Z'
+
+
+def command() -> list[str]:
+    """Return the `unicycle-tracking` command (the installed one, else the module)."""
+    exe = shutil.which('unicycle-tracking')
+    return [exe] if exe else [sys.executable, '-m', 'unicycle_tracking.cli']
+
+
+def wait_for(predicate: Callable[[], object], timeout: float, period: float = 0.05) -> bool:
+    """Poll `predicate` until it holds or `timeout` s (steady clock) pass; return whether.
+
+    No spinning: a predicate on ROS state relies on DDS's own threads, or spins itself.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        if predicate():
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(period)
