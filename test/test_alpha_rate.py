@@ -12,6 +12,8 @@ import random
 from hypothesis import given, settings, strategies as st
 import pytest
 
+from helpers.messages import quaternion
+
 from unicycle_tracking.core.alpha_rate import AlphaDotConfig, MeasuredAlphaRate, with_alpha_dot
 from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.errors import ConfigError
@@ -138,10 +140,6 @@ def test_config_errors(kwargs: dict[str, object], message: str) -> None:
 
 
 # -- in the controller core -------------------------------------------------------------------
-
-def quaternion(theta: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))
-
 
 def step(core: TrackingCore, stamp: int, pose: tuple[float, float, float],
          ref: ReferenceSample) -> tuple[float, float]:

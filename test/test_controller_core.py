@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from helpers.messages import quaternion as yaw_quaternion
+
 from unicycle_tracking.core.controller import (
     LIMIT_INTERVALS, LIMIT_PERIOD_DEFAULT, CommandLimits, TrackingCore, quaternion_yaw)
 from unicycle_tracking.core.errors import ConfigError
@@ -32,10 +34,6 @@ H_NS = 10_000_000
 PROFILE41 = TermsProfile(TimeSeries(1.6, (Sinusoid(-0.1, 1.0),)),
                          TimeSeries(0.0, (Sinusoid(0.5, 0.25),)))
 Quaternion = tuple[float, float, float, float]
-
-
-def yaw_quaternion(theta: float, scale: float = 1.0) -> Quaternion:
-    return (0.0, 0.0, scale * math.sin(theta / 2.0), scale * math.cos(theta / 2.0))
 
 
 def make_core(**options: object) -> TrackingCore:

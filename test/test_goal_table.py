@@ -15,43 +15,17 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_typestore
+
+from helpers.messages import S, T, TS, header as _header, odometry as _odometry
 
 from unicycle_tracking.analysis.inspect import inspect_bag, session_summary
 from unicycle_tracking.analysis.reader import read_goals
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 
-TS = get_typestore(Stores.ROS2_JAZZY)
-T = TS.types
-S = 1_000_000_000
 START = 7 * S  # the bag's first message (log time)
 GAINS = ['--k-e', '0.5', '--k-mu', '3.3']
-
-
-def _time(ns: int) -> Any:
-    return T['builtin_interfaces/msg/Time'](sec=ns // S, nanosec=ns % S)
-
-
-def _header(ns: int) -> Any:
-    return T['std_msgs/msg/Header'](stamp=_time(ns), frame_id='odom')
-
-
-def _vec(x: float = 0.0, z: float = 0.0) -> Any:
-    return T['geometry_msgs/msg/Vector3'](x=x, y=0.0, z=z)
-
-
-def _odometry(ns: int, x: float) -> Any:
-    pose = T['geometry_msgs/msg/Pose'](
-        position=T['geometry_msgs/msg/Point'](x=x, y=0.0, z=0.0),
-        orientation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0))
-    twist = T['geometry_msgs/msg/Twist'](linear=_vec(0.5), angular=_vec())
-    return T['nav_msgs/msg/Odometry'](
-        header=_header(ns), child_frame_id='base_link',
-        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=pose, covariance=np.zeros(36)),
-        twist=T['geometry_msgs/msg/TwistWithCovariance'](twist=twist, covariance=np.zeros(36)))
 
 
 def _status(level: int, message: str, values: dict[str, str],
@@ -141,10 +115,10 @@ def write_bag(path: Path, *, with_goals: bool = True, with_tracking: bool = True
         for k in range(201):  # 4 s at 50 Hz, the robot on the reference
             ns = START + k * 20_000_000
             x = 0.5 * k * 0.02
-            records.append((ns, '/reference', 'nav_msgs/msg/Odometry', _odometry(ns, x)))
-            records.append((ns, '/odom', 'nav_msgs/msg/Odometry', _odometry(ns, x)))
+            records.append((ns, '/reference', 'nav_msgs/msg/Odometry', _odometry(ns, x, v=0.5)))
+            records.append((ns, '/odom', 'nav_msgs/msg/Odometry', _odometry(ns, x, v=0.5)))
     else:
-        records.append((START, '/odom', 'nav_msgs/msg/Odometry', _odometry(START, 0.0)))
+        records.append((START, '/odom', 'nav_msgs/msg/Odometry', _odometry(START, 0.0, v=0.5)))
     if with_goals:
         for t, where, level, message, values in EVENTS:
             ns = START + round(t * S)

@@ -17,7 +17,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_typestore
+
+from helpers.messages import (
+    T, TS, header as _header, odometry as _odometry, time_msg as _time, vector3 as _vec)
 
 from unicycle_tracking.analysis import inspect as inspect_module
 from unicycle_tracking.analysis.reader import TopicNames, TopicStats
@@ -28,8 +30,6 @@ from unicycle_tracking.core.scenario import load_scenario, resolve_scenario_path
 from unicycle_tracking.core.simulator import SimResult, simulate_sampled, step_time_ns
 from unicycle_tracking.analysis.inspect import InspectError, LoopHealth, inspect_bag
 
-TS = get_typestore(Stores.ROS2_JAZZY)
-T = TS.types
 SCENARIO = 'curvilinear'
 DURATION = 12.0  # long enough to settle below 1 cm (10.58 s) and in e_theta (4.71 s)
 LATENCY_NS = 2_000_000  # cmd_vel is received 2 ms after the odometry it answers
@@ -42,30 +42,6 @@ STACK_TYPES = {
     '/clock': 'rosgraph_msgs/msg/Clock',
     '/tracking/state': 'std_msgs/msg/Float64MultiArray',
 }
-
-
-def _time(ns: int) -> Any:
-    return T['builtin_interfaces/msg/Time'](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def _header(ns: int, frame: str = 'odom') -> Any:
-    return T['std_msgs/msg/Header'](stamp=_time(ns), frame_id=frame)
-
-
-def _vec(x: float = 0.0, z: float = 0.0) -> Any:
-    return T['geometry_msgs/msg/Vector3'](x=x, y=0.0, z=z)
-
-
-def _odometry(ns: int, x: float, y: float, theta: float, v: float, w: float) -> Any:
-    pose = T['geometry_msgs/msg/Pose'](
-        position=T['geometry_msgs/msg/Point'](x=x, y=y, z=0.0),
-        orientation=T['geometry_msgs/msg/Quaternion'](
-            x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)))
-    twist = T['geometry_msgs/msg/Twist'](linear=_vec(v), angular=_vec(z=w))
-    return T['nav_msgs/msg/Odometry'](
-        header=_header(ns), child_frame_id='base_link',
-        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=pose, covariance=np.zeros(36)),
-        twist=T['geometry_msgs/msg/TwistWithCovariance'](twist=twist, covariance=np.zeros(36)))
 
 
 def write_sim_bag(path: Path, result: SimResult, scenario_name: str = SCENARIO, *,
@@ -129,11 +105,11 @@ def write_run_info(bag: Path, scenario_name: str = SCENARIO, **extra: Any) -> Pa
     (folder / 'run.json').write_text(json.dumps(info))
     return folder / 'run.json'
 
-
 @pytest.fixture(scope='module')
 def sim() -> SimResult:
     sc = load_scenario(SCENARIO, duration=DURATION)
     return simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
+
 
 
 @pytest.fixture(scope='module')

@@ -13,43 +13,17 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_typestore
+
+from helpers.messages import S, T, TS, header as _header, odometry, vector3 as _vec
 
 from unicycle_tracking.analysis.inspect import inspect_bag
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 
-TS = get_typestore(Stores.ROS2_JAZZY)
-T = TS.types
-S = 1_000_000_000
 T0 = 1_700_000_000 * S  # wall-clock stamps, as a real base's
 ODOM = 'nav_msgs/msg/Odometry'
 TWIST = 'geometry_msgs/msg/TwistStamped'
-
-
-def _time(ns: int) -> Any:
-    return T['builtin_interfaces/msg/Time'](sec=ns // S, nanosec=ns % S)
-
-
-def _header(ns: int, frame: str = 'odom') -> Any:
-    return T['std_msgs/msg/Header'](stamp=_time(ns), frame_id=frame)
-
-
-def _vec(x: float = 0.0, z: float = 0.0) -> Any:
-    return T['geometry_msgs/msg/Vector3'](x=x, y=0.0, z=z)
-
-
-def odometry(ns: int, x: float, v: float) -> Any:
-    pose = T['geometry_msgs/msg/Pose'](
-        position=T['geometry_msgs/msg/Point'](x=x, y=0.0, z=0.0),
-        orientation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0))
-    twist = T['geometry_msgs/msg/Twist'](linear=_vec(v), angular=_vec())
-    return T[ODOM](
-        header=_header(ns), child_frame_id='base_link',
-        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=pose, covariance=np.zeros(36)),
-        twist=T['geometry_msgs/msg/TwistWithCovariance'](twist=twist, covariance=np.zeros(36)))
 
 
 def robot(t: float) -> tuple[float, float]:
@@ -75,12 +49,12 @@ def write_bag(path: Path, topics: dict[str, tuple[str, str]], *, stop: bool = Tr
 
         for k in range(201):  # the reference, 0 ... 2 s
             ns = T0 + k * S // 100
-            put('reference', ns, odometry(ns, k / 100, 1.0))
+            put('reference', ns, odometry(ns, k / 100, v=1.0))
         for k in range(-50, 151):  # odometry, -1 ... 3 s
             ns = T0 + k * S // 50
             x, v = robot(k / 50)
-            put('odom', ns, odometry(ns, x, v))
-            put('truth', ns, odometry(ns, x, v))
+            put('odom', ns, odometry(ns, x, v=v))
+            put('truth', ns, odometry(ns, x, v=v))
             command = 0.0 if (stop and k > 100) else (1.0 if k >= 0 else 0.0)
             put('cmd_vel', ns + 4_000_000, T[TWIST](
                 header=_header(ns + 4_000_000, 'base_link'),

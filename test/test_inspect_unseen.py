@@ -14,7 +14,10 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_typestore
+
+from helpers.messages import (
+    T, TS, header as _header, odometry as _odometry, pose as _pose, time_msg as _time,
+    vector3 as _vec)
 
 from unicycle_tracking.analysis.inspect import InspectError, inspect_bag
 from unicycle_tracking.bag import BagWriter
@@ -22,8 +25,6 @@ from unicycle_tracking.cli import main
 from unicycle_tracking.core.scenario import load_scenario
 from unicycle_tracking.core.simulator import SimResult, simulate_sampled, step_time_ns
 
-TS = get_typestore(Stores.ROS2_JAZZY)
-T = TS.types
 SCENARIO = 'curvilinear'
 DURATION = 12.0
 DT_NS = 10_000_000
@@ -36,34 +37,6 @@ class Record(NamedTuple):
     msgtype: str
     log_ns: int
     msg: Any  # a message object, or raw CDR bytes
-
-
-def _time(ns: int) -> Any:
-    return T['builtin_interfaces/msg/Time'](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def _header(ns: int) -> Any:
-    return T['std_msgs/msg/Header'](stamp=_time(ns), frame_id='odom')
-
-
-def _vec(x: float = 0.0, z: float = 0.0) -> Any:
-    return T['geometry_msgs/msg/Vector3'](x=x, y=0.0, z=z)
-
-
-def _pose(x: float, y: float, theta: float) -> Any:
-    return T['geometry_msgs/msg/Pose'](
-        position=T['geometry_msgs/msg/Point'](x=x, y=y, z=0.0),
-        orientation=T['geometry_msgs/msg/Quaternion'](
-            x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)))
-
-
-def _odometry(ns: int, x: float, y: float, theta: float, v: float, w: float) -> Any:
-    twist = T['geometry_msgs/msg/Twist'](linear=_vec(v), angular=_vec(z=w))
-    return T['nav_msgs/msg/Odometry'](
-        header=_header(ns), child_frame_id='base_link',
-        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=_pose(x, y, theta),
-                                                       covariance=np.zeros(36)),
-        twist=T['geometry_msgs/msg/TwistWithCovariance'](twist=twist, covariance=np.zeros(36)))
 
 
 def records(result: SimResult, *, twist_cmd: bool = False) -> list[Record]:
@@ -123,11 +96,11 @@ def damaged(recs: list[Record], topic: str, every: int,
 def inspected(bag: Path) -> dict[str, Any]:
     return inspect_bag(bag, k_e=0.5, k_mu=3.3).as_dict()
 
-
 @pytest.fixture(scope='module')
 def sim() -> SimResult:
     sc = load_scenario(SCENARIO, duration=DURATION)
     return simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
+
 
 
 @pytest.fixture(scope='module')

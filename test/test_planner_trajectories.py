@@ -12,6 +12,8 @@ import math
 import numpy as np
 import pytest
 
+from helpers.messages import quaternion
+
 from unicycle_tracking.core.controller import CommandLimits, TrackingCore
 from unicycle_tracking.core.goals import GoalTolerance, GoalTracker, parse_goals
 from unicycle_tracking.core.law import Gains
@@ -385,10 +387,6 @@ def _slow_core(**options: object) -> tuple[TrackingCore, ConstantTwist]:
         core.accept_reference_accel(k * 10 * MS, 0.0, 0.0)
     core.set_trajectory(1000 * MS, 0, (0.05, 0.0, 0.0))  # ends at (0.05, 0) after 1 s
     return core, line
-
-
-def quaternion(theta: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))
 
 
 def test_past_the_end_the_robot_turns_in_place_to_the_final_heading() -> None:

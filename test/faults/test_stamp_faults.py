@@ -7,10 +7,11 @@ good. The expectation is the law itself on the real inputs (cascade_law on track
 
 from __future__ import annotations
 
-import math
 import time
 
 import pytest
+
+from helpers.messages import quaternion
 
 from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
@@ -22,10 +23,6 @@ NOW = 1_800_000_000 * 10**9  # a wall-clock time, ns
 MS = 1_000_000
 REF = ReferenceSample(0.0, 1.0, 0.5, 0.2, 1.6, 0.1, 0.0, 0.0)
 ROBOT = (0.8, 0.3, 0.1)
-
-
-def quaternion(theta: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(theta / 2.0), math.cos(theta / 2.0))
 
 
 def reference(core: TrackingCore, stamp: int, now: int | None) -> tuple[str, str]:
