@@ -1,17 +1,35 @@
-"""Shared fixtures: every test process gets its own ROS domain, kept on this host."""
+"""Shared fixtures; every test process gets its own ROS domain, kept on this host.
+
+The helpers the tests import are in test/helpers/ (see its docstring).
+"""
 
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
+
+import pytest
 
 from unicycle_tracking.run.domain import DomainLease
+
+if TYPE_CHECKING:
+    from unicycle_tracking.core.simulator import SimResult
 
 # Set before anything initialises rclpy: a domain leased like a run's (held for the whole
 # test process, so no `unicycle-tracking run` or other test process here shares it) and DDS
 # discovery on localhost only, so parallel runs never cross-talk and nothing reaches a robot.
-# The `run`s a test starts inherit the lease through the environment.
+# The `run`s a test starts inherit the lease through the environment. Each pytest-xdist
+# worker imports this file itself, so each worker holds a domain of its own.
 os.environ.pop('ROS_DOMAIN_ID', None)
 _LEASE = DomainLease.take(None)
 _LEASE.export(os.environ)
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
+
+
+@pytest.fixture(scope='module')
+def sim(request: pytest.FixtureRequest) -> SimResult:
+    """Return the sampled simulation of the module's SCENARIO for its DURATION s (read only)."""
+    from helpers.sims import sampled
+
+    return sampled(request.module.SCENARIO, request.module.DURATION)

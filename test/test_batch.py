@@ -8,12 +8,13 @@ closed loop corrects like any small disturbance; the stated tolerance for float3
 
 from __future__ import annotations
 
-from functools import lru_cache
 import math
 
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
+
+from helpers.sims import scenario
 
 from unicycle_tracking.core.batch import (
     BatchReference, BatchResult, SERIES_LIMIT, simulate_batch)
@@ -23,17 +24,12 @@ from unicycle_tracking.core.law import Gains
 from unicycle_tracking.core.laws import matched_gains
 from unicycle_tracking.core.metrics import TrackingMetrics, tracking_metrics
 from unicycle_tracking.core.profiles import ConstantTwist, Profile
-from unicycle_tracking.core.scenario import Scenario, load_scenario
+from unicycle_tracking.core.scenario import Scenario
 from unicycle_tracking.core.simulator import SimResult, StartPose, simulate_sampled
 
 F64_TOL = 1e-9
 F32_TOL = 2e-3
 SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative')
-
-
-@lru_cache(maxsize=None)
-def scenario(name: str, duration: float = 10.0) -> Scenario:
-    return load_scenario(name, duration=duration)
 
 
 def starts_for(sc: Scenario) -> np.ndarray:
@@ -78,7 +74,7 @@ def assert_matches(batch: BatchResult, i: int, r: SimResult, m: TrackingMetrics,
 
 @pytest.mark.parametrize('name', SCENARIOS)
 def test_float64_equals_the_pure_simulator(name: str) -> None:
-    sc = scenario(name)
+    sc = scenario(name, 10.0)
     starts = starts_for(sc)
     batch = simulate_batch(sc.profile, sc.gains, starts, dt=sc.dt, duration=sc.duration)
     assert batch.steps == 1000 and batch.size == len(starts)
@@ -91,7 +87,7 @@ def test_float64_equals_the_pure_simulator(name: str) -> None:
 @pytest.mark.parametrize('law', ['kanayama', 'linear_cascade'])
 @pytest.mark.parametrize('name', SCENARIOS)
 def test_every_law_equals_the_pure_simulator(name: str, law: str) -> None:
-    sc = scenario(name)
+    sc = scenario(name, 10.0)
     gains = matched_gains(sc.gains, sc.envelope)[law]
     starts = starts_for(sc)
     for dtype, tol, settle_tol in ((np.float64, F64_TOL, 0.0), (np.float32, F32_TOL, 2 * sc.dt)):
@@ -116,7 +112,7 @@ def test_every_law_at_large_turns_and_heading_pi(law: str) -> None:
 
 @pytest.mark.parametrize('name', SCENARIOS)
 def test_float32_is_within_its_tolerance(name: str) -> None:
-    sc = scenario(name)
+    sc = scenario(name, 10.0)
     starts = starts_for(sc)
     batch = simulate_batch(sc.profile, sc.gains, starts, dt=sc.dt, duration=sc.duration,
                            dtype=np.float32)

@@ -105,12 +105,6 @@ def write_run_info(bag: Path, scenario_name: str = SCENARIO, **extra: Any) -> Pa
     (folder / 'run.json').write_text(json.dumps(info))
     return folder / 'run.json'
 
-@pytest.fixture(scope='module')
-def sim() -> SimResult:
-    sc = load_scenario(SCENARIO, duration=DURATION)
-    return simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
-
-
 
 @pytest.fixture(scope='module')
 def full_bag(tmp_path_factory: pytest.TempPathFactory, sim: SimResult) -> Path:

@@ -23,7 +23,7 @@ from unicycle_tracking.analysis.inspect import InspectError, inspect_bag
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import SimResult, simulate_sampled, step_time_ns
+from unicycle_tracking.core.simulator import SimResult, step_time_ns
 
 SCENARIO = 'curvilinear'
 DURATION = 12.0
@@ -95,12 +95,6 @@ def damaged(recs: list[Record], topic: str, every: int,
 
 def inspected(bag: Path) -> dict[str, Any]:
     return inspect_bag(bag, k_e=0.5, k_mu=3.3).as_dict()
-
-@pytest.fixture(scope='module')
-def sim() -> SimResult:
-    sc = load_scenario(SCENARIO, duration=DURATION)
-    return simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
-
 
 
 @pytest.fixture(scope='module')

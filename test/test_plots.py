@@ -10,18 +10,12 @@ from matplotlib.colors import to_rgba
 import numpy as np
 import pytest
 
-from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import SimResult, simulate_sampled
+from unicycle_tracking.core.simulator import SimResult
 from unicycle_tracking.analysis.plots import DPI, FIGSIZE, FIGURES, plot_run, run_figures
 
+SCENARIO, DURATION = 'curvilinear', 6.0  # the `sim` fixture's run
 TITLE = 'curvilinear: k_e = 0.5, k_mu = 3.3'
 S, MU_BOUND = 2.121, 0.503
-
-
-@pytest.fixture(scope='module')
-def sim() -> SimResult:
-    sc = load_scenario('curvilinear', duration=6.0)
-    return simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
 
 
 def png_size(path: Path) -> tuple[int, int]:

@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from helpers.sims import scenario
+
 from unicycle_tracking.core.baselines import LinearCascadeGains
 from unicycle_tracking.core.batch import BatchReference
 from unicycle_tracking.core.bounds import check_start, compute_bounds
@@ -20,17 +22,12 @@ from unicycle_tracking.core.law import cascade_law
 from unicycle_tracking.core.roa import (
     READINGS, RoaGrid, RoaResult, RoaSpec, analytic_volume, chunk_starts, default_duration,
     default_grid, flag_bit, ray_sweep, run_chunk, run_sweep, start_flags, start_mu)
-from unicycle_tracking.core.scenario import Scenario, load_scenario
 from unicycle_tracking.core.simulator import StartPose, simulate_sampled
 
 SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative')
 
 
 @lru_cache(maxsize=None)
-def scenario(name: str) -> Scenario:
-    return load_scenario(name)
-
-
 def spec_for(name: str, shape: tuple[int, int, int] = (12, 12, 8), inside: int = 500,
              seed: int = 3, chunk_size: int = 400, duration: float | None = None,
              **options: object) -> RoaSpec:

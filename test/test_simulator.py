@@ -9,23 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers.sims import sampled, scenario
+
 from unicycle_tracking.core.metrics import decay_rate, settling_time, tracking_metrics
 from unicycle_tracking.core.profiles import ConstantTwist
-from unicycle_tracking.core.scenario import Scenario, load_scenario
 from unicycle_tracking.core.simulator import (
     CSV_COLUMNS, SimResult, StartPose, simulate_continuous, simulate_sampled)
 from unicycle_tracking.core.law import Gains
-
-
-@lru_cache(maxsize=None)
-def scenario(name: str) -> Scenario:
-    return load_scenario(name)
-
-
-@lru_cache(maxsize=None)
-def sampled(name: str) -> SimResult:
-    sc = scenario(name)
-    return simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
 
 
 @lru_cache(maxsize=None)
