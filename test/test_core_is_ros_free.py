@@ -16,9 +16,9 @@ import re
 import subprocess
 import sys
 
+from helpers.rosnames import is_ros
+
 PACKAGE = Path(__file__).resolve().parents[1] / 'unicycle_tracking'
-ROS_PREFIXES = ('rclpy', 'rcl_', 'rmw', 'rosidl', 'rpyutils', 'rcutils', 'builtin_interfaces',
-                'ament_index_python', 'launch', 'type_description_interfaces')
 BAG_LIBRARIES = ('rosbags', 'mcap')
 # Subpackages a ROS-free module may import (relative imports), per subpackage.
 ROS_FREE = {'core': {'core'}, 'bag': {'bag'}, 'analysis': {'core', 'bag', 'analysis'}}
@@ -31,11 +31,6 @@ THIRD_PARTY = {'numpy': 'numpy', 'scipy': 'scipy', 'yaml': 'pyyaml', 'rosbags': 
 # Optional extras (setup.py's extras_require): import name -> (extra, the one module that
 # may import it, lazily). test_backend.py checks that a default run never does.
 OPTIONAL = {'distributed': ('distributed', 'analysis/backend.py')}
-
-
-def is_ros(name: str) -> bool:
-    top = name.split('.')[0]
-    return top.startswith(ROS_PREFIXES) or top.endswith(('_msgs', '_srvs', '_interfaces'))
 
 
 def imports(source: str, module: str) -> tuple[set[str], set[str]]:

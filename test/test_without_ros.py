@@ -27,6 +27,7 @@ from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 import pytest
 
+from helpers import rosnames
 from test_inspect import write_run_info, write_sim_bag
 from unicycle_tracking.cli import main
 from unicycle_tracking.core.scenario import load_scenario
@@ -35,18 +36,8 @@ from unicycle_tracking.core.simulator import simulate_sampled
 ROOT = Path(__file__).resolve().parents[1]
 
 # Installed first in the child: a meta-path finder that raises ImportError for ROS modules.
-BLOCKER = r'''
+BLOCKER = Path(rosnames.__file__).read_text() + r'''
 import importlib.abc, sys
-
-ROS_PREFIXES = ('rclpy', 'rcl_', 'rcl', 'rmw', 'rosidl', 'rpyutils', 'rcutils', 'rcpputils',
-                'builtin_interfaces', 'ament_', 'launch', 'tracetools', 'ros_', 'ros2')
-
-
-def is_ros(name):
-    top = name.split('.')[0]
-    if top in ('rosbags',):
-        return False
-    return top.startswith(ROS_PREFIXES) or top.endswith(('_msgs', '_srvs', '_interfaces'))
 
 
 class NoRos(importlib.abc.MetaPathFinder):
