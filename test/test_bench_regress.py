@@ -68,7 +68,7 @@ def test_figures_missing_on_either_side_are_skipped() -> None:
 def test_a_series_with_a_mode_far_from_its_median_is_flagged_bimodal() -> None:
     from bench.common import fmt_spread, spread
 
-    # Issue 25's series: two of five repetitions at a sixth of the rest.
+    # A measured series: two of five repetitions at a sixth of the rest.
     slow = spread([1795, 244, 265, 1902, 1643])
     assert slow['median'] == 1643 and slow['min'] == 244
     assert slow['outliers'] == [244.0, 265.0] and slow['bimodal']

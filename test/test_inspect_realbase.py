@@ -115,7 +115,7 @@ def run_json(bag: Path, topics: dict[str, str]) -> None:
 
 def test_inspect_takes_its_topics_from_run_json(tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    # The case: a real-base run's bag, with remapped topics, and no topic flags.
+    # A real-base run's bag, with remapped topics, and no topic flags.
     bag = write_bag(tmp_path / 'run', {**BASE, 'truth': ('/base/ground_truth', ODOM)})
     run_json(bag, {'odom': BASE['odom'][0], 'reference': '/reference',
                    'reference_accel': '/reference/accel', 'cmd_vel': BASE['cmd_vel'][0]})

@@ -146,7 +146,7 @@ def test_invalid_odometry_orientation_and_bad_commands_are_counted(
     warnings = data['warnings']
     assert f'/odom: {quats} messages skipped (orientation not a unit quaternion)' in warnings
     assert f'/cmd_vel: {cmds} messages skipped (non-finite command)' in warnings
-    # A NaN command no longer erases the command metrics: peak v is the clean one (the
+    # A NaN command leaves the command metrics intact: peak v is the clean one (the
     # skipped commands' odometry samples take the next command, as an unanswered one does).
     assert data['tracking']['peak_v'] == pytest.approx(clean['tracking']['peak_v'], abs=1e-9)
     assert math.isfinite(data['tracking']['effort'])

@@ -4,7 +4,7 @@ The stack waits for trajectories (trajectory.initial none) with the limits a sma
 has; a client in the test publishes what a planner sends: a 2 m line from rest to rest
 (a quintic time law), a Nav2-style path (every pose stamped with the header's stamp, the
 goal pose twice), and a 2000-point trajectory while another plays. The expectations are
-the issue's targets, measured on the robot's ground truth (the kinematic plant's odometry
+these targets, measured on the robot's ground truth (the kinematic plant's odometry
 is its truth; diff_drive_base publishes base/ground_truth): within 1 cm and 0.02 rad of
 the last point within 1 s after the end, stopped, never reversing, every command within
 limits.*, the goal's outcome `succeeded` on the latched status; and no gap in `reference`

@@ -19,7 +19,7 @@ def scenario_file(tmp_path: Path, recorder: str) -> Path:
 
 
 def test_the_recorder_keys_are_accepted_in_a_scenario(tmp_path: Path) -> None:
-    # The failing file: `recorder: topics` was "unknown key 'topics'".
+    # Every recorder key in a scenario file (`topics` too) is a known key.
     path = scenario_file(tmp_path, "    topics: ['odom', '/base/ground_truth']\n"
                                    "    extra_topics: ['/tf']\n    flush_interval: 0.5\n")
     sections = load_parameter_file(path)

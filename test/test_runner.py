@@ -73,7 +73,8 @@ def test_events_executor_spin_does_not_run_timers() -> None:
         executor.spin()
     ''')
     # 1 s of 100 Hz timers, about 100 ticks due each: none ran, or (seen on a loaded machine)
-    # only one that was due as spin() began. (If they run, EventsExecutor.spin() was fixed.)
+    # only one that was due as spin() began. (Should they run, EventsExecutor.spin() runs due
+    # timers, and this expectation is to be revised.)
     assert set(result) == {'ros', 'steady'} and all(n <= 1 for n in result.values()), result
 
 

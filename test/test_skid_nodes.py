@@ -64,7 +64,7 @@ def test_skid_base_node_slides_turns_less_and_publishes_on_an_uneven_clock() -> 
             cfg = base.config
             # After the limiter's ramps (0.5 s at 1 m/s^2, 0.2 s at 3 rad/s^2) and five
             # lag constants (0.5 s): v as asked, the yaw rate eta omega, sliding out of the
-            # turn at -c eta omega (issue 11: about 0.1 omega).
+            # turn at -c eta omega (about 0.1 omega).
             last = truth[-1].twist.twist
             assert last.linear.x == pytest.approx(v, abs=2e-3)
             assert last.angular.z == pytest.approx(cfg.yaw_efficiency * omega, abs=2e-3)

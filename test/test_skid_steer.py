@@ -4,7 +4,7 @@ Expectations are independent of the code under test: hand-computed kinematics (c
 the point that does not slip, the yaw deficit, the saturation factor, braking distances),
 the statistics of the odometry clock, the pure simulator for the ideal base, and a simple
 implementation of the law written here (alpha' as a plain finite difference of the measured
-alpha), which is what issue 11 compared against.
+alpha), the baseline the tuned controller is compared against.
 """
 
 from __future__ import annotations
@@ -268,7 +268,7 @@ def run_on_skid(**options: object) -> tuple[float, float]:
 
 
 def test_the_tuned_controller_meets_the_target_on_the_skid_base() -> None:
-    # Issue 11's target on the held-out base: max <= 0.107 m, mean <= 0.060 m after 15 s,
+    # The target on the held-out base: max <= 0.107 m, mean <= 0.060 m after 15 s,
     # against ground truth, with the shipped configuration's controller settings.
     params = skid_params()
     tuned = run_on_skid(alpha_dot=AlphaDotConfig(str(params['alpha_dot'])),
@@ -280,7 +280,7 @@ def test_the_tuned_controller_meets_the_target_on_the_skid_base() -> None:
           f'{tuned[1]:.4f} m')
     assert tuned[0] <= 0.107 and tuned[1] <= 0.060
     assert tuned[0] <= simple[0] and tuned[1] <= simple[1]
-    # As issue 11 found: on this base the paper's analytic alpha' is worse than the simple
+    # On this base the paper's analytic alpha' is worse than the simple
     # finite difference, and the measured alpha' is at least as good as it.
     assert analytic[0] > simple[0] and analytic[1] > simple[1]
     measured = run_on_skid(alpha_dot=AlphaDotConfig('measured'))

@@ -507,7 +507,7 @@ def test_the_stop_at_the_end_is_the_papers_controllers() -> None:
     # The trajectory ends at 20 s at speed (~0.8 m/s): the controller commands zero from the
     # first odometry past the end, the base brakes at its own 1 m/s^2. The compensation acts
     # in the law only, so after the end nothing of it is left: every command is zero and the
-    # estimate no longer changes; the base travels no further than under the paper's law.
+    # estimate stays where it was; the base travels no further than under the paper's law.
     from unicycle_tracking.core.basesim import core_controller
     from unicycle_tracking.core.scenario import load_scenario
     s = load_scenario('skid_steer_calibrated')

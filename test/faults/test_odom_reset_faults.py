@@ -1,8 +1,8 @@
 """Fault suite: a base that restarts, its odometry back at the origin mid-run.
 
-Before, the controller drove the robot towards the old anchor without a word. Now the jump
-is a reset: one zero command, a warning with the jump, and with anchor_to_robot the
-reference anchored again where the odometry now puts the robot.
+Tracked as it is, the jump would drive the robot back towards the old anchor. It is a reset:
+one zero command, a warning with the jump, and with anchor_to_robot the reference anchored
+again where the odometry puts the robot after the jump.
 """
 
 from __future__ import annotations

@@ -379,7 +379,8 @@ def test_cli_non_finite_file_value_exits_2(command: str, tmp_path: Path,
 
 
 def test_run_with_an_infinite_start_exits_2_before_starting_anything(tmp_path: Path) -> None:
-    # Once a silent hang (step 0 re-sent forever); now refused at load, in a real process.
+    # Run, it would hang silently (step 0 re-sent forever): it is refused at load, in a real
+    # process.
     done = subprocess.run(
         [sys.executable, '-m', 'unicycle_tracking.cli', 'run', 'curvilinear', '--start', 'inf',
          '0', '0', '--bag-dir', str(tmp_path)],

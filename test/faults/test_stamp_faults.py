@@ -1,7 +1,7 @@
 """Fault suite: bad stamps. A message stamped far ahead of the clock is dropped as `future`.
 
-Before this, one odometry message stamped 100 s ahead became the newest accepted stamp, and
-every real message after it was dropped as out of order: the robot was commanded zero for
+Were it accepted, one odometry message stamped 100 s ahead would become the newest stamp, and
+every real message after it would be dropped as out of order: the robot commanded zero for
 good. The expectation is the law itself on the real inputs (cascade_law on tracking_error).
 """
 
