@@ -23,14 +23,22 @@ ENV = . $(BIN)/activate && . install/setup.sh && \
 run: setup
 	$(ENV) unicycle-tracking run $(SCENARIO) --plots
 
-# The ROS-free tests in JOBS processes (pytest-xdist), then the ROS tests (real nodes, real
-# DDS; marked `ros`) one at a time. Exit 5 (no test ran) only when neither part ran one.
+# Three passes, every test in exactly one:
+#   1. the ROS-free tests in JOBS processes (pytest-xdist);
+#   2. the ROS tests (real nodes, real DDS; marked `ros`) in ROS_JOBS processes, each file on
+#      one worker (--dist loadfile: a module's shared stack or bag is built once). They mostly
+#      wait on real time; each test process leases a ROS domain of its own (test/conftest.py);
+#   3. the tests marked `serial` (realtime timing that parallel tests would disturb), alone.
+# Fails on the first failing pass's status; exit 5 (no test ran) only when no pass ran one.
 JOBS ?= 2
+ROS_JOBS ?= 3
 test: setup $(VENV)/.stamp-test
-	$(ENV) python -m pytest $(PYTEST_ARGS) -m 'not ros' -n $(JOBS) $(TESTS); free=$$?; \
-	python -m pytest $(PYTEST_ARGS) -m ros $(TESTS); ros=$$?; \
-	if [ $$free -eq 5 ] && [ $$ros -eq 5 ]; then exit 5; fi; \
-	for status in $$free $$ros; do \
+	$(ENV) python -m pytest $(PYTEST_ARGS) -m 'not ros and not serial' -n $(JOBS) $(TESTS); free=$$?; \
+	python -m pytest $(PYTEST_ARGS) -m 'ros and not serial' -n $(ROS_JOBS) --dist loadfile \
+		$(TESTS); ros=$$?; \
+	python -m pytest $(PYTEST_ARGS) -m serial $(TESTS); serial=$$?; \
+	if [ $$free -eq 5 ] && [ $$ros -eq 5 ] && [ $$serial -eq 5 ]; then exit 5; fi; \
+	for status in $$free $$ros $$serial; do \
 		if [ $$status -ne 0 ] && [ $$status -ne 5 ]; then exit $$status; fi; \
 	done
 

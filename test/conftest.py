@@ -33,3 +33,18 @@ def sim(request: pytest.FixtureRequest) -> SimResult:
     from helpers.sims import sampled
 
     return sampled(request.module.SCENARIO, request.module.DURATION)
+
+
+# The ROS test files that take longest (most first), measured with --durations=0. make test
+# runs the ROS tests with `--dist loadfile` (each file on one worker, so a module-scoped set-up
+# is built once); starting the longest files first keeps the workers' ends close together.
+LONGEST = ('test/test_reproduce.py', 'test/faults/test_lockstep_faults.py', 'test/test_run.py',
+           'test/test_send_trajectories.py', 'test/faults/test_bag_faults.py',
+           'test/test_planner_stack.py', 'test/test_real_base.py', 'test/test_bringup.py',
+           'test/test_fleet.py', 'test/test_compare.py', 'test/test_diff_drive_base.py')
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Collect the longest ROS test files first (the rest keep their order)."""
+    rank = {path: i for i, path in enumerate(LONGEST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split('::')[0], len(LONGEST)))

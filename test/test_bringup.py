@@ -101,6 +101,7 @@ def robot_x() -> float:
     return float(odom[-1].pose.pose.position.x)
 
 
+@pytest.mark.serial  # the session's realtime timeline, goal after goal
 def test_a_bringup_stays_up_between_goals_and_lists_them(
         bringup: tuple[subprocess.Popen[str], Path, Any]) -> None:
     proc, bags, out = bringup

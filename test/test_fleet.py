@@ -101,6 +101,7 @@ def e_norm(inspection: object) -> tuple[np.ndarray, np.ndarray]:
     return t[tracked], np.hypot(r.e_x, r.e_y)[tracked]
 
 
+@pytest.mark.serial  # realtime robots side by side, each tracking as it does alone
 def test_a_fleet_tracks_each_robot_alone_and_stops_them_all(tmp_path: Path) -> None:
     fleet = write_files(tmp_path)
     out = (tmp_path / 'fleet.out').open('w+')

@@ -189,6 +189,7 @@ def test_a_rest_to_rest_line_ends_on_its_last_point_stopped(
             s.close()
 
 
+@pytest.mark.serial  # realtime goals, each within its deadline
 def test_a_nav2_path_and_a_second_goal_after_the_first() -> None:
     with private_context() as ctx:
         s = Stack(ctx, 'kinematic_plant', (0.0, 0.0, 0.0))
@@ -224,6 +225,7 @@ def test_a_nav2_path_and_a_second_goal_after_the_first() -> None:
             s.close()
 
 
+@pytest.mark.serial  # the reference's period under a long trajectory's parsing
 def test_accepting_a_long_trajectory_never_pauses_the_reference() -> None:
     with private_context() as ctx:
         s = Stack(ctx, 'kinematic_plant', (0.0, 0.0, 0.0))

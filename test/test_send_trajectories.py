@@ -83,6 +83,7 @@ def stamp(msg: Any) -> int:
     return time_to_ns(msg.header.stamp)
 
 
+@pytest.mark.serial  # realtime goals in turn, each within its deadline
 def test_two_trajectories_in_turn_then_the_stop(tmp_path: Path) -> None:
     line, circle = write_files(tmp_path)
     with private_context() as ctx:

@@ -149,6 +149,7 @@ CASES = [
 ]
 
 
+@pytest.mark.serial  # realtime goals, each outcome within its deadline
 def test_send_wait_exits_with_the_goals_outcome(tmp_path: Path) -> None:
     assert (EXIT_CODES, EXIT_NO_OUTCOME) == (
         {'succeeded': 0, 'refused': 2, 'missed': 3, 'replaced': 4, 'stopped': 5}, 6)

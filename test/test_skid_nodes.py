@@ -39,6 +39,7 @@ def stamp_ns(msg: Any) -> int:
     return time_to_ns(msg.header.stamp)
 
 
+@pytest.mark.serial  # the slip integrated over the wall clock's uneven ticks
 def test_skid_base_node_slides_turns_less_and_publishes_on_an_uneven_clock() -> None:
     v, omega = 0.5, 0.6
     with private_context() as ctx:
