@@ -40,7 +40,8 @@ from unicycle_tracking.ros.qos import CONTROL_QOS, LATCHED_QOS  # noqa: E402
 from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
 from unicycle_tracking.ros.trajectory_msgs import multidof_message, path_message  # noqa: E402
 
-pytestmark = pytest.mark.ros
+# serial: the goals' 1 cm / 0.02 rad within 1 s of the end are judged in real time.
+pytestmark = [pytest.mark.ros, pytest.mark.serial]
 
 LIMITS = {'v_max': 0.5, 'omega_max': 1.5, 'accel_max': 1.0, 'alpha_max': 3.0}
 REFERENCE_RATE = 50.0  # as config/real_base.yaml
@@ -189,7 +190,6 @@ def test_a_rest_to_rest_line_ends_on_its_last_point_stopped(
             s.close()
 
 
-@pytest.mark.serial  # realtime goals, each within its deadline
 def test_a_nav2_path_and_a_second_goal_after_the_first() -> None:
     with private_context() as ctx:
         s = Stack(ctx, 'kinematic_plant', (0.0, 0.0, 0.0))
@@ -225,7 +225,6 @@ def test_a_nav2_path_and_a_second_goal_after_the_first() -> None:
             s.close()
 
 
-@pytest.mark.serial  # the reference's period under a long trajectory's parsing
 def test_accepting_a_long_trajectory_never_pauses_the_reference() -> None:
     with private_context() as ctx:
         s = Stack(ctx, 'kinematic_plant', (0.0, 0.0, 0.0))
