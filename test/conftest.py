@@ -39,9 +39,9 @@ def sim(request: pytest.FixtureRequest) -> SimResult:
 # runs the ROS tests with `--dist loadfile` (each file on one worker, so a module-scoped set-up
 # is built once); starting the longest files first keeps the workers' ends close together.
 LONGEST = ('test/test_reproduce.py', 'test/faults/test_lockstep_faults.py', 'test/test_run.py',
-           'test/test_send_trajectories.py', 'test/faults/test_bag_faults.py',
-           'test/test_planner_stack.py', 'test/test_real_base.py', 'test/test_bringup.py',
-           'test/test_fleet.py', 'test/test_compare.py', 'test/test_diff_drive_base.py')
+           'test/faults/test_bag_faults.py', 'test/test_send_trajectories.py',
+           'test/test_compare.py', 'test/test_real_base.py', 'test/faults/test_cmd_vel_faults.py',
+           'test/test_diff_drive_base.py')
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
