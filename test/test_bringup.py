@@ -28,7 +28,7 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 import rclpy  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 
-from procutil import die_with_parent  # noqa: E402
+from helpers.proc import die_with_parent, wait_for  # noqa: E402
 from unicycle_tracking.analysis.inspect import inspect_bag  # noqa: E402
 from unicycle_tracking.core.trajectory_files import Samples  # noqa: E402
 from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
@@ -87,15 +87,6 @@ def output(out: Any) -> str:
     return str(out.read())
 
 
-def wait_for(predicate: Any, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return False
-
-
 def robot_x() -> float:
     """Return the robot's x from its odometry now."""
     with private_context() as ctx:
@@ -110,6 +101,7 @@ def robot_x() -> float:
     return float(odom[-1].pose.pose.position.x)
 
 
+@pytest.mark.serial  # the session's realtime timeline, goal after goal
 def test_a_bringup_stays_up_between_goals_and_lists_them(
         bringup: tuple[subprocess.Popen[str], Path, Any]) -> None:
     proc, bags, out = bringup

@@ -31,7 +31,7 @@ from unicycle_tracking.analysis.inspect import SeveralRobotsError, inspect_bag  
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import StartPose, simulate_sampled  # noqa: E402
 
-from procutil import alive, children_of, die_with_parent  # noqa: E402
+from helpers.proc import alive, children_of, die_with_parent  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -101,6 +101,7 @@ def e_norm(inspection: object) -> tuple[np.ndarray, np.ndarray]:
     return t[tracked], np.hypot(r.e_x, r.e_y)[tracked]
 
 
+@pytest.mark.serial  # realtime robots side by side, each tracking as it does alone
 def test_a_fleet_tracks_each_robot_alone_and_stops_them_all(tmp_path: Path) -> None:
     fleet = write_files(tmp_path)
     out = (tmp_path / 'fleet.out').open('w+')

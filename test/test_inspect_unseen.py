@@ -14,16 +14,17 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_typestore
+
+from helpers.messages import (
+    T, TS, header as _header, odometry as _odometry, pose as _pose, time_msg as _time,
+    vector3 as _vec)
 
 from unicycle_tracking.analysis.inspect import InspectError, inspect_bag
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import SimResult, simulate_sampled, step_time_ns
+from unicycle_tracking.core.simulator import SimResult, step_time_ns
 
-TS = get_typestore(Stores.ROS2_JAZZY)
-T = TS.types
 SCENARIO = 'curvilinear'
 DURATION = 12.0
 DT_NS = 10_000_000
@@ -36,34 +37,6 @@ class Record(NamedTuple):
     msgtype: str
     log_ns: int
     msg: Any  # a message object, or raw CDR bytes
-
-
-def _time(ns: int) -> Any:
-    return T['builtin_interfaces/msg/Time'](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def _header(ns: int) -> Any:
-    return T['std_msgs/msg/Header'](stamp=_time(ns), frame_id='odom')
-
-
-def _vec(x: float = 0.0, z: float = 0.0) -> Any:
-    return T['geometry_msgs/msg/Vector3'](x=x, y=0.0, z=z)
-
-
-def _pose(x: float, y: float, theta: float) -> Any:
-    return T['geometry_msgs/msg/Pose'](
-        position=T['geometry_msgs/msg/Point'](x=x, y=y, z=0.0),
-        orientation=T['geometry_msgs/msg/Quaternion'](
-            x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)))
-
-
-def _odometry(ns: int, x: float, y: float, theta: float, v: float, w: float) -> Any:
-    twist = T['geometry_msgs/msg/Twist'](linear=_vec(v), angular=_vec(z=w))
-    return T['nav_msgs/msg/Odometry'](
-        header=_header(ns), child_frame_id='base_link',
-        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=_pose(x, y, theta),
-                                                       covariance=np.zeros(36)),
-        twist=T['geometry_msgs/msg/TwistWithCovariance'](twist=twist, covariance=np.zeros(36)))
 
 
 def records(result: SimResult, *, twist_cmd: bool = False) -> list[Record]:
@@ -125,12 +98,6 @@ def inspected(bag: Path) -> dict[str, Any]:
 
 
 @pytest.fixture(scope='module')
-def sim() -> SimResult:
-    sc = load_scenario(SCENARIO, duration=DURATION)
-    return simulate_sampled(sc.profile, sc.gains, sc.start, dt=sc.dt, duration=sc.duration)
-
-
-@pytest.fixture(scope='module')
 def clean(tmp_path_factory: pytest.TempPathFactory, sim: SimResult) -> dict[str, Any]:
     return inspected(write(tmp_path_factory.mktemp('clean') / 'bag', records(sim)))
 
@@ -179,7 +146,7 @@ def test_invalid_odometry_orientation_and_bad_commands_are_counted(
     warnings = data['warnings']
     assert f'/odom: {quats} messages skipped (orientation not a unit quaternion)' in warnings
     assert f'/cmd_vel: {cmds} messages skipped (non-finite command)' in warnings
-    # A NaN command no longer erases the command metrics: peak v is the clean one (the
+    # A NaN command leaves the command metrics intact: peak v is the clean one (the
     # skipped commands' odometry samples take the next command, as an unanswered one does).
     assert data['tracking']['peak_v'] == pytest.approx(clean['tracking']['peak_v'], abs=1e-9)
     assert math.isfinite(data['tracking']['effort'])

@@ -4,7 +4,7 @@ The stack waits for trajectories (trajectory.initial none) with the limits a sma
 has; a client in the test publishes what a planner sends: a 2 m line from rest to rest
 (a quintic time law), a Nav2-style path (every pose stamped with the header's stamp, the
 goal pose twice), and a 2000-point trajectory while another plays. The expectations are
-the issue's targets, measured on the robot's ground truth (the kinematic plant's odometry
+these targets, measured on the robot's ground truth (the kinematic plant's odometry
 is its truth; diff_drive_base publishes base/ground_truth): within 1 cm and 0.02 rad of
 the last point within 1 s after the end, stopped, never reversing, every command within
 limits.*, the goal's outcome `succeeded` on the latched status; and no gap in `reference`
@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rosutil import collect, scenario_args
+from helpers.ros import collect, scenario_args
 
 import rclpy  # noqa: E402
 
@@ -40,7 +40,8 @@ from unicycle_tracking.ros.qos import CONTROL_QOS, LATCHED_QOS  # noqa: E402
 from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
 from unicycle_tracking.ros.trajectory_msgs import multidof_message, path_message  # noqa: E402
 
-pytestmark = pytest.mark.ros
+# serial: the goals' 1 cm / 0.02 rad within 1 s of the end are judged in real time.
+pytestmark = [pytest.mark.ros, pytest.mark.serial]
 
 LIMITS = {'v_max': 0.5, 'omega_max': 1.5, 'accel_max': 1.0, 'alpha_max': 3.0}
 REFERENCE_RATE = 50.0  # as config/real_base.yaml

@@ -1,8 +1,8 @@
 """Fault suite: a base that restarts, its odometry back at the origin mid-run.
 
-Before, the controller drove the robot towards the old anchor without a word. Now the jump
-is a reset: one zero command, a warning with the jump, and with anchor_to_robot the
-reference anchored again where the odometry now puts the robot.
+Tracked as it is, the jump would drive the robot back towards the old anchor. It is a reset:
+one zero command, a warning with the jump, and with anchor_to_robot the reference anchored
+again where the odometry puts the robot after the jump.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import rclpy  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 
-from rosutil import collect, scenario_args  # noqa: E402
+from helpers.ros import collect, scenario_args  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
 from unicycle_tracking.nodes.tracking_controller import TrackingController  # noqa: E402
 from unicycle_tracking.ros.conversions import odometry_msg, time_to_ns  # noqa: E402

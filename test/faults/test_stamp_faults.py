@@ -1,16 +1,17 @@
 """Fault suite: bad stamps. A message stamped far ahead of the clock is dropped as `future`.
 
-Before this, one odometry message stamped 100 s ahead became the newest accepted stamp, and
-every real message after it was dropped as out of order: the robot was commanded zero for
+Were it accepted, one odometry message stamped 100 s ahead would become the newest stamp, and
+every real message after it would be dropped as out of order: the robot commanded zero for
 good. The expectation is the law itself on the real inputs (cascade_law on tracking_error).
 """
 
 from __future__ import annotations
 
-import math
 import time
 
 import pytest
+
+from helpers.messages import quaternion
 
 from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
@@ -23,10 +24,6 @@ NOW = 1_800_000_000 * 10**9  # a wall-clock time, ns
 MS = 1_000_000
 REF = ReferenceSample(0.0, 1.0, 0.5, 0.2, 1.6, 0.1, 0.0, 0.0)
 ROBOT = (0.8, 0.3, 0.1)
-
-
-def quaternion(theta: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(theta / 2.0), math.cos(theta / 2.0))
 
 
 def reference(core: TrackingCore, stamp: int, now: int | None) -> tuple[str, str]:
@@ -97,7 +94,7 @@ def test_without_a_clock_stamps_are_time_itself() -> None:
 @pytest.mark.ros
 def test_the_realtime_controller_drops_a_future_odometry_and_keeps_commanding() -> None:
     pytest.importorskip('rclpy')
-    from rosutil import collect, scenario_args
+    from helpers.ros import collect, scenario_args
 
     from unicycle_tracking.ros.runner import NodeStack, private_context
 
@@ -152,7 +149,7 @@ def test_the_realtime_controller_drops_a_future_odometry_and_keeps_commanding() 
 def test_sim_time_that_jumps_back_is_a_warning(monkeypatch: pytest.MonkeyPatch) -> None:
     """/clock restarts (a simulator reset): the controller says so with the jump."""
     pytest.importorskip('rclpy')
-    from rosutil import scenario_args
+    from helpers.ros import scenario_args
 
     from unicycle_tracking.ros.runner import NodeStack, private_context
 
