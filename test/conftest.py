@@ -38,7 +38,8 @@ def sim(request: pytest.FixtureRequest) -> SimResult:
 # The ROS test files that take longest (most first), measured with --durations=0. make test
 # runs the ROS tests with `--dist loadfile` (each file on one worker, so a module-scoped set-up
 # is built once); starting the longest files first keeps the workers' ends close together.
-LONGEST = ('test/test_reproduce.py', 'test/test_chaos_soak.py', 'test/faults/test_lockstep_faults.py', 'test/test_run.py',
+LONGEST = ('test/test_reproduce.py', 'test/test_chaos_soak.py',
+           'test/faults/test_lockstep_faults.py', 'test/test_run.py',
            'test/faults/test_bag_faults.py', 'test/test_send_trajectories.py',
            'test/test_compare.py', 'test/test_real_base.py', 'test/faults/test_cmd_vel_faults.py',
            'test/test_diff_drive_base.py')
