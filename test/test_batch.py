@@ -18,9 +18,9 @@ import pytest
 from unicycle_tracking.core.batch import (
     BatchReference, BatchResult, SERIES_LIMIT, simulate_batch)
 from unicycle_tracking.core.comparison import LawMetrics, law_metrics
-from unicycle_tracking.core.controller import CommandLimits
 from unicycle_tracking.core.law import Gains
 from unicycle_tracking.core.laws import matched_gains
+from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.metrics import TrackingMetrics, tracking_metrics
 from unicycle_tracking.core.profiles import ConstantTwist, Profile
 from unicycle_tracking.core.scenario import Scenario, load_scenario

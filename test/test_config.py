@@ -12,9 +12,9 @@ import pytest
 from unicycle_tracking.core.config import (
     RECORDER_TOPICS, BaseConfig, ControllerConfig, NodeConfig, PlantConfig, RecorderConfig,
     ReferenceConfig)
-from unicycle_tracking.core.controller import CommandLimits
 from unicycle_tracking.core.diffdrive import DiffDriveConfig
 from unicycle_tracking.core.errors import ConfigError, ScenarioError
+from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.scenario import PARAMETERS
 
 NODES = Path(__file__).resolve().parents[1] / 'unicycle_tracking' / 'nodes'

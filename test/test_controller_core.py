@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from unicycle_tracking.core.controller import (
-    LIMIT_INTERVALS, LIMIT_PERIOD_DEFAULT, CommandLimits, TrackingCore, quaternion_yaw)
+from unicycle_tracking.core.controller import LIMIT_INTERVALS, LIMIT_PERIOD_DEFAULT, TrackingCore
 from unicycle_tracking.core.errors import ConfigError
+from unicycle_tracking.core.geometry import quaternion_yaw
 from unicycle_tracking.core.kinematics import integrate_arc, wrap_angle
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.profiles import (
     Envelope, ReferenceSample, Sinusoid, TermsProfile, TimeSeries)
 from unicycle_tracking.core.scenario import load_scenario

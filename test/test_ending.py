@@ -11,11 +11,12 @@ import math
 
 import pytest
 
-from unicycle_tracking.core.controller import CommandLimits, TrackingCore
+from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.ending import EndConfig, Phase, hold_command
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.kinematics import integrate_arc
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.monitor import OK, WARN
 from unicycle_tracking.core.profiles import ConstantTwist, Envelope, ReferenceSample
 

@@ -423,7 +423,8 @@ def _diagnostics(ns: int, values: dict[str, str]) -> Record:
 def test_an_anchored_run_is_measured_against_the_reference_the_controller_tracked(
         tmp_path: Path, sim: SimResult, clean: dict[str, Any]) -> None:
     """The robot far from the origin: the bag's /reference is the unanchored one."""
-    from unicycle_tracking.core.controller import TrackingCore, anchored_pose
+    from unicycle_tracking.core.controller import TrackingCore
+    from unicycle_tracking.core.geometry import anchored_pose
     from unicycle_tracking.core.profiles import Envelope
 
     # The controller's own anchor: the first reference sample onto the robot's pose.

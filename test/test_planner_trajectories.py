@@ -12,9 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from unicycle_tracking.core.controller import CommandLimits, TrackingCore
+from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.goals import GoalTolerance, GoalTracker, parse_goals
 from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.profiles import ConstantTwist, Envelope
 from unicycle_tracking.core.retime import speed_profile_times
 from unicycle_tracking.core.trajectory import (

@@ -21,9 +21,9 @@ from unicycle_tracking.cli import main
 from unicycle_tracking.core.batch import BatchReference
 from unicycle_tracking.core.bounds import compute_bounds
 from unicycle_tracking.core.comparison import law_metrics, scenario_limits
-from unicycle_tracking.core.controller import CommandLimits
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.scenario import load_scenario
 from unicycle_tracking.core.simulator import StartPose, simulate_sampled
 from unicycle_tracking.core.tune import (

@@ -25,7 +25,7 @@ import numpy as np
 
 from .goal_log import GoalLog, GoalRow, is_trajectory_status
 from ..core.alignment import ReferenceBuffer
-from ..core.controller import anchored_pose, quaternion_yaw
+from ..core.geometry import anchored_pose, quaternion_yaw
 from ..core.errors import CoreError
 from ..core.law import Gains, cascade_law, tracking_error
 from ..core.naming import ROOT, resolve_name, strip_namespace

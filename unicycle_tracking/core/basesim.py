@@ -20,10 +20,12 @@ from typing import Callable
 import numpy as np
 
 from .alpha_rate import AlphaDotConfig
-from .controller import CommandLimits, TrackingCore
+from .controller import TrackingCore
 from .diffdrive import DiffDriveConfig, DiffDriveModel, OdomSchedule
 from .errors import ConfigError
+from .geometry import yaw_quaternion
 from .law import Gains
+from .limits import CommandLimits
 from .profiles import Profile, ReferenceSample
 from .simulator import StartPose
 from .slip import SlipConfig
@@ -72,13 +74,10 @@ def core_controller(core: TrackingCore) -> Controller:
     """Return the controller callable of a TrackingCore fed exactly, as in lockstep."""
     def control(stamp_ns: int, pose: tuple[float, float, float], ref: ReferenceSample
                 ) -> tuple[float, float]:
-        half = 0.5 * ref.theta
-        core.accept_reference_pose(stamp_ns, ref.x, ref.y,
-                                   (0.0, 0.0, math.sin(half), math.cos(half)), ref.v, ref.omega)
+        core.accept_reference_pose(stamp_ns, ref.x, ref.y, yaw_quaternion(ref.theta), ref.v,
+                                   ref.omega)
         core.accept_reference_accel(stamp_ns, ref.dv, ref.domega)
-        half = 0.5 * pose[2]
-        core.accept_odometry(stamp_ns, pose[0], pose[1],
-                             (0.0, 0.0, math.sin(half), math.cos(half)))
+        core.accept_odometry(stamp_ns, pose[0], pose[1], yaw_quaternion(pose[2]))
         step = core.compute()
         return (0.0, 0.0) if step is None else (step.v, step.omega)
 

@@ -30,7 +30,7 @@ computed, so that one step of N robots costs a few dozen numpy passes over N val
   reductions, never a time series: the settling time to fine_threshold (1 cm), the effort
   (the trapezoid of v^2 + omega^2: dt (sum - (first + last) / 2)), peak |v| and |omega|, and
   the share of the held commands (samples 0..n-1) that a limit changed.
-- With limits (controller.CommandLimits), each command is limited after the law exactly as
+- With limits (limits.CommandLimits), each command is limited after the law exactly as
   CommandLimits.apply does in simulate_sampled: |v| and |omega| clipped, then the change
   from the previous command clipped to accel_max dt and alpha_max dt (none at t_0).
 - gain_values gives each start its own gains (a column per gain of the law, in the order of
@@ -60,9 +60,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .controller import CommandLimits
 from .law import Gains, V_SINGULAR
 from .laws import LawGains
+from .limits import CommandLimits
 from .profiles import Profile
 from .simulator import step_count, step_time_ns
 

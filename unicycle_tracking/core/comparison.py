@@ -23,9 +23,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .controller import CommandLimits
 from .errors import ConfigError
 from .laws import LAW_NAMES, LawGains, law_spec, override_gains
+from .limits import CommandLimits
 from .metrics import settling_time
 from .scenario import PARAMETERS, Scenario, check_value
 from .simulator import SimResult, simulate_sampled

@@ -19,11 +19,11 @@ import math
 from typing import Any, Mapping, Self
 
 from .alpha_rate import AlphaDotConfig
-from .controller import CommandLimits
 from .diffdrive import DiffDriveConfig, OdomSchedule
 from .ending import EndConfig
 from .errors import ConfigError
 from .laws import LAWS
+from .limits import CommandLimits
 from .scenario import PARAMETERS, check_value
 from .simulator import StartPose
 from .slip import SlipConfig

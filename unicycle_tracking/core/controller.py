@@ -26,7 +26,6 @@ Past the end of the trajectory the controller stops or holds the final pose (cor
 from __future__ import annotations
 
 from collections import Counter, deque
-from dataclasses import dataclass
 import math
 from math import isfinite
 from typing import NamedTuple
@@ -36,16 +35,17 @@ from .alpha_rate import AlphaDotConfig, MeasuredAlphaRate
 from .bounds import DEFAULT_Q1_FACTOR
 from .ending import EndConfig, Phase, hold_command, turn_command
 from .errors import ConfigError
+from .geometry import anchored_pose, quaternion_yaw
 from .law import Gains, LawOutput, cascade_law, tracking_error
 from .laws import LawGains, evaluate_law
+from .limits import CommandLimits
 from .monitor import OK, WARN, BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
 from .sampling import SampledStability, check_sampled_stability, sampled_stability
 from .slip import IcrEstimator, SlipConfig, slip_law
 
-__all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'anchored_pose', 'quaternion_yaw']
+__all__ = ['ControlStep', 'TrackingCore']
 
-QUATERNION_TOLERANCE = 1e-3
 # The rate limits act over one control period: the median of the last LIMIT_INTERVALS
 # intervals between commands, the configured period (LIMIT_PERIOD_DEFAULT, s, if none) before
 # the first (TrackingCore._limit).
@@ -64,71 +64,6 @@ ARRIVAL_ACCEL = 0.5
 # motion plus odom_reset_distance, or a turn beyond it plus RESET_ANGLE (rad).
 RESET_SLACK = 1.5
 RESET_ANGLE = 0.8
-
-
-def quaternion_yaw(qx: float, qy: float, qz: float, qw: float) -> float | None:
-    """Return the yaw of a unit quaternion, or None if its norm is off 1 (not normalised)."""
-    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    if not abs(norm - 1.0) <= QUATERNION_TOLERANCE:
-        return None
-    # w^2 + x^2 - y^2 - z^2 equals 1 - 2 (y^2 + z^2) for a unit quaternion, and keeps the
-    # yaw exact for the slightly non-unit ones that the tolerance accepts (atan2 is scale-free).
-    return math.atan2(2.0 * (qw * qz + qx * qy), qw * qw + qx * qx - qy * qy - qz * qz)
-
-
-def anchored_pose(anchor: tuple[float, float, float, float, float], x: float, y: float,
-                  theta: float) -> tuple[float, float, float]:
-    """Return a reference pose moved by an anchor (turn, x0, y0, robot_x, robot_y).
-
-    The rigid motion of the plane that takes (x0, y0) onto the robot's (robot_x, robot_y)
-    and turns headings by `turn` (TrackingCore.request_anchor).
-    """
-    turn, x0, y0, robot_x, robot_y = anchor
-    c, s = math.cos(turn), math.sin(turn)
-    return (robot_x + c * (x - x0) - s * (y - y0), robot_y + s * (x - x0) + c * (y - y0),
-            theta + turn)
-
-
-@dataclass(frozen=True)
-class CommandLimits:
-    """Limits applied after the law: |v|, |omega|, |dv/dt|, |domega/dt| (inf = none)."""
-
-    v_max: float = math.inf
-    omega_max: float = math.inf
-    accel_max: float = math.inf
-    alpha_max: float = math.inf
-
-    def __post_init__(self) -> None:
-        for name in ('v_max', 'omega_max', 'accel_max', 'alpha_max'):
-            value = getattr(self, name)
-            if math.isnan(value) or value <= 0.0:
-                raise ConfigError(f'limits.{name} must be > 0 (inf for none), got {value}')
-
-    @property
-    def active(self) -> bool:
-        """Whether any limit is finite."""
-        return any(math.isfinite(value) for value in
-                   (self.v_max, self.omega_max, self.accel_max, self.alpha_max))
-
-    def apply(self, v: float, omega: float, previous: tuple[float, float] | None, dt: float
-              ) -> tuple[float, float, str]:
-        """Return (v, omega, which limits bit) for a command dt seconds after `previous`."""
-        hit: list[str] = []
-        if abs(v) > self.v_max:
-            v = math.copysign(self.v_max, v)
-            hit.append('v_max')
-        if abs(omega) > self.omega_max:
-            omega = math.copysign(self.omega_max, omega)
-            hit.append('omega_max')
-        if previous is not None and dt > 0.0:
-            dv_max, dw_max = self.accel_max * dt, self.alpha_max * dt
-            if abs(v - previous[0]) > dv_max:
-                v = previous[0] + math.copysign(dv_max, v - previous[0])
-                hit.append('accel')
-            if abs(omega - previous[1]) > dw_max:
-                omega = previous[1] + math.copysign(dw_max, omega - previous[1])
-                hit.append('angular_accel')
-        return v, omega, ','.join(hit)
 
 
 class ControlStep(NamedTuple):

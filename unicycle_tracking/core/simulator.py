@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .controller import CommandLimits
 from .errors import ConfigError, CoreError
 from .kinematics import integrate_arc
 from .law import LawOutput, tracking_error
 from .laws import LawGains, evaluate_law
+from .limits import CommandLimits
 from .profiles import Profile, ReferenceSample
 
 __all__ = [

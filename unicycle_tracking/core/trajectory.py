@@ -47,11 +47,11 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from .bounds import check_start, compute_bounds
-from .controller import CommandLimits
 from .errors import ConfigError, CoreError, ProfileError
 from .goals import GoalEvent, GoalTolerance, GoalTracker
 from .kinematics import wrap_angle
 from .law import Gains, cascade_law, pose_from_error, tracking_error
+from .limits import CommandLimits
 from .profiles import REST_SPEED, Envelope, Profile, ReferenceSample, TrajectoryFile
 from .retime import (
     Peaks, floor_speed, limit_violations, peaks, project_on_polyline, speed_profile_times,

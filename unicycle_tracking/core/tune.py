@@ -35,10 +35,10 @@ import numpy.typing as npt
 
 from .batch import BatchReference, simulate_batch
 from .bounds import DEFAULT_Q1_FACTOR, Q1_PRINTED, Q1_PROOF, compute_bounds
-from .controller import CommandLimits
 from .errors import ConfigError
 from .law import Gains
 from .laws import LawGains, matched_gains
+from .limits import CommandLimits
 from .profiles import Envelope
 from .roa import start_mu
 from .sampling import sampled_stability

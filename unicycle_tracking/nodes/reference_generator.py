@@ -51,7 +51,7 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..core.config import ReferenceConfig
-from ..core.controller import quaternion_yaw
+from ..core.geometry import quaternion_yaw
 from ..core.goals import KEEP, GoalEvent, GoalTolerance, goal_key
 from ..core.law import Gains
 from ..core.naming import qualified_name

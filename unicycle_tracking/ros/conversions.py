@@ -5,16 +5,14 @@ STATE_FIELDS (the tracking/state layout) lives in core.state and is re-exported 
 
 from __future__ import annotations
 
-import math
-
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Quaternion
 from nav_msgs.msg import Odometry
 
+from ..core.geometry import yaw_quaternion
 from ..core.state import STATE_FIELDS
 
-__all__ = ['STATE_FIELDS', 'ns_to_time', 'odometry_msg', 'time_to_ns',
-           'yaw_quaternion']
+__all__ = ['STATE_FIELDS', 'ns_to_time', 'odometry_msg', 'orientation_msg', 'time_to_ns']
 
 
 def ns_to_time(stamp_ns: int) -> Time:
@@ -27,9 +25,10 @@ def time_to_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def yaw_quaternion(theta: float) -> Quaternion:
-    """Return the quaternion of a rotation by theta about z."""
-    return Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0))
+def orientation_msg(theta: float) -> Quaternion:
+    """Return geometry_msgs/Quaternion of a rotation by theta about z (core.geometry)."""
+    x, y, z, w = yaw_quaternion(theta)
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def odometry_msg(stamp_ns: int, x: float, y: float, theta: float, v: float, omega: float,
@@ -41,7 +40,7 @@ def odometry_msg(stamp_ns: int, x: float, y: float, theta: float, v: float, omeg
     msg.child_frame_id = child_frame_id
     msg.pose.pose.position.x = x
     msg.pose.pose.position.y = y
-    msg.pose.pose.orientation = yaw_quaternion(theta)
+    msg.pose.pose.orientation = orientation_msg(theta)
     msg.twist.twist.linear.x = v
     msg.twist.twist.angular.z = omega
     return msg

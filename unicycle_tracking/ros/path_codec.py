@@ -8,9 +8,10 @@ Light on purpose: no message or scipy imports, so that the controller starts fas
 
 from __future__ import annotations
 
-import math
 import struct
 from typing import Any, Sequence
+
+from ..core.geometry import yaw_of, yaw_quaternion
 
 __all__ = ['decode_path_end', 'decode_path_span', 'encode_path']
 
@@ -43,9 +44,7 @@ def encode_path(frame_id: str, stamp_ns: int, poses: Sequence[PathPose]) -> byte
         parts.append(b'\x00' * pad + _TIME.pack(stamp // 1_000_000_000, stamp % 1_000_000_000))
         text, offset = _cdr_string(frame, offset + pad + 8)
         pad = (offset + 7) // 8 * 8 - offset
-        parts.append(text + b'\x00' * pad + _POSE.pack(x, y, 0.0, 0.0, 0.0,
-                                                        math.sin(0.5 * theta),
-                                                        math.cos(0.5 * theta)))
+        parts.append(text + b'\x00' * pad + _POSE.pack(x, y, 0.0, *yaw_quaternion(theta)))
         offset += pad + _POSE.size
     return _ENCAPSULATION + b''.join(parts)
 
@@ -107,4 +106,4 @@ def _decode_span(body: memoryview, want_pose: bool = False) -> Any:
     if pose_at < 0:
         return None
     x, y, _, qx, qy, qz, qw = _POSE.unpack_from(body, pose_at)
-    return x, y, math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return x, y, yaw_of(qx, qy, qz, qw)

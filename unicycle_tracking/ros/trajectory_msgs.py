@@ -18,7 +18,7 @@ from geometry_msgs.msg import PoseStamped, Transform, Twist
 from nav_msgs.msg import Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from ..core.controller import quaternion_yaw
+from ..core.geometry import quaternion_yaw, yaw_quaternion
 from ..core.trajectory import PathPose, TrajectoryError, TrajectoryInput
 from .cdr import CdrError, CdrReader
 from .conversions import ns_to_time, time_to_ns
@@ -99,8 +99,8 @@ def path_message(frame_id: str, stamp_ns: int, poses: Sequence[PathPose]) -> Pat
         pose.header.frame_id = frame_id
         pose.pose.position.x = x
         pose.pose.position.y = y
-        pose.pose.orientation.z = math.sin(0.5 * theta)
-        pose.pose.orientation.w = math.cos(0.5 * theta)
+        q = pose.pose.orientation
+        q.x, q.y, q.z, q.w = yaw_quaternion(theta)
         out.append(pose)
     msg.poses = out
     return msg
@@ -121,7 +121,8 @@ def multidof_message(frame_id: str, stamp_ns: int, t: Sequence[float], x: Sequen
         point = MultiDOFJointTrajectoryPoint()
         tr = Transform()
         tr.translation.x, tr.translation.y = float(x[i]), float(y[i])
-        tr.rotation.z, tr.rotation.w = math.sin(0.5 * theta[i]), math.cos(0.5 * theta[i])
+        q = tr.rotation
+        q.x, q.y, q.z, q.w = yaw_quaternion(float(theta[i]))
         point.transforms = [tr]
         if v is not None and omega is not None:
             twist = Twist()
