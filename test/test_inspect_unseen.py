@@ -473,7 +473,7 @@ def test_the_controllers_odometry_drops_and_errors_are_warnings(tmp_path: Path, 
                                           'odom_timeout = 0.25 s; commanding zero')]
     warnings = inspected(write(tmp_path / 'bag', recs))['warnings']
     assert 'the controller dropped 659 /odom messages: stamped more than odom_timeout ahead ' \
-           "of the controller's clock (check the clocks: chrony)" in warnings
+           "of the controller's clock: check the clocks (chrony)" in warnings
     # One warning per kind of error, the first: not one per diagnostics message.
     assert [w for w in warnings if 'ERROR' in w] == [
         'the controller reported ERROR at t = 4.00 s: odometry stale: none fresh for 0.27 s '

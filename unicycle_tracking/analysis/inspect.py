@@ -94,6 +94,7 @@ from .reader import (
     read_goals)
 from ..bag.writer import MCAP_MAGIC
 from ..core.bounds import DEFAULT_Q1_FACTOR, READINGS, BoundReport, check_start, compute_bounds
+from ..core.drops import drop_hint
 from ..core.errors import CoreError
 from ..core.law import Gains
 from ..core.naming import ROOT, check_namespace, resolve_name
@@ -866,19 +867,6 @@ def _measure(bag: Path, target: Path, source: GainSource, names: TopicNames, run
                       bounds=bounds, warnings=warnings)
 
 
-# What the controller dropped, by reason, and what it means for a robot owner.
-DROP_HINTS = {
-    'stale': "stamped more than odom_timeout behind the controller's clock (check the clocks: "
-             'chrony, or odom_timeout)',
-    'future': "stamped more than odom_timeout ahead of the controller's clock (check the "
-              'clocks: chrony)',
-    'quaternion': 'an orientation that is not a unit quaternion',
-    'non_finite': 'NaN or Inf',
-    'duplicate': 'a stamp that did not advance',
-    'out_of_order': 'a stamp older than the last accepted one',
-}
-
-
 def _controller_warnings(run: RunData, names: TopicNames) -> list[str]:
     """Say what the controller dropped and when it stopped the robot, from its reports."""
     out = []
@@ -886,7 +874,7 @@ def _controller_warnings(run: RunData, names: TopicNames) -> list[str]:
         topic, _, reason = key.partition(':')
         if n and topic == 'odom':
             out.append(f'the controller dropped {n} {names.odom} messages: '
-                       f'{DROP_HINTS.get(reason, reason)}')
+                       f'{drop_hint(reason)}')
     for stamp, message in run.controller_errors:
         if stamp < run.t0_ns:
             continue  # before tracking: waiting for the first odometry after activation

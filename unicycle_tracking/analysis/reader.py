@@ -25,13 +25,14 @@ import numpy as np
 
 from .goal_log import GoalLog, GoalRow, is_trajectory_status
 from ..core.alignment import ReferenceBuffer
-from ..core.geometry import anchored_pose, quaternion_yaw
 from ..core.errors import CoreError
+from ..core.geometry import anchored_pose, quaternion_yaw
 from ..core.law import Gains, cascade_law, tracking_error
 from ..core.naming import ROOT, resolve_name, strip_namespace
 from ..core.profiles import ReferenceSample
 from ..core.simulator import SimResult
 from ..core.state import state_fields
+from ..core.status_keys import DROPPED, DROPPED_PREFIX, parse_drop_key
 
 __all__ = ['GAP_FACTOR', 'BagReadError', 'ControllerReport', 'EndOfRun', 'RunData', 'TopicNames',
            'TopicStats', 'end_of_run', 'load_run', 'read_goals']
@@ -567,7 +568,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
             _add_statuses(goals, conn.msgtype, msg, log_ns)
             for name, status in _own_statuses(msg, names.namespace):
                 for kv in status.values:
-                    if (kv.key == 'dropped' or kv.key.startswith('dropped_')) \
+                    if (kv.key == DROPPED or parse_drop_key(kv.key) is not None) \
                             and kv.value.isdigit():
                         diag[kv.key] = max(diag.get(kv.key, 0), int(kv.value))
                     elif kv.key == 'saturated_time':
@@ -776,8 +777,9 @@ def _level(level: Any) -> int:
 
 def _controller_report(state_dropped: int | None, diag: dict[str, int], state_topic: str
                        ) -> ControllerReport:
-    by_reason = {k[len('dropped_'):]: v for k, v in sorted(diag.items()) if k != 'dropped'}
-    reported = [v for v in (state_dropped, diag.get('dropped')) if v is not None]
+    by_reason = {k[len(DROPPED_PREFIX):]: v for k, v in sorted(diag.items())
+                 if parse_drop_key(k) is not None}
+    reported = [v for v in (state_dropped, diag.get(DROPPED)) if v is not None]
     return ControllerReport(
         dropped=max(reported) if reported else None,
         non_finite=sum(v for k, v in by_reason.items() if k.endswith(':non_finite'))

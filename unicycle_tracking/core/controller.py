@@ -3,7 +3,8 @@
 The tracking_controller node converts messages to these calls and the results back to
 messages; everything it decides is decided here, so it is tested without rclpy.
 
-Inputs are checked in this order, and a rejected message is counted by reason and dropped:
+Inputs are checked in this order, and a rejected message is counted by reason
+(core.drops.DropReason, worded there for people) and dropped:
 `non_finite` (NaN or Inf anywhere), `quaternion` (norm off 1 by more than 1e-3),
 `future` (stamped more than `stamp_tolerance` ahead of the node clock; otherwise one message
 stamped far ahead would make every later one out of order), `stale` (odometry stamped more
@@ -33,6 +34,7 @@ from typing import NamedTuple
 from .alignment import MAX_EXTRAPOLATION, ReferenceBuffer
 from .alpha_rate import AlphaDotConfig, MeasuredAlphaRate
 from .bounds import DEFAULT_Q1_FACTOR
+from .drops import DropReason
 from .ending import EndConfig, Phase, hold_command, turn_command
 from .errors import ConfigError
 from .geometry import anchored_pose, quaternion_yaw
@@ -43,6 +45,7 @@ from .monitor import OK, WARN, BoundMonitor, MonitorStatus
 from .profiles import Envelope, ReferenceSample
 from .sampling import SampledStability, check_sampled_stability, sampled_stability
 from .slip import IcrEstimator, SlipConfig, slip_law
+from .status_keys import COMMAND_STAMP, DROPPED_PREFIX, NO_STAMP, ODOM_STAMP, REFERENCE_STAMP
 
 __all__ = ['ControlStep', 'TrackingCore']
 
@@ -277,17 +280,18 @@ class TrackingCore:
     def _check_order(self, stamp_ns: int, last: int | None) -> str:
         if last is None or stamp_ns > last:
             return ''
-        return 'duplicate' if stamp_ns == last else 'out_of_order'
+        return DropReason.DUPLICATE if stamp_ns == last else DropReason.OUT_OF_ORDER
 
     def _check_clock(self, stamp_ns: int, now_ns: int | None, *, stale: bool) -> str:
         if now_ns is None:
             return ''
         ahead = (stamp_ns - now_ns) * 1e-9
         if ahead > self.stamp_tolerance:
-            return 'future'
-        return 'stale' if stale and -ahead > self.stamp_tolerance else ''
+            return DropReason.FUTURE
+        return DropReason.STALE if stale and -ahead > self.stamp_tolerance else ''
 
     def _reject(self, kind: str, reason: str) -> str:
+        """Count a dropped `kind` message under '<kind>:<reason>'; return the reason."""
         self.dropped[f'{kind}:{reason}'] += 1
         return reason
 
@@ -302,13 +306,13 @@ class TrackingCore:
         qx, qy, qz, qw = quaternion
         if not (isfinite(x) and isfinite(y) and isfinite(qx) and isfinite(qy) and isfinite(qz)
                 and isfinite(qw)):
-            return self._reject('odom', 'non_finite')
+            return self._reject('odom', DropReason.NON_FINITE)
         theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
-            return self._reject('odom', 'quaternion')
+            return self._reject('odom', DropReason.QUATERNION)
         reason = (self._check_clock(stamp_ns, now_ns, stale=True)
                   or self._check_order(stamp_ns, self.odom[0] if self.odom else None))
-        if reason == 'duplicate' and self._odom_raw == (x, y, *quaternion):
+        if reason == DropReason.DUPLICATE and self._odom_raw == (x, y, *quaternion):
             self.resent += 1
             return 'resent'
         if reason:
@@ -359,10 +363,10 @@ class TrackingCore:
         qx, qy, qz, qw = quaternion
         if not (isfinite(x) and isfinite(y) and isfinite(v) and isfinite(omega)
                 and isfinite(qx) and isfinite(qy) and isfinite(qz) and isfinite(qw)):
-            return self._reject('reference', 'non_finite')
+            return self._reject('reference', DropReason.NON_FINITE)
         theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
-            return self._reject('reference', 'quaternion')
+            return self._reject('reference', DropReason.QUATERNION)
         reason = (self._check_clock(stamp_ns, now_ns, stale=False)
                   or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
@@ -379,7 +383,7 @@ class TrackingCore:
                                now_ns: int | None = None) -> str:
         """Take the reference's (v_r', omega_r') for a stamp."""
         if not (math.isfinite(dv) and math.isfinite(domega)):
-            return self._reject('reference_accel', 'non_finite')
+            return self._reject('reference_accel', DropReason.NON_FINITE)
         reason = (self._check_clock(stamp_ns, now_ns, stale=False)
                   or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
@@ -476,7 +480,7 @@ class TrackingCore:
         self.monitor.update(self.since_origin(round(ref.t * 1e9)), out, ref.v)
         v, omega, saturated = out.v, out.omega * self.omega_scale, ''
         if not (math.isfinite(v) and math.isfinite(omega)):
-            self.dropped['output:non_finite'] += 1
+            self.dropped[f'output:{DropReason.NON_FINITE}'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
         else:
             if self.final_pose is not None and end is not None and ref.v <= self.rest_speed \
@@ -685,7 +689,7 @@ class TrackingCore:
         """Return the monitor's status with this controller's counters."""
         saturated = self.last_step.saturated if self.last_step else ''
         status = self.monitor.status(stale=stale, dropped=self.dropped_total, saturated=saturated)
-        status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
+        status.values.update({DROPPED_PREFIX + k: str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
         status.values['resent'] = str(self.resent)
         if self.odom_resets:
@@ -697,10 +701,11 @@ class TrackingCore:
             status.values['slip_icr'] = f'{self.slip.icr:.4f}'
         # The stamps this controller has reached (ns; -1: none yet), so that a stalled
         # lockstep run can tell which peer did not answer (run/watcher.py).
-        status.values['odom_stamp'] = str(self.odom[0] if self.odom else -1)
-        status.values['reference_stamp'] = str(
-            -1 if self._last_ref_stamp is None else self._last_ref_stamp)
-        status.values['command_stamp'] = str(self.last_step.stamp_ns if self.last_step else -1)
+        status.values[ODOM_STAMP] = str(self.odom[0] if self.odom else NO_STAMP)
+        status.values[REFERENCE_STAMP] = str(
+            NO_STAMP if self._last_ref_stamp is None else self._last_ref_stamp)
+        status.values[COMMAND_STAMP] = str(
+            self.last_step.stamp_ns if self.last_step else NO_STAMP)
         status.values['phase'] = self.phase
         if self.time_origin_ns:  # messages' t = 0 (sim time starts at 0: none needed there)
             status.values['time_origin_ns'] = str(self.time_origin_ns)

@@ -45,6 +45,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ..core.config import ControllerConfig
 from ..core.controller import ControlStep, TrackingCore
+from ..core.drops import DropReason, drop_hint
 from ..core.ending import Phase
 from ..core.errors import CoreError
 from ..core.laws import LAWS, make_gains
@@ -334,19 +335,13 @@ class TrackingController(TickingNode, LifecycleNode):
 
     def _warn_dropped_odometry(self, reason: str, stamp_ns: int) -> None:
         """Say why odometry is dropped (throttled): counts alone leave a robot owner guessing."""
-        if reason == 'future':
+        if reason == DropReason.FUTURE:
             self._warn_future('odom', reason, stamp_ns)
             return
-        if reason == 'stale':
+        why = drop_hint(reason)
+        if reason == DropReason.STALE:
             behind = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
-            why = (f'stamped {behind:.3f} s behind the node clock (> odom_timeout = '
-                   f'{self.odom_timeout:g} s): check the clocks (chrony) or odom_timeout')
-        else:
-            why = {'non_finite': 'NaN or Inf in the pose',
-                   'quaternion': 'the orientation is not a unit quaternion',
-                   'duplicate': 'the stamp did not advance (unset or frozen stamps?)',
-                   'out_of_order': 'stamped before the last accepted odometry'}.get(reason,
-                                                                                   reason)
+            why += f' ({behind:.3f} s behind, odom_timeout = {self.odom_timeout:g} s)'
         self.get_logger().warning(f'odom dropped: {why}', throttle_duration_sec=1.0)
 
     def _warn_future(self, topic: str, reason: str, stamp_ns: int) -> None:
