@@ -31,6 +31,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ..core.naming import status_name, strip_namespace
+from ..core import run_diagnosis
+from ..core.run_diagnosis import ControllerStatus, OdomPublisher
+from ..core.status_keys import ODOM_STAMP, stamp_value
 from ..ros.cdr import CdrError, decode_clock
 from .plan import RunError, RunPlan
 
@@ -49,8 +52,6 @@ STALL_RETRIES = 5
 STALL_MIN = 5.0
 # Seconds a service call may take before it is asked again (its response may be lost).
 CALL_TIMEOUT = 3.0
-# The controller publishes /diagnostics at 1 Hz: older than this, it is not responding.
-DIAGNOSTICS_FRESH = 2.5
 # The reference generator's status of each received trajectory ('<node>: trajectory').
 TRAJECTORY_STATUS = ': trajectory'
 
@@ -74,14 +75,6 @@ def _environment(values: Mapping[str, str], unset: tuple[str, ...] = ()) -> Iter
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
-
-
-def _int(text: str | None) -> int:
-    """Return the integer in a diagnostics value, or -1."""
-    try:
-        return int(text) if text is not None else -1
-    except ValueError:
-        return -1
 
 
 def stepping_summary(stamps: Sequence[int], times: Sequence[float]) -> str:
@@ -294,41 +287,18 @@ class GraphWatcher:
         return future.result()
 
     def odometry_problem(self) -> str:
-        """Say why the controller has no odometry yet, if the graph or its counts tell.
+        """Say why the controller has no odometry yet (core.run_diagnosis.odometry_problem).
 
-        Best-effort publishers (the controller's reliable subscription never matches them),
-        no publisher at all, or odometry the controller received and dropped (its
-        /diagnostics count each reason: stale stamps, a quaternion off 1, ...).
+        From the graph's publishers of the odometry topic and their QoS, and the drop counts
+        of the controller's last /diagnostics.
         """
         topic = self.plan.odom_topic
-        publishers = self.node.get_publishers_info_by_topic(topic)
-        if not publishers:
-            return f'no node publishes {topic} (the topic name or remap, or the domain?)'
-        best_effort = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in publishers
-                             if i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT)
-        if best_effort and len(best_effort) == len(publishers):
-            return (f'{topic} is published best effort ({", ".join(best_effort)}); the '
-                    'controller subscribes reliable and never hears it: relay it with '
-                    'tools/odom_relay.py (README, "On a real robot")')
+        publishers = [OdomPublisher(f'{i.node_namespace.rstrip("/")}/{i.node_name}',
+                                    i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT)
+                      for i in self.node.get_publishers_info_by_topic(topic)]
         controller = self._controller_status()
-        if controller is None:
-            return ''
-        values = controller[1]
-        dropped = {key[len('dropped_odom:'):]: _int(value) for key, value in values.items()
-                   if key.startswith('dropped_odom:') and _int(value) > 0}
-        if not dropped:
-            return ''
-        hints = {'stale': "stamped more than odom_timeout behind this host's clock: check "
-                          'the clocks (chrony) or odom_timeout',
-                 'future': "stamped more than odom_timeout ahead of this host's clock: "
-                           'check the clocks (chrony)',
-                 'quaternion': 'an orientation that is not a unit quaternion',
-                 'non_finite': 'NaN or Inf in the pose',
-                 'duplicate': 'the stamp does not advance (unset or frozen stamps?)',
-                 'out_of_order': 'stamps that go back'}
-        reasons = '; '.join(f'{n} {hints.get(reason, reason)}'
-                            for reason, n in sorted(dropped.items()))
-        return f'the controller receives {topic} but drops it: {reasons}'
+        return run_diagnosis.odometry_problem(
+            topic, publishers, None if controller is None else controller[1])
 
     def wait_odometry(self, names: list[str], check: Callable[[], None],
                       out: IO[str] | None = None) -> None:
@@ -359,7 +329,7 @@ class GraphWatcher:
                 if not heard:
                     missing.append(f'odometry on {topic}')
                 controller = self._controller_status()
-                if controller is None or _int(controller[1].get('odom_stamp')) < 0:
+                if controller is None or stamp_value(controller[1].get(ODOM_STAMP)) < 0:
                     missing.append(f'tracking_controller to receive {topic}')
                 if 'recorder' in names and self._recorded(topic) <= 0:
                     missing.append(f'the recorder to record {topic}')
@@ -392,7 +362,7 @@ class GraphWatcher:
             if name.startswith('recorder'):
                 for kv in status.values:  # type: ignore[attr-defined]
                     if kv.key == f'count {topic}':
-                        return _int(kv.value)
+                        return stamp_value(kv.value)
                 return 0
         return -1
 
@@ -453,45 +423,10 @@ class GraphWatcher:
 
     def stall_reason(self) -> str:
         """Name the node that did not answer the current lockstep step, and why if known."""
-        k = self.clock_ns if self.clock_ns is not None else 0
         stalled = time.monotonic() - (self.advanced_at or time.monotonic())
-        head = f'lockstep stalled at t = {k * 1e-9:.3f} s (no new step for {stalled:.1f} s): '
-        if self.clock_ns is None:
-            # No step was ever published (the plant stopped before its first /clock, e.g.
-            # right after logging 'lockstep: starting'): nobody else had anything to answer.
-            return head + 'kinematic_plant did not step on: it published no /clock step'
         found = self._controller_status()
-        if found is None:
-            return head + 'tracking_controller did not answer and published no /diagnostics'
-        age, values, message = found
-        reasons = ', '.join(f'{key[len("dropped_"):]} {n}' for key, n in values.items()
-                            if key.startswith('dropped_') and n != '0')
-        if reasons:
-            message += f'; dropped: {reasons}'
-        odom_dropped = any(key.startswith('dropped_odom:') and n != '0'
-                           for key, n in values.items())
-        if age > DIAGNOSTICS_FRESH:
-            return head + (f'tracking_controller did not answer (not responding: no '
-                           f'/diagnostics for {age:.1f} s)')
-
-        def stamp(key: str) -> int:
-            return _int(values.get(key))
-
-        if stamp('command_stamp') >= k:
-            return head + ('kinematic_plant did not step on: the controller answered this '
-                           'step')
-        if stamp('reference_stamp') < k:
-            return head + ('reference_generator did not answer (the controller has no '
-                           'reference sample for this step)')
-        if values.get('active') == 'False':
-            return head + 'tracking_controller did not answer: it is not active'
-        if stamp('odom_stamp') < k:
-            if not odom_dropped:
-                return head + ('kinematic_plant did not step on: no odometry for this step '
-                               'reached the controller')
-            return head + (f'tracking_controller did not answer: it accepted no odometry for '
-                           f'this step (its status: {message})')
-        return head + f'tracking_controller did not answer (its status: {message})'
+        return run_diagnosis.stall_reason(self.clock_ns, stalled,
+                                          None if found is None else ControllerStatus(*found))
 
     def follow(self, check: Callable[[], None], out: IO[str]) -> None:
         """Show progress until the run's duration has passed.
