@@ -29,6 +29,7 @@ import re
 from typing import Any, Mapping, Sequence
 
 from ..core.goals import ACTIVE, OUTCOMES, parse_goals
+from .text import num
 
 __all__ = ['GoalLog', 'GoalRow', 'TRAJECTORY_STATUS', 'goal_lines', 'is_trajectory_status']
 
@@ -147,10 +148,6 @@ class GoalLog:
         return out
 
 
-def _num(value: float | None, fmt: str) -> str:
-    return '-' if value is None else f'{value:{fmt}}'
-
-
 def goal_lines(goals: Sequence[Mapping[str, Any]]) -> list[str]:
     """Format the `goals` of an inspection (GoalRow.as_dict) as a table; [] without goals."""
     if not goals:
@@ -164,6 +161,6 @@ def goal_lines(goals: Sequence[Mapping[str, Any]]) -> list[str]:
     for g in goals:
         outcome = NO_OUTCOME if g['outcome'] == ACTIVE else g['outcome']
         lines.append(f"  {g['id']:>4}  {g['kind'] or '-':<{kinds}}{outcome:<{width}}"
-                     f"{_num(g['error_xy'], '.3f'):>7}{_num(g['error_yaw'], '.3f'):>7}"
-                     f"{_num(g['accepted_t'], '.2f'):>10}{_num(g['decided_t'], '.2f'):>10}")
+                     f"{num(g['error_xy'], '.3f'):>7}{num(g['error_yaw'], '.3f'):>7}"
+                     f"{num(g['accepted_t'], '.2f'):>10}{num(g['decided_t'], '.2f'):>10}")
     return lines

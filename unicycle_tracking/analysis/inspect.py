@@ -92,6 +92,7 @@ from .jsonout import plain
 from .reader import (
     GAP_FACTOR, BagReadError, ControllerReport, RunData, TopicNames, TopicStats, load_run,
     read_goals)
+from .text import num, verdict, when
 from ..bag.writer import MCAP_MAGIC
 from ..core.bounds import DEFAULT_Q1_FACTOR, READINGS, BoundReport, check_start, compute_bounds
 from ..core.drops import drop_hint
@@ -901,18 +902,6 @@ def _motion_warnings(r: SimResult, names: TopicNames) -> list[str]:
 # ---------------------------------------------------------------------------------------
 # The table for people.
 
-def _n(value: Any, fmt: str = '.4f', unit: str = '') -> str:
-    if value is None:
-        return '-'
-    if isinstance(value, bool):
-        return 'yes' if value else 'NO'
-    return f'{value:{fmt}}' + (f' {unit}' if unit else '')
-
-
-def _when(value: float | None) -> str:
-    return 'never' if value is None else f'{value:.2f} s'
-
-
 def _end_line(end: dict[str, Any]) -> str:
     line = f"end       the reference ended at t = {end['reference_end_t']:.2f} s"
     if end.get('stopped_before_end_t') is not None:
@@ -954,13 +943,13 @@ def format_table(data: dict[str, Any]) -> str:
         '',
         'tracking (e, mu, alpha, D recomputed from the poses with the core)',
         f"  samples {tr['samples']}, {tr['duration']:.2f} s",
-        f"  ||e|| < 5 cm from {_when(tr['settle_5cm'])}, < 1 cm from "
-        f"{_when(tr['settle_1cm'])}; |e_theta| < 0.01 rad from {_when(tr['settle_etheta'])}",
-        f"  max ||e|| {_n(tr['max_e'], unit='m')}; IAE {_n(tr['iae'], unit='m s')}, "
-        f"ISE {_n(tr['ise'], unit='m^2 s')}",
-        f"  max |mu| {_n(tr['max_mu'], unit='rad')}, min D {_n(tr['min_D'], unit='m/s')}",
-        f"  peak v {_n(tr['peak_v'], '.3f', 'm/s')}, peak |omega| "
-        f"{_n(tr['peak_omega'], '.3f', 'rad/s')}, effort {_n(tr['effort'], '.3f')} "
+        f"  ||e|| < 5 cm from {when(tr['settle_5cm'])}, < 1 cm from "
+        f"{when(tr['settle_1cm'])}; |e_theta| < 0.01 rad from {when(tr['settle_etheta'])}",
+        f"  max ||e|| {num(tr['max_e'], '.4f', 'm')}; IAE {num(tr['iae'], '.4f', 'm s')}, "
+        f"ISE {num(tr['ise'], '.4f', 'm^2 s')}",
+        f"  max |mu| {num(tr['max_mu'], '.4f', 'rad')}, min D {num(tr['min_D'], '.4f', 'm/s')}",
+        f"  peak v {num(tr['peak_v'], '.3f', 'm/s')}, peak |omega| "
+        f"{num(tr['peak_omega'], '.3f', 'rad/s')}, effort {num(tr['effort'], '.3f')} "
         '(int v^2 + omega^2 dt)',
         '',
         'bounds',
@@ -974,7 +963,7 @@ def format_table(data: dict[str, Any]) -> str:
     v = b['first_violation']
     lines.append('  first violation: none' if v is None else
                  f"  first violation: {v['condition']} fails at t = {v['t']:.2f} s "
-                 f"(value {_n(v['value'], '.4g')})")
+                 f"(value {num(v['value'], '.4g')})")
     start = b['start']
     if start is not None:
         lines.append(f"  start: ||e(t0)|| {start['e0_norm']:.3f} m, |mu(t0)| "
@@ -984,9 +973,9 @@ def format_table(data: dict[str, Any]) -> str:
                             ('proof', 'q1 = 2 v_r,max (the proof)')):
             r = start['readings'][name]
             lines.append(
-                f"    {label:<26} (54) < {r['e0_bound']:.3f} {_n(r['e0_ok'])}, "
-                f"(55) < {r['mu0_bound']:.3f} {_n(r['mu0_ok'])}, "
-                + (f"e_theta < {r['e_theta0_bound']:.3f} {_n(r['e_theta0_ok'])}"
+                f"    {label:<26} (54) < {r['e0_bound']:.3f} {verdict(r['e0_ok'])}, "
+                f"(55) < {r['mu0_bound']:.3f} {verdict(r['mu0_ok'])}, "
+                + (f"e_theta < {r['e_theta0_bound']:.3f} {verdict(r['e_theta0_ok'])}"
                    if r['e_theta0_bound'] > 0.0 else 'e_theta: empty (no start satisfies it)'))
     # Columns as wide as the longest name (at least 20 and 36), so that none runs into the next.
     width = max([20, *(len(topic) + 2 for topic in h['topics'])])
@@ -999,7 +988,7 @@ def format_table(data: dict[str, Any]) -> str:
               f"{'max gap s':>11}{'gaps':>6}"]
     for topic, t in h['topics'].items():
         lines.append(f"  {topic:<{width}}{t['type'] or '-':<{type_width}}{t['count']:>7}"
-                     f"{_n(t['rate_hz'], '.1f'):>9}{_n(t['max_gap_s'], '.3f'):>11}"
+                     f"{num(t['rate_hz'], '.1f'):>9}{num(t['max_gap_s'], '.3f'):>11}"
                      f"{t['gaps']:>6}")
     ls = h['lockstep']
     if ls is not None:

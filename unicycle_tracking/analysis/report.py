@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from ..core.bounds import Q1_PRINTED, Q1_PROOF, BoundReport, StartCheck, check_start
@@ -10,6 +9,7 @@ from ..core.metrics import TrackingMetrics
 from ..core.paper import PRINTED_BOUNDS
 from ..core.scenario import Scenario
 from ..core.simulator import control
+from .text import num
 
 __all__ = ['bounds_data', 'bounds_table', 'metrics_lines', 'start_check']
 
@@ -61,12 +61,6 @@ def bounds_data(scenario: Scenario) -> dict[str, Any]:
     }
 
 
-def _num(value: float | None, digits: int = 3) -> str:
-    if value is None:
-        return '-'
-    return f'{value:.{digits}f}' if math.isfinite(value) else str(value)
-
-
 def bounds_table(data: dict[str, Any]) -> str:
     """Format bounds_data() as a table for people."""
     env = data['envelope']
@@ -92,8 +86,8 @@ def bounds_table(data: dict[str, Any]) -> str:
             ok = f"{verdict(row, 'proof')} / {verdict(row, 'printed')}"
         # One space between columns at least: a long number never runs into the next.
         lines.append(
-            f"  {row['label']:<22} {_num(row['proof']):>8} {_num(row['printed']):>9}"
-            f" {_num(row['paper'], 2):>7} {_num(row['start']):>7}   {ok}")
+            f"  {row['label']:<22} {num(row['proof']):>8} {num(row['printed']):>9}"
+            f" {num(row['paper'], '.2f'):>7} {num(row['start']):>7}   {ok}")
     lines += [
         '',
         '  proof: q1 = 2 v_r_max as the proof derives it; printed: q1 = v_r_max, the only',

@@ -36,6 +36,7 @@ from ..core.scenario import Scenario
 from ..core.simulator import step_count
 from .backend import Backend, check_size, run_chunks, write_atomic
 from .plots import DPI
+from .text import num
 
 __all__ = ['RoaError', 'RoaReport', 'parse_grid', 'roa_figure', 'roa_table', 'run_roa',
            'write_roa_figure']
@@ -127,10 +128,6 @@ def run_roa(scenario: Scenario, gains: LawGains, *, shape: tuple[int, int, int] 
     return RoaReport(scenario, result, data)
 
 
-def _num(value: float | None, digits: int = 3) -> str:
-    return 'n/a' if value is None else f'{value:.{digits}f}'
-
-
 def _share(entry: dict[str, Any]) -> str:
     if not entry['starts']:
         return 'empty (no start satisfies it)'
@@ -165,10 +162,10 @@ def roa_table(data: dict[str, Any]) -> str:
             f'    inside (54) and (55): {_share(entry["region"])}',
             f'    inside (54) and the e_theta(t0) bound: {_share(entry["region_e_theta0"])}',
             f'    analytic volume {entry["analytic_volume"]:.4g} m^2 rad; empirical / analytic '
-            f'= {_num(entry["volume_ratio"], 1)}'
+            f'= {num(entry["volume_ratio"], ".1f")}'
             + (' (at least: every start of the box converged)' if emp['reaches_box_edge']
                else '')
-            + f'; with ||e|| < s and D > 0 throughout: {_num(entry["volume_ratio_held"], 2)}',
+            + f'; with ||e|| < s and D > 0 throughout: {num(entry["volume_ratio_held"], ".2f")}',
         ]
         for failure in entry['region']['failures']:
             e0 = ', '.join(f'{v:.4f}' for v in failure['e0'])
