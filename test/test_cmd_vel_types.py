@@ -15,7 +15,7 @@ import pytest
 
 pytest.importorskip('rclpy')
 
-from unicycle_tracking.run.watcher import GraphWatcher  # noqa: E402
+from unicycle_tracking.run.watch import GraphWatcher  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

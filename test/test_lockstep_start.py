@@ -39,7 +39,7 @@ def test_trace_is_a_no_op_unless_started(monkeypatch: pytest.MonkeyPatch) -> Non
 
 def test_stepping_summary_shows_a_slow_first_quarter() -> None:
     pytest.importorskip('rclpy')
-    from unicycle_tracking.run.watcher import stepping_summary
+    from unicycle_tracking.run.watch import stepping_summary
 
     # 101 steps: the first 40 gaps of 10 ms (100 steps/s), the last 60 of 1 ms (1000/s).
     gaps = [0.010] * 40 + [0.001] * 60

@@ -58,7 +58,7 @@ def test_the_watcher_gives_the_graphs_publishers_and_the_controllers_counts() ->
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
     from rclpy.qos import ReliabilityPolicy
 
-    from unicycle_tracking.run.watcher import GraphWatcher
+    from unicycle_tracking.run.watch import GraphWatcher
 
     infos = [SimpleNamespace(node_namespace='/', node_name='base0',
                              qos_profile=SimpleNamespace(reliability=ReliabilityPolicy.RELIABLE)),

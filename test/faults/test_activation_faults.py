@@ -2,9 +2,9 @@
 
 A service answers a client only if its response writer has matched the client's reader
 within 100 ms (rmw_fastrtps); on a loaded machine a response can be lost, and a client that
-waits for it waits for ever. `run` (run.watcher) gives every call a deadline and picks each
-step from the state `get_state` reports, so a transition is requested once, from its own
-start state. Here a stand-in controller makes its first transition but never answers it.
+waits for it waits for ever. `run` (run.watch.activation) gives every call a deadline and
+picks each step from the state `get_state` reports, so a transition is requested once, from
+its own start state. Here a stand-in controller makes its first transition but never answers it.
 """
 
 from __future__ import annotations
@@ -25,9 +25,9 @@ import rclpy  # noqa: E402
 from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
 from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 
-from unicycle_tracking.run import watcher as watcher_module  # noqa: E402
 from unicycle_tracking.run.plan import RunPlan  # noqa: E402
-from unicycle_tracking.run.watcher import GraphWatcher  # noqa: E402
+from unicycle_tracking.run.watch import GraphWatcher  # noqa: E402
+from unicycle_tracking.run.watch.node import READY_TIMEOUT  # noqa: E402
 
 from unicycle_tracking.ros.runner import private_context  # noqa: E402
 
@@ -107,4 +107,4 @@ def test_a_lost_lifecycle_answer_does_not_stall_activation(tmp_path: Path) -> No
     assert controller.requested == [Transition.TRANSITION_CONFIGURE,
                                     Transition.TRANSITION_ACTIVATE]
     assert controller.state == State.PRIMARY_STATE_ACTIVE
-    assert elapsed < watcher_module.READY_TIMEOUT, elapsed
+    assert elapsed < READY_TIMEOUT, elapsed

@@ -51,7 +51,7 @@ def test_a_network_plan_keeps_the_users_peers() -> None:
 def test_the_watcher_initialises_rcl_without_static_peers(monkeypatch: pytest.MonkeyPatch
                                                           ) -> None:
     pytest.importorskip('rclpy')
-    from unicycle_tracking.run import watcher
+    from unicycle_tracking.run.watch import node as watcher
 
     seen: list[tuple[str | None, str | None]] = []
     real_init = watcher.rclpy.init
@@ -64,7 +64,9 @@ def test_the_watcher_initialises_rcl_without_static_peers(monkeypatch: pytest.Mo
     monkeypatch.setattr(watcher.rclpy, 'init', spy_init)
     monkeypatch.setenv('ROS_STATIC_PEERS', PEER)
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')
-    watch = watcher.GraphWatcher(plan(network=False))
+    from unicycle_tracking.run.watch import GraphWatcher
+
+    watch = GraphWatcher(plan(network=False))
     watch.close()
     assert seen == [(None, 'LOCALHOST')]
     # The test's own environment is restored exactly.

@@ -224,7 +224,7 @@ def test_a_controller_that_never_answers_stops_the_run(
                                     and get.service_is_ready(), 30.0)
 
             def call(client: object, request: object) -> object:
-                # A response can be lost (see run.watcher.activate_controller): re-ask.
+                # A response can be lost (see run.watch.activation): re-ask.
                 future = client.call_async(request)  # type: ignore[attr-defined]
                 if stack.spin_until(future.done, 3.0):
                     return future.result()

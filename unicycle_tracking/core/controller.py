@@ -700,7 +700,7 @@ class TrackingCore:
         if self.slip is not None:  # the estimated centre of rotation ahead of base_link (m)
             status.values['slip_icr'] = f'{self.slip.icr:.4f}'
         # The stamps this controller has reached (ns; -1: none yet), so that a stalled
-        # lockstep run can tell which peer did not answer (run/watcher.py).
+        # lockstep run can tell which peer did not answer (core.run_diagnosis).
         status.values[ODOM_STAMP] = str(self.odom[0] if self.odom else NO_STAMP)
         status.values[REFERENCE_STAMP] = str(
             NO_STAMP if self._last_ref_stamp is None else self._last_ref_stamp)

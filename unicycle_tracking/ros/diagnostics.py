@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from typing import Any, Iterable
 
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from ..core.naming import ROOT, status_name
 
-__all__ = ['HARDWARE_ID', 'make_status']
+__all__ = ['HARDWARE_ID', 'make_array', 'make_status']
 
 HARDWARE_ID = 'unicycle_tracking'
 
@@ -27,3 +28,11 @@ def make_status(node: Node, task: str, level: Any, message: str,
         values.append(KeyValue(key='namespace', value=namespace))
     return DiagnosticStatus(level=level, name=status_name(namespace, node.get_name(), task),
                             message=message, hardware_id=HARDWARE_ID, values=values)
+
+
+def make_array(statuses: Iterable[DiagnosticStatus], stamp: Time) -> DiagnosticArray:
+    """Return a DiagnosticArray of `statuses` stamped `stamp` (a builtin_interfaces Time)."""
+    msg = DiagnosticArray()
+    msg.header.stamp = stamp
+    msg.status = list(statuses)
+    return msg

@@ -178,7 +178,7 @@ def execute(plan: RunPlan, *, out: IO[str] = sys.stdout, summary: bool = True) -
 
 
 def _execute(plan: RunPlan, log_dir: Path, out: IO[str]) -> int:
-    from .watcher import GraphWatcher
+    from .watch import GraphWatcher
 
     children = Children(log_dir, child_environment(plan))
     interrupted = {'signal': ''}
