@@ -203,7 +203,7 @@ def test_stack_records_one_bag_per_law_and_equals_the_simulator(tmp_path: Path) 
         assert info['law'] == law
         assert info['law_gains'] == stack['laws'][law]['gains']
         # inspect says that the paper's bounds do not apply to the law the bag ran.
-        from unicycle_tracking.analysis.inspect import inspect_bag
+        from unicycle_tracking.analysis.inspection import inspect_bag
 
         warnings = inspect_bag(bag).warnings
         assert any(f'the run used the {law} law' in w for w in warnings), warnings

@@ -104,7 +104,7 @@ def test_one_q1_default_everywhere() -> None:
     from unicycle_tracking.core.controller import TrackingCore
     from unicycle_tracking.core.monitor import BoundMonitor
     from unicycle_tracking.core.scenario import load_scenario
-    from unicycle_tracking.analysis.inspect import DEFAULT_Q1_FACTOR as INSPECT_DEFAULT
+    from unicycle_tracking.analysis.inspection import DEFAULT_Q1_FACTOR as INSPECT_DEFAULT
 
     assert READINGS == {'printed': 1.0, 'proof': 2.0} and DEFAULT_Q1_FACTOR == Q1_PRINTED
     sc = load_scenario('curvilinear')

@@ -42,7 +42,7 @@ def imports(source: str, module: str) -> tuple[set[str], set[str]]:
     """Return (absolute module names, our subpackages reached by relative imports).
 
     Every import counts, also one inside a function; module is the dotted name of the
-    source's module (`unicycle_tracking.analysis.inspect`).
+    source's module (`unicycle_tracking.analysis.reader`).
     """
     absolute: set[str] = set()
     ours: set[str] = set()
@@ -65,7 +65,7 @@ def imports(source: str, module: str) -> tuple[set[str], set[str]]:
 def test_no_ros_imports_in_core_bag_and_analysis_sources() -> None:
     checked = 0
     for sub, allowed in ROS_FREE.items():
-        for path in sorted((PACKAGE / sub).glob('*.py')):
+        for path in sorted((PACKAGE / sub).rglob('*.py')):
             checked += 1
             rel = path.relative_to(PACKAGE).as_posix()
             module = '.'.join(path.relative_to(PACKAGE.parent).with_suffix('').parts)
@@ -87,10 +87,10 @@ def test_no_ros_imports_in_core_bag_and_analysis_sources() -> None:
 
 
 def test_the_static_check_sees_lazy_and_relative_imports() -> None:
-    # What inspect._state_index once did: a function-level import of ros.conversions.
+    # A function-level import of ros.conversions counts as much as one at the top.
     source = ('import numpy\nfrom . import reader\nfrom .. import bag\n\n\ndef f():\n'
               '    from ..ros.conversions import STATE_FIELDS\n    import rclpy\n')
-    absolute, ours = imports(source, 'unicycle_tracking.analysis.inspect')
+    absolute, ours = imports(source, 'unicycle_tracking.analysis.reader')
     assert absolute == {'numpy', 'rclpy'}
     assert ours == {'analysis', 'bag', 'ros'}
     assert is_ros('rclpy.node') and is_ros('nav_msgs.msg') and is_ros('lifecycle_msgs.srv')
@@ -99,7 +99,7 @@ def test_the_static_check_sees_lazy_and_relative_imports() -> None:
 
 def test_importing_core_bag_and_analysis_loads_no_ros_module() -> None:
     code = ('import sys; import unicycle_tracking.core, unicycle_tracking.bag, '
-            'unicycle_tracking.analysis.inspect, unicycle_tracking.analysis.plots, '
+            'unicycle_tracking.analysis.inspection, unicycle_tracking.analysis.plots, '
             'unicycle_tracking.analysis.report, unicycle_tracking.analysis.reproduce, '
             'unicycle_tracking.cli; '
             'bad = [m for m in sys.modules if m.split(".")[0] in ("rclpy", "rosidl_runtime_py") '

@@ -27,7 +27,7 @@ pytest.importorskip('rclpy')
 from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
-from unicycle_tracking.analysis.inspect import SeveralRobotsError, inspect_bag  # noqa: E402
+from unicycle_tracking.analysis.inspection import SeveralRobotsError, inspect_bag  # noqa: E402
 from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.core.simulator import StartPose, simulate_sampled  # noqa: E402
 

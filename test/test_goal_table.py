@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from unicycle_tracking.analysis.inspect import inspect_bag, session_summary
+from unicycle_tracking.analysis.inspection import inspect_bag, session_summary
 from unicycle_tracking.analysis.reader import read_goals
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main

@@ -19,14 +19,14 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from unicycle_tracking.analysis import inspect as inspect_module
+from unicycle_tracking.analysis import inspection as inspection_package
 from unicycle_tracking.analysis.reader import TopicNames, TopicStats
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 from unicycle_tracking.core.metrics import settling_time
 from unicycle_tracking.core.scenario import load_scenario, resolve_scenario_path
 from unicycle_tracking.core.simulator import SimResult, simulate_sampled, step_time_ns
-from unicycle_tracking.analysis.inspect import InspectError, LoopHealth, inspect_bag
+from unicycle_tracking.analysis.inspection import InspectError, LoopHealth, inspect_bag
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types
@@ -341,13 +341,14 @@ def test_json_schema(full_bag: Path, capsys: pytest.CaptureFixture[str]) -> None
     status, out, err = run_cli(['inspect', str(full_bag), '--json'], capsys)
     assert status == 0 and err == ''
     data = json.loads(out)
-    assert data['schema_version'] == inspect_module.SCHEMA_VERSION == 1
+    assert data['schema_version'] == inspection_package.SCHEMA_VERSION == 1
     top = {'schema_version', 'bag', 'inspected', 'scenario', 'scenario_file', 'gains',
            'gains_source', 'envelope', 'envelope_source', 'mode', 'dt', 'duration',
            'topics_used', 'topics_source', 'tracking', 'bounds', 'health', 'end', 'goals',
            'warnings'}
     assert set(data) == top
-    doc = inspect_module.__doc__ or ''
+    doc = (Path(__file__).resolve().parents[1] / 'docs' / 'inspect_json.md').read_text(
+        encoding='utf-8')
     for key in top | set(data['tracking']) | set(data['bounds']) | set(data['health']) \
             | set(data['end']):
         assert re.search(rf'\b{re.escape(key)}\b', doc), f'{key} is not documented'

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from unicycle_tracking.analysis.inspect import inspect_bag
+from unicycle_tracking.analysis.inspection import inspect_bag
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from unicycle_tracking.analysis.inspect import InspectError, inspect_bag
+from unicycle_tracking.analysis.inspection import InspectError, inspect_bag
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 from unicycle_tracking.core.scenario import load_scenario

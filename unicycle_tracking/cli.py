@@ -142,7 +142,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     missed: list[str] = []
     if plan.bringup and status in (0, EXIT_INTERRUPTED):
         # A bring-up ends at Ctrl-C, and may have tracked nothing: that is no error.
-        from .analysis.inspect import recorded_namespace, session_summary
+        from .analysis.inspection import recorded_namespace, session_summary
         from .analysis.reader import read_goals
 
         text, inspection = session_summary(plan.bag_path)
@@ -150,7 +150,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             missed = [f'goal {g.id} {g.outcome}' for g in read_goals(
                 plan.bag_path, recorded_namespace(plan.bag_path)) if g.outcome == 'missed']
     elif status == 0:
-        from .analysis.inspect import inspect_bag
+        from .analysis.inspection import inspect_bag
 
         try:
             inspection = inspect_bag(plan.bag_path)  # gains from the run.json beside the bag
@@ -227,7 +227,7 @@ def cmd_bag_repair(args: argparse.Namespace) -> int:
 
 def cmd_inspect(args: argparse.Namespace) -> int:
     """Print the metrics, bounds and loop health of a recorded bag."""
-    from .analysis.inspect import SeveralRobotsError, inspect_bag
+    from .analysis.inspection import SeveralRobotsError, inspect_bag
 
     _gain_flags(args)
     if not args.bag.strip():

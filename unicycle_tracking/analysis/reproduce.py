@@ -41,7 +41,7 @@ from ..core.errors import CoreError
 from ..core.metrics import decay_rate
 from ..core.paper import PRINTED_BOUNDS
 from ..core.scenario import Scenario, load_scenario, resolve_scenario_path
-from .inspect import Inspection, inspect_bag
+from .inspection import Inspection, inspect_bag
 from .jsonout import dumps
 from .report import bounds_data, bounds_table
 
