@@ -19,9 +19,9 @@ from helpers.sims import scenario
 from unicycle_tracking.core.batch import (
     BatchReference, BatchResult, SERIES_LIMIT, simulate_batch)
 from unicycle_tracking.core.comparison import LawMetrics, law_metrics
-from unicycle_tracking.core.controller import CommandLimits
 from unicycle_tracking.core.law import Gains
 from unicycle_tracking.core.laws import matched_gains
+from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.metrics import TrackingMetrics, tracking_metrics
 from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.reference.profile import Profile

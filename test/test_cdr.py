@@ -70,8 +70,12 @@ def test_clock_both_ways() -> None:
     assert decode_clock(serialize_message(msg)) == 42 * 10**9 + 17
 
 
+# Named ids: the serialized Odometry's alignment padding is not zeroed by rmw, so its bytes
+# (and a bytes id) can differ between processes, and pytest-xdist refuses workers that
+# collect different ids.
 @pytest.mark.parametrize('data', [b'', b'\x00\x01\x00\x00', b'\x00\x00\x00\x00' + bytes(800),
-                                  serialize_message(Odometry())[:100]])
+                                  serialize_message(Odometry())[:100]],
+                         ids=['empty', 'header_only', 'zeros', 'truncated_odometry'])
 def test_malformed_bytes_are_rejected(data: bytes) -> None:
     with pytest.raises(CdrError):
         OdometryCodec.decode(data)

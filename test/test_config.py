@@ -12,9 +12,9 @@ import pytest
 from unicycle_tracking.core.config import (
     RECORDER_TOPICS, BaseConfig, ControllerConfig, NodeConfig, PlantConfig, RecorderConfig,
     ReferenceConfig)
-from unicycle_tracking.core.controller import CommandLimits
 from unicycle_tracking.core.diffdrive import DiffDriveConfig
 from unicycle_tracking.core.errors import ConfigError, ScenarioError
+from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.schema import PARAMETERS
 
 NODES = Path(__file__).resolve().parents[1] / 'unicycle_tracking' / 'nodes'
@@ -104,7 +104,7 @@ def test_one_q1_default_everywhere() -> None:
     from unicycle_tracking.core.controller import TrackingCore
     from unicycle_tracking.core.monitor import BoundMonitor
     from unicycle_tracking.core.scenario import load_scenario
-    from unicycle_tracking.analysis.inspect import DEFAULT_Q1_FACTOR as INSPECT_DEFAULT
+    from unicycle_tracking.analysis.inspection import DEFAULT_Q1_FACTOR as INSPECT_DEFAULT
 
     assert READINGS == {'printed': 1.0, 'proof': 2.0} and DEFAULT_Q1_FACTOR == Q1_PRINTED
     sc = load_scenario('curvilinear')

@@ -18,11 +18,12 @@ from scipy.spatial.transform import Rotation
 
 from helpers.messages import quaternion as yaw_quaternion
 
-from unicycle_tracking.core.controller import (
-    LIMIT_INTERVALS, LIMIT_PERIOD_DEFAULT, CommandLimits, TrackingCore, quaternion_yaw)
+from unicycle_tracking.core.controller import LIMIT_INTERVALS, LIMIT_PERIOD_DEFAULT, TrackingCore
+from unicycle_tracking.core.geometry import quaternion_yaw
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.kinematics import integrate_arc, wrap_angle
 from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.reference.envelope import Envelope
 from unicycle_tracking.core.reference.profile import ReferenceSample
 from unicycle_tracking.core.reference.terms import Sinusoid, TermsProfile, TimeSeries

@@ -19,7 +19,7 @@ import pytest
 
 from helpers.messages import S, T, TS, header as _header, odometry as _odometry
 
-from unicycle_tracking.analysis.inspect import inspect_bag, session_summary
+from unicycle_tracking.analysis.inspection import inspect_bag, session_summary
 from unicycle_tracking.analysis.reader import read_goals
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main

@@ -17,7 +17,7 @@ import pytest
 
 from helpers.messages import S, T, TS, header as _header, odometry, vector3 as _vec
 
-from unicycle_tracking.analysis.inspect import inspect_bag
+from unicycle_tracking.analysis.inspection import inspect_bag
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 

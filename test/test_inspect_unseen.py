@@ -19,7 +19,7 @@ from helpers.messages import (
     T, TS, header as _header, odometry as _odometry, pose as _pose, time_msg as _time,
     vector3 as _vec)
 
-from unicycle_tracking.analysis.inspect import InspectError, inspect_bag
+from unicycle_tracking.analysis.inspection import InspectError, inspect_bag
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
 from unicycle_tracking.core.scenario import load_scenario
@@ -390,7 +390,8 @@ def _diagnostics(ns: int, values: dict[str, str]) -> Record:
 def test_an_anchored_run_is_measured_against_the_reference_the_controller_tracked(
         tmp_path: Path, sim: SimResult, clean: dict[str, Any]) -> None:
     """The robot far from the origin: the bag's /reference is the unanchored one."""
-    from unicycle_tracking.core.controller import TrackingCore, anchored_pose
+    from unicycle_tracking.core.controller import TrackingCore
+    from unicycle_tracking.core.geometry import anchored_pose
     from unicycle_tracking.core.reference.envelope import Envelope
 
     # The controller's own anchor: the first reference sample onto the robot's pose.
@@ -439,7 +440,7 @@ def test_the_controllers_odometry_drops_and_errors_are_warnings(tmp_path: Path, 
                                           'odom_timeout = 0.25 s; commanding zero')]
     warnings = inspected(write(tmp_path / 'bag', recs))['warnings']
     assert 'the controller dropped 659 /odom messages: stamped more than odom_timeout ahead ' \
-           "of the controller's clock (check the clocks: chrony)" in warnings
+           "of the controller's clock: check the clocks (chrony)" in warnings
     # One warning per kind of error, the first: not one per diagnostics message.
     assert [w for w in warnings if 'ERROR' in w] == [
         'the controller reported ERROR at t = 4.00 s: odometry stale: none fresh for 0.27 s '

@@ -14,9 +14,10 @@ import pytest
 
 from helpers.messages import quaternion
 
-from unicycle_tracking.core.controller import CommandLimits, TrackingCore
+from unicycle_tracking.core.controller import TrackingCore
 from unicycle_tracking.core.goals import GoalTolerance, GoalTracker, parse_goals
 from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.reference.envelope import Envelope
 from unicycle_tracking.core.retime import speed_profile_times

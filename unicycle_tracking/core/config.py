@@ -19,10 +19,10 @@ import math
 from typing import Any, Mapping, Self
 
 from .alpha_rate import AlphaDotConfig
-from .controller import CommandLimits
 from .diffdrive import DiffDriveConfig, OdomSchedule
 from .ending import EndConfig
 from .errors import ConfigError
+from .limits import CommandLimits
 from .schema import (
     ENVELOPE_PARAMETERS, GAIN_PARAMETERS, PARAMETERS, PROFILE_PARAMETERS, check_value)
 from .simulator import StartPose

@@ -3,7 +3,8 @@
 The tracking_controller node converts messages to these calls and the results back to
 messages; everything it decides is decided here, so it is tested without rclpy.
 
-Inputs are checked in this order, and a rejected message is counted by reason and dropped:
+Inputs are checked in this order, and a rejected message is counted by reason
+(core.drops.DropReason, worded there for people) and dropped:
 `non_finite` (NaN or Inf anywhere), `quaternion` (norm off 1 by more than 1e-3),
 `future` (stamped more than `stamp_tolerance` ahead of the node clock; otherwise one message
 stamped far ahead would make every later one out of order), `stale` (odometry stamped more
@@ -26,7 +27,6 @@ Past the end of the trajectory the controller stops or holds the final pose (cor
 from __future__ import annotations
 
 from collections import Counter, deque
-from dataclasses import dataclass
 import math
 from math import isfinite
 from typing import NamedTuple
@@ -34,19 +34,22 @@ from typing import NamedTuple
 from .alignment import MAX_EXTRAPOLATION, ReferenceBuffer
 from .alpha_rate import AlphaDotConfig, MeasuredAlphaRate
 from .bounds import DEFAULT_Q1_FACTOR
+from .drops import DropReason
 from .ending import EndConfig, Phase, hold_command, turn_command
 from .errors import ConfigError
+from .geometry import anchored_pose, quaternion_yaw
 from .law import Gains, LawOutput, cascade_law, tracking_error
 from .laws import LawGains, evaluate_law
+from .limits import CommandLimits
 from .monitor import OK, WARN, BoundMonitor, MonitorStatus
 from .reference.envelope import Envelope
 from .reference.profile import ReferenceSample
 from .sampling import SampledStability, check_sampled_stability, sampled_stability
 from .slip import IcrEstimator, SlipConfig, slip_law
+from .status_keys import COMMAND_STAMP, DROPPED_PREFIX, NO_STAMP, ODOM_STAMP, REFERENCE_STAMP
 
-__all__ = ['CommandLimits', 'ControlStep', 'TrackingCore', 'anchored_pose', 'quaternion_yaw']
+__all__ = ['ControlStep', 'TrackingCore']
 
-QUATERNION_TOLERANCE = 1e-3
 # The rate limits act over one control period: the median of the last LIMIT_INTERVALS
 # intervals between commands, the configured period (LIMIT_PERIOD_DEFAULT, s, if none) before
 # the first (TrackingCore._limit).
@@ -65,71 +68,6 @@ ARRIVAL_ACCEL = 0.5
 # motion plus odom_reset_distance, or a turn beyond it plus RESET_ANGLE (rad).
 RESET_SLACK = 1.5
 RESET_ANGLE = 0.8
-
-
-def quaternion_yaw(qx: float, qy: float, qz: float, qw: float) -> float | None:
-    """Return the yaw of a unit quaternion, or None if its norm is off 1 (not normalised)."""
-    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    if not abs(norm - 1.0) <= QUATERNION_TOLERANCE:
-        return None
-    # w^2 + x^2 - y^2 - z^2 equals 1 - 2 (y^2 + z^2) for a unit quaternion, and keeps the
-    # yaw exact for the slightly non-unit ones that the tolerance accepts (atan2 is scale-free).
-    return math.atan2(2.0 * (qw * qz + qx * qy), qw * qw + qx * qx - qy * qy - qz * qz)
-
-
-def anchored_pose(anchor: tuple[float, float, float, float, float], x: float, y: float,
-                  theta: float) -> tuple[float, float, float]:
-    """Return a reference pose moved by an anchor (turn, x0, y0, robot_x, robot_y).
-
-    The rigid motion of the plane that takes (x0, y0) onto the robot's (robot_x, robot_y)
-    and turns headings by `turn` (TrackingCore.request_anchor).
-    """
-    turn, x0, y0, robot_x, robot_y = anchor
-    c, s = math.cos(turn), math.sin(turn)
-    return (robot_x + c * (x - x0) - s * (y - y0), robot_y + s * (x - x0) + c * (y - y0),
-            theta + turn)
-
-
-@dataclass(frozen=True)
-class CommandLimits:
-    """Limits applied after the law: |v|, |omega|, |dv/dt|, |domega/dt| (inf = none)."""
-
-    v_max: float = math.inf
-    omega_max: float = math.inf
-    accel_max: float = math.inf
-    alpha_max: float = math.inf
-
-    def __post_init__(self) -> None:
-        for name in ('v_max', 'omega_max', 'accel_max', 'alpha_max'):
-            value = getattr(self, name)
-            if math.isnan(value) or value <= 0.0:
-                raise ConfigError(f'limits.{name} must be > 0 (inf for none), got {value}')
-
-    @property
-    def active(self) -> bool:
-        """Whether any limit is finite."""
-        return any(math.isfinite(value) for value in
-                   (self.v_max, self.omega_max, self.accel_max, self.alpha_max))
-
-    def apply(self, v: float, omega: float, previous: tuple[float, float] | None, dt: float
-              ) -> tuple[float, float, str]:
-        """Return (v, omega, which limits bit) for a command dt seconds after `previous`."""
-        hit: list[str] = []
-        if abs(v) > self.v_max:
-            v = math.copysign(self.v_max, v)
-            hit.append('v_max')
-        if abs(omega) > self.omega_max:
-            omega = math.copysign(self.omega_max, omega)
-            hit.append('omega_max')
-        if previous is not None and dt > 0.0:
-            dv_max, dw_max = self.accel_max * dt, self.alpha_max * dt
-            if abs(v - previous[0]) > dv_max:
-                v = previous[0] + math.copysign(dv_max, v - previous[0])
-                hit.append('accel')
-            if abs(omega - previous[1]) > dw_max:
-                omega = previous[1] + math.copysign(dw_max, omega - previous[1])
-                hit.append('angular_accel')
-        return v, omega, ','.join(hit)
 
 
 class ControlStep(NamedTuple):
@@ -343,17 +281,18 @@ class TrackingCore:
     def _check_order(self, stamp_ns: int, last: int | None) -> str:
         if last is None or stamp_ns > last:
             return ''
-        return 'duplicate' if stamp_ns == last else 'out_of_order'
+        return DropReason.DUPLICATE if stamp_ns == last else DropReason.OUT_OF_ORDER
 
     def _check_clock(self, stamp_ns: int, now_ns: int | None, *, stale: bool) -> str:
         if now_ns is None:
             return ''
         ahead = (stamp_ns - now_ns) * 1e-9
         if ahead > self.stamp_tolerance:
-            return 'future'
-        return 'stale' if stale and -ahead > self.stamp_tolerance else ''
+            return DropReason.FUTURE
+        return DropReason.STALE if stale and -ahead > self.stamp_tolerance else ''
 
     def _reject(self, kind: str, reason: str) -> str:
+        """Count a dropped `kind` message under '<kind>:<reason>'; return the reason."""
         self.dropped[f'{kind}:{reason}'] += 1
         return reason
 
@@ -368,13 +307,13 @@ class TrackingCore:
         qx, qy, qz, qw = quaternion
         if not (isfinite(x) and isfinite(y) and isfinite(qx) and isfinite(qy) and isfinite(qz)
                 and isfinite(qw)):
-            return self._reject('odom', 'non_finite')
+            return self._reject('odom', DropReason.NON_FINITE)
         theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
-            return self._reject('odom', 'quaternion')
+            return self._reject('odom', DropReason.QUATERNION)
         reason = (self._check_clock(stamp_ns, now_ns, stale=True)
                   or self._check_order(stamp_ns, self.odom[0] if self.odom else None))
-        if reason == 'duplicate' and self._odom_raw == (x, y, *quaternion):
+        if reason == DropReason.DUPLICATE and self._odom_raw == (x, y, *quaternion):
             self.resent += 1
             return 'resent'
         if reason:
@@ -425,10 +364,10 @@ class TrackingCore:
         qx, qy, qz, qw = quaternion
         if not (isfinite(x) and isfinite(y) and isfinite(v) and isfinite(omega)
                 and isfinite(qx) and isfinite(qy) and isfinite(qz) and isfinite(qw)):
-            return self._reject('reference', 'non_finite')
+            return self._reject('reference', DropReason.NON_FINITE)
         theta = quaternion_yaw(qx, qy, qz, qw)
         if theta is None:
-            return self._reject('reference', 'quaternion')
+            return self._reject('reference', DropReason.QUATERNION)
         reason = (self._check_clock(stamp_ns, now_ns, stale=False)
                   or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
@@ -445,7 +384,7 @@ class TrackingCore:
                                now_ns: int | None = None) -> str:
         """Take the reference's (v_r', omega_r') for a stamp."""
         if not (math.isfinite(dv) and math.isfinite(domega)):
-            return self._reject('reference_accel', 'non_finite')
+            return self._reject('reference_accel', DropReason.NON_FINITE)
         reason = (self._check_clock(stamp_ns, now_ns, stale=False)
                   or self._check_order(stamp_ns, self._last_ref_stamp))
         if reason:
@@ -542,7 +481,7 @@ class TrackingCore:
         self.monitor.update(self.since_origin(round(ref.t * 1e9)), out, ref.v)
         v, omega, saturated = out.v, out.omega * self.omega_scale, ''
         if not (math.isfinite(v) and math.isfinite(omega)):
-            self.dropped['output:non_finite'] += 1
+            self.dropped[f'output:{DropReason.NON_FINITE}'] += 1
             v, omega, saturated = 0.0, 0.0, 'non-finite law output replaced by zero'
         else:
             if self.final_pose is not None and end is not None and ref.v <= self.rest_speed \
@@ -751,7 +690,7 @@ class TrackingCore:
         """Return the monitor's status with this controller's counters."""
         saturated = self.last_step.saturated if self.last_step else ''
         status = self.monitor.status(stale=stale, dropped=self.dropped_total, saturated=saturated)
-        status.values.update({f'dropped_{k}': str(n) for k, n in sorted(self.dropped.items())})
+        status.values.update({DROPPED_PREFIX + k: str(n) for k, n in sorted(self.dropped.items())})
         status.values['saturated_time'] = f'{self.saturated_time:.3f}'
         status.values['resent'] = str(self.resent)
         if self.odom_resets:
@@ -762,11 +701,12 @@ class TrackingCore:
         if self.slip is not None:  # the estimated centre of rotation ahead of base_link (m)
             status.values['slip_icr'] = f'{self.slip.icr:.4f}'
         # The stamps this controller has reached (ns; -1: none yet), so that a stalled
-        # lockstep run can tell which peer did not answer (run/watcher.py).
-        status.values['odom_stamp'] = str(self.odom[0] if self.odom else -1)
-        status.values['reference_stamp'] = str(
-            -1 if self._last_ref_stamp is None else self._last_ref_stamp)
-        status.values['command_stamp'] = str(self.last_step.stamp_ns if self.last_step else -1)
+        # lockstep run can tell which peer did not answer (core.run_diagnosis).
+        status.values[ODOM_STAMP] = str(self.odom[0] if self.odom else NO_STAMP)
+        status.values[REFERENCE_STAMP] = str(
+            NO_STAMP if self._last_ref_stamp is None else self._last_ref_stamp)
+        status.values[COMMAND_STAMP] = str(
+            self.last_step.stamp_ns if self.last_step else NO_STAMP)
         status.values['phase'] = self.phase
         if self.time_origin_ns:  # messages' t = 0 (sim time starts at 0: none needed there)
             status.values['time_origin_ns'] = str(self.time_origin_ns)

@@ -14,7 +14,7 @@ The plan (run.plan) is pure data, printed first, so a user can rerun any node by
    controller, which starts the reference: its first sample has odometry;
 4. shows progress until the last step (or, in realtime, the duration) has passed; in
    lockstep, sim time that stops advancing for a few lockstep_retry periods stops the run
-   (exit 1, naming the node that did not answer; run.watcher). A bring-up
+   (exit 1, naming the node that did not answer; run.watch). A bring-up
    (trajectory.initial none) has no end of its own: it prints each trajectory status
    (goal accepted, succeeded, ...) and stays up until Ctrl-C or SIGTERM, or --duration;
 5. stops the controller first (it sends its zero command), then the plant and the reference
@@ -179,7 +179,7 @@ def execute(plan: RunPlan, *, out: IO[str] = sys.stdout, summary: bool = True) -
 
 def _execute(plan: RunPlan, log_dir: Path, out: IO[str]) -> int:
     from .deadline import ros_init_deadline
-    from .watcher import GraphWatcher
+    from .watch import GraphWatcher
 
     children = Children(log_dir, child_environment(plan))
     interrupted = {'signal': ''}

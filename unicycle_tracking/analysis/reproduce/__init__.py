@@ -35,7 +35,7 @@ import time
 from typing import Callable
 
 from ...core.scenario import load_scenario
-from ..inspect import inspect_bag
+from ..inspection import inspect_bag
 from ..report import bounds_data
 from .beyond import evaluate_beyond, run_comparisons, run_regions
 from .formats import fmt

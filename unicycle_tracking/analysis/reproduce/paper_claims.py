@@ -11,7 +11,7 @@ from ...core.bounds import Q1_PROOF
 from ...core.metrics import decay_rate
 from ...core.paper import PRINTED_BOUNDS
 from ...core.scenario import Scenario, load_scenario
-from ..inspect import Inspection
+from ..inspection import Inspection
 from ..report import bounds_data
 from .formats import fmt
 from .result import SCENARIOS, SECTIONS, Claim

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ...core.errors import CoreError
-from ..inspect import Inspection
+from ..inspection import Inspection
 
 __all__ = ['FULL_DURATION', 'QUICK_DURATION', 'SCENARIOS', 'SECTIONS', 'VERDICTS', 'Claim',
            'ReproduceError', 'ReproduceResult']
