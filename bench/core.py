@@ -5,7 +5,7 @@
 2. simulate_sampled on the curvilinear scenario (20 s at dt = 0.01: 2000 steps), a fresh
    profile each time: closed-loop steps per second. Also TermsProfile.sample alone at the
    same 2001 stamps, in order, as the generator samples it: microseconds per sample.
-3. core.batch.simulate_batch over N starts (uniform within 0.5 m and 0.5 rad of the paper's
+3. core.sim.batch.simulate_batch over N starts (uniform within 0.5 m and 0.5 rad of the paper's
    start), float64 and float32 interleaved, the reference sampled once beforehand (its cost
    is reported apart): N x steps / wall time.
 """
@@ -26,7 +26,7 @@ SCENARIO = 'curvilinear'
 
 def _law(reps: int, number: int) -> dict[str, Any]:
     from unicycle_tracking.core.kinematics import integrate_arc
-    from unicycle_tracking.core.law import cascade_law, tracking_error
+    from unicycle_tracking.core.law.cascade import cascade_law, tracking_error
 
     args = (0.12, -0.07, 0.21, 1.6, 0.3, -0.05, 0.02, 0.5, 3.3)
     law = [t / number * 1e6 for t in timeit.repeat(
@@ -41,8 +41,8 @@ def _law(reps: int, number: int) -> dict[str, Any]:
 
 
 def _simulator(reps: int) -> dict[str, Any]:
-    from unicycle_tracking.core.scenario import load_scenario
-    from unicycle_tracking.core.simulator import simulate_sampled
+    from unicycle_tracking.core.params.scenario import load_scenario
+    from unicycle_tracking.core.sim.pure import simulate_sampled
 
     rates = []
     steps = 0
@@ -58,9 +58,9 @@ def _simulator(reps: int) -> dict[str, Any]:
 
 
 def _reference(reps: int) -> dict[str, Any]:
+    from unicycle_tracking.core.params.scenario import load_scenario
     from unicycle_tracking.core.reference.terms import TermsProfile
-    from unicycle_tracking.core.scenario import load_scenario
-    from unicycle_tracking.core.simulator import step_time_ns
+    from unicycle_tracking.core.sim.pure import step_time_ns
 
     base = load_scenario(SCENARIO, duration=20.0).profile
     assert isinstance(base, TermsProfile)
@@ -76,8 +76,8 @@ def _reference(reps: int) -> dict[str, Any]:
 
 
 def _batch(sizes: list[tuple[int, float, int]]) -> dict[str, Any]:
-    from unicycle_tracking.core.batch import DEFAULT_CHUNK, BatchReference, simulate_batch
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.params.scenario import load_scenario
+    from unicycle_tracking.core.sim.batch import DEFAULT_CHUNK, BatchReference, simulate_batch
 
     out: dict[str, Any] = {'chunk': DEFAULT_CHUNK, 'sizes': {}}
     rng = np.random.default_rng(2025)

@@ -110,9 +110,9 @@ class Probes:
 
 def _install(probes: Probes) -> Callable[[], None]:
     """Wrap the class- and module-level pieces; return the undo."""
-    from unicycle_tracking.core import controller as core_controller
-    from unicycle_tracking.core.alignment import ReferenceBuffer
-    from unicycle_tracking.core.monitor import BoundMonitor
+    from unicycle_tracking.core.controller import tracking as core_controller
+    from unicycle_tracking.core.controller.monitor import BoundMonitor
+    from unicycle_tracking.core.reference.alignment import ReferenceBuffer
     from unicycle_tracking.nodes import tracking_controller as node_module
     from unicycle_tracking.ros.cdr import OdometryCodec
 

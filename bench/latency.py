@@ -40,10 +40,10 @@ def _child(args: argparse.Namespace) -> None:
     from rclpy.node import Node
 
     from bench.rosnodes import LOCKSTEP_QOS, PongRaw, PongTyped, stamp_of
-    from unicycle_tracking.ros.runner import NodeStack, private_context
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.params.scenario import load_scenario
     from unicycle_tracking.nodes.tracking_controller import TrackingController
     from unicycle_tracking.ros.cdr import OdometryCodec, TwistStampedCodec
+    from unicycle_tracking.ros.runner import NodeStack, private_context
 
     pings, rounds, warm = args.pings, args.rounds, args.warm
     total = (pings + warm) * (rounds + 1)  # node stamps used
@@ -137,7 +137,8 @@ def _child(args: argparse.Namespace) -> None:
 
         def publish_references(upto: int) -> None:
             # In small groups: the controller keeps at most 64 half-received samples
-            # (core.controller), and DDS may deliver a burst of one topic before the other's.
+            # (core.controller.tracking), and DDS may deliver a burst of one topic before the
+            # other's.
             for k in range(pinger.horizon, upto):
                 _, ref, accel = pinger.samples[k]
                 pinger.ref_pub.publish(ref)

@@ -1,6 +1,6 @@
 """8. The region-of-attraction sweep: N initial errors x 2000 steps, as `roa` runs it.
 
-The sweep of core.roa on the curvilinear scenario (20 s at dt = 0.01: 2000 steps), grids of
+The sweep of core.study.roa on the curvilinear scenario (20 s at dt = 0.01: 2000 steps), grids of
 N = 1e4, 1e5 (quick) and 1e6 (full) starts on the default box, no extra inside starts,
 float64, mapped over a process pool of one worker per CPU (analysis.roa.run_roa's path
 without the rays). Figures: wall time, N x steps / wall, and how wall time scales with N
@@ -33,9 +33,9 @@ def _shape(n: int) -> tuple[int, int, int]:
 
 
 def _sweep(n: int, workers: int, dtype: str) -> dict[str, Any]:
-    from unicycle_tracking.core.batch import BatchReference
-    from unicycle_tracking.core.roa import RoaSpec, default_grid, run_sweep
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.params.scenario import load_scenario
+    from unicycle_tracking.core.sim.batch import BatchReference
+    from unicycle_tracking.core.study.roa import RoaSpec, default_grid, run_sweep
 
     sc = load_scenario(SCENARIO, duration=20.0)
     reference = BatchReference.sample(sc.profile, dt=sc.dt, duration=sc.duration)

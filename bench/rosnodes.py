@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from unicycle_tracking.core.state import STATE_FIELDS
+from unicycle_tracking.core.controller.state_layout import STATE_FIELDS
 from unicycle_tracking.ros.cdr import (
     Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec, encode_twist)
 from unicycle_tracking.ros.qos import STATE_QOS, control_qos

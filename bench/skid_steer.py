@@ -22,7 +22,7 @@ Controllers:
   and alpha_dot_max_gap: 10 (a plain difference that never restarts; the first sample
   takes the analytic alpha' instead of a spike);
 - "+ scale": the same with omega_scale: 1.5 (the base's effective / geometric track);
-- icr: slip_compensation: icr (core/slip.py: the base's centre of rotation, estimated from
+- icr: slip_compensation: icr (core/law/slip.py: the base's centre of rotation, estimated from
   the odometry, and the heading that allows for the slide), with the analytic alpha' or,
   "icr + measured", alpha_dot: measured; "icr + scale" adds omega_scale: 1.5.
 
@@ -31,7 +31,7 @@ Plants:
   nodes: kinematic_plant, lockstep at dt = 0.02 s, or real time at plant_rate 50 Hz, whose
   odometry is the ground truth); "noisy odometry": the same, with the controller fed poses
   with white noise of 1 mm and 1 mrad (std), as from a localiser;
-- skid: config/skid_steer.yaml's diff_drive_base (core: core.basesim with the same
+- skid: config/skid_steer.yaml's diff_drive_base (core: core.sim.on_base with the same
   DiffDriveConfig and odometry clock; nodes: `unicycle-tracking run FILE --plant none
   --odom-topic /diff_drive_controller/odom --cmd-vel-topic /diff_drive_controller/cmd_vel`
   with a `diff_drive_base` process beside it, the README's real-base command);
@@ -39,7 +39,7 @@ Plants:
   converts with the effective track (yaw efficiency 1; slip, lag and limits kept), run the
   same way with that file; "calibrated, noisy odometry" feeds its controller 1 mm / 1 mrad.
 
-Core lockstep means core.basesim: the controller core at each odometry stamp with the
+Core lockstep means core.sim.on_base: the controller core at each odometry stamp with the
 exact reference, the command held until the next stamp (no latency). The node runs take
 the kinematic plant's `odom` (its ground truth), the commands and the reference from the
 run's bag, and the skid base's `base/ground_truth` (not recorded by `run`) in this
@@ -65,17 +65,17 @@ from typing import Any, Callable, Iterator
 
 import yaml
 
-from unicycle_tracking.core.alpha_rate import AlphaDotConfig
-from unicycle_tracking.core.basesim import Controller, core_controller, simulate_on_base
-from unicycle_tracking.core.controller import TrackingCore
-from unicycle_tracking.core.diffdrive import DiffDriveConfig, OdomSchedule
+from unicycle_tracking.core.controller.tracking import TrackingCore
 from unicycle_tracking.core.kinematics import wrap_angle
-from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
-from unicycle_tracking.core.reference.profile import ReferenceSample
-from unicycle_tracking.core.scenario import (
+from unicycle_tracking.core.law.alpha_dot import AlphaDotConfig
+from unicycle_tracking.core.law.cascade import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.law.slip import SlipConfig
+from unicycle_tracking.core.params.scenario import (
     Scenario, base_from_params, load_parameter_file, load_scenario, merge_sections,
     resolve_scenario_path)
-from unicycle_tracking.core.slip import SlipConfig
+from unicycle_tracking.core.reference.profile import ReferenceSample
+from unicycle_tracking.core.sim.diffdrive import DiffDriveConfig, OdomSchedule
+from unicycle_tracking.core.sim.on_base import Controller, core_controller, simulate_on_base
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO_FILE = resolve_scenario_path('skid_steer')
@@ -152,7 +152,7 @@ def noisy(controller: Controller, position: float, heading: float, seed: int = 0
 
 
 def core_table(scenario: Scenario, names: list[str]) -> list[dict[str, Any]]:
-    """Run the named controllers on each plant through core.basesim."""
+    """Run the named controllers on each plant through core.sim.on_base."""
     rows = []
     skid, schedule = skid_base()
     calibrated, calibrated_schedule = skid_base(PLANT_FILES['calibrated'])

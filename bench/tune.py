@@ -38,8 +38,8 @@ def _children_cpu() -> float:
 def _tune(pairs_side: int, workers: int) -> dict[str, Any]:
     from unicycle_tracking.analysis.backend import Backend
     from unicycle_tracking.analysis.tune import run_tune
-    from unicycle_tracking.core.scenario import load_scenario
-    from unicycle_tracking.core.tune import parse_axis
+    from unicycle_tracking.core.params.scenario import load_scenario
+    from unicycle_tracking.core.study.tune import parse_axis
 
     sc = load_scenario(SCENARIO, duration=20.0)
     k_e = parse_axis(f'0.2:2:{pairs_side}', 'k-e')

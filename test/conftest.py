@@ -13,7 +13,7 @@ import pytest
 from unicycle_tracking.run.domain import DomainLease
 
 if TYPE_CHECKING:
-    from unicycle_tracking.core.simulator import SimResult
+    from unicycle_tracking.core.sim.pure import SimResult
 
 # Set before anything initialises rclpy: a domain leased like a run's (held for the whole
 # test process, so no `unicycle-tracking run` or other test process here shares it) and DDS

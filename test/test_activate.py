@@ -20,7 +20,7 @@ from lifecycle_msgs.srv import GetState  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn  # noqa: E402
 
-from unicycle_tracking.core.scenario import resolve_scenario_path  # noqa: E402
+from unicycle_tracking.core.params.scenario import resolve_scenario_path  # noqa: E402
 from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
 from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
 

@@ -24,8 +24,8 @@ import math
 from hypothesis import given, settings, strategies as st
 import pytest
 
-from unicycle_tracking.core.alignment import ReferenceBuffer
 from unicycle_tracking.core.kinematics import wrap_angle
+from unicycle_tracking.core.reference.alignment import ReferenceBuffer
 from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.reference.figure_eight import FigureEight
 from unicycle_tracking.core.reference.profile import Profile, ReferenceSample

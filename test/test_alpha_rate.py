@@ -14,10 +14,10 @@ import pytest
 
 from helpers.messages import quaternion
 
-from unicycle_tracking.core.alpha_rate import AlphaDotConfig, MeasuredAlphaRate, with_alpha_dot
-from unicycle_tracking.core.controller import TrackingCore
+from unicycle_tracking.core.controller.tracking import TrackingCore
 from unicycle_tracking.core.errors import ConfigError
-from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.law.alpha_dot import AlphaDotConfig, MeasuredAlphaRate, with_alpha_dot
+from unicycle_tracking.core.law.cascade import Gains, cascade_law, tracking_error
 from unicycle_tracking.core.reference.envelope import Envelope
 from unicycle_tracking.core.reference.profile import ReferenceSample
 

@@ -162,7 +162,7 @@ def test_a_worker_killed_mid_sweep_is_retried_or_named(cluster: Any) -> None:
     Last in the module: its nanny restarts the killed worker, the cluster is then torn down.
     """
     from unicycle_tracking.analysis.roa import run_roa
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.params.scenario import load_scenario
 
     sc = load_scenario('straight_test1')
     options = dict(shape=(16, 16, 8), inside=0, duration=10.0, chunk_size=64, directions=1)

@@ -1,10 +1,10 @@
-"""diff_drive_base's command checks and hold (core.base_commands), without ROS."""
+"""diff_drive_base's command checks and hold (core.sim.base_commands), without ROS."""
 
 from __future__ import annotations
 
 import math
 
-from unicycle_tracking.core.base_commands import (
+from unicycle_tracking.core.sim.base_commands import (
     CommandCheck, catch_up_from, check_command, hold_spans)
 
 NOW = 10**18

@@ -16,17 +16,17 @@ import pytest
 
 from helpers.sims import scenario
 
-from unicycle_tracking.core.batch import (
-    BatchReference, BatchResult, SERIES_LIMIT, simulate_batch)
-from unicycle_tracking.core.comparison import LawMetrics, law_metrics
-from unicycle_tracking.core.law import Gains
-from unicycle_tracking.core.laws import matched_gains
+from unicycle_tracking.core.law.cascade import Gains
+from unicycle_tracking.core.law.registry import matched_gains
 from unicycle_tracking.core.limits import CommandLimits
-from unicycle_tracking.core.metrics import TrackingMetrics, tracking_metrics
+from unicycle_tracking.core.params.scenario import Scenario
 from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.reference.profile import Profile
-from unicycle_tracking.core.scenario import Scenario
-from unicycle_tracking.core.simulator import SimResult, StartPose, simulate_sampled
+from unicycle_tracking.core.sim.batch import (
+    BatchReference, BatchResult, SERIES_LIMIT, simulate_batch)
+from unicycle_tracking.core.sim.pure import SimResult, StartPose, simulate_sampled
+from unicycle_tracking.core.study.comparison import LawMetrics, law_metrics
+from unicycle_tracking.core.study.metrics import TrackingMetrics, tracking_metrics
 
 F64_TOL = 1e-9
 F32_TOL = 2e-3

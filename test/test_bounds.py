@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from unicycle_tracking.core.bounds import (
+from unicycle_tracking.core.law.bounds import (
     Q1_PRINTED, Q1_PROOF, check_start, compute_bounds, d_positive, within_s)
-from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.law.cascade import Gains
 from unicycle_tracking.core.reference.envelope import Envelope
 
 CURVILINEAR = (Gains(0.5, 3.3), Envelope(1.5, 1.7, 0.5))

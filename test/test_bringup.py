@@ -30,7 +30,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 
 from helpers.proc import die_with_parent, wait_for  # noqa: E402
 from unicycle_tracking.analysis.inspection import inspect_bag  # noqa: E402
-from unicycle_tracking.core.trajectory_files import Samples  # noqa: E402
+from unicycle_tracking.core.trajectory.files import Samples  # noqa: E402
 from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
 from unicycle_tracking.tools.send import SendResult, send_samples  # noqa: E402
 

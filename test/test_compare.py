@@ -15,9 +15,9 @@ import pytest
 
 from unicycle_tracking.analysis.compare import COMPARE_FIGURES, comparison_figures
 from unicycle_tracking.cli import main
-from unicycle_tracking.core.comparison import METRIC_KEYS, comparison_gains, run_pure
-from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import CSV_COLUMNS
+from unicycle_tracking.core.params.scenario import load_scenario
+from unicycle_tracking.core.sim.pure import CSV_COLUMNS
+from unicycle_tracking.core.study.comparison import METRIC_KEYS, comparison_gains, run_pure
 
 LAWS = ('cascade', 'kanayama', 'linear_cascade')
 

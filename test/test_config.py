@@ -9,13 +9,13 @@ import re
 
 import pytest
 
-from unicycle_tracking.core.config import (
-    RECORDER_TOPICS, BaseConfig, ControllerConfig, NodeConfig, PlantConfig, RecorderConfig,
-    ReferenceConfig)
-from unicycle_tracking.core.diffdrive import DiffDriveConfig
 from unicycle_tracking.core.errors import ConfigError, ScenarioError
 from unicycle_tracking.core.limits import CommandLimits
-from unicycle_tracking.core.schema import PARAMETERS
+from unicycle_tracking.core.params.config import (
+    RECORDER_TOPICS, BaseConfig, ControllerConfig, NodeConfig, PlantConfig, RecorderConfig,
+    ReferenceConfig)
+from unicycle_tracking.core.params.schema import PARAMETERS
+from unicycle_tracking.core.sim.diffdrive import DiffDriveConfig
 
 NODES = Path(__file__).resolve().parents[1] / 'unicycle_tracking' / 'nodes'
 CONFIGS: list[type[NodeConfig]] = [PlantConfig, ReferenceConfig, ControllerConfig, BaseConfig]
@@ -66,7 +66,7 @@ def test_controller_config_limits() -> None:
 
 
 def test_base_config_matches_the_core_physics_defaults() -> None:
-    # core.diffdrive keeps defaults of its own for library use: they must be the schema's
+    # core.sim.diffdrive keeps defaults of its own for library use: they must be the schema's
     assert BaseConfig().model() == DiffDriveConfig()
     with pytest.raises(ConfigError, match='pose_covariance_diagonal needs 6 values'):
         BaseConfig(pose_covariance_diagonal=(1.0, 2.0)).model()
@@ -99,12 +99,12 @@ def test_nodes_repeat_no_default_literals() -> None:
 
 
 def test_one_q1_default_everywhere() -> None:
-    from unicycle_tracking.core.bounds import (
-        DEFAULT_Q1_FACTOR, Q1_PRINTED, Q1_PROOF, READINGS, compute_bounds)
-    from unicycle_tracking.core.controller import TrackingCore
-    from unicycle_tracking.core.monitor import BoundMonitor
-    from unicycle_tracking.core.scenario import load_scenario
     from unicycle_tracking.analysis.inspection import DEFAULT_Q1_FACTOR as INSPECT_DEFAULT
+    from unicycle_tracking.core.controller.monitor import BoundMonitor
+    from unicycle_tracking.core.controller.tracking import TrackingCore
+    from unicycle_tracking.core.law.bounds import (
+        DEFAULT_Q1_FACTOR, Q1_PRINTED, Q1_PROOF, READINGS, compute_bounds)
+    from unicycle_tracking.core.params.scenario import load_scenario
 
     assert READINGS == {'printed': 1.0, 'proof': 2.0} and DEFAULT_Q1_FACTOR == Q1_PRINTED
     sc = load_scenario('curvilinear')
@@ -121,9 +121,9 @@ def test_one_q1_default_everywhere() -> None:
 
 
 def test_one_extrapolation_default() -> None:
-    from unicycle_tracking.core.alignment import MAX_EXTRAPOLATION, ReferenceBuffer
-    from unicycle_tracking.core.controller import TrackingCore
-    from unicycle_tracking.core.law import Gains
+    from unicycle_tracking.core.controller.tracking import TrackingCore
+    from unicycle_tracking.core.law.cascade import Gains
+    from unicycle_tracking.core.reference.alignment import MAX_EXTRAPOLATION, ReferenceBuffer
     from unicycle_tracking.core.reference.envelope import Envelope
 
     assert MAX_EXTRAPOLATION == 0.1  # the README's figure
@@ -137,7 +137,7 @@ def test_one_extrapolation_default() -> None:
 
 
 def test_every_shipped_scenario_is_a_scenario() -> None:
-    from unicycle_tracking.core.scenario import SHIPPED_SCENARIOS, load_scenario
+    from unicycle_tracking.core.params.scenario import SHIPPED_SCENARIOS, load_scenario
 
     config = NODES.parents[1] / 'config'
     assert set(SHIPPED_SCENARIOS) == {p.stem for p in config.glob('*.yaml')}

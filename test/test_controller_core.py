@@ -2,7 +2,7 @@
 
 Expectations are independent of the code under test: yaw from scipy's rotations, commands
 from cascade_law on tracking_error directly, limits from hand-computed numbers, and the
-closed loop against core.simulator.simulate_sampled.
+closed loop against core.sim.pure.simulate_sampled.
 """
 
 from __future__ import annotations
@@ -18,17 +18,18 @@ from scipy.spatial.transform import Rotation
 
 from helpers.messages import quaternion as yaw_quaternion
 
-from unicycle_tracking.core.controller import LIMIT_INTERVALS, LIMIT_PERIOD_DEFAULT, TrackingCore
-from unicycle_tracking.core.geometry import quaternion_yaw
+from unicycle_tracking.core.controller.tracking import (
+    LIMIT_INTERVALS, LIMIT_PERIOD_DEFAULT, TrackingCore)
 from unicycle_tracking.core.errors import ConfigError
+from unicycle_tracking.core.geometry import quaternion_yaw
 from unicycle_tracking.core.kinematics import integrate_arc, wrap_angle
-from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.law.cascade import Gains, cascade_law, tracking_error
 from unicycle_tracking.core.limits import CommandLimits
+from unicycle_tracking.core.params.scenario import load_scenario
 from unicycle_tracking.core.reference.envelope import Envelope
 from unicycle_tracking.core.reference.profile import ReferenceSample
 from unicycle_tracking.core.reference.terms import Sinusoid, TermsProfile, TimeSeries
-from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import simulate_sampled, step_count, step_time_ns
+from unicycle_tracking.core.sim.pure import simulate_sampled, step_count, step_time_ns
 
 GAINS = Gains(0.5, 3.3)
 ENVELOPE = Envelope(1.5, 1.7, 0.5)

@@ -9,7 +9,7 @@ import pytest
 from unicycle_tracking.core.csv_columns import read_csv_columns
 from unicycle_tracking.core.errors import ProfileError
 from unicycle_tracking.core.reference.spline import TrajectoryFile
-from unicycle_tracking.core.trajectory_files import TrajectoryFileError, load_samples
+from unicycle_tracking.core.trajectory.files import TrajectoryFileError, load_samples
 
 
 class Bad(ValueError):

@@ -22,7 +22,7 @@ from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from unicycle_tracking.core.law import tracking_error  # noqa: E402
+from unicycle_tracking.core.law.cascade import tracking_error  # noqa: E402
 from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
 from unicycle_tracking.nodes.tracking_controller import TrackingController  # noqa: E402
@@ -281,7 +281,7 @@ def test_bad_parameters_fail_with_a_readable_message() -> None:
 
 
 def test_the_timeout_cuts_in_exactly_and_catch_up_is_bounded() -> None:
-    from unicycle_tracking.core.base_commands import MAX_CATCH_UP
+    from unicycle_tracking.core.sim.base_commands import MAX_CATCH_UP
 
     with private_context() as ctx:
         base = DiffDriveBase(context=ctx, cli_args=scenario_args('curvilinear'))

@@ -1,4 +1,4 @@
-"""The realistic differential-drive model (core.diffdrive), without ROS."""
+"""The realistic differential-drive model (core.sim.diffdrive), without ROS."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ import math
 from hypothesis import given, settings, strategies as st
 import pytest
 
-from unicycle_tracking.core.diffdrive import (
-    DEFAULT_POSE_COVARIANCE, DEFAULT_TWIST_COVARIANCE, DiffDriveConfig, DiffDriveModel,
-    covariance_matrix, quantisation_bound)
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.kinematics import integrate_arc
-from unicycle_tracking.core.schema import PARAMETERS
+from unicycle_tracking.core.params.schema import PARAMETERS
+from unicycle_tracking.core.sim.diffdrive import (
+    DEFAULT_POSE_COVARIANCE, DEFAULT_TWIST_COVARIANCE, DiffDriveConfig, DiffDriveModel,
+    covariance_matrix, quantisation_bound)
 
 IDEAL = DiffDriveConfig(motor_time_constant=0.0, ticks_per_rev=0, encoder_noise=0.0,
                         wheel_speed_max=math.inf)

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from unicycle_tracking.core.diffdrive import DiffDriveConfig, DiffDriveModel
 from unicycle_tracking.core.errors import ConfigError
+from unicycle_tracking.core.sim.diffdrive import DiffDriveConfig, DiffDriveModel
 
 H = 0.005  # one sub-step (the default physics rate, 200 Hz)
 

@@ -1,16 +1,19 @@
-"""core.drops and core.status_keys: the drop reasons, their hints, the status keys' parser."""
+"""The drop reasons and their hints, and the status keys' parser, without ROS.
+
+core.controller.drops and core.controller.status_keys.
+"""
 
 from __future__ import annotations
 
 import math
 
-from unicycle_tracking.core.controller import TrackingCore
-from unicycle_tracking.core.drops import DROP_HINTS, DropReason, drop_hint
-from unicycle_tracking.core.law import Gains
-from unicycle_tracking.core.reference.envelope import Envelope
-from unicycle_tracking.core.status_keys import (
+from unicycle_tracking.core.controller.drops import DROP_HINTS, DropReason, drop_hint
+from unicycle_tracking.core.controller.status_keys import (
     COMMAND_STAMP, NO_STAMP, ODOM_STAMP, REFERENCE_STAMP, DropKey, drop_counts, drop_key,
     parse_drop_key, stamp_value)
+from unicycle_tracking.core.controller.tracking import TrackingCore
+from unicycle_tracking.core.law.cascade import Gains
+from unicycle_tracking.core.reference.envelope import Envelope
 
 
 def test_the_reasons_are_the_recorded_strings() -> None:

@@ -11,13 +11,13 @@ import math
 
 import pytest
 
-from unicycle_tracking.core.controller import TrackingCore
-from unicycle_tracking.core.ending import EndConfig, Phase, hold_command
+from unicycle_tracking.core.controller.ending import EndConfig, Phase, hold_command
+from unicycle_tracking.core.controller.monitor import OK, WARN
+from unicycle_tracking.core.controller.tracking import TrackingCore
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.kinematics import integrate_arc
-from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.law.cascade import Gains, cascade_law, tracking_error
 from unicycle_tracking.core.limits import CommandLimits
-from unicycle_tracking.core.monitor import OK, WARN
 from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.reference.envelope import Envelope
 from unicycle_tracking.core.reference.profile import ReferenceSample

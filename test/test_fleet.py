@@ -28,8 +28,8 @@ from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from unicycle_tracking.analysis.inspection import SeveralRobotsError, inspect_bag  # noqa: E402
-from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
-from unicycle_tracking.core.simulator import StartPose, simulate_sampled  # noqa: E402
+from unicycle_tracking.core.params.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.sim.pure import StartPose, simulate_sampled  # noqa: E402
 
 from helpers.proc import alive, children_of, die_with_parent  # noqa: E402
 

@@ -2,7 +2,7 @@
 
 The bag holds 4 s of a robot driving exactly on a straight reference, and the reference
 generator's trajectory statuses of a session with seven trajectories received, as the
-generator reports them (core.goals' vocabulary) on /diagnostics and, latched, on
+generator reports them (core.trajectory.goals' vocabulary) on /diagnostics and, latched, on
 reference_trajectory/status. Some events are on one topic only, one is on neither (only a
 later status's `goals` list tells it), and foreign statuses are mixed in. The expected rows
 are written out by hand below.

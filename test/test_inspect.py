@@ -22,13 +22,13 @@ from helpers.messages import (
     T, TS, header as _header, odometry as _odometry, time_msg as _time, vector3 as _vec)
 
 from unicycle_tracking.analysis import inspection as inspection_package
+from unicycle_tracking.analysis.inspection import InspectError, LoopHealth, inspect_bag
 from unicycle_tracking.analysis.reader import TopicNames, TopicStats
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
-from unicycle_tracking.core.metrics import settling_time
-from unicycle_tracking.core.scenario import load_scenario, resolve_scenario_path
-from unicycle_tracking.core.simulator import SimResult, simulate_sampled, step_time_ns
-from unicycle_tracking.analysis.inspection import InspectError, LoopHealth, inspect_bag
+from unicycle_tracking.core.params.scenario import load_scenario, resolve_scenario_path
+from unicycle_tracking.core.sim.pure import SimResult, simulate_sampled, step_time_ns
+from unicycle_tracking.core.study.metrics import settling_time
 
 SCENARIO = 'curvilinear'
 DURATION = 12.0  # long enough to settle below 1 cm (10.58 s) and in e_theta (4.71 s)

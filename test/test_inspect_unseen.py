@@ -22,8 +22,8 @@ from helpers.messages import (
 from unicycle_tracking.analysis.inspection import InspectError, inspect_bag
 from unicycle_tracking.bag import BagWriter
 from unicycle_tracking.cli import main
-from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import SimResult, step_time_ns
+from unicycle_tracking.core.params.scenario import load_scenario
+from unicycle_tracking.core.sim.pure import SimResult, step_time_ns
 
 SCENARIO = 'curvilinear'
 DURATION = 12.0
@@ -390,7 +390,7 @@ def _diagnostics(ns: int, values: dict[str, str]) -> Record:
 def test_an_anchored_run_is_measured_against_the_reference_the_controller_tracked(
         tmp_path: Path, sim: SimResult, clean: dict[str, Any]) -> None:
     """The robot far from the origin: the bag's /reference is the unanchored one."""
-    from unicycle_tracking.core.controller import TrackingCore
+    from unicycle_tracking.core.controller.tracking import TrackingCore
     from unicycle_tracking.core.geometry import anchored_pose
     from unicycle_tracking.core.reference.envelope import Envelope
 

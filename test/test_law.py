@@ -9,7 +9,7 @@ import pytest
 
 from unicycle_tracking.core.errors import ConfigError
 from unicycle_tracking.core.kinematics import wrap_angle
-from unicycle_tracking.core.law import (
+from unicycle_tracking.core.law.cascade import (
     Gains, V_SINGULAR, cascade_law, pose_from_error, tracking_error)
 
 coord = st.floats(-1e3, 1e3, allow_nan=False)

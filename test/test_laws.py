@@ -16,17 +16,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from unicycle_tracking.core.baselines import (
-    KanayamaGains, LinearCascadeGains, kanayama_law, linear_cascade_law, robot_frame_error)
 from unicycle_tracking.core.errors import ConfigError
-from unicycle_tracking.core.law import Gains, tracking_error
-from unicycle_tracking.core.laws import (
+from unicycle_tracking.core.law.baselines import (
+    KanayamaGains, LinearCascadeGains, kanayama_law, linear_cascade_law, robot_frame_error)
+from unicycle_tracking.core.law.cascade import Gains, tracking_error
+from unicycle_tracking.core.law.registry import (
     LAW_NAMES, LAWS, evaluate_law, law_spec, make_gains, matched_gains, override_gains,
     parse_gain_overrides)
+from unicycle_tracking.core.params.scenario import load_scenario
 from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.reference.envelope import Envelope
-from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import StartPose, simulate_continuous, simulate_sampled
+from unicycle_tracking.core.sim.pure import StartPose, simulate_continuous, simulate_sampled
 
 angle = st.floats(-20.0, 20.0, allow_nan=False)
 coord = st.floats(-50.0, 50.0, allow_nan=False)

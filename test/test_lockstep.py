@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from unicycle_tracking.core.lockstep import (
     Answer, PlantSteps, Resent, Tick, Watch, clock_tick, resent_answer)
-from unicycle_tracking.core.simulator import step_time_ns
+from unicycle_tracking.core.sim.pure import step_time_ns
 
 DT = 0.01
 

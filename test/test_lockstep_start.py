@@ -127,7 +127,7 @@ def test_without_its_controller_the_generator_answers_after_the_grace_and_warns(
 def test_the_shipped_fastdds_profile_only_shortens_the_announcement_period() -> None:
     import xml.etree.ElementTree as ET
 
-    from unicycle_tracking.core.scenario import config_dirs
+    from unicycle_tracking.core.params.scenario import config_dirs
 
     path = config_dirs()[0] / 'fastdds.xml'
     root = ET.parse(path).getroot()

@@ -12,9 +12,9 @@ import math
 import pytest
 from scipy.optimize import brentq
 
-from unicycle_tracking.core.baselines import KanayamaGains
-from unicycle_tracking.core.law import Gains, LawOutput, cascade_law
-from unicycle_tracking.core.monitor import ERROR, OK, WARN, BoundMonitor
+from unicycle_tracking.core.controller.monitor import ERROR, OK, WARN, BoundMonitor
+from unicycle_tracking.core.law.baselines import KanayamaGains
+from unicycle_tracking.core.law.cascade import Gains, LawOutput, cascade_law
 from unicycle_tracking.core.reference.envelope import Envelope
 
 GAINS = Gains(0.5, 3.3)

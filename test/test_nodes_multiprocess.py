@@ -20,13 +20,13 @@ from geometry_msgs.msg import TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
-from unicycle_tracking.core.law import tracking_error  # noqa: E402
-from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
-from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
-from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
+from unicycle_tracking.core.law.cascade import tracking_error  # noqa: E402
+from unicycle_tracking.core.params.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.sim.pure import simulate_sampled  # noqa: E402
 from unicycle_tracking.ros.conversions import time_to_ns  # noqa: E402
 from unicycle_tracking.ros.qos import LOCKSTEP_QOS  # noqa: E402
 from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
+from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
 
 from helpers.streams import check_stream, logged_count, step_stamps  # noqa: E402
 

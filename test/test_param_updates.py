@@ -1,11 +1,11 @@
-"""Run-time parameter updates (core.param_updates): the refusals and what an update changes."""
+"""Run-time parameter updates (core.params.updates): the refusals and what an update changes."""
 
 from __future__ import annotations
 
-from unicycle_tracking.core.baselines import KanayamaGains
-from unicycle_tracking.core.law import Gains
-from unicycle_tracking.core.laws import LawGains
-from unicycle_tracking.core.param_updates import (
+from unicycle_tracking.core.law.baselines import KanayamaGains
+from unicycle_tracking.core.law.cascade import Gains
+from unicycle_tracking.core.law.registry import LawGains
+from unicycle_tracking.core.params.updates import (
     GAIN_PARAMETERS, ControllerUpdate, Setting, base_switches, base_update_refusal,
     controller_update, controller_update_refusal)
 

@@ -22,8 +22,8 @@ from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 import yaml  # noqa: E402
 
-from unicycle_tracking.core.config import node_parameters  # noqa: E402
-from unicycle_tracking.core.schema import PARAMETERS  # noqa: E402
+from unicycle_tracking.core.params.config import node_parameters  # noqa: E402
+from unicycle_tracking.core.params.schema import PARAMETERS  # noqa: E402
 from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase  # noqa: E402
 from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
 from unicycle_tracking.nodes.recorder import Recorder  # noqa: E402

@@ -29,8 +29,8 @@ from geometry_msgs.msg import TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry, Path  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
-from unicycle_tracking.core.goals import parse_goals  # noqa: E402
 from unicycle_tracking.core.kinematics import integrate_arc  # noqa: E402
+from unicycle_tracking.core.trajectory.goals import parse_goals  # noqa: E402
 from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase  # noqa: E402
 from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402

@@ -14,14 +14,14 @@ import pytest
 
 from helpers.messages import quaternion
 
-from unicycle_tracking.core.controller import TrackingCore
-from unicycle_tracking.core.goals import GoalTolerance, GoalTracker, parse_goals
-from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.controller.tracking import TrackingCore
+from unicycle_tracking.core.law.cascade import Gains
 from unicycle_tracking.core.limits import CommandLimits
 from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.reference.envelope import Envelope
-from unicycle_tracking.core.retime import speed_profile_times
-from unicycle_tracking.core.trajectory import (
+from unicycle_tracking.core.trajectory.goals import GoalTolerance, GoalTracker, parse_goals
+from unicycle_tracking.core.trajectory.retime import speed_profile_times
+from unicycle_tracking.core.trajectory.timeline import (
     Acceptance, PathTiming, TrajectoryError, TrajectoryInput, TrajectoryManager, plan_segment)
 
 S = 1_000_000_000
@@ -377,7 +377,7 @@ def test_plan_segment_refuses_a_stop_in_the_middle() -> None:
 
 
 # ---------------------------------------------------------------------------------------
-# The end of a trajectory that ends at rest (core.controller, core.ending).
+# The end of a trajectory that ends at rest (core.controller.tracking, core.controller.ending).
 
 def _slow_core(**options: object) -> tuple[TrackingCore, ConstantTwist]:
     line = ConstantTwist(0.05, 0.0)  # at v_min: the end of a planner's trajectory
@@ -445,7 +445,7 @@ def test_inspect_counts_a_ramp_and_a_turn_after_the_end_as_no_driving() -> None:
 
 
 def test_send_finds_its_own_goal_by_its_key_when_another_client_sends_too() -> None:
-    from unicycle_tracking.core.goals import goal_key
+    from unicycle_tracking.core.trajectory.goals import goal_key
     from unicycle_tracking.tools.send import GoalWatch
 
     ours, theirs = goal_key(b'our trajectory'), goal_key(b'their trajectory')

@@ -10,8 +10,8 @@ from matplotlib.colors import to_rgba
 import numpy as np
 import pytest
 
-from unicycle_tracking.core.simulator import SimResult
 from unicycle_tracking.analysis.plots import DPI, FIGSIZE, FIGURES, plot_run, run_figures
+from unicycle_tracking.core.sim.pure import SimResult
 
 SCENARIO, DURATION = 'curvilinear', 6.0  # the `sim` fixture's run
 TITLE = 'curvilinear: k_e = 0.5, k_mu = 3.3'

@@ -17,9 +17,9 @@ pytest.importorskip('rclpy')
 from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
-from unicycle_tracking.analysis.reader import TopicNames  # noqa: E402
-from unicycle_tracking.core.scenario import resolve_scenario_path  # noqa: E402
 from unicycle_tracking.analysis.inspection import inspect_bag  # noqa: E402
+from unicycle_tracking.analysis.reader import TopicNames  # noqa: E402
+from unicycle_tracking.core.params.scenario import resolve_scenario_path  # noqa: E402
 from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
 
 from helpers.streams import first_reference_has_odometry  # noqa: E402

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from unicycle_tracking.cli import main
-from unicycle_tracking.core.scenario import load_parameter_file, load_scenario
+from unicycle_tracking.core.params.scenario import load_parameter_file, load_scenario
 from unicycle_tracking.run.plan import RunOptions, plan_run
 
 

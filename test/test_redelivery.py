@@ -19,7 +19,7 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
 from helpers.ros import scenario_args  # noqa: E402
-from unicycle_tracking.core.goals import goal_key  # noqa: E402
+from unicycle_tracking.core.trajectory.goals import goal_key  # noqa: E402
 from unicycle_tracking.nodes import reference_generator as module  # noqa: E402
 from unicycle_tracking.ros.qos import LATCHED_QOS  # noqa: E402
 from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402

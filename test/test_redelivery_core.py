@@ -1,8 +1,11 @@
-"""Re-delivered trajectories (core.redelivery) without ROS; test_redelivery.py: the node."""
+"""Re-delivered trajectories (core.trajectory.redelivery) without ROS.
+
+test_redelivery.py tests the node.
+"""
 
 from __future__ import annotations
 
-from unicycle_tracking.core.redelivery import Redeliveries
+from unicycle_tracking.core.trajectory.redelivery import Redeliveries
 
 
 def test_a_copy_within_the_window_is_a_redelivery_with_the_first_answer() -> None:

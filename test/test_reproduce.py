@@ -11,9 +11,6 @@ import pytest
 
 pytest.importorskip('rclpy')
 
-from unicycle_tracking.cli import main  # noqa: E402
-from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
-from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
 from unicycle_tracking.analysis.plots import FIGURES  # noqa: E402
 from unicycle_tracking.analysis.reproduce import reproduce  # noqa: E402
 from unicycle_tracking.analysis.reproduce.result import (  # noqa: E402
@@ -22,6 +19,9 @@ from unicycle_tracking.analysis.reproduce.result import (  # noqa: E402
     VERDICTS,
     ReproduceError,
 )
+from unicycle_tracking.cli import main  # noqa: E402
+from unicycle_tracking.core.params.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.sim.pure import simulate_sampled  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

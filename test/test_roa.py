@@ -1,4 +1,4 @@
-"""The region-of-attraction sweep of core/roa.py: conditions, volumes, chunks, the guarantee."""
+"""The region-of-attraction sweep of core/study/roa.py: conditions, volumes, chunks, guarantee."""
 
 from __future__ import annotations
 
@@ -14,15 +14,15 @@ import pytest
 
 from helpers.sims import scenario
 
-from unicycle_tracking.core.baselines import LinearCascadeGains
-from unicycle_tracking.core.batch import BatchReference
-from unicycle_tracking.core.bounds import check_start, compute_bounds
 from unicycle_tracking.core.errors import ConfigError
-from unicycle_tracking.core.law import cascade_law
-from unicycle_tracking.core.roa import (
+from unicycle_tracking.core.law.baselines import LinearCascadeGains
+from unicycle_tracking.core.law.bounds import check_start, compute_bounds
+from unicycle_tracking.core.law.cascade import cascade_law
+from unicycle_tracking.core.sim.batch import BatchReference
+from unicycle_tracking.core.sim.pure import StartPose, simulate_sampled
+from unicycle_tracking.core.study.roa import (
     READINGS, RoaGrid, RoaResult, RoaSpec, analytic_volume, chunk_starts, default_duration,
     default_grid, flag_bit, ray_sweep, run_chunk, run_sweep, start_flags, start_mu)
-from unicycle_tracking.core.simulator import StartPose, simulate_sampled
 
 SCENARIOS = ('curvilinear', 'straight_test1', 'straight_test2', 'spiral_comparative')
 
@@ -276,7 +276,7 @@ def test_roa_bad_input(args: list[str], message: str | None,
 
 
 def test_reachable_radius_does_not_overflow_on_long_horizons() -> None:
-    from unicycle_tracking.core.roa import reachable_radius
+    from unicycle_tracking.core.study.roa import reachable_radius
 
     assert reachable_radius(10.0, 0.5, 0.01) == pytest.approx(0.01 * math.exp(3.0))
     assert math.isfinite(reachable_radius(1500.0, 0.5, 0.01))  # k_e T = 750: exp overflowed

@@ -20,8 +20,8 @@ pytest.importorskip('rclpy')
 from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
-from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
-from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
+from unicycle_tracking.core.params.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.sim.pure import simulate_sampled  # noqa: E402
 
 from helpers.proc import (  # noqa: E402,F401
     alive, child_running, children_of, die_with_parent, wait_for)

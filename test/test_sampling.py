@@ -7,11 +7,11 @@ import math
 import pytest
 
 from unicycle_tracking.core.errors import ConfigError
-from unicycle_tracking.core.law import Gains
-from unicycle_tracking.core.reference.constant import ConstantTwist
-from unicycle_tracking.core.sampling import (
+from unicycle_tracking.core.law.cascade import Gains
+from unicycle_tracking.core.law.sampling import (
     STABILITY_LIMIT, check_sampled_stability, sampled_stability)
-from unicycle_tracking.core.simulator import StartPose, simulate_sampled
+from unicycle_tracking.core.reference.constant import ConstantTwist
+from unicycle_tracking.core.sim.pure import StartPose, simulate_sampled
 
 
 def late_heading_error(k_mu_dt: float) -> float:

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from unicycle_tracking.core.errors import ScenarioError
+from unicycle_tracking.core.params.scenario import load_scenario
 from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.reference.figure_eight import FigureEight
 from unicycle_tracking.core.reference.spline import TrajectoryFile
 from unicycle_tracking.core.reference.terms import TermsProfile
-from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import simulate_sampled
+from unicycle_tracking.core.sim.pure import simulate_sampled
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from unicycle_tracking.core.errors import ScenarioError
-from unicycle_tracking.core.scenario import (
+from unicycle_tracking.core.params.scenario import (
     load_parameter_file, load_scenario, namespaced_parameter_tree, select_sections)
 from unicycle_tracking.run.plan import RunOptions, plan_run
 

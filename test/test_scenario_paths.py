@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from unicycle_tracking.core.errors import ScenarioError
-from unicycle_tracking.core.scenario import load_scenario
+from unicycle_tracking.core.params.scenario import load_scenario
 from unicycle_tracking.run.plan import RunOptions, plan_run
 
 LINE = 't,x,y,theta\n' + ''.join(f'{0.5 * k:g},{0.5 * k:g},0,0\n' for k in range(21))  # 10 s

@@ -13,9 +13,9 @@ from types import ModuleType
 
 import pytest
 
-from unicycle_tracking.core.config import RecorderConfig, node_parameters
-from unicycle_tracking.core.laws import LAWS
-from unicycle_tracking.core.schema import (
+from unicycle_tracking.core.law.registry import LAWS
+from unicycle_tracking.core.params.config import RecorderConfig, node_parameters
+from unicycle_tracking.core.params.schema import (
     ENVELOPE_PARAMETERS, GAIN_PARAMETERS, GROUPS, NODE_NAMES, PARAMETERS, PROFILE_PARAMETERS)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,7 +85,7 @@ def core_graph() -> dict[str, tuple[set[str], set[str]]]:
 def test_core_imports_form_no_cycle() -> None:
     graph = {module: anywhere - {module} for module, (_, anywhere) in core_graph().items()}
     assert set().union(*graph.values()) <= set(graph)
-    assert {'reference.terms', 'config', 'schema'} <= set(graph)  # subpackages are walked
+    assert {'reference.terms', 'params.config', 'params.schema'} <= set(graph)  # walked
     done: set[str] = set()
 
     def visit(module: str, path: list[str]) -> None:
@@ -104,13 +104,14 @@ def test_core_imports_form_no_cycle() -> None:
 
 def test_config_builds_on_the_schema_and_scenario_on_both() -> None:
     graph = core_graph()
-    config_top, config_any = graph['config']
-    assert 'schema' in config_top and 'scenario' not in config_any
-    assert config_any == config_top, 'core/config.py imports inside a function'
-    scenario_top, scenario_any = graph['scenario']
-    assert {'schema', 'config'} <= scenario_top and scenario_any == scenario_top
-    schema_top, schema_any = graph['schema']
-    assert schema_any == schema_top and not schema_top & {'config', 'scenario', 'paramfile'}
+    config_top, config_any = graph['params.config']
+    assert 'params.schema' in config_top and 'params.scenario' not in config_any
+    assert config_any == config_top, 'core/params/config.py imports inside a function'
+    scenario_top, scenario_any = graph['params.scenario']
+    assert {'params.schema', 'params.config'} <= scenario_top and scenario_any == scenario_top
+    schema_top, schema_any = graph['params.schema']
+    assert schema_any == schema_top
+    assert not schema_top & {'params.config', 'params.scenario', 'paramfile'}
 
 
 def test_groups_hold_every_parameter_once_in_schema_order() -> None:
@@ -192,7 +193,7 @@ def test_the_readme_tables_are_the_schema() -> None:
     wanted = tables.tables()
     if found != wanted:
         diff = '\n'.join(difflib.unified_diff(
-            found.splitlines(), wanted.splitlines(), 'config/README.md', 'core/schema.py',
+            found.splitlines(), wanted.splitlines(), 'config/README.md', 'core/params/schema.py',
             lineterm='', n=0))
         pytest.fail("the parameter tables in config/README.md are not the schema's: "
                     f'regenerate them with `python tools/param_tables.py`\n{diff}')

@@ -29,9 +29,9 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry, Path as PathMsg  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
-from unicycle_tracking.core.ending import Phase  # noqa: E402
+from unicycle_tracking.core.controller.ending import Phase  # noqa: E402
 from unicycle_tracking.core.kinematics import integrate_arc  # noqa: E402
-from unicycle_tracking.core.law import tracking_error  # noqa: E402
+from unicycle_tracking.core.law.cascade import tracking_error  # noqa: E402
 from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
 from unicycle_tracking.nodes.tracking_controller import TrackingController  # noqa: E402

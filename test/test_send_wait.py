@@ -1,7 +1,7 @@
 """`unicycle-tracking send --wait`: the goal's outcome and the exit status, on real DDS.
 
 A fake reference generator (a node of this test, one per namespace) answers each trajectory
-as core.goals' vocabulary says the real one does, with the outcome its namespace names:
+as core.trajectory.goals' vocabulary says the real one does, with the outcome its namespace names:
 statuses on the latched reference_trajectory/status with `received`, `goal_id`,
 `goal_event` and `goals`. Some of its scripts lose a status the way the latched topic (one
 status kept) can: send must read the outcome from the `goals` list of a later one. Every

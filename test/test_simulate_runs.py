@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from unicycle_tracking.cli import main
-from unicycle_tracking.core.simulator import step_count
+from unicycle_tracking.core.sim.pure import step_count
 
 
 @pytest.mark.parametrize('duration, dt, steps', [

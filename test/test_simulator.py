@@ -11,11 +11,11 @@ import pytest
 
 from helpers.sims import sampled, scenario
 
-from unicycle_tracking.core.metrics import decay_rate, settling_time, tracking_metrics
+from unicycle_tracking.core.law.cascade import Gains
 from unicycle_tracking.core.reference.constant import ConstantTwist
-from unicycle_tracking.core.simulator import (
+from unicycle_tracking.core.sim.pure import (
     CSV_COLUMNS, SimResult, StartPose, simulate_continuous, simulate_sampled)
-from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.study.metrics import decay_rate, settling_time, tracking_metrics
 
 
 @lru_cache(maxsize=None)

@@ -19,15 +19,15 @@ import rclpy  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 
-from unicycle_tracking.core.alpha_rate import AlphaDotConfig  # noqa: E402
-from unicycle_tracking.core.basesim import simulate_on_base  # noqa: E402
-from unicycle_tracking.core.diffdrive import DiffDriveConfig, OdomSchedule  # noqa: E402
 from unicycle_tracking.core.errors import ScenarioError  # noqa: E402
-from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
-from unicycle_tracking.core.slip import SlipConfig  # noqa: E402
+from unicycle_tracking.core.law.alpha_dot import AlphaDotConfig  # noqa: E402
+from unicycle_tracking.core.law.slip import SlipConfig  # noqa: E402
+from unicycle_tracking.core.params.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.sim.diffdrive import DiffDriveConfig, OdomSchedule  # noqa: E402
+from unicycle_tracking.core.sim.on_base import simulate_on_base  # noqa: E402
+from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase  # noqa: E402
 from unicycle_tracking.nodes.kinematic_plant import KinematicPlant  # noqa: E402
 from unicycle_tracking.nodes.reference_generator import ReferenceGenerator  # noqa: E402
-from unicycle_tracking.nodes.diff_drive_base import DiffDriveBase  # noqa: E402
 from unicycle_tracking.nodes.tracking_controller import TrackingController  # noqa: E402
 from unicycle_tracking.ros.conversions import ns_to_time, time_to_ns  # noqa: E402
 from unicycle_tracking.ros.runner import NodeStack, TickingNode, private_context  # noqa: E402
@@ -108,7 +108,7 @@ def test_controller_takes_the_alpha_dot_parameters_and_refuses_bad_ones() -> Non
 
 @pytest.mark.parametrize('slip', ['none', 'icr'])
 def test_lockstep_with_measured_alpha_dot_equals_the_core_loop(slip: str) -> None:
-    # The node stack in lockstep (kinematic plant) against core.basesim on the exact base:
+    # The node stack in lockstep (kinematic plant) against core.sim.on_base on the exact base:
     # the measured alpha', omega_scale and the slip compensation are decided in the core, so
     # they agree to rounding (the generator's reference_path must not restart the estimate).
     duration = 4.0

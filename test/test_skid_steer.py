@@ -14,17 +14,16 @@ import statistics
 
 import pytest
 
-from unicycle_tracking.core.alpha_rate import AlphaDotConfig
-from unicycle_tracking.core.basesim import Controller, simulate_on_base
-from unicycle_tracking.core.diffdrive import DiffDriveConfig, DiffDriveModel, OdomSchedule
 from unicycle_tracking.core.errors import ConfigError, ScenarioError
 from unicycle_tracking.core.kinematics import integrate_arc
-from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.law.alpha_dot import AlphaDotConfig
+from unicycle_tracking.core.law.cascade import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.params.scenario import (
+    base_from_params, load_parameter_file, load_scenario, merge_sections, resolve_scenario_path)
 from unicycle_tracking.core.reference.profile import ReferenceSample
-from unicycle_tracking.core.scenario import (
-    base_from_params, load_parameter_file, load_scenario, merge_sections,
-    resolve_scenario_path)
-from unicycle_tracking.core.simulator import simulate_sampled
+from unicycle_tracking.core.sim.diffdrive import DiffDriveConfig, DiffDriveModel, OdomSchedule
+from unicycle_tracking.core.sim.on_base import Controller, simulate_on_base
+from unicycle_tracking.core.sim.pure import simulate_sampled
 
 def exact(**skid: object) -> DiffDriveConfig:
     """Return an exact base (no lag, quantisation or limits) with these skid options."""

@@ -3,7 +3,7 @@
 Expectations are independent of the code under test: the kinematic identity between the
 two emulated bases, hand-computed circles of a base whose centre of rotation lies ahead of
 base_link, least-squares estimates computed here from their definition, and properties of
-the closed loop on core.basesim (no divergence, the stop, noise).
+the closed loop on core.sim.on_base (no divergence, the stop, noise).
 """
 
 from __future__ import annotations
@@ -18,18 +18,18 @@ from hypothesis import example, given, settings, strategies as st
 import numpy as np
 import pytest
 
-from unicycle_tracking.core.basesim import Controller, simulate_on_base
-from unicycle_tracking.core.controller import TrackingCore
-from unicycle_tracking.core.diffdrive import DiffDriveConfig, DiffDriveModel, OdomSchedule
+from unicycle_tracking.core.controller.tracking import TrackingCore
 from unicycle_tracking.core.errors import ConfigError
-from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.law.cascade import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.law.slip import PRIOR_WEIGHT, IcrEstimator, SlipConfig, slip_law
+from unicycle_tracking.core.params.scenario import (
+    base_from_params, load_parameter_file, merge_sections, resolve_scenario_path)
 from unicycle_tracking.core.reference.constant import ConstantTwist
 from unicycle_tracking.core.reference.envelope import Envelope
 from unicycle_tracking.core.reference.profile import ReferenceSample
-from unicycle_tracking.core.scenario import (
-    base_from_params, load_parameter_file, merge_sections, resolve_scenario_path)
-from unicycle_tracking.core.simulator import StartPose
-from unicycle_tracking.core.slip import PRIOR_WEIGHT, IcrEstimator, SlipConfig, slip_law
+from unicycle_tracking.core.sim.diffdrive import DiffDriveConfig, DiffDriveModel, OdomSchedule
+from unicycle_tracking.core.sim.on_base import Controller, simulate_on_base
+from unicycle_tracking.core.sim.pure import StartPose
 
 GAINS = Gains(0.5, 3.3)
 ICR = SlipConfig('icr')
@@ -266,13 +266,13 @@ def test_bad_settings(kwargs: dict[str, object], message: str) -> None:
         SlipConfig(**kwargs)  # type: ignore[arg-type]
 
 
-# -- in the controller, closed loop on core.basesim ---------------------------------------------
+# -- in the controller, closed loop on core.sim.on_base -------------------------------------------
 
 SCENARIO_BASES = ('skid_steer_calibrated', 'skid_steer')
 
 
 def on_base(name: str, **options: object) -> tuple[float, float]:
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.params.scenario import load_scenario
     s = load_scenario(name)
     config, schedule = base(name)
     run = simulate_on_base(s.profile, s.gains, s.start, duration=s.duration, config=config,
@@ -298,8 +298,8 @@ def test_on_a_slipping_unicycle_the_compensation_removes_the_offset() -> None:
     # alpha'), so the base's velocity R(alpha) (v, v_y) differs from the law's (D, N) by the
     # slide alone: 0 = -k_e e + R(alpha) (0, v_y), ||e|| = c omega_r / k_e = 50 mm for the
     # paper's law. With the estimate x of c the slide left is (c - x) omega_r.
-    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
-    from unicycle_tracking.core.basesim import core_controller
+    from unicycle_tracking.core.law.alpha_dot import AlphaDotConfig
+    from unicycle_tracking.core.sim.on_base import core_controller
     profile = ConstantTwist(0.8, 0.25)
     start = StartPose(0.4, 0.4, 0.2)
     config = exact(lateral_slip=0.1)
@@ -320,7 +320,7 @@ def test_on_a_slipping_unicycle_the_compensation_removes_the_offset() -> None:
 def test_the_compensation_meets_the_target_on_the_calibrated_base() -> None:
     # The target (25 % under the finite-difference implementation, which is alpha_dot:
     # measured with tau = 0 and no restarts) in max and in mean, after 15 s, ground truth.
-    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
+    from unicycle_tracking.core.law.alpha_dot import AlphaDotConfig
     simple = on_base('skid_steer_calibrated',
                      alpha_dot=AlphaDotConfig('measured', time_constant=0.0, max_gap=10.0))
     for options in ({'slip': ICR}, {'slip': ICR, 'alpha_dot': AlphaDotConfig('measured')}):
@@ -336,8 +336,8 @@ def test_the_compensation_meets_the_target_on_the_calibrated_base() -> None:
 
 def learned_core(alpha_dot: str = 'analytic') -> TrackingCore:
     """Return a controller core that has tracked a circle on a slipping base for 5 s."""
-    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
-    from unicycle_tracking.core.basesim import core_controller
+    from unicycle_tracking.core.law.alpha_dot import AlphaDotConfig
+    from unicycle_tracking.core.sim.on_base import core_controller
     profile = ConstantTwist(0.8, 0.25)
     core = TrackingCore(GAINS, profile.envelope(5.0), exact_alignment=True, slip=ICR,
                         alpha_dot=AlphaDotConfig(alpha_dot))
@@ -379,7 +379,7 @@ def test_a_replacing_trajectory_or_a_new_anchor_restarts_the_estimate() -> None:
     assert step is not None and core.alpha_rate.restarts == restarts + 1
 
 
-# -- robustness on the calibrated base (core.basesim) ---------------------------------------
+# -- robustness on the calibrated base (core.sim.on_base) ---------------------------------------
 
 Pose = tuple[float, float, float]
 
@@ -392,7 +392,7 @@ def played(first: ConstantTwist, second: ConstantTwist, switch: float, core: Tra
     a blend). With `announce` the core is told, as the node tells it on a new
     reference_path; `probe` gets the estimate just before and after the switch.
     """
-    from unicycle_tracking.core.basesim import core_controller
+    from unicycle_tracking.core.sim.on_base import core_controller
     control = core_controller(core)
     refs: list[object] = []
     start_ns = round(switch * 1e9)
@@ -476,9 +476,9 @@ def test_noisy_odometry_with_gaps() -> None:
     # 1 mm / 1 mrad of white noise on every pose, and gaps of up to 0.2 s three times a
     # second on average (the base's own: 0.5 /s). "simple" is the law with alpha' a plain
     # finite difference (alpha_dot measured, tau = 0, never restarted).
-    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
-    from unicycle_tracking.core.basesim import core_controller
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.law.alpha_dot import AlphaDotConfig
+    from unicycle_tracking.core.params.scenario import load_scenario
+    from unicycle_tracking.core.sim.on_base import core_controller
     s = load_scenario('skid_steer_calibrated')
     config, _ = base('skid_steer_calibrated')
     schedule = OdomSchedule(54.05, 0.0025, gap_rate=3.0, gap_max=0.2, seed=3)
@@ -510,8 +510,8 @@ def test_the_stop_at_the_end_is_the_papers_controllers() -> None:
     # first odometry past the end, the base brakes at its own 1 m/s^2. The compensation acts
     # in the law only, so after the end nothing of it is left: every command is zero and the
     # estimate stays where it was; the base travels no further than under the paper's law.
-    from unicycle_tracking.core.basesim import core_controller
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.params.scenario import load_scenario
+    from unicycle_tracking.core.sim.on_base import core_controller
     s = load_scenario('skid_steer_calibrated')
     config, schedule = base('skid_steer_calibrated')
     travelled = {}
@@ -549,8 +549,8 @@ def test_each_shipped_files_settings_beat_the_simple_law_by_a_quarter_on_its_bas
     # The controller settings as the node reads them from the file (ControllerConfig), on
     # the file's own base; the finite-difference law with the same omega_scale as the
     # comparison. The target: 25 % under it in max and mean of ||e|| after 15 s.
-    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
-    from unicycle_tracking.core.config import ControllerConfig
+    from unicycle_tracking.core.law.alpha_dot import AlphaDotConfig
+    from unicycle_tracking.core.params.config import ControllerConfig
     path = resolve_scenario_path(name)
     params = merge_sections(load_parameter_file(path), str(path))
     settings = ControllerConfig.from_params(params, where=name)
@@ -571,7 +571,7 @@ def test_omega_scale_over_turns_a_base_with_the_slide_into_the_turn() -> None:
     # into the turn, as the held-out base's ordering suggests): omega_scale 1.5 makes the
     # error worse than the paper's law, the estimated compensation does not (its sign is
     # learned).
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.params.scenario import load_scenario
     s = load_scenario('skid_steer_calibrated')
     config, schedule = base('skid_steer_calibrated')
     config = dataclasses.replace(config, lateral_slip=-0.25)
@@ -612,8 +612,8 @@ def test_the_target_holds_across_plausible_bases(icr: float, lag: float) -> None
     # The held-out base's slide and lag are not known: on the calibrated emulation with the
     # centre of rotation from 0.25 m behind to 0.25 m ahead of base_link and motor lags of
     # 50-200 ms, icr stays 25 % under the finite-difference law in max and mean.
-    from unicycle_tracking.core.alpha_rate import AlphaDotConfig
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.law.alpha_dot import AlphaDotConfig
+    from unicycle_tracking.core.params.scenario import load_scenario
     s = load_scenario('skid_steer_calibrated')
     config, schedule = base('skid_steer_calibrated')
     config = dataclasses.replace(config, lateral_slip=icr, motor_time_constant=lag)
@@ -629,7 +629,7 @@ def test_the_compensation_is_for_the_cascade_law_only(tmp_path: Path,
                                                       capsys: pytest.CaptureFixture[str]
                                                       ) -> None:
     from unicycle_tracking.cli import main
-    from unicycle_tracking.core.laws import matched_gains
+    from unicycle_tracking.core.law.registry import matched_gains
     path = tmp_path / 'kanayama.yaml'
     path.write_text('/**:\n  ros__parameters:\n    duration: 5.0\n    law: kanayama\n'
                     'tracking_controller:\n  ros__parameters:\n'

@@ -1,4 +1,4 @@
-"""The tracking/state row (core.state_row): its values by the names of STATE_FIELDS."""
+"""The tracking/state row (core.controller.state_row): its values by the names of STATE_FIELDS."""
 
 from __future__ import annotations
 
@@ -6,13 +6,13 @@ import math
 
 import pytest
 
-from unicycle_tracking.core.baselines import KanayamaGains
-from unicycle_tracking.core.controller import ControlStep
-from unicycle_tracking.core.law import Gains, cascade_law
-from unicycle_tracking.core.monitor import BoundMonitor
+from unicycle_tracking.core.controller.monitor import BoundMonitor
+from unicycle_tracking.core.controller.state_layout import STATE_FIELDS
+from unicycle_tracking.core.controller.state_row import state_row
+from unicycle_tracking.core.controller.tracking import ControlStep
+from unicycle_tracking.core.law.baselines import KanayamaGains
+from unicycle_tracking.core.law.cascade import Gains, cascade_law
 from unicycle_tracking.core.reference.envelope import Envelope
-from unicycle_tracking.core.state import STATE_FIELDS
-from unicycle_tracking.core.state_row import state_row
 
 ENVELOPE = Envelope(1.5, 1.7, 0.5)
 

@@ -1,11 +1,14 @@
-"""When the controller recomputes and publishes its status (core.status_gate), without ROS."""
+"""When the controller recomputes and publishes its status, without ROS.
+
+core.controller.status_gate.
+"""
 
 from __future__ import annotations
 
-from unicycle_tracking.core.controller import TrackingCore
-from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.controller.status_gate import StatusGate, level_key
+from unicycle_tracking.core.controller.tracking import TrackingCore
+from unicycle_tracking.core.law.cascade import Gains
 from unicycle_tracking.core.reference.envelope import Envelope
-from unicycle_tracking.core.status_gate import StatusGate, level_key
 
 
 def test_the_status_is_computed_when_the_key_or_the_published_level_changes() -> None:

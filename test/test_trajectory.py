@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from unicycle_tracking.core.kinematics import integrate_arc
-from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.law.cascade import Gains
 from unicycle_tracking.core.reference.constant import ConstantTwist
-from unicycle_tracking.core.trajectory import (
+from unicycle_tracking.core.trajectory.timeline import (
     PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput, TrajectoryManager,
     plan_segment, start_jump, trapezoid_times)
 

@@ -1,4 +1,4 @@
-"""Trajectory inputs: files for `send` (core.trajectory_files) and the message conversions.
+"""Trajectory inputs: files for `send` (core.trajectory.files) and the message conversions.
 
 The conversions are checked by round trips through the messages `send` builds, and the
 refusals by malformed messages built by hand.
@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from unicycle_tracking.core.kinematics import integrate_arc
-from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import simulate_sampled
-from unicycle_tracking.core.trajectory import TrajectoryError
-from unicycle_tracking.core.trajectory_files import TrajectoryFileError, load_samples
+from unicycle_tracking.core.params.scenario import load_scenario
+from unicycle_tracking.core.sim.pure import simulate_sampled
+from unicycle_tracking.core.trajectory.files import TrajectoryFileError, load_samples
+from unicycle_tracking.core.trajectory.timeline import TrajectoryError
 
 
 def test_a_simulator_csv_gives_its_reference_or_the_robot(tmp_path: Path) -> None:
@@ -156,7 +156,7 @@ def test_raw_trajectories_decode_as_rclpy_reads_them() -> None:
     # decode_*): the same TrajectoryInput as from rclpy's own deserialisation.
     from rclpy.serialization import serialize_message
 
-    from unicycle_tracking.core.trajectory import TrajectoryError
+    from unicycle_tracking.core.trajectory.timeline import TrajectoryError
     from unicycle_tracking.ros.trajectory_msgs import (
         decode_multidof, decode_path, multidof_input, multidof_message, path_input,
         path_message)

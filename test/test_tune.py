@@ -18,17 +18,16 @@ import numpy as np
 import pytest
 
 from unicycle_tracking.cli import main
-from unicycle_tracking.core.batch import BatchReference
-from unicycle_tracking.core.bounds import compute_bounds
-from unicycle_tracking.core.comparison import law_metrics, scenario_limits
 from unicycle_tracking.core.errors import ConfigError
-from unicycle_tracking.core.law import Gains
+from unicycle_tracking.core.law.bounds import compute_bounds
+from unicycle_tracking.core.law.cascade import Gains
 from unicycle_tracking.core.limits import CommandLimits
-from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import StartPose, simulate_sampled
-from unicycle_tracking.core.tune import (
-    DIVERGED_E, TuneSpec, _reduce, pareto_front, parse_axis, random_starts,
-    run_chunk)
+from unicycle_tracking.core.params.scenario import load_scenario
+from unicycle_tracking.core.sim.batch import BatchReference
+from unicycle_tracking.core.sim.pure import StartPose, simulate_sampled
+from unicycle_tracking.core.study.comparison import law_metrics, scenario_limits
+from unicycle_tracking.core.study.tune import (
+    DIVERGED_E, TuneSpec, _reduce, pareto_front, parse_axis, random_starts, run_chunk)
 
 GRID = ['--k-e', '0.2:0.5:2', '--k-mu', '0.7:3.3:2']  # holds Test 1's and Test 2's gains
 
@@ -147,7 +146,7 @@ def test_sec_4_2_smaller_gains_certify_more_and_settle_slower(
     test1, test2 = _row(data, 0.5, 3.3), _row(data, 0.2, 0.7)
     sc = load_scenario(name)
     for reading, factor in (('printed', 1.0), ('proof', 2.0)):
-        # The table's radius is the bound of core/bounds.py, and larger for Test 2's gains.
+        # The table's radius is the bound of core/law/bounds.py, and larger for Test 2's gains.
         own = compute_bounds(Gains(0.2, 0.7), sc.envelope, q1_factor=factor).e0_bound
         assert test2['readings'][reading]['e0'] == own
         assert test2['readings'][reading]['e0'] > 2.0 * test1['readings'][reading]['e0']

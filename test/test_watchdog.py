@@ -1,8 +1,8 @@
-"""The controller's odometry watchdog (core.watchdog), without ROS."""
+"""The controller's odometry watchdog (core.controller.watchdog), without ROS."""
 
 from __future__ import annotations
 
-from unicycle_tracking.core.watchdog import OdometryWatchdog
+from unicycle_tracking.core.controller.watchdog import OdometryWatchdog
 
 
 def test_fresh_odometry_passes_and_the_timeout_is_inclusive() -> None:

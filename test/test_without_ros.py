@@ -30,8 +30,8 @@ import pytest
 from helpers import rosnames
 from test_inspect import write_run_info, write_sim_bag
 from unicycle_tracking.cli import main
-from unicycle_tracking.core.scenario import load_scenario
-from unicycle_tracking.core.simulator import simulate_sampled
+from unicycle_tracking.core.params.scenario import load_scenario
+from unicycle_tracking.core.sim.pure import simulate_sampled
 
 ROOT = Path(__file__).resolve().parents[1]
 

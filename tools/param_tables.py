@@ -1,12 +1,12 @@
-"""Write config/README.md's parameter tables from the parameter schema (core/schema.py).
+"""Write config/README.md's parameter tables from the parameter schema (core/params/schema.py).
 
     python tools/param_tables.py            # rewrite the tables in config/README.md
     python tools/param_tables.py --check    # exit 1 if they are not what the schema says
 
 The tables sit between the BEGIN and END markers; the rest of the README is prose. One table
-per group of the schema (core.schema.GROUPS), one row per parameter: its type, default, the
+per group of the schema (core.params.schema.GROUPS), one row per parameter: its type, default, the
 values it takes, whether a running node lets `ros2 param set` change it, the nodes that read
-it (core.config.node_parameters) and its description. test/test_schema.py checks that the
+it (core.params.config.node_parameters) and its description. test/test_schema.py checks that the
 README holds exactly these tables. Imports no ROS.
 """
 
@@ -21,13 +21,13 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # this checkout's package, not an installed one
 
-from unicycle_tracking.core.config import node_parameters  # noqa: E402
-from unicycle_tracking.core.schema import GROUPS, PARAMETERS, ParamSpec  # noqa: E402
+from unicycle_tracking.core.params.config import node_parameters  # noqa: E402
+from unicycle_tracking.core.params.schema import GROUPS, PARAMETERS, ParamSpec  # noqa: E402
 
 __all__ = ['BEGIN', 'END', 'README', 'main', 'tables', 'updated']
 
 README = ROOT / 'config' / 'README.md'
-BEGIN = ('<!-- BEGIN parameter tables: generated from core/schema.py by '
+BEGIN = ('<!-- BEGIN parameter tables: generated from core/params/schema.py by '
          'tools/param_tables.py; do not edit by hand -->')
 END = '<!-- END parameter tables -->'
 # The nodes by the short names of the "read by" column.
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     name = README.relative_to(ROOT)
     if args.check:
         if new != text:
-            print(f'{name}: the parameter tables differ from core/schema.py; run '
+            print(f'{name}: the parameter tables differ from core/params/schema.py; run '
                   'python tools/param_tables.py', file=sys.stderr)
             return 1
         return 0

@@ -11,9 +11,9 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from .analysis.jsonout import dumps
 from .core.errors import CoreError
-from .core.metrics import tracking_metrics
-from .core.scenario import SHIPPED_SCENARIOS, Scenario, load_scenario, sampling_warning
-from .core.simulator import simulate_continuous, simulate_sampled
+from .core.params.scenario import SHIPPED_SCENARIOS, Scenario, load_scenario, sampling_warning
+from .core.sim.pure import simulate_continuous, simulate_sampled
+from .core.study.metrics import tracking_metrics
 
 if TYPE_CHECKING:
     from .analysis.backend import Backend
@@ -40,7 +40,7 @@ def _scenario(args: argparse.Namespace) -> Scenario:
 
 def _gain_flags(args: argparse.Namespace) -> None:
     """Check --k-e and --k-mu themselves, so that a bad one names the flag, not a file."""
-    from .core.schema import GAIN_MAX
+    from .core.params.schema import GAIN_MAX
 
     for flag, value in (('--k-e', args.k_e), ('--k-mu', args.k_mu)):
         if value is not None and not 0.0 < value <= GAIN_MAX:
@@ -56,7 +56,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if out.is_dir():
         raise UserError(f'{out}: is a folder; give the CSV file to write')
     gains = scenario.law_gains  # the scenario's law (cascade unless `law:` says otherwise)
-    from .core.comparison import scenario_limits
+    from .core.study.comparison import scenario_limits
 
     limits = scenario_limits(scenario)  # as the controller applies them (and compare)
     if args.continuous:
@@ -77,7 +77,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     mode = 'continuous (DOP853)' if args.continuous else f'sampled, dt = {scenario.dt:g} s'
     if scenario.law != 'cascade':
         from .analysis.compare import comparison_table, gains_line
-        from .core.comparison import LawRun, law_metrics
+        from .core.study.comparison import LawRun, law_metrics
 
         print(f'{scenario.name}: pure simulation, {mode}, {gains_line(scenario.law, gains)}; '
               "the paper's bounds do not apply")
@@ -107,7 +107,7 @@ def cmd_bounds(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a scenario through the three nodes as processes, recorded to a bag."""
-    from .core.scenario import resolve_scenario_path
+    from .core.params.scenario import resolve_scenario_path
     from .run import (EXIT_INTERRUPTED, EXIT_NOT_TRACKED, LauncherError, RunError, RunOptions,
                       run_scenario)
 
@@ -300,7 +300,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 def cmd_send(args: argparse.Namespace) -> int:
     """Publish a trajectory file (or an empty trajectory) to a running reference generator."""
-    from .core.trajectory_files import Samples, load_samples
+    from .core.trajectory.files import Samples, load_samples
     from .tools import ToolError
     from .tools.send import EXIT_CODES, EXIT_NO_OUTCOME, SendResult, send_samples
 
@@ -370,9 +370,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     """Run the scenario under each law; print the table (or JSON), write figures and CSVs."""
     from .analysis.compare import (
         comparison_table, run_stack, write_comparison_csv, write_comparison_plots)
-    from .core.comparison import comparison_data, comparison_gains, parse_laws, run_pure
-    from .core.laws import LAW_NAMES, parse_gain_overrides
-    from .core.scenario import resolve_scenario_path
+    from .core.law.registry import LAW_NAMES, parse_gain_overrides
+    from .core.params.scenario import resolve_scenario_path
+    from .core.study.comparison import comparison_data, comparison_gains, parse_laws, run_pure
 
     if args.bag_dir is not None and not args.stack:
         raise UserError('--bag-dir is for the bags of --stack; the pure simulator writes none')
@@ -391,7 +391,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         source = 'lockstep node stack, one bag per law'
     else:
         from .analysis.backend import run_chunks
-        from .core.comparison import run_law
+        from .core.study.comparison import run_law
 
         backend = _backend(args, 'compare', workers=1, progress=False)
         runs = run_pure(scenario, gains, lambda spec: run_chunks(run_law, spec, len(spec.laws),
@@ -433,7 +433,7 @@ def _add_backend_options(parser: argparse.ArgumentParser, workers_help: str) -> 
 def cmd_roa(args: argparse.Namespace) -> int:
     """Sweep the initial errors of a scenario; print the region report (or JSON)."""
     from .analysis.roa import parse_grid, run_roa, write_roa_figure
-    from .core.roa import DEFAULT_SHAPE
+    from .core.study.roa import DEFAULT_SHAPE
 
     scenario = _scenario(args)
     law = args.law or scenario.law
@@ -459,7 +459,7 @@ def cmd_roa(args: argparse.Namespace) -> int:
 def cmd_tune(args: argparse.Namespace) -> int:
     """Simulate a grid of gains under the scenario's limits; report, recommend, write."""
     from .analysis.tune import DEFAULT_BOX, parse_box, run_tune
-    from .core.tune import parse_axis
+    from .core.study.tune import parse_axis
 
     scenario = _scenario(args)
     log = not args.linear

@@ -21,7 +21,7 @@ from helpers.runs import ROOT, RunProcess, alive, command, wait_for
 
 from unicycle_tracking.bag import BagLockedError, BagWriter, read_counts, repair_bag
 from unicycle_tracking.bag.schemas import jazzy_typestore
-from unicycle_tracking.core.scenario import load_scenario
+from unicycle_tracking.core.params.scenario import load_scenario
 from unicycle_tracking.run.domain import LEASE_ENV
 from unicycle_tracking.run.execute import reserve_bag
 from unicycle_tracking.run.plan import RunOptions

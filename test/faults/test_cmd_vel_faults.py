@@ -19,8 +19,8 @@ pytest.importorskip('rclpy')
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 import rclpy  # noqa: E402
 
-from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
-from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
+from unicycle_tracking.core.params.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.sim.pure import simulate_sampled  # noqa: E402
 from unicycle_tracking.ros.runner import private_context  # noqa: E402
 
 from test_run import read_bag, run_factory, stamp_ns  # noqa: E402,F401  (a fixture)

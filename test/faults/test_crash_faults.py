@@ -21,13 +21,13 @@ from lifecycle_msgs.srv import ChangeState, GetState  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 import rclpy  # noqa: E402
 
-from unicycle_tracking.core.law import cascade_law, tracking_error  # noqa: E402
-from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.law.cascade import cascade_law, tracking_error  # noqa: E402
+from unicycle_tracking.core.params.scenario import load_scenario  # noqa: E402
 from unicycle_tracking.ros.conversions import ns_to_time, time_to_ns  # noqa: E402
 from unicycle_tracking.ros.qos import control_qos  # noqa: E402
+from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
 from unicycle_tracking.run.domain import DOMAIN_RANGE, LEASE_ENV, DomainLease  # noqa: E402
 from unicycle_tracking.run.launch import LauncherError, find_executable  # noqa: E402
-from unicycle_tracking.ros.runner import NodeStack, private_context  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

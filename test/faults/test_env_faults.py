@@ -20,7 +20,7 @@ import pytest
 
 from helpers.runs import RunProcess, wait_for
 
-from unicycle_tracking.core.scenario import load_scenario, resolve_scenario_path
+from unicycle_tracking.core.params.scenario import load_scenario, resolve_scenario_path
 from unicycle_tracking.run.domain import DomainLease
 from unicycle_tracking.run.execute import child_environment
 from unicycle_tracking.run.plan import RunOptions, plan_run

@@ -228,7 +228,7 @@ def test_a_failed_repair_leaves_no_repairing_file(tmp_path: Path,
 
 
 # ---------------------------------------------------------------------------------------
-# The sampled loop's stability limit, k·dt < 2 (core/sampling.py).
+# The sampled loop's stability limit, k·dt < 2 (core/law/sampling.py).
 
 def test_a_scenario_past_the_sampled_stability_limit_is_refused_with_the_numbers(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -257,9 +257,9 @@ def test_a_realtime_timer_loop_is_judged_at_its_control_rate(
 
 
 def test_a_gain_update_past_the_limit_is_refused_by_the_core() -> None:
-    from unicycle_tracking.core.controller import TrackingCore
+    from unicycle_tracking.core.controller.tracking import TrackingCore
     from unicycle_tracking.core.errors import ConfigError
-    from unicycle_tracking.core.law import Gains
+    from unicycle_tracking.core.law.cascade import Gains
     from unicycle_tracking.core.reference.envelope import Envelope
 
     core = TrackingCore(Gains(0.5, 3.3), Envelope(1.0, 1.0, 0.0), control_period=0.1)
@@ -292,10 +292,10 @@ def test_an_envelope_given_in_full_is_used_as_given(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     import json
 
-    from unicycle_tracking.core.bounds import compute_bounds
-    from unicycle_tracking.core.law import Gains
+    from unicycle_tracking.core.law.bounds import compute_bounds
+    from unicycle_tracking.core.law.cascade import Gains
+    from unicycle_tracking.core.params.scenario import load_scenario
     from unicycle_tracking.core.reference.envelope import Envelope
-    from unicycle_tracking.core.scenario import load_scenario
 
     text = (CONFIG / 'curvilinear.yaml').read_text(encoding='utf-8').replace(
         '    gains:', '    envelope: {from_profile: false, v_r_min: 1.0, v_r_max: 1.0, '
@@ -403,7 +403,7 @@ def test_a_simulation_too_big_to_run_is_refused_before_it_starts(
 def test_a_continuous_integration_that_would_not_end_is_one_line(
         tmp_path: Path, capsys: pytest.CaptureFixture[str],
         monkeypatch: pytest.MonkeyPatch) -> None:
-    from unicycle_tracking.core import simulator
+    from unicycle_tracking.core.sim import pure as simulator
 
     # Stiff but valid gains (k_mu = 900 1/s, k_mu·dt = 0.9 at dt = 1e-3): DOP853 at rtol
     # 1e-12 needs thousands of evaluations per simulated second. A small budget keeps the
@@ -436,8 +436,8 @@ def test_a_heading_of_1e20_is_wrapped_and_tracks_like_its_angle(
         tmp_path: Path) -> None:
     import math
 
-    from unicycle_tracking.core.scenario import load_scenario
-    from unicycle_tracking.core.simulator import simulate_sampled
+    from unicycle_tracking.core.params.scenario import load_scenario
+    from unicycle_tracking.core.sim.pure import simulate_sampled
 
     wrapped = math.remainder(1e20, 2 * math.pi)  # the same heading, in (-pi, pi]
     hostile = load_scenario(scenario_file(tmp_path, {'theta': '1.0e20'}, name='a.yaml'))
@@ -467,7 +467,7 @@ def test_implausible_values_are_refused_with_the_reason(
 
 
 def test_every_plausibility_limit_in_the_schema_has_its_reason() -> None:
-    from unicycle_tracking.core.schema import PARAMETERS
+    from unicycle_tracking.core.params.schema import PARAMETERS
 
     limited = [spec for name, spec in PARAMETERS.items()
                if name.startswith(('gains.', 'envelope.v_r', 'envelope.omega'))
@@ -523,8 +523,8 @@ def _compare_gains(capsys: pytest.CaptureFixture[str], *gains: str) -> dict[str,
 
 
 def test_repeated_gains_are_merged(capsys: pytest.CaptureFixture[str]) -> None:
-    from unicycle_tracking.core.laws import matched_gains
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.law.registry import matched_gains
+    from unicycle_tracking.core.params.scenario import load_scenario
 
     sc = load_scenario('straight_test1', duration=0.5)
     matched = matched_gains(sc.gains, sc.envelope)
@@ -602,8 +602,8 @@ def test_a_one_sample_bag_is_inspected_with_a_warning(
     from rosbags.highlevel import AnyReader
 
     from unicycle_tracking.bag import BagWriter
-    from unicycle_tracking.core.scenario import load_scenario
-    from unicycle_tracking.core.simulator import simulate_sampled
+    from unicycle_tracking.core.params.scenario import load_scenario
+    from unicycle_tracking.core.sim.pure import simulate_sampled
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     try:

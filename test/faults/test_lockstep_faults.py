@@ -30,8 +30,8 @@ import pytest
 
 pytest.importorskip('rclpy')
 
-from unicycle_tracking.core.scenario import load_scenario  # noqa: E402
-from unicycle_tracking.core.simulator import simulate_sampled  # noqa: E402
+from unicycle_tracking.core.params.scenario import load_scenario  # noqa: E402
+from unicycle_tracking.core.sim.pure import simulate_sampled  # noqa: E402
 
 from helpers.streams import check_stream, logged_count, step_stamps  # noqa: E402
 from test_run import (  # noqa: E402,F401  (run_factory is a fixture)

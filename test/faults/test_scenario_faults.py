@@ -16,10 +16,10 @@ import pytest
 
 from unicycle_tracking.core.errors import ProfileError, ScenarioError
 from unicycle_tracking.core.paramfile import parse_parameter_yaml, ros_scalar
+from unicycle_tracking.core.params.scenario import load_scenario
 from unicycle_tracking.core.reference.figure_eight import FigureEight
 from unicycle_tracking.core.reference.spline import TrajectoryFile
 from unicycle_tracking.core.reference.terms import Rational, Sinusoid, TermsProfile, TimeSeries
-from unicycle_tracking.core.scenario import load_scenario
 
 SCENARIO = '''\
 /**:
@@ -251,7 +251,7 @@ def test_envelope_speed_crossing_zero_names_the_time() -> None:
 
 RSS_PROBE = textwrap.dedent('''\
     import json, resource, sys
-    from unicycle_tracking.core.scenario import load_scenario
+    from unicycle_tracking.core.params.scenario import load_scenario
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     scenario = load_scenario(sys.argv[1], duration=float(sys.argv[2]))
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -395,7 +395,7 @@ def test_run_with_an_infinite_start_exits_2_before_starting_anything(tmp_path: P
 @pytest.mark.ros
 def test_node_refuses_a_non_finite_parameter() -> None:
     pytest.importorskip('rclpy')
-    from unicycle_tracking.core.scenario import resolve_scenario_path
+    from unicycle_tracking.core.params.scenario import resolve_scenario_path
     from unicycle_tracking.nodes.kinematic_plant import KinematicPlant
     from unicycle_tracking.nodes.tracking_controller import TrackingController
     from unicycle_tracking.ros.runner import private_context

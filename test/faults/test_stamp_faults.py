@@ -13,8 +13,8 @@ import pytest
 
 from helpers.messages import quaternion
 
-from unicycle_tracking.core.controller import TrackingCore
-from unicycle_tracking.core.law import Gains, cascade_law, tracking_error
+from unicycle_tracking.core.controller.tracking import TrackingCore
+from unicycle_tracking.core.law.cascade import Gains, cascade_law, tracking_error
 from unicycle_tracking.core.reference.envelope import Envelope
 from unicycle_tracking.core.reference.profile import ReferenceSample
 

@@ -15,7 +15,7 @@ rclpy = pytest.importorskip('rclpy')
 
 from rclpy.node import Node  # noqa: E402
 
-from unicycle_tracking.core.scenario import resolve_scenario_path  # noqa: E402
+from unicycle_tracking.core.params.scenario import resolve_scenario_path  # noqa: E402
 
 __all__ = ['collect', 'scenario_args']
 

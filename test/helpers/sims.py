@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-from unicycle_tracking.core.scenario import Scenario, load_scenario
-from unicycle_tracking.core.simulator import SimResult, simulate_sampled
+from unicycle_tracking.core.params.scenario import Scenario, load_scenario
+from unicycle_tracking.core.sim.pure import SimResult, simulate_sampled
 
 __all__ = ['sampled', 'scenario']
 

@@ -1,9 +1,9 @@
 """`unicycle-tracking compare`: the laws side by side on one scenario, in numbers and figures.
 
-The runs come from the pure simulator (core.comparison.run_pure) or, with the node stack,
+The runs come from the pure simulator (core.study.comparison.run_pure) or, with the node stack,
 from one recorded bag per law (run_stack: run.run_scenario with `law` and the gains as
 parameter overrides, then analysis.reader.load_run on the bag). Both give SimResults, which
-core.comparison.law_metrics measures the same way. Figures (matplotlib Agg, no pyplot):
+core.study.comparison.law_metrics measures the same way. Figures (matplotlib Agg, no pyplot):
 
 - e_norm: ||e||(t) of every law, log scale, with the 5 cm and 1 cm lines;
 - xy: the reference and every law's path in the plane;
@@ -19,11 +19,11 @@ from typing import IO, Mapping
 from matplotlib.figure import Figure
 import numpy as np
 
-from ..core.comparison import LawRun, gains_dict, law_metrics
 from ..core.errors import CoreError
 from ..core.filenames import plain_name_problem
-from ..core.laws import LawGains
-from ..core.scenario import Scenario
+from ..core.law.registry import LawGains
+from ..core.params.scenario import Scenario
+from ..core.study.comparison import LawRun, gains_dict, law_metrics
 from .plots import DPI, REFERENCE, _figure
 
 __all__ = ['COMPARE_FIGURES', 'CompareError', 'comparison_figures', 'comparison_table',
@@ -163,7 +163,7 @@ def run_stack(scenario: Scenario, scenario_path: Path, gains: Mapping[str, LawGa
     The law and every gain are passed to the nodes as parameter overrides, so the bag's
     run.json records them. Raises CompareError when a run fails.
     """
-    from ..core.scenario import load_scenario
+    from ..core.params.scenario import load_scenario
     from ..run import LauncherError, RunError, RunOptions, run_scenario
     from .reader import load_run
 

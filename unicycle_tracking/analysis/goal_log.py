@@ -1,7 +1,7 @@
 """The goals of a recorded run: one row per trajectory received, from the generator's statuses.
 
-The reference generator reports each goal's events (core.goals) on /diagnostics and on its
-latched `reference_trajectory/status`; both are recorded, so each event is usually in the bag
+The reference generator reports each goal's events (core.trajectory.goals) on /diagnostics and on
+its latched `reference_trajectory/status`; both are recorded, so each event is usually in the bag
 twice. GoalLog takes every status named '<node>: trajectory' (hardware_id unicycle_tracking),
 in the bag's order, and keeps per goal:
 
@@ -28,7 +28,7 @@ import math
 import re
 from typing import Any, Mapping, Sequence
 
-from ..core.goals import ACTIVE, OUTCOMES, parse_goals
+from ..core.trajectory.goals import ACTIVE, OUTCOMES, parse_goals
 from .text import num
 
 __all__ = ['GoalLog', 'GoalRow', 'TRAJECTORY_STATUS', 'goal_lines', 'is_trajectory_status']
@@ -50,7 +50,7 @@ class GoalRow:
 
     id: int
     kind: str | None
-    outcome: str  # one of core.goals.OUTCOMES, or 'active' (no outcome recorded)
+    outcome: str  # one of core.trajectory.goals.OUTCOMES, or 'active' (no outcome recorded)
     error_xy: float | None
     error_yaw: float | None
     accepted_t: float | None

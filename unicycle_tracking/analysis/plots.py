@@ -25,7 +25,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 import numpy as np
 
-from ..core.simulator import SimResult
+from ..core.sim.pure import SimResult
 
 __all__ = ['DPI', 'FIGSIZE', 'FIGURES', 'plot_run', 'run_figures']
 

@@ -23,16 +23,16 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .goal_log import GoalLog, GoalRow, is_trajectory_status
-from ..core.alignment import ReferenceBuffer
+from ..core.controller.state_layout import state_fields
+from ..core.controller.status_keys import DROPPED, DROPPED_PREFIX, parse_drop_key
 from ..core.errors import CoreError
 from ..core.geometry import anchored_pose, quaternion_yaw
-from ..core.law import Gains, cascade_law, tracking_error
+from ..core.law.cascade import Gains, cascade_law, tracking_error
 from ..core.naming import ROOT, resolve_name, strip_namespace
+from ..core.reference.alignment import ReferenceBuffer
 from ..core.reference.profile import ReferenceSample
-from ..core.simulator import SimResult
-from ..core.state import state_fields
-from ..core.status_keys import DROPPED, DROPPED_PREFIX, parse_drop_key
+from ..core.sim.pure import SimResult
+from .goal_log import GoalLog, GoalRow, is_trajectory_status
 
 __all__ = ['GAP_FACTOR', 'BagReadError', 'ControllerReport', 'EndOfRun', 'RunData', 'TopicNames',
            'TopicStats', 'end_of_run', 'load_run', 'read_goals']
@@ -162,7 +162,7 @@ class EndOfRun:
     driving: commands that move the robot, stamped after the first odometry past the end
     (the command answering the last odometry before the end may be stamped after the end),
     other than a stop within the rate limits (each slower than the one before) and a turn
-    in place to the final heading (v = 0: `turning`, core.ending);
+    in place to the final heading (v = 0: `turning`, core.controller.ending);
     moved: odometry path length after the end (m), from the pose interpolated at the end.
     """
 
@@ -619,7 +619,7 @@ def _read(reader: Any, gains: Gains, names: TopicNames, path: Path) -> RunData:
             continue  # a re-sent lockstep step (or a repeated stamp: counted by inspect)
         last_stamp = stamp
         # Past the last reference sample the trajectory has ended (the controller stops or
-        # holds, core.ending): not tracked, so not extrapolated either.
+        # holds, core.controller.ending): not tracked, so not extrapolated either.
         ref = buffer.at(stamp) if first_ref <= stamp <= last_ref else None
         if ref is not None and _in_gap(ref_stamps, stamp, gap_ns):
             ref = None

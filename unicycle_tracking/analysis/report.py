@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..core.bounds import Q1_PRINTED, Q1_PROOF, BoundReport, StartCheck, check_start
-from ..core.metrics import TrackingMetrics
-from ..core.paper import PRINTED_BOUNDS
-from ..core.scenario import Scenario
-from ..core.simulator import control
+from ..core.law.bounds import Q1_PRINTED, Q1_PROOF, BoundReport, StartCheck, check_start
+from ..core.params.scenario import Scenario
+from ..core.sim.pure import control
+from ..core.study.metrics import TrackingMetrics
+from ..core.study.paper import PRINTED_BOUNDS
 from .text import num
 
 __all__ = ['bounds_data', 'bounds_table', 'metrics_lines', 'start_check']

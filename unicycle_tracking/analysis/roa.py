@@ -1,8 +1,8 @@
 """`unicycle-tracking roa`: the region of attraction of a scenario, measured and reported.
 
-run_roa builds a core.roa.RoaSpec from a scenario (the default box is `scale` times the
+run_roa builds a core.study.roa.RoaSpec from a scenario (the default box is `scale` times the
 larger e0 bound in e_x0 and e_y0, all of e_theta0; a horizon long enough for the box's far
-corner), maps core.roa.run_chunk over the chunks on a backend (analysis.backend: a local
+corner), maps core.study.roa.run_chunk over the chunks on a backend (analysis.backend: a local
 process pool of `workers`, or a Dask cluster; docs/scaling.md), adds the rays and the
 timing, and returns a RoaReport: `data` is the JSON, `table()` the text.
 
@@ -25,15 +25,15 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 import numpy as np
 
-from ..core.batch import BatchReference
 from ..core.errors import CoreError
-from ..core.laws import LawGains
+from ..core.law.registry import LawGains
+from ..core.params.scenario import Scenario
 from ..core.reference.spline import TrajectoryFile
-from ..core.roa import (
-    DEFAULT_CHUNK, DEFAULT_SHAPE, READINGS, RoaResult, RoaSpec, default_duration,
-    default_grid, flag_bit, ray_sweep, run_chunk, start_flags)
-from ..core.scenario import Scenario
-from ..core.simulator import step_count
+from ..core.sim.batch import BatchReference
+from ..core.sim.pure import step_count
+from ..core.study.roa import (
+    DEFAULT_CHUNK, DEFAULT_SHAPE, READINGS, RoaResult, RoaSpec, default_duration, default_grid,
+    flag_bit, ray_sweep, run_chunk, start_flags)
 from .backend import Backend, check_size, run_chunks, write_atomic
 from .plots import DPI
 from .text import num
@@ -252,7 +252,7 @@ def roa_figure(report: RoaReport, *, slices: Sequence[float] = SLICES) -> Figure
 
 
 def _start_error(scenario: Scenario, ref0: Any) -> tuple[float, float, float]:
-    from ..core.law import tracking_error
+    from ..core.law.cascade import tracking_error
 
     s = scenario.start
     return tracking_error(s.x, s.y, s.theta, ref0.x, ref0.y, ref0.theta)

@@ -1,6 +1,6 @@
 """`unicycle-tracking tune`: gains for a scenario's trajectory and limits, chosen and shown.
 
-run_tune builds a core.tune.TuneSpec from a scenario (its reference over its duration, its
+run_tune builds a core.study.tune.TuneSpec from a scenario (its reference over its duration, its
 limits.*, its start and `starts` random starts around it), certifies every pair of the grid
 (the bounds of both readings, k dt against the sampled loop's limit), simulates the pairs
 that the sampled loop can run on a backend (analysis.backend), and returns a TuneReport:
@@ -23,17 +23,16 @@ from typing import Any, Sequence
 from matplotlib.figure import Figure
 import numpy as np
 
-from ..core.batch import BatchReference
-from ..core.bounds import DEFAULT_Q1_FACTOR, Q1_PRINTED
-from ..core.comparison import scenario_limits
 from ..core.errors import CoreError
-from ..core.law import tracking_error
-from ..core.laws import law_spec
-from ..core.scenario import Scenario, resolve_scenario_path
-from ..core.simulator import step_count
-from ..core.tune import (
-    GainAxis, TuneSpec, certify, pair_values, pareto_front, random_starts, recommend,
-    run_chunk)
+from ..core.law.bounds import DEFAULT_Q1_FACTOR, Q1_PRINTED
+from ..core.law.cascade import tracking_error
+from ..core.law.registry import law_spec
+from ..core.params.scenario import Scenario, resolve_scenario_path
+from ..core.sim.batch import BatchReference
+from ..core.sim.pure import step_count
+from ..core.study.comparison import scenario_limits
+from ..core.study.tune import (
+    GainAxis, TuneSpec, certify, pair_values, pareto_front, random_starts, recommend, run_chunk)
 from .backend import Backend, check_size, run_chunks, write_atomic
 from .plots import DPI
 

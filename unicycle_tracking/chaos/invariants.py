@@ -1,7 +1,7 @@
 """The soak's invariants, judged from what an outsider sees on the topics.
 
 ROS-free, and written apart from the controller's code on purpose (nothing here imports
-core.controller, core.limits or the nodes): the observer must not share a bug with what it
+core.controller.tracking, core.limits or the nodes): the observer must not share a bug with what it
 judges. The observer feeds events as it receives them; `Judge.check(now)` judges every
 command older than `lag` s (so that the odometry and the statuses around it have arrived)
 and returns the violations found. Times are nanoseconds on the host's clock (realtime: ROS

@@ -187,7 +187,7 @@ def soak(minutes: float, seed: int, out_dir: Path, *, scenario: Path | None = No
          out: IO[str] = sys.stdout) -> SoakResult:
     """Run the soak; return its result (the report is written to out_dir)."""
     if scenario is None:
-        from ..core.scenario import resolve_scenario_path
+        from ..core.params.scenario import resolve_scenario_path
         scenario = resolve_scenario_path('chaos')
     plan = make_plan(seed, minutes * 60.0)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -5,21 +5,21 @@ Nothing here imports rclpy or ROS messages; the nodes are thin wrappers over the
 
 from __future__ import annotations
 
-from .baselines import KanayamaGains, LinearCascadeGains, kanayama_law, linear_cascade_law
-from .bounds import BoundReport, StartCheck, check_start, compute_bounds, d_positive, within_s
 from .errors import ConfigError, CoreError, ProfileError, ScenarioError
 from .kinematics import integrate_arc, wrap_angle
-from .law import Gains, LawOutput, cascade_law, error_norm, pose_from_error, tracking_error
-from .laws import LAW_NAMES, LAWS, LawGains, evaluate_law, make_gains, matched_gains
-from .metrics import TrackingMetrics, decay_rate, settling_time, tracking_metrics
+from .law.baselines import KanayamaGains, LinearCascadeGains, kanayama_law, linear_cascade_law
+from .law.bounds import BoundReport, StartCheck, check_start, compute_bounds, d_positive, within_s
+from .law.cascade import Gains, LawOutput, cascade_law, error_norm, pose_from_error, tracking_error
+from .law.registry import LAW_NAMES, LAWS, LawGains, evaluate_law, make_gains, matched_gains
+from .params.scenario import Scenario, load_scenario, scenario_from_params
 from .reference.constant import ConstantTwist
 from .reference.envelope import Envelope
 from .reference.figure_eight import FigureEight
 from .reference.profile import Profile, ReferenceSample
 from .reference.spline import TrajectoryFile
 from .reference.terms import TermsProfile, TimeSeries
-from .scenario import Scenario, load_scenario, scenario_from_params
-from .simulator import CSV_COLUMNS, SimResult, StartPose, simulate_continuous, simulate_sampled
+from .sim.pure import CSV_COLUMNS, SimResult, StartPose, simulate_continuous, simulate_sampled
+from .study.metrics import TrackingMetrics, decay_rate, settling_time, tracking_metrics
 
 __all__ = [
     'BoundReport', 'CSV_COLUMNS', 'ConfigError', 'ConstantTwist', 'CoreError', 'Envelope',

@@ -1,7 +1,7 @@
 """Numeric CSV tables with a header row: the one reader of the package's trajectory files.
 
 Used by the `profile.type: file` trajectory (core.reference.spline.TrajectoryFile) and by the files
-`unicycle-tracking send` takes (core.trajectory_files). Blank lines and lines starting with
+`unicycle-tracking send` takes (core.trajectory.files). Blank lines and lines starting with
 `#` are skipped; line numbers in errors are the file's own. A UTF-8 byte-order mark (as
 spreadsheet programs write) is allowed; Windows line endings too (the csv module reads them).
 """

@@ -45,7 +45,7 @@ def anchored_pose(anchor: tuple[float, float, float, float, float], x: float, y:
     """Return a reference pose moved by an anchor (turn, x0, y0, robot_x, robot_y).
 
     The rigid motion of the plane that takes (x0, y0) onto the robot's (robot_x, robot_y)
-    and turns headings by `turn` (core.controller.TrackingCore.request_anchor).
+    and turns headings by `turn` (core.controller.tracking.TrackingCore.request_anchor).
     """
     turn, x0, y0, robot_x, robot_y = anchor
     c, s = math.cos(turn), math.sin(turn)

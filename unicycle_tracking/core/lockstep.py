@@ -1,7 +1,7 @@
 """The lockstep protocol's decisions: the plant's steps, the answers to them, /clock ticks.
 
 In lockstep the plant owns time. At step k it publishes /clock and odometry stamped
-t_k = k dt (core.simulator.step_time_ns), waits for the command that answers t_k, holds it
+t_k = k dt (core.sim.pure.step_time_ns), waits for the command that answers t_k, holds it
 over [t_k, t_k+1) and only then advances. A step left unanswered for `retry` seconds is sent
 again, identical (a stalled or paused peer); the controller answers a re-sent step again and
 the reference generator skips a /clock tick it has answered already.
@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
-from .simulator import step_time_ns
+from .sim.pure import step_time_ns
 
 __all__ = ['Answer', 'PlantSteps', 'Resent', 'Tick', 'Watch', 'clock_tick', 'resent_answer']
 

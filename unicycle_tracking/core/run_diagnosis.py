@@ -2,16 +2,16 @@
 
 Pure functions of what `run`'s watcher has seen (run/watch): the graph's publishers of the
 odometry topic, the last /clock stamp, and the controller's last /diagnostics status, whose
-values carry its drop counts and the stamps it has reached (core.status_keys). Each names
-the node at fault and why, in one line for people.
+values carry its drop counts and the stamps it has reached (core.controller.status_keys). Each
+names the node at fault and why, in one line for people.
 """
 
 from __future__ import annotations
 
 from typing import Mapping, NamedTuple, Sequence
 
-from .drops import drop_hint
-from .status_keys import (
+from .controller.drops import drop_hint
+from .controller.status_keys import (
     COMMAND_STAMP, DROPPED_PREFIX, ODOM_STAMP, REFERENCE_STAMP, drop_counts, parse_drop_key,
     stamp_value)
 

@@ -1,7 +1,7 @@
 """diff_drive_base: a realistic differential-drive base, as driven by diff_drive_controller.
 
 The realistic sibling of kinematic_plant, in real time only (the node clock). The physics is
-core.diffdrive: wheel-speed limit, first-order motor lag, exact arcs of the true pose,
+core.sim.diffdrive: wheel-speed limit, first-order motor lag, exact arcs of the true pose,
 quantised (and optionally noisy) encoders, and odometry dead-reckoned from them, so the
 odometry drifts from the true pose. Optionally (all off by default): a skid-steer base's
 yaw efficiency and lateral slip (`base.yaw_efficiency`, `base.lateral_slip`), an odometry
@@ -15,7 +15,7 @@ As in ros2_control's diff_drive_controller (Jazzy), a command holds until `base.
 after its stamp (after its arrival, for Twist), then the base stops; a TwistStamped whose
 stamp is already older than `base.cmd_timeout` is ignored (counted in `rejected['stale']`,
 logged throttled); a zero stamp is taken as "now" (warned once); a future stamp counts as
-now. Non-finite commands are ignored too (core.base_commands decides).
+now. Non-finite commands are ignored too (core.sim.base_commands decides).
 Publishes, at `base.odom_rate`:
 - `odom` (nav_msgs/Odometry, frame `odom_frame_id`, child `base_frame_id`, twist in the
   child frame: REP-105): the dead-reckoned pose, the rolling-mean velocity estimate, and
@@ -25,7 +25,7 @@ Publishes, at `base.odom_rate`:
 - `base/ground_truth` (nav_msgs/Odometry, same frames, zero covariance): the true pose and
   the true twist from the actual wheel speeds (linear.y: the lateral slip), unless
   `base.publish_ground_truth` is false.
-Odometry instants follow core.diffdrive.OdomSchedule (steady at `base.odom_rate` unless
+Odometry instants follow core.sim.diffdrive.OdomSchedule (steady at `base.odom_rate` unless
 jitter or gaps are set); each message is stamped with the time it is published.
 The model is advanced lazily to each event (command arrival, odometry tick) in sub-steps of
 at most 1 / `base.physics_rate`, so each command is held over exactly the time it was the
@@ -42,11 +42,11 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
-from ..core.base_commands import MAX_CATCH_UP, catch_up_from, check_command, hold_spans
-from ..core.config import BaseConfig, node_parameters
-from ..core.diffdrive import DiffDriveModel, covariance_matrix
 from ..core.errors import ConfigError, ScenarioError
-from ..core.param_updates import base_switches, base_update_refusal
+from ..core.params.config import BaseConfig, node_parameters
+from ..core.params.updates import base_switches, base_update_refusal
+from ..core.sim.base_commands import MAX_CATCH_UP, catch_up_from, check_command, hold_spans
+from ..core.sim.diffdrive import DiffDriveModel, covariance_matrix
 from ..ros.conversions import odometry_msg, time_to_ns
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import CONTROL_QOS
@@ -56,7 +56,7 @@ __all__ = ['DiffDriveBase', 'main']
 
 
 class DiffDriveBase(TickingNode):
-    """Drives core.diffdrive.DiffDriveModel in real time from cmd_vel; publishes odom."""
+    """Drives core.sim.diffdrive.DiffDriveModel in real time from cmd_vel; publishes odom."""
 
     PARAMETERS = node_parameters()['diff_drive_base']
 
@@ -185,7 +185,7 @@ class DiffDriveBase(TickingNode):
     # -- parameters ------------------------------------------------------------------------
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate an update before rclpy stores it (core.param_updates)."""
+        """Validate an update before rclpy stores it (core.params.updates)."""
         reason = base_update_refusal(params)
         return SetParametersResult(successful=reason is None, reason=reason or '')
 

@@ -32,14 +32,14 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 
-from ..core.config import PlantConfig, node_parameters
 from ..core.kinematics import integrate_arc
 from ..core.lockstep import Answer, PlantSteps
-from ..core.simulator import step_count
-from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
-from ..ros.diagnostics import key_values, make_array, make_status
+from ..core.params.config import PlantConfig, node_parameters
+from ..core.sim.pure import step_count
 from ..ros import steptrace
+from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_twist, encode_clock
 from ..ros.conversions import ns_to_time
+from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros.parameters import declare_parameters, parameter_values
 from ..ros.qos import STATE_QOS, control_qos
 from ..ros.runner import Ticker, TickingNode, run_node

@@ -28,8 +28,8 @@ from ..bag import (
     qos_profile,
 )
 from ..bag.schemas import schema_for
-from ..core.config import ALL_TOPICS, RECORDER_TOPICS, RecorderConfig
 from ..core.errors import ConfigError, CoreError
+from ..core.params.config import ALL_TOPICS, RECORDER_TOPICS, RecorderConfig
 from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros.runner import TickingNode, run_node
 

@@ -4,9 +4,9 @@ Subscribes `reference_trajectory` (trajectory_msgs/MultiDOFJointTrajectory) and
 `reference_trajectory/path` (nav_msgs/Path), raw: a received trajectory replaces the current
 one from its start time (blended onto from the current reference), one starting in the past
 is trimmed, an empty one ends the reference; a bad one is refused with its reason on
-/diagnostics and in the log, and the current one stays (core.trajectory; docs/
+/diagnostics and in the log, and the current one stays (core.trajectory.timeline; docs/
 trajectories.md). Realtime, they are decoded and planned on a worker thread and applied on
-the next tick, after its sample. Each is a goal whose outcome (core.goals) is judged
+the next tick, after its sample. Each is a goal whose outcome (core.trajectory.goals) is judged
 against `odom` and reported like the answer. `trajectory.initial: none` waits for the first
 of them instead of playing the scenario's profile.
 Publishes
@@ -14,8 +14,8 @@ Publishes
   reference's own frame (child_frame_id `reference`);
 - `reference/accel` (geometry_msgs/AccelStamped): accel.linear.x = v_r', accel.angular.z =
   omega_r', with the same stamp, for the controller's analytic alpha';
-- `reference_path` (nav_msgs/Path, latched): the current trajectory (core.trajectory), whose
-  last pose is where the reference ends: the controller stops there;
+- `reference_path` (nav_msgs/Path, latched): the current trajectory (core.trajectory.timeline),
+  whose last pose is where the reference ends: the controller stops there;
 - `/diagnostics`: each received trajectory, accepted (OK, or WARN for a start outside the
   admissible region) or refused (WARN, with the reason); the same status, latched, on
   `reference_trajectory/status` (diagnostic_msgs/DiagnosticStatus), whose `received` value
@@ -50,26 +50,26 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..core.config import ReferenceConfig, node_parameters
 from ..core.geometry import quaternion_yaw
-from ..core.goals import KEEP, GoalEvent, GoalTolerance, goal_key
-from ..core.law import Gains
+from ..core.law.cascade import Gains
 from ..core.lockstep import Tick, clock_tick
 from ..core.naming import qualified_name
-from ..core.redelivery import Redeliveries
+from ..core.params.config import ReferenceConfig, node_parameters
+from ..core.params.scenario import profile_from_params
 from ..core.reference.profile import ReferenceSample
-from ..core.scenario import profile_from_params
-from ..core.trajectory import (
+from ..core.trajectory.goals import KEEP, GoalEvent, GoalTolerance, goal_key
+from ..core.trajectory.redelivery import Redeliveries
+from ..core.trajectory.timeline import (
     Acceptance, Decision, PathTiming, Segment, Timeline, TrajectoryError, TrajectoryInput,
     TrajectoryManager, duration_ns)
+from ..ros import steptrace
 from ..ros.cdr import CdrError, OdometryCodec, TwistStampedCodec, decode_clock
+from ..ros.conversions import ns_to_time
 from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros.graph import publisher_reaches
 from ..ros.parameters import declare_parameters, parameter_values
-from ..ros import steptrace
-from ..ros.conversions import ns_to_time
-from ..ros.qos import CONTROL_QOS, LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.path_codec import encode_path
+from ..ros.qos import CONTROL_QOS, LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.runner import Ticker, TickingNode, run_node
 from ..ros.trajectory_msgs import decode_multidof, decode_path, point_count
 
@@ -147,8 +147,8 @@ class ReferenceGenerator(TickingNode):
         self._worker: threading.Thread | None = None
         self._in_flight = 0  # jobs put and not yet applied (executor thread only)
         self._stopped_before = 0  # an empty trajectory of this id came before their plans
-        # Copies of a trajectory received before (core.redelivery), as many as the goals
-        # listed (core.goals.KEEP), and some.
+        # Copies of a trajectory received before (core.trajectory.redelivery), as many as the goals
+        # listed (core.trajectory.goals.KEEP), and some.
         self.copies: Redeliveries[DiagnosticStatus] = Redeliveries(DUPLICATE_WINDOW, 4 * KEEP)
         if self.mode != 'lockstep':
             self._worker = threading.Thread(target=self._plan_loop, name='trajectory planner',
@@ -223,7 +223,7 @@ class ReferenceGenerator(TickingNode):
         self._publish_at(stamp_ns)
         self._judge_goals(stamp_ns)
 
-    # -- the timeline (core.trajectory) ----------------------------------------------------
+    # -- the timeline (core.trajectory.timeline) --------------------------------------------------
 
     @property
     def timeline(self) -> Timeline:

@@ -3,7 +3,7 @@
 `law: cascade | kanayama | linear_cascade` (read-only, default cascade) picks the law; each
 law's gains are `gains.*` parameters (k_e, k_mu; k_x, k_y, k_theta; c1, c2, c3), the active
 law's settable at run time and validated. A baseline's unset gains are matched to k_e
-(core.laws.matched_gains). The bound monitor evaluates the paper's bounds for cascade only;
+(core.law.registry.matched_gains). The bound monitor evaluates the paper's bounds for cascade only;
 for a baseline it reports that they do not apply.
 
 Subscribes `odom` (nav_msgs/Odometry), `reference` (nav_msgs/Odometry) and `reference/accel`
@@ -16,13 +16,13 @@ activates it at start-up; `unicycle-tracking run` activates it once the graph is
 it publishes a zero command on deactivation and at exit.
 Lockstep mode: it answers each odometry stamp with the command for exactly that stamp, as
 soon as the reference sample of that stamp is there. Realtime mode: on each odometry (or at
-`control_rate`), with the reference aligned to the odometry's stamp (core.alignment); it
+`control_rate`), with the reference aligned to the odometry's stamp (core.reference.alignment); it
 stops the robot when odometry is older than `odom_timeout`.
 Past the end of the trajectory (the last pose of the latched `reference_path`, nav_msgs/Path,
 which the reference generator publishes; or, free-running, no reference sample for
 `reference_timeout`)
 it commands zero, or with `end_behavior: hold` regulates to the final pose first, publishes
-zero for `end_zero_time`, and reports "trajectory complete" (core.ending).
+zero for `end_zero_time`, and reports "trajectory complete" (core.controller.ending).
 """
 
 from __future__ import annotations
@@ -42,27 +42,27 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
-from ..core.config import ControllerConfig, node_parameters
-from ..core.controller import ControlStep, TrackingCore
-from ..core.drops import DropReason, drop_hint
-from ..core.ending import Phase
-from ..core.laws import LAWS
+from ..core.controller.drops import DropReason, drop_hint
+from ..core.controller.ending import Phase
+from ..core.controller.monitor import ERROR, MonitorStatus
+from ..core.controller.state_row import state_row
+from ..core.controller.status_gate import StatusGate, level_key
+from ..core.controller.tracking import ControlStep, TrackingCore
+from ..core.controller.watchdog import OdometryWatchdog
+from ..core.law.registry import LAWS
 from ..core.lockstep import Resent, resent_answer
-from ..core.monitor import ERROR, MonitorStatus
-from ..core.param_updates import controller_update, controller_update_refusal
-from ..core.scenario import scenario_from_params
-from ..core.state_row import state_row
-from ..core.status_gate import StatusGate, level_key
-from ..core.watchdog import OdometryWatchdog
+from ..core.params.config import ControllerConfig, node_parameters
+from ..core.params.scenario import scenario_from_params
+from ..core.params.updates import controller_update, controller_update_refusal
+from ..ros import steptrace
 from ..ros.cdr import (
     CdrError, Float64ArrayCodec, OdometryCodec, TwistStampedCodec, Vector3StampedCodec,
     decode_accel_stamped, encode_twist)
-from ..ros.diagnostics import key_values, make_array, make_status
-from ..ros import steptrace
 from ..ros.conversions import STATE_FIELDS, ns_to_time
+from ..ros.diagnostics import key_values, make_array, make_status
 from ..ros.parameters import declare_parameters, parameter_values
-from ..ros.qos import LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.path_codec import decode_path_end, decode_path_span
+from ..ros.qos import LATCHED_QOS, STATE_QOS, control_qos
 from ..ros.runner import Ticker, TickingNode, run_node
 
 __all__ = ['TrackingController', 'main']
@@ -73,7 +73,7 @@ END_CHECK_PERIOD = 0.005
 
 
 class TrackingController(TickingNode, LifecycleNode):
-    """Thin ROS wrapper over core.controller.TrackingCore."""
+    """Thin ROS wrapper over core.controller.tracking.TrackingCore."""
 
     PARAMETERS = node_parameters()['tracking_controller']
 
@@ -444,9 +444,9 @@ class TrackingController(TickingNode, LifecycleNode):
     # -- parameters ------------------------------------------------------------------------
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate an update before rclpy stores it (core.param_updates)."""
+        """Validate an update before rclpy stores it (core.params.updates)."""
         reason = controller_update_refusal(self.law, self.core.gains, params,
-                                           period=self.core._period())
+                                           period=self.core.period)
         return SetParametersResult(successful=reason is None, reason=reason or '')
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
@@ -474,7 +474,7 @@ class TrackingController(TickingNode, LifecycleNode):
         return self.core.status(stale=self.watchdog.stale)
 
     def _report_if_changed(self) -> None:
-        """Publish the status when its level changed (called every step; core.status_gate)."""
+        """Publish the status when its level changed (every step; core.controller.status_gate)."""
         key = level_key(self.core, self.watchdog.stale)
         if not self.gate.needs_status(key):
             return

@@ -1,6 +1,7 @@
 """Conversions between ROS message objects and plain numbers (the hot path uses ros.cdr).
 
-STATE_FIELDS (the tracking/state layout) lives in core.state and is re-exported here.
+STATE_FIELDS (the tracking/state layout) lives in core.controller.state_layout and is re-exported
+here.
 """
 
 from __future__ import annotations
@@ -9,8 +10,8 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Quaternion
 from nav_msgs.msg import Odometry
 
+from ..core.controller.state_layout import STATE_FIELDS
 from ..core.geometry import yaw_quaternion
-from ..core.state import STATE_FIELDS
 
 __all__ = ['STATE_FIELDS', 'ns_to_time', 'odometry_msg', 'orientation_msg', 'time_to_ns']
 

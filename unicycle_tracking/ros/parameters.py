@@ -11,7 +11,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ..core.errors import ScenarioError
-from ..core.schema import PARAMETERS, ParamSpec, check_value
+from ..core.params.schema import PARAMETERS, ParamSpec, check_value
 
 __all__ = ['declare_parameters', 'parameter_values']
 

@@ -1,6 +1,6 @@
 """Messages of trajectories: the inputs (MultiDOFJointTrajectory, Path) and reference_path.
 
-Conversions only: core.trajectory decides what is accepted. A MultiDOFJointTrajectory's
+Conversions only: core.trajectory.timeline decides what is accepted. A MultiDOFJointTrajectory's
 points carry one transform each (the base: translation x, y and the yaw of its rotation),
 optionally one velocity (linear.x = v, angular.z = omega, in the body frame) and one
 acceleration (linear.x = v', angular.z = omega'; used only where an end is at rest, as the
@@ -19,7 +19,7 @@ from nav_msgs.msg import Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from ..core.geometry import quaternion_yaw, yaw_quaternion
-from ..core.trajectory import PathPose, TrajectoryError, TrajectoryInput
+from ..core.trajectory.timeline import PathPose, TrajectoryError, TrajectoryInput
 from .cdr import CdrError, CdrReader
 from .conversions import ns_to_time, time_to_ns
 

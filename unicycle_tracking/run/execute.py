@@ -41,7 +41,7 @@ import tempfile
 from typing import IO, Any
 
 from ..core.naming import ROOT, resolve_name
-from ..core.scenario import Scenario
+from ..core.params.scenario import Scenario
 from .domain import domain_lease
 from .plan import (NodeSpec, RunError, RunOptions, RunPlan, default_bag_name, is_bringup,
                    is_realtime, plan_run, record_topics)
@@ -371,7 +371,7 @@ def write_namespaced_parameters(options: RunOptions, folder: Path) -> Path:
     """
     import yaml
 
-    from ..core.scenario import load_parameter_file, namespaced_parameter_tree
+    from ..core.params.scenario import load_parameter_file, namespaced_parameter_tree
 
     tree = namespaced_parameter_tree(load_parameter_file(options.scenario_path),
                                      options.namespace)

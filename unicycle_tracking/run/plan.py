@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.naming import ROOT, resolve_name
-from ..core.scenario import Scenario
+from ..core.params.scenario import Scenario
 from .launch import node_command
 
 __all__ = ['NodeSpec', 'RunError', 'RunOptions', 'RunPlan', 'default_bag_name', 'is_bringup',
@@ -132,7 +132,7 @@ def plan_run(options: RunOptions, scenario: Scenario, *, domain_id: int,
     """Build the processes and their arguments for a run (no side effects).
 
     In a namespace, `params_file` is the scenario written for that namespace's nodes
-    (core.scenario.namespaced_parameter_tree), which rcl matches by fully qualified name.
+    (core.params.scenario.namespaced_parameter_tree), which rcl matches by fully qualified name.
     """
     name = options.bag_name or default_bag_name(scenario, options.namespace)
     realtime = is_realtime(options)

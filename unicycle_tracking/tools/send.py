@@ -1,6 +1,6 @@
 """`unicycle-tracking send FILE`: publish a trajectory file to a running reference generator.
 
-The file (core.trajectory_files) becomes a trajectory_msgs/MultiDOFJointTrajectory on
+The file (core.trajectory.files) becomes a trajectory_msgs/MultiDOFJointTrajectory on
 `reference_trajectory` (pose, twist and, from a YAML profile, accelerations per point), or
 with as_path a nav_msgs/Path on `reference_trajectory/path` (stamped poses; untimed=True
 leaves the stamps zero, so the generator times it by trajectory.v_max and accel_max). Its
@@ -9,8 +9,8 @@ generator to subscribe, publishes, and waits for its answer on the latched
 `reference_trajectory/status`: the `received` count goes up, with "accepted ..." or
 "refused ...: reason". ROS_DOMAIN_ID must be the stack's (`run` prints it).
 
-Each trajectory received is a goal (core.goals) whose id is the generator's `received` count.
-With wait=True (`send --wait`) send then follows the same latched status until that goal
+Each trajectory received is a goal (core.trajectory.goals) whose id is the generator's `received`
+count. With wait=True (`send --wait`) send then follows the same latched status until that goal
 has its outcome: the status reporting the event (`goal_id`, `goal_event`), or, if that one was
 overwritten before it arrived (the topic keeps one status), the `goals` summary every status
 carries. The exit statuses of `send` (EXIT_CODES): 0 accepted (without --wait) or
@@ -26,8 +26,8 @@ import os
 import time
 from typing import Any, Callable, Mapping
 
-from ..core.goals import OUTCOMES, goal_key, parse_goals
-from ..core.trajectory_files import Samples
+from ..core.trajectory.files import Samples
+from ..core.trajectory.goals import OUTCOMES, goal_key, parse_goals
 from . import ToolError
 
 __all__ = ['EXIT_CODES', 'EXIT_ERROR', 'EXIT_NO_OUTCOME', 'GoalWatch', 'SendResult',
@@ -58,8 +58,8 @@ RESEND_PERIOD = 2.0
 class SendResult:
     """The generator's answer, the goal's id and, when waited for, its outcome.
 
-    outcome is one of core.goals.OUTCOMES, or None (not waited for; or no outcome in time:
-    then outcome_message says so); outcome_message is the generator's one-line report.
+    outcome is one of core.trajectory.goals.OUTCOMES, or None (not waited for; or no outcome in
+    time: then outcome_message says so); outcome_message is the generator's one-line report.
     """
 
     accepted: bool

@@ -14,7 +14,7 @@ inspection), health (loop health), run_warnings (the warnings), table (the text 
 
 from __future__ import annotations
 
-from ...core.bounds import DEFAULT_Q1_FACTOR
+from ...core.law.bounds import DEFAULT_Q1_FACTOR
 from .errors import InspectError, SeveralRobotsError
 from .gains import GainSource, resolve_gains
 from .health import LatencyStats, LockstepHealth, LoopHealth

@@ -10,9 +10,9 @@ from pathlib import Path
 from typing import Any
 
 from ...core.errors import CoreError
-from ...core.law import Gains
+from ...core.law.cascade import Gains
+from ...core.params.scenario import Scenario, load_scenario, resolve_scenario_path
 from ...core.reference.envelope import Envelope
-from ...core.scenario import Scenario, load_scenario, resolve_scenario_path
 from .errors import InspectError
 from .run_info import read_run_info, recorded_namespace, run_info_path
 

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ...core.simulator import step_count
+from ...core.sim.pure import step_count
 from ..reader import GAP_FACTOR, ControllerReport, RunData, TopicStats
 from .gains import GainSource
 

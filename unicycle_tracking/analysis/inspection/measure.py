@@ -14,11 +14,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ...core.bounds import DEFAULT_Q1_FACTOR, READINGS, BoundReport, check_start, compute_bounds
 from ...core.errors import CoreError
-from ...core.metrics import TrackingMetrics, tracking_metrics
+from ...core.law.bounds import (
+    DEFAULT_Q1_FACTOR, READINGS, BoundReport, check_start, compute_bounds)
 from ...core.naming import check_namespace
 from ...core.reference.envelope import Envelope
+from ...core.study.metrics import TrackingMetrics, tracking_metrics
 from ..goal_log import goal_lines
 from ..jsonout import plain
 from ..reader import BagReadError, RunData, TopicNames, load_run, read_goals

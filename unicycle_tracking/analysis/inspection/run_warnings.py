@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...core.drops import drop_hint
-from ...core.simulator import SimResult
+from ...core.controller.drops import drop_hint
+from ...core.sim.pure import SimResult
 from ..reader import RunData, TopicNames
 from .health import LockstepHealth
 

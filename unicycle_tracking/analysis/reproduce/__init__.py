@@ -34,7 +34,7 @@ from pathlib import Path
 import time
 from typing import Callable
 
-from ...core.scenario import load_scenario
+from ...core.params.scenario import load_scenario
 from ..inspection import inspect_bag
 from ..report import bounds_data
 from .beyond import evaluate_beyond, run_comparisons, run_regions

@@ -7,7 +7,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ...core.scenario import load_scenario
+from ...core.params.scenario import load_scenario
 from .formats import fmt
 from .result import SCENARIOS, SECTIONS, Claim
 
@@ -26,7 +26,7 @@ ROA_QUICK: dict[str, Any] = {'shape': (10, 10, 4), 'inside': 600, 'directions': 
 
 def run_comparisons(out_dir: Path) -> tuple[dict[str, Any], dict[str, dict[str, Path]]]:
     """Run the laws of COMPARE_LAWS on their scenarios (pure simulator); draw the figures."""
-    from ...core.comparison import comparison_gains, run_pure
+    from ...core.study.comparison import comparison_gains, run_pure
     from ..compare import write_comparison_plots
 
     runs, figures = {}, {}

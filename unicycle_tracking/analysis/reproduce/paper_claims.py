@@ -7,10 +7,10 @@ from typing import Any
 
 import numpy as np
 
-from ...core.bounds import Q1_PROOF
-from ...core.metrics import decay_rate
-from ...core.paper import PRINTED_BOUNDS
-from ...core.scenario import Scenario, load_scenario
+from ...core.law.bounds import Q1_PROOF
+from ...core.params.scenario import Scenario, load_scenario
+from ...core.study.metrics import decay_rate
+from ...core.study.paper import PRINTED_BOUNDS
 from ..inspection import Inspection
 from ..report import bounds_data
 from .formats import fmt

@@ -7,7 +7,7 @@ from pathlib import Path
 import time
 from typing import IO, Any, Callable
 
-from ...core.scenario import load_scenario, resolve_scenario_path
+from ...core.params.scenario import load_scenario, resolve_scenario_path
 from .result import ReproduceError
 
 __all__ = ['record_scenario', 'run_all', 'run_logged']

@@ -7,9 +7,9 @@ import datetime as _dt
 from pathlib import Path
 from typing import Any
 
-from ...core.comparison import comparison_data
-from ...core.paper import PRINTED_BOUNDS
-from ...core.scenario import load_scenario
+from ...core.params.scenario import load_scenario
+from ...core.study.comparison import comparison_data
+from ...core.study.paper import PRINTED_BOUNDS
 from ..jsonout import dumps
 from ..report import bounds_table
 from .formats import fmt, num

@@ -46,8 +46,8 @@ class TrajectoryFile(Profile):
         check_until is the time the trajectory is used for (a scenario's duration, from
         the first stamp): a recording that ends at rest after it is accepted.
         allow_rest: the speed may reach zero (a planner's trajectory from rest to rest,
-        which core.retime then plays at v_r >= v_min); the heading and twist checks skip the
-        samples at rest (slower than REST_SPEED), where the direction of motion is not
+        which core.trajectory.retime then plays at v_r >= v_min); the heading and twist checks skip
+        the samples at rest (slower than REST_SPEED), where the direction of motion is not
         defined. end_derivatives: ((x', y', x'', y'') at the first sample, the same at the
         last), imposed on the splines instead of the not-a-knot ends (a planner's rest).
         """

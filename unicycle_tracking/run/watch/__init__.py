@@ -1,6 +1,6 @@
 """The run's own node: waits for the graph, activates the controller, follows progress.
 
-Named `watch` to keep it apart from core.monitor (the bound monitor of the control law).
+Named `watch` to keep it apart from core.controller.monitor (the bound monitor of the control law).
 Every wait has a steady-clock deadline. One module per concern, each a part of GraphWatcher:
 
 - node: the node, its subscriptions, and the graph's readiness (wait_ready);

@@ -13,8 +13,8 @@ from typing import IO, Callable
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ...core import run_diagnosis
+from ...core.controller.status_keys import ODOM_STAMP, stamp_value
 from ...core.run_diagnosis import OdomPublisher
-from ...core.status_keys import ODOM_STAMP, stamp_value
 from ..plan import RunError
 from .node import READY_TIMEOUT, WatcherNode
 
