@@ -36,7 +36,7 @@ def test_json_has_exactly_the_documented_fields(capsys: pytest.CaptureFixture[st
     for law in LAWS:
         assert set(laws[law]) == {'gains', 'metrics'}
         assert tuple(laws[law]['metrics']) == METRIC_KEYS
-    # Matched gains, by hand (BASELINES.md): k_e = 0.5, k_mu = 3.3, v_r,max = 1.6, omega_r = 0.
+    # Matched gains, by hand (docs/laws.md): k_e = 0.5, k_mu = 3.3, v_r,max = 1.6, omega_r = 0.
     assert laws['cascade']['gains'] == {'k_e': 0.5, 'k_mu': 3.3}
     assert laws['kanayama']['gains'] == pytest.approx(
         {'k_x': 0.5, 'k_y': 0.25 / 1.6 ** 2, 'k_theta': 1.0 / 1.6})

@@ -1,9 +1,9 @@
 """The baseline laws, the law registry, gain validation and matched gains.
 
-Every law is checked against an implementation written here from BASELINES.md /
-CONTROL_LAW.md alone: world-frame poses, the robot-frame errors from their definition, the
+Every law is checked against an implementation written here from docs/laws.md /
+docs/control_law.md alone: world-frame poses, the robot-frame errors from their definition, the
 law's formula, and the unicycle arc in its textbook form (x += v/omega (sin(theta + omega dt)
-- sin theta), ...). The continuous loop is checked against scipy on BASELINES.md's error
+- sin theta), ...). The continuous loop is checked against scipy on docs/laws.md's error
 dynamics in the robot frame, which exercises the conversion of conventions on its own.
 """
 
@@ -38,7 +38,7 @@ def wrap(a: float) -> float:
 
 def robot_frame(x: float, y: float, th: float, xr: float, yr: float, thr: float
                 ) -> tuple[float, float, float]:
-    """BASELINES.md: the reference seen from the robot."""
+    """docs/laws.md: the reference seen from the robot."""
     return (math.cos(th) * (xr - x) + math.sin(th) * (yr - y),
             -math.sin(th) * (xr - x) + math.cos(th) * (yr - y),
             wrap(thr - th))
@@ -65,7 +65,7 @@ def linear_cascade_by_hand(xe: float, ye: float, te: float, vr: float, wr: float
 
 def cascade_by_hand(x: float, y: float, th: float, ref: tuple[float, ...], g: Gains
                     ) -> tuple[float, float]:
-    """CONTROL_LAW.md (17)-(23), written out in real arithmetic."""
+    """docs/control_law.md (17)-(23), written out in real arithmetic."""
     xr, yr, thr, vr, wr, dvr, dwr = ref
     ex = math.cos(thr) * (x - xr) + math.sin(thr) * (y - yr)
     ey = -math.sin(thr) * (x - xr) + math.cos(thr) * (y - yr)
@@ -150,7 +150,7 @@ def test_sampled_loop_matches_a_hand_written_loop(law: str, name: str) -> None:
 
 @pytest.mark.parametrize('law', ['kanayama', 'linear_cascade'])
 def test_continuous_loop_matches_the_robot_frame_error_dynamics(law: str) -> None:
-    # On a circle (v_r = 1.2, omega_r = 0.4), integrate BASELINES.md's error dynamics
+    # On a circle (v_r = 1.2, omega_r = 0.4), integrate docs/laws.md's error dynamics
     # x_e' = omega y_e - v + v_r cos theta_e, y_e' = -omega x_e + v_r sin theta_e,
     # theta_e' = omega_r - omega with scipy, and compare with the pose-based simulator.
     vr, wr = 1.2, 0.4
@@ -183,7 +183,7 @@ def straight_line_start(xe: float, ye: float, te: float) -> StartPose:
 
 
 def test_linear_cascade_does_not_converge_on_a_straight_line() -> None:
-    # BASELINES.md's check: v_r = 1, omega_r = 0, robot-frame start (0.5, -0.8, 0.6),
+    # docs/laws.md's check: v_r = 1, omega_r = 0, robot-frame start (0.5, -0.8, 0.6),
     # c = (1, 1, 0.5): after 40 s ||(x_e, y_e)|| is still 0.28 m; with omega_r = 0.3 it
     # converges. The cascade law converges from the same start on the same line.
     start = straight_line_start(0.5, -0.8, 0.6)

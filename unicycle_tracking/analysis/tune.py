@@ -35,6 +35,7 @@ from ..core.study.tune import (
     GainAxis, TuneSpec, certify, pair_values, pareto_front, random_starts, recommend, run_chunk)
 from .backend import Backend, check_size, run_chunks, write_atomic
 from .plots import DPI
+from .text import MISSING
 
 __all__ = ['TuneError', 'TuneReport', 'parse_box', 'run_tune']
 
@@ -237,11 +238,11 @@ def _t(value: float | None) -> str:
 
 
 def _share(value: float | None) -> str:
-    return 'n/a' if value is None or not math.isfinite(value) else f'{100 * value:.0f}%'
+    return MISSING if value is None or not math.isfinite(value) else f'{100 * value:.0f}%'
 
 
 def _g(value: float | None, digits: int = 3) -> str:
-    return 'n/a' if value is None or not math.isfinite(value) else f'{value:.{digits}g}'
+    return MISSING if value is None or not math.isfinite(value) else f'{value:.{digits}g}'
 
 
 def tune_table(data: dict[str, Any]) -> str:

@@ -32,6 +32,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 
+from ..core.geometry import yaw_quaternion
 from ..core.kinematics import integrate_arc
 from ..core.lockstep import Answer, PlantSteps
 from ..core.params.config import PlantConfig, node_parameters
@@ -118,10 +119,9 @@ class KinematicPlant(TickingNode):
                 and self.diag_pub.get_subscription_count() >= len(diag_subs))
 
     def _publish_odom(self, stamp_ns: int) -> None:
-        half = 0.5 * self.theta
+        _, _, qz, qw = yaw_quaternion(self.theta)
         self.odom_pub.publish(self.odom_codec.encode(
-            stamp_ns, self.x, self.y, math.sin(half), math.cos(half), self.command[0],
-            self.command[1]))
+            stamp_ns, self.x, self.y, qz, qw, self.command[0], self.command[1]))
 
     def _publish_step(self) -> None:
         stamp_ns = self.lockstep.stamp_ns

@@ -50,7 +50,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..core.geometry import quaternion_yaw
+from ..core.geometry import quaternion_yaw, yaw_quaternion
 from ..core.law.cascade import Gains
 from ..core.lockstep import Tick, clock_tick
 from ..core.naming import qualified_name
@@ -470,10 +470,9 @@ class ReferenceGenerator(TickingNode):
             self._publish_path(stamp_ns)  # lockstep: the end before the step it decides
         sample = segment.sample(stamp_ns)
         self.last_sample = sample
-        half = 0.5 * sample.theta
+        _, _, qz, qw = yaw_quaternion(sample.theta)
         self.reference_pub.publish(self.reference_codec.encode(
-            stamp_ns, sample.x, sample.y, math.sin(half), math.cos(half), sample.v,
-            sample.omega))
+            stamp_ns, sample.x, sample.y, qz, qw, sample.v, sample.omega))
         self.accel_pub.publish(self.accel_codec.encode(stamp_ns, sample.dv, sample.domega))
         steptrace.trace(steptrace.REFERENCE, stamp_ns)
         self.published += 1

@@ -25,7 +25,7 @@ Their claims are in `beyond` of reproduce.json, apart from the paper's Sec. 4 cl
 reproduce() runs these steps in order, each in a module of its own: `stack` (the runs
 through the node stack), `paper_claims` (Sec. 4), `beyond` (the laws compared, the regions
 of attraction) and `writer` (REPORT.md and reproduce.json); `result` holds the scenarios,
-Claim and ReproduceResult, and `formats` how numbers are written.
+Claim and ReproduceResult; numbers are written by analysis.text.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from ...core.params.scenario import load_scenario
 from ..inspection import inspect_bag
 from ..report import bounds_data
 from .beyond import evaluate_beyond, run_comparisons, run_regions
-from .formats import fmt
+from ..text import when
 from .paper_claims import evaluate_claims
 from .result import FULL_DURATION, QUICK_DURATION, SCENARIOS, ReproduceError, ReproduceResult
 from .stack import run_all
@@ -89,7 +89,7 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, jobs: int | None = No
         result.figures[name] = {fig: path for fig, (path, _) in written.items()}
         m = insp.metrics
         say(f'{name}: {m.samples} samples over {m.duration:g} s; ||e|| < 5 cm from '
-            f'{fmt(m.settle_5cm)}, < 1 cm from {fmt(m.settle_1cm)}')
+            f'{when(m.settle_5cm)}, < 1 cm from {when(m.settle_1cm)}')
     result.claims = evaluate_claims(result.inspections, bounds)
     if beyond:
         say('the laws compared (pure simulator)')

@@ -8,7 +8,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ...core.params.scenario import load_scenario
-from .formats import fmt
+from ..text import when
 from .result import SCENARIOS, SECTIONS, Claim
 
 __all__ = ['COMPARE_LAWS', 'ROA_FULL', 'ROA_QUICK', 'evaluate_beyond', 'run_comparisons',
@@ -71,7 +71,7 @@ def _metric(runs: dict[str, Any], law: str, key: str) -> Any:
 
 def _comparative_claim(runs: dict[str, Any]) -> Claim:
     c, lin = (_metric(runs, law, 'ts_1cm') for law in ('cascade', 'linear_cascade'))
-    measured = (f'||e|| < 1 cm from {fmt(c)} (cascade) and {fmt(lin)} (linear_cascade, '
+    measured = (f'||e|| < 1 cm from {when(c)} (cascade) and {when(lin)} (linear_cascade, '
                 f'matched gains {_gain_text(runs["linear_cascade"].gains)})')
     if c is None or lin is None:
         verdict = 'disagrees' if c is None else 'agrees'

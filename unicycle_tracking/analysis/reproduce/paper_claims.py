@@ -13,7 +13,7 @@ from ...core.study.metrics import decay_rate
 from ...core.study.paper import PRINTED_BOUNDS
 from ..inspection import Inspection
 from ..report import bounds_data
-from .formats import fmt
+from ..text import when
 from .result import SCENARIOS, SECTIONS, Claim
 
 __all__ = ['AGREE_ABS', 'AGREE_REL', 'CLOSE_REL', 'DECAY_TOLERANCE', 'bound_rows', 'delta_rows',
@@ -29,7 +29,7 @@ def _settle_claim(key: str, section: str, insp: Inspection, paper: str, which: s
     tr = insp.metrics
     value = tr.settle_5cm if which == '5cm' else tr.settle_1cm
     limit = '5 cm' if which == '5cm' else '1 cm'
-    measured = (f'||e|| < 5 cm from {fmt(tr.settle_5cm)}, < 1 cm from {fmt(tr.settle_1cm)} '
+    measured = (f'||e|| < 5 cm from {when(tr.settle_5cm)}, < 1 cm from {when(tr.settle_1cm)} '
                 f'(run of {tr.duration:g} s)')
     if value is None:
         verdict = 'inconclusive' if tr.duration < hi else 'disagrees'
@@ -80,7 +80,7 @@ def _slower_claims(t1: Inspection, t2: Inspection) -> list[Claim]:
         ratio_claim = Claim(
             'slower_test2', '4.2 Test 2', 'Test 2 converges a little more than 2x slower',
             paper, 'settling time (||e|| < 5 cm) of Test 2 / Test 1 > 2',
-            f'Test 1 settles at {fmt(a.settle_5cm)}, Test 2 at {fmt(b.settle_5cm)}',
+            f'Test 1 settles at {when(a.settle_5cm)}, Test 2 at {when(b.settle_5cm)}',
             'inconclusive', 'the runs are too short to settle')
     else:
         ratio = b.settle_5cm / a.settle_5cm

@@ -12,7 +12,7 @@ from ...core.study.comparison import comparison_data
 from ...core.study.paper import PRINTED_BOUNDS
 from ..jsonout import dumps
 from ..report import bounds_table
-from .formats import fmt, num
+from ..text import num, when
 from .paper_claims import AGREE_ABS, AGREE_REL, CLOSE_REL, bound_rows, delta_rows
 from .result import QUICK_DURATION, SCENARIOS, SECTIONS, ReproduceResult
 
@@ -61,8 +61,8 @@ def write_report(out_dir: Path, result: ReproduceResult,
             f'{ls.distinct_odom_stamps} ({ls.missed_steps}, {ls.duplicate_odom})'
         lines.append(
             f'| {name} | {SECTIONS[name]} | {m.duration:g} s | {steps} | '
-            f'{result.wall.get(name, 0.0):.1f} s | {fmt(m.settle_5cm)} | '
-            f'{fmt(m.settle_1cm)} | {fmt(m.settle_etheta)} | {m.max_e:.3f} | '
+            f'{result.wall.get(name, 0.0):.1f} s | {when(m.settle_5cm)} | '
+            f'{when(m.settle_1cm)} | {when(m.settle_etheta)} | {m.max_e:.3f} | '
             f'{m.max_mu:.3f} | {m.min_D:.3f} | {m.peak_v:.3f} | {m.peak_omega:.3f} |')
     rows = bound_rows({n: bounds[n] for n in PRINTED_BOUNDS})
     lines += ['', '## Bound numbers', '',
@@ -105,9 +105,10 @@ def write_report(out_dir: Path, result: ReproduceResult,
         lat = h.latency_s
         odom = h.topics.get('/odom')
         lines.append(f"- {name}: {insp.metrics.samples} samples; odom "
-                     f"{num(odom.rate_hz if odom else None, 1)} Hz (sim time); "
-                     f"latency p50/p99/max {num(lat.p50 if lat else None, 4)}/"
-                     f"{num(lat.p99 if lat else None, 4)}/{num(lat.max if lat else None, 4)}"
+                     f"{num(odom.rate_hz if odom else None, '.1f')} Hz (sim time); "
+                     f"latency p50/p99/max {num(lat.p50 if lat else None, '.4f')}/"
+                     f"{num(lat.p99 if lat else None, '.4f')}/"
+                     f"{num(lat.max if lat else None, '.4f')}"
                      f" s ({h.latency_clock} clock); dropped "
                      f"{h.controller.dropped if h.controller.dropped is not None else '-'}; "
                      f"warnings: {'; '.join(insp.warnings) or 'none'}")

@@ -1,6 +1,6 @@
 """Comparing tracking laws on one scenario: matched gains, the pure runs, the same metrics.
 
-Every law gets the figures of BASELINES.md "Comparing fairly", computed by law_metrics from
+Every law gets the figures of docs/laws.md "Comparing fairly", computed by law_metrics from
 the time series alone (so a run from the simulator and one read back from a bag are measured
 the same way):
 
