@@ -149,6 +149,18 @@ def test_a_stop_ends_the_reference_on_receipt() -> None:
     assert judge.ends[-1] == (T0 + NS, T0 + NS)
 
 
+def test_an_old_answer_published_again_does_not_move_the_end() -> None:
+    # Trajectory 3 ends at 5 s; goal 4 is accepted with an end at 20 s; then the answer to
+    # a re-delivered trajectory 3 (received count 3) comes again, with its old end.
+    judge = Judge(LIMITS)
+    judge.status(T0, 3, T0 + 5 * NS)
+    judge.status(T0 + NS, 4, T0 + 20 * NS)
+    judge.status(T0 + 2 * NS, 3, T0 + 5 * NS)
+    judge.status(T0 + 3 * NS, 4, T0 + 20 * NS)  # goal 4's own event: same count, kept
+    assert judge.repeated_answers == 1
+    assert judge._end_at(T0 + 2 * NS) == T0 + 20 * NS
+
+
 def test_recovery_needs_a_moving_command_within_a_second_of_fresh_odometry() -> None:
     window = (T0 + round(0.5 * NS), T0 + NS, 'odom_drop')
     for moving, expected in ((True, []), (False, ['recovery'])):

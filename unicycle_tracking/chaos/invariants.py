@@ -87,6 +87,8 @@ class Judge:
     counts: dict[str, int] = field(default_factory=dict)
     pending_recovery: list[tuple[int, str]] = field(default_factory=list)
     history: deque[Command] = field(default_factory=deque)  # judged, for the recovery check
+    received: int = -1          # the generator's count of trajectories received, newest
+    repeated_answers: int = 0   # old answers published again, skipped
 
     # -- events ----------------------------------------------------------------------------
 
@@ -115,6 +117,18 @@ class Judge:
             previous = self.ends[-1][1]
             end_ns = previous if previous is None or previous <= recv else recv
         self.ends.append((recv, end_ns))
+
+    def status(self, recv: int, received: int, end_ns: int | None) -> None:
+        """Take a generator status: `received` trajectories so far, the reference's end.
+
+        A status whose count is behind the newest is an old answer published again (to a
+        re-delivered trajectory): its end is where the reference ended then, and is skipped.
+        """
+        if received < self.received:
+            self.repeated_answers += 1
+            return
+        self.received = received
+        self.end(recv, end_ns)
 
     def fault_window(self, start: int, end: int, kind: str) -> None:
         self.windows.append((start, end, kind))

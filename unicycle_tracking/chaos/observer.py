@@ -3,10 +3,12 @@
 It listens where an outsider would: the controller's `cmd_vel` (its TwistStamped commands;
 the foreign publisher's, frame `chaos_foreign`, are counted apart), the `odom` the
 controller gets (after the fault proxy) and the generator's `reference_trajectory/status`
-(where the reference ends). Every 0.25 s it judges what is older than 1 s and appends each
-violation to `--log` (JSON lines, flushed at once, so a killed observer loses nothing
-judged); its counts follow every 5 s and at exit. The limits come from the scenario file's
-`tracking_controller` (or `/**`) parameters, read here as plain YAML.
+(where the reference ends; an old answer published again for a re-delivered trajectory,
+whose `received` count is behind the newest, is skipped). Every 0.25 s it judges what is
+older than 1 s and appends each violation to `--log` (JSON lines, flushed at once, so a
+killed observer loses nothing judged); its counts follow every 5 s and at exit. The limits
+come from the scenario file's `tracking_controller` (or `/**`) parameters, read here as
+plain YAML.
 
     python -m unicycle_tracking.chaos.observer --plan PLAN.json --t0-file T0 \
         --scenario SCENARIO.yaml --log OBSERVER.jsonl
@@ -97,8 +99,10 @@ class ChaosObserver(TickingNode):
     def _on_status(self, msg: DiagnosticStatus) -> None:
         values = {kv.key: kv.value for kv in msg.values}
         if 'end_ns' in values:
+            received = values.get('received', '')
             text = values['end_ns']
-            self.judge.end(time.time_ns(), int(text) if text.isdigit() else None)
+            self.judge.status(time.time_ns(), int(received) if received.isdigit() else -1,
+                              int(text) if text.isdigit() else None)
 
     def _check(self) -> None:
         if self.t0 is None:
@@ -116,6 +120,7 @@ class ChaosObserver(TickingNode):
 
     def _write_counts(self) -> None:
         self._write({'event': 'counts', 'counts': self.judge.counts, 'foreign': self.foreign,
+                     'repeated_answers': self.judge.repeated_answers,
                      'violations': self.violations})
 
     def on_exit(self) -> None:

@@ -58,7 +58,8 @@ def _observer(result: Any) -> None:
             counts = record
         elif record['event'] == 'end':
             ended = True
-    result.figures['observer'] = {k: counts.get(k) for k in ('counts', 'foreign', 'violations')}
+    result.figures['observer'] = {k: counts.get(k) for k in ('counts', 'foreign',
+                                                             'repeated_answers', 'violations')}
     if not ended:
         result.violations.append({'invariant': 'observer', 't': None,
                                   'detail': 'the observer did not finish its log'})
@@ -115,7 +116,12 @@ def finish(result: Any, out: IO[str]) -> None:
         t0_bag = (t0_ns - timeline['start_ns']) / NS
         result.figures['timeline_events'] = Counter(e['kind'] for e in timeline['events'])
         met = _proxy_windows(result)
+        stopped_at = result.figures.get('stopped_at', float('inf'))
         for index, (entry, fault) in enumerate(zip(result.faults, result.plan.faults)):
+            if fault.t >= stopped_at:
+                entry['inspect'] = 'not injected'  # the soak was stopped first
+                accounted['not injected'] += 1
+                continue
             verdict, what = account(fault, t0_bag, timeline['events'])
             if fault.kind in ODOM_FAULTS and met.get(index, 0) == 0:
                 # No odometry reached the proxy in the window (the base was down or

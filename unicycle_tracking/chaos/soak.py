@@ -74,10 +74,12 @@ class SoakResult:
     notes: list[str] = field(default_factory=list)
     bag: Path | None = None
     figures: dict[str, Any] = field(default_factory=dict)
+    interrupted: bool = False
 
     @property
     def status(self) -> int:
-        return 1 if self.violations else 0
+        """Return 1 with an invariant broken, else 130 if interrupted, else 0."""
+        return 1 if self.violations else (130 if self.interrupted else 0)
 
 
 def _fault_key(fault: Fault) -> str:
@@ -197,6 +199,23 @@ def soak(minutes: float, seed: int, out_dir: Path, *, scenario: Path | None = No
     t0_file.unlink(missing_ok=True)
     traj_dir = out_dir / 'trajectories'
     traj_dir.mkdir(exist_ok=True)
+    stop = {'signal': ''}
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop['signal'] = signal.Signals(signum).name
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        _leased(plan, scenario, out_dir, t0_file, traj_dir, result, stop, out)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    _finish(result, out)
+    return result
+
+
+def _leased(plan: Plan, scenario: Path, out_dir: Path, t0_file: Path, traj_dir: Path,
+            result: SoakResult, stop: dict[str, str], out: IO[str]) -> None:
     with domain_lease(None) as domain:
         env = dict(os.environ)
         env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
@@ -204,16 +223,14 @@ def soak(minutes: float, seed: int, out_dir: Path, *, scenario: Path | None = No
             env[LEASE_ENV] = f'{domain}:{os.getpid()}'
         env.pop('ROS_NAMESPACE', None)
         env['PYTHONUNBUFFERED'] = '1'
-        print(f'chaos: seed {seed}, {minutes:g} min, {len(plan.faults)} faults, '
+        print(f'chaos: seed {plan.seed}, {plan.duration / 60:g} min, {len(plan.faults)} faults, '
               f'{len(plan.sends)} sends, ROS_DOMAIN_ID={domain}, output in {out_dir}',
               file=out, flush=True)
         procs = _Procs(env, out_dir / 'logs')
         try:
-            _soak(plan, scenario, out_dir, t0_file, traj_dir, procs, result, out)
+            _soak(plan, scenario, out_dir, t0_file, traj_dir, procs, result, stop, out)
         finally:
             procs.kill_all()
-    _finish(result, out)
-    return result
 
 
 def _base_argv(scenario: Path) -> list[str]:
@@ -223,7 +240,7 @@ def _base_argv(scenario: Path) -> list[str]:
 
 
 def _soak(plan: Plan, scenario: Path, out_dir: Path, t0_file: Path, traj_dir: Path,
-          procs: _Procs, result: SoakResult, out: IO[str]) -> None:
+          procs: _Procs, result: SoakResult, stop: dict[str, str], out: IO[str]) -> None:
     py = sys.executable
     common = ['--plan', str(out_dir / 'plan.json'), '--t0-file', str(t0_file)]
     procs.start('observer', [py, '-m', 'unicycle_tracking.chaos.observer', *common,
@@ -296,6 +313,13 @@ def _soak(plan: Plan, scenario: Path, out_dir: Path, t0_file: Path, traj_dir: Pa
     k = 0
     last_progress = 0.0
     while now_t() < plan.duration:
+        if stop['signal']:
+            result.notes.append(f'{stop["signal"]} at t = {now_t():.1f} s: the soak stopped '
+                                'early, and was judged up to there')
+            result.interrupted = True
+            result.figures['stopped_at'] = round(now_t(), 3)
+            print(f'chaos: {stop["signal"]}: stopping the soak in order', file=out, flush=True)
+            break
         t = now_t()
         while k < len(actions) and actions[k][0] <= t:
             _, _, what, payload = actions[k]
