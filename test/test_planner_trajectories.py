@@ -472,3 +472,17 @@ def test_send_finds_its_own_goal_by_its_key_when_another_client_sends_too() -> N
               {'received': '7', 'goal_id': '7', 'goal_event': 'succeeded',
                'goal_key': goal_key(b'stop'), 'goals': '6:stopped 7:succeeded'})
     assert (stop.answered, stop.goal_id, stop.outcome) == (True, 7, 'succeeded')
+    # The same stop sent again soon after: the generator takes the identical bytes for a
+    # re-delivery and publishes its old answer again (received still 7): that is the answer.
+    again = GoalWatch(7, goal_key(b'stop'))
+    again.feed('goal 7 succeeded: ...', {'received': '7', 'goal_id': '7',
+                                         'goal_event': 'succeeded', 'goal_key': theirs})
+    assert not again.answered  # someone else's bytes
+    again.feed('accepted MultiDOFJointTrajectory 7: empty: the reference ends at t = 1 s',
+               {'received': '7', 'goal_id': '7', 'goal_event': 'succeeded',
+                'goal_key': goal_key(b'stop'), 'goals': '6:stopped 7:succeeded',
+                'end_ns': '1000000000'})
+    assert (again.answered, again.accepted, again.goal_id, again.outcome, again.end_ns) == \
+        (True, True, 7, 'succeeded', 1_000_000_000)
+    assert again.message.endswith('(an identical trajectory was already received: answered '
+                                  'again, no new goal)')

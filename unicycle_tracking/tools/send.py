@@ -116,6 +116,20 @@ class GoalWatch:
         """Take the next status (its message and its values)."""
         received = _int(values.get('received'))
         if received <= self.before:
+            key = values.get('goal_key', '')
+            event = values.get('goal_event')
+            if not self.answered and self.key and key == self.key and (
+                    event in ('accepted', 'refused')
+                    or message.startswith(('accepted', 'refused'))):
+                # An old answer to our very bytes, published again after we sent them: the
+                # generator took ours for a re-delivery of an identical trajectory it had
+                # already answered (a second stop, say), and made no new goal of it.
+                self._answer(_int(values.get('goal_id')), event != 'refused'
+                             and not message.startswith('refused'),
+                             f'{message} (an identical trajectory was already received: '
+                             'answered again, no new goal)', values.get('end_ns', ''))
+                if event in OUTCOMES:  # an empty trajectory's answer carries its outcome
+                    self.outcome, self.outcome_message = event, self.message
             return  # before ours: the latched status we found, or an old one again
         self.has_goals = self.has_goals or 'goals' in values
         event, event_id = values.get('goal_event'), _int(values.get('goal_id'))
