@@ -15,7 +15,8 @@ Publishes
 - `reference/accel` (geometry_msgs/AccelStamped): accel.linear.x = v_r', accel.angular.z =
   omega_r', with the same stamp, for the controller's analytic alpha';
 - `reference_path` (nav_msgs/Path, latched): the current trajectory (core.trajectory.timeline),
-  whose last pose is where the reference ends: the controller stops there;
+  whose last pose is where the reference ends: the controller stops there (realtime: again
+  every second while it plays, for a reader that lost it);
 - `/diagnostics`: each received trajectory, accepted (OK, or WARN for a start outside the
   admissible region) or refused (WARN, with the reason); the same status, latched, on
   `reference_trajectory/status` (diagnostic_msgs/DiagnosticStatus), whose `received` value
@@ -90,6 +91,11 @@ CONNECT_GRACE = 10.0
 # copy) is a re-delivery: a sender that got no answer publishes again (send does every
 # 2 s), since a volatile reader that matches a writer late never gets what it missed.
 DUPLICATE_WINDOW = 10.0
+# Realtime: the playing path is published again this often (ns). A reliable sample lost by
+# a reader (a controller stopped for a while, its queue overrun) is otherwise recovered at
+# DDS's next heartbeat, up to 3 s later: the chaos soak saw a controller resume tracking
+# 2 s after its SIGCONT, waiting for the path of a trajectory accepted while it was stopped.
+PATH_REFRESH_NS = 1_000_000_000
 
 
 
@@ -120,6 +126,7 @@ class ReferenceGenerator(TickingNode):
         self.trajectories = self._trajectory_manager(config)
         self.path_pub = self.create_publisher(Path, 'reference_path', LATCHED_QOS)
         self._path_key: tuple[int, int] | None = None
+        self._path_sent_ns = 0  # when the path was last published (its stamp_ns)
         self.last_sample: ReferenceSample | None = None
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', STATE_QOS)
         self.status_pub = self.create_publisher(DiagnosticStatus, 'reference_trajectory/status',
@@ -479,6 +486,8 @@ class ReferenceGenerator(TickingNode):
         # After the sample, never before it: a long path takes milliseconds to publish.
         if self._path_key != (self.timeline.version, self._stretch_key(stamp_ns)):
             self._publish_path(stamp_ns)  # a new trajectory, or a new stretch after a pause
+        elif self.mode != 'lockstep' and stamp_ns - self._path_sent_ns >= PATH_REFRESH_NS:
+            self._publish_path(stamp_ns)  # again: a reader that lost it has it within 1 s
 
     def _stretch_key(self, stamp_ns: int) -> int:
         """Return what identifies the stretch current at stamp_ns: its last segment's start."""
@@ -488,6 +497,7 @@ class ReferenceGenerator(TickingNode):
     def _publish_path(self, stamp_ns: int) -> None:
         """Publish the current stretch of the timeline on reference_path (latched)."""
         self._path_key = (self.timeline.version, self._stretch_key(stamp_ns))
+        self._path_sent_ns = stamp_ns
         header_ns, poses = self.timeline.path(stamp_ns)
         self.path_pub.publish(encode_path(self.frame_id, header_ns, poses))
 
