@@ -16,7 +16,7 @@ Publishes
   omega_r', with the same stamp, for the controller's analytic alpha';
 - `reference_path` (nav_msgs/Path, latched): the current trajectory (core.trajectory.timeline),
   whose last pose is where the reference ends: the controller stops there (realtime: again
-  every second while it plays, for a reader that lost it);
+  every 0.5 s while it plays, for a reader that lost it);
 - `/diagnostics`: each received trajectory, accepted (OK, or WARN for a start outside the
   admissible region) or refused (WARN, with the reason); the same status, latched, on
   `reference_trajectory/status` (diagnostic_msgs/DiagnosticStatus), whose `received` value
@@ -95,7 +95,8 @@ DUPLICATE_WINDOW = 10.0
 # a reader (a controller stopped for a while, its queue overrun) is otherwise recovered at
 # DDS's next heartbeat, up to 3 s later: the chaos soak saw a controller resume tracking
 # 2 s after its SIGCONT, waiting for the path of a trajectory accepted while it was stopped.
-PATH_REFRESH_NS = 1_000_000_000
+# Twice a second keeps that within the 1 s in which tracking must resume.
+PATH_REFRESH_NS = 500_000_000
 
 
 
@@ -487,7 +488,7 @@ class ReferenceGenerator(TickingNode):
         if self._path_key != (self.timeline.version, self._stretch_key(stamp_ns)):
             self._publish_path(stamp_ns)  # a new trajectory, or a new stretch after a pause
         elif self.mode != 'lockstep' and stamp_ns - self._path_sent_ns >= PATH_REFRESH_NS:
-            self._publish_path(stamp_ns)  # again: a reader that lost it has it within 1 s
+            self._publish_path(stamp_ns)  # again: a reader that lost it has it in 0.5 s
 
     def _stretch_key(self, stamp_ns: int) -> int:
         """Return what identifies the stretch current at stamp_ns: its last segment's start."""
