@@ -247,6 +247,7 @@ def test_the_timeline_names_the_gap_the_drops_and_the_warning(tmp_path: Path) ->
         ('drop', 8.0, 'odom', 'stale x1'),
         ('repeat', 8.0, 'odom', 'exact repeats answered again x3'),
     ]
+    # /odom runs to the bag's end (10 s, also the last status): no trailing silence.
 
 
 def test_a_fault_window_is_seen_unseen_or_not_expected() -> None:
@@ -258,6 +259,27 @@ def test_a_fault_window_is_seen_unseen_or_not_expected() -> None:
     assert account(Fault('odom_future', 10.0, 0.2, {'offset': 5.0}), 10.0, events)[0] == 'seen'
     assert account(Fault('odom_future', 10.0, 0.2), 10.0, events[:1])[0] == 'unseen'
     assert account(Fault('cpu_hog', 0.0, 5.0), 10.0, events)[0] == 'not expected'
+    # The generator stopped while it had nothing to publish: its topic was silent already.
+    idle = [{'kind': 'gap', 't': 30.0, 'length': 40.0, 'topic': '/reference'}]
+    assert account(Fault('sigstop', 30.0, 1.0, {'target': 'reference_generator'}), 10.0,
+                   idle)[0] == 'idle'
+    assert account(Fault('sigstop', 20.0, 1.0, {'target': 'reference_generator'}), 10.0,
+                   [{'kind': 'gap', 't': 30.0, 'length': 1.0, 'topic': '/reference'}])[0] == 'seen'
     # A window shorter than a kind's shortest visible one may pass unseen.
     assert account(Fault('sigstop', 40.0, 0.06, {'target': 'tracking_controller'}), 10.0,
                    events)[0] == 'not expected'
+
+
+def test_a_topic_silent_to_the_end_of_the_bag_is_a_gap(tmp_path: Path) -> None:
+    # /reference at 50 Hz for 2 s, /odom for 5 s: /reference is silent for its last 3 s.
+    odom = 'nav_msgs/msg/Odometry'
+    with BagWriter(tmp_path / 'bag') as bag:
+        bag.add_topic('/odom', odom)
+        bag.add_topic('/reference', odom)
+        rows = [(T0 + k * 20_000_000, '/odom') for k in range(251)]
+        rows += [(T0 + k * 20_000_000, '/reference') for k in range(101)]
+        for ns, topic in sorted(rows):
+            bag.write(topic, ns, bytes(TS.serialize_cdr(_odometry(ns), odom)))
+    events = timeline(tmp_path / 'bag')['events']
+    assert [(e['topic'], e['t'], e['length']) for e in events] == [('/reference', 2.0, 3.0)]
+    assert events[0]['detail'] == '3.000 s silent to the end of the bag'

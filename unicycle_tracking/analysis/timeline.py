@@ -4,7 +4,7 @@
 first message, by receipt (log) time):
 - gap: a periodic topic (median interval at most PERIODIC_MAX s) silent for longer than
   GAP_FACTOR times its median interval and at least GAP_MIN s (a stalled publisher, a
-  stopped recorder, lost messages);
+  stopped recorder, lost messages), also from its last message to the bag's end;
 - drop: a rise of one of the controller's `dropped_<topic>:<reason>` counts on /diagnostics
   (the reason is in `detail`);
 - repeat: a rise of the controller's `resent` count: exact repeats of the last odometry
@@ -43,7 +43,7 @@ def timeline(bag: str | Path) -> dict[str, Any]:
     counts: dict[str, int] = {}
     levels: dict[str, int] = {}
     with AnyReader([Path(bag)]) as reader:
-        start = reader.start_time
+        start, end = reader.start_time, reader.end_time
         diag = [c for c in reader.connections if c.topic == DIAGNOSTICS]
         for conn, stamp, raw in reader.messages():
             times[conn.topic].append(stamp)
@@ -92,6 +92,11 @@ def timeline(bag: str | Path) -> dict[str, Any]:
                                'length': round(gap / 1e9, 3), 'topic': topic,
                                'detail': f'{gap / 1e9:.3f} s silent (median '
                                          f'{median / 1e9 * 1e3:.1f} ms)'})
+        tail = end - stamps[-1]
+        if tail > threshold:  # silent from its last message to the bag's end
+            events.append({'kind': 'gap', 't': round((stamps[-1] - start) / 1e9, 3),
+                           'length': round(tail / 1e9, 3), 'topic': topic,
+                           'detail': f'{tail / 1e9:.3f} s silent to the end of the bag'})
     events.sort(key=lambda e: (e['t'], e['kind']))
     return {'start_ns': start, 'events': events}
 

@@ -87,7 +87,10 @@ def _fault_key(fault: Fault) -> str:
 
 
 def account(fault: Fault, t0_bag: float, timeline: list[dict[str, Any]]) -> tuple[str, list[str]]:
-    """Match a fault window to inspect's timeline: ('seen' | 'unseen' | 'not expected', what).
+    """Match a fault window to inspect's timeline: its verdict, and what was found in it.
+
+    'seen', 'unseen' (an invariant broken), 'not expected' (a kind or a window too short to
+    show), or 'idle' (the topic it would show on was silent before the window began).
 
     t0_bag: the soak's start on the timeline's axis (s). The window is widened by 1.5 s after
     its end (a delayed message, a respawn, a queue drained late, a status sent once a second).
@@ -103,9 +106,14 @@ def account(fault: Fault, t0_bag: float, timeline: list[dict[str, Any]]) -> tupl
         return 'not expected', what
     hit = [e for e in found if e['kind'] in kinds
            and ('' in topics or e.get('topic', '').strip('/') in topics)]
+    ordered = [w for e, w in zip(found, what) if e in hit] + \
+        [w for e, w in zip(found, what) if e not in hit]
+    if hit and all(e['kind'] == 'gap' and e['t'] < a - 0.2 for e in hit):
+        # The topic was silent already before the fault (nothing playing: a generator or a
+        # controller with nothing to say): a stop of its publisher cannot show.
+        return 'idle', ordered
     if hit:  # what answers the fault first
-        return 'seen', [w for e, w in zip(found, what) if e in hit] + \
-            [w for e, w in zip(found, what) if e not in hit]
+        return 'seen', ordered
     return ('unseen' if fault.duration >= shortest else 'not expected'), what
 
 
