@@ -36,8 +36,9 @@ pytestmark = pytest.mark.ros
 DECIDE_AFTER = 0.3  # s after the answer
 PRIOR = 4  # trajectories each fake generator has received before (goals 1..4 decided)
 # --timeout of the send that gets no outcome: it also bounds the wait for the generator and
-# its answer, with eight sends starting at once on a loaded machine.
-SILENT_TIMEOUT = 6
+# its answer, with nine sends starting at once on a loaded machine (beside a chaos soak, a
+# loaded host took more than 6 s to answer).
+SILENT_TIMEOUT = 12
 
 
 def command() -> list[str]:
