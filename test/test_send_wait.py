@@ -38,7 +38,7 @@ PRIOR = 4  # trajectories each fake generator has received before (goals 1..4 de
 # --timeout of the send that gets no outcome: it also bounds the wait for the generator and
 # its answer, with nine sends starting at once on a loaded machine (beside a chaos soak, a
 # loaded host took more than 6 s to answer).
-SILENT_TIMEOUT = 12
+SILENT_TIMEOUT = 20
 
 
 def command() -> list[str]:
@@ -165,7 +165,7 @@ def test_send_wait_exits_with_the_goals_outcome(tmp_path: Path) -> None:
         try:
             for namespace, wait, _, _ in CASES:
                 args = [*command(), 'send', str(line), '--namespace', namespace,
-                        '--timeout', str(SILENT_TIMEOUT if namespace == 'silent' else 20)]
+                        '--timeout', str(SILENT_TIMEOUT if namespace == 'silent' else 30)]
                 if wait:
                     args.append('--wait')
                 procs.append(subprocess.Popen(args, stdout=subprocess.PIPE,
