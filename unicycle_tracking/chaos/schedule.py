@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 import json
 import math
 import random
-from typing import Any
+from typing import Any, Callable
 
 __all__ = ['LEAD', 'ODOM_FAULTS', 'PROCESS_FAULTS', 'STOP_TARGETS', 'Fault', 'Plan', 'Send',
            'arc_pose', 'arc_samples', 'make_plan']
@@ -116,6 +116,25 @@ def _odom_params(rng: random.Random, kind: str) -> dict[str, Any]:
     return {}
 
 
+def _process_params(rng: random.Random, kind: str) -> dict[str, Any]:
+    return {'target': rng.choice(STOP_TARGETS)} if kind == 'sigstop' else {}
+
+
+def _stream(rng: random.Random, table: dict[str, tuple[float, float]], t: float, quiet: float,
+            gap: tuple[float, float],
+            params: Callable[[random.Random, str], dict[str, Any]]) -> list[Fault]:
+    """Return faults of `table`'s kinds, one after another from t, `gap` s apart, until quiet."""
+    faults: list[Fault] = []
+    kinds = sorted(table)
+    while True:
+        kind = rng.choice(kinds)
+        length = _uniform(rng, table[kind])
+        if t + length > quiet:
+            return faults
+        faults.append(Fault(kind, round(t, 3), length, params(rng, kind)))
+        t += length + rng.uniform(*gap)
+
+
 def make_plan(seed: int, duration: float, *, settle: float = 3.0) -> Plan:
     """Return the seeded plan of a soak of `duration` s (faults start after `settle` s).
 
@@ -129,28 +148,10 @@ def make_plan(seed: int, duration: float, *, settle: float = 3.0) -> Plan:
                          f'got {duration}')
     rng = random.Random(seed)
     quiet = duration - 3.0
-    faults: list[Fault] = []
-    t = settle + rng.uniform(0.0, 2.0)
-    kinds = sorted(ODOM_FAULTS)
-    while True:
-        kind = rng.choice(kinds)
-        length = _uniform(rng, ODOM_FAULTS[kind])
-        if t + length > quiet:
-            break
-        faults.append(Fault(kind, round(t, 3), length, _odom_params(rng, kind)))
-        t += length + rng.uniform(4.0, 10.0)
-    t = settle + rng.uniform(1.0, 4.0)
-    kinds = sorted(PROCESS_FAULTS)
-    while True:
-        kind = rng.choice(kinds)
-        length = _uniform(rng, PROCESS_FAULTS[kind])
-        if t + length > quiet:
-            break
-        params: dict[str, Any] = {}
-        if kind == 'sigstop':
-            params = {'target': rng.choice(STOP_TARGETS)}
-        faults.append(Fault(kind, round(t, 3), length, params))
-        t += length + rng.uniform(5.0, 12.0)
+    faults = _stream(rng, ODOM_FAULTS, settle + rng.uniform(0.0, 2.0), quiet, (4.0, 10.0),
+                     _odom_params)
+    faults += _stream(rng, PROCESS_FAULTS, settle + rng.uniform(1.0, 4.0), quiet, (5.0, 12.0),
+                      _process_params)
     faults.sort(key=lambda f: (f.t, f.kind))
     sends: list[Send] = []
     t = 0.5
